@@ -236,7 +236,8 @@ fn allan_recovers_the_white_noise_and_random_walk_of_a_preset() {
         gx.push(m.gyro_rad_s[0]);
         ax.push(m.accel_m_s2[0]);
     }
-    for (what, data, want_n, want_k) in [("gyro x", &gx, n_gyro, k_gyro), ("accel x", &ax, n_accel, k_accel)] {
+    for (what, data, want_n, want_k) in [("gyro x", &gx, n_gyro, k_gyro), ("accel x", &ax, n_accel, k_accel)]
+    {
         let id = identify(&oadev(data, rate, &TauSet::Octave));
         for (term, want) in [(Term::RandomWalk, want_n), (Term::RateRandomWalk, want_k)] {
             let r = id.get(term);

@@ -455,6 +455,84 @@ fn reader_reports_the_first_bad_line_of_a_later_chunk_part() {
     }
 }
 
+#[test]
+fn reader_reads_every_magnitude_and_syntax_like_the_protocol_reader() {
+    // Protocol-writer rows over the whole finite range (fixed and exponent forms of ryu), then
+    // rows in syntax only the general path reads (blanks, `+`, `.5`, `5.`, `1E3`, more than 19
+    // digits, NaN-free extremes), CRLF and blank lines: values must equal the protocol reader's.
+    let mut g = ChaCha8Rng::seed_from_u64(21);
+    let mut rows: Vec<ImuSample> = (0..4000)
+        .map(|k| {
+            let mut v = [0.0f64; 6];
+            for x in &mut v {
+                let bits = g.next_u64();
+                let y = f64::from_bits(bits);
+                *x = if y.is_finite() { y } else { (bits >> 11) as f64 * 1e-300 };
+            }
+            ImuSample {
+                header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000),
+                gyro_rad_s: [v[0], v[1], v[2]],
+                accel_m_s2: [v[3], v[4], v[5]],
+                temperature_c: 25.0,
+            }
+        })
+        .collect();
+    rows[7].gyro_rad_s = [1e-5, 9.999999999999999e-6, -0.0];
+    let dir = temp_dir("syntax");
+    let csv = dir.join("imu.csv");
+    write_csv(&csv, &rows);
+    let mut text = std::fs::read_to_string(&csv).unwrap();
+    text += "4000,40.01, 1.5 ,+2.5,.5,5.,1E3,0.12345678901234567890123,25\r\n\n";
+    text += "4001,40.02,-0.000000000,4.4e-115,1.7976931348623157e308,2.2250738585072014e-308,5e-324,-7,25\n";
+    text += "4002,40.03,1e0,1e+1,1e-1,00.5,-00.0,1.0000000000000000000000001,25";
+    std::fs::write(&csv, &text).unwrap();
+    let want = strapsim_protocol::csv::read_all::<ImuSample>(&csv).unwrap();
+    assert_eq!(want.len(), 4003);
+    let cols = |r: &ImuSample, c: usize| if c < 3 { r.gyro_rad_s[c] } else { r.accel_m_s2[c - 3] };
+    for (threads, chunk) in [(1, 0), (2, 0), (2, 4096), (3, 777)] {
+        let opts = ReadOptions { threads, chunk_bytes: chunk, ..Default::default() };
+        let rec = input::read(&csv, &opts).unwrap();
+        for (c, col) in rec.columns.iter().enumerate() {
+            assert_eq!(col.data.len(), want.len());
+            for (k, (got, r)) in col.data.iter().zip(&want).enumerate() {
+                assert_eq!(
+                    got.to_bits(),
+                    cols(r, c).to_bits(),
+                    "row {k} column {c}, threads {threads}, chunk {chunk}"
+                );
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn reader_reports_the_first_bad_interval_wherever_the_parse_tasks_split() {
+    // A gap after row 69 (line 72) and a time that goes back at row 120: whatever task a row falls in (or
+    // whether it starts a task), the gap's line is reported; and with --rate, nothing.
+    let mut text = format!("{IMU_HEADER}\n{}{}", good_rows(0, 70), good_rows(71, 120));
+    text += "120,0.5,0,0,0,0,0,0,25\n";
+    text += &good_rows(121, 200);
+    let gap = "f.csv:72: time_s: not uniformly sampled: the interval from 0.7 s to 0.72 s is 0.02 s";
+    for threads in [1, 2, 3] {
+        for chunk in (40..700).step_by(37) {
+            let opts = ReadOptions { threads, chunk_bytes: chunk, ..Default::default() };
+            let e = read_err(&text, &opts);
+            assert!(e.starts_with(gap), "threads {threads}, chunk {chunk}: {e}");
+        }
+    }
+    let back = format!("{IMU_HEADER}\n{}120,0.5,0,0,0,0,0,0,25\n{}", good_rows(0, 120), good_rows(121, 200));
+    for chunk in (40..700).step_by(53) {
+        let opts = ReadOptions { threads: 2, chunk_bytes: chunk, ..Default::default() };
+        assert!(read_err(&back, &opts).starts_with("f.csv:122: time_s: time must increase"), "chunk {chunk}");
+        let rated = ReadOptions { rate_hz: Some(100.0), ..opts };
+        assert_eq!(input::read(&write_tmp(&back), &rated).unwrap().samples(), 200);
+    }
+    // A bad time in the same row as a bad cell is reported first, as by the protocol reader.
+    let both = format!("{IMU_HEADER}\n{}5,0.09,0,x,0,0,0,0,25\n", good_rows(0, 5));
+    assert!(read_err(&both, &ReadOptions::default()).starts_with("f.csv:7: time_s: not uniformly sampled"));
+}
+
 fn write_tmp(text: &str) -> PathBuf {
     let dir = temp_dir("ok");
     let p = dir.join(format!("ok-{}.csv", text.len()));

@@ -3,35 +3,54 @@
 //! detected by its `STRAPRAW` magic).
 //!
 //! The CSV reader is specialised for this one job, because a day at 100 Hz is 8.64 M rows and
-//! 1.4 GB: it reads the file in 16 MiB chunks, splits each chunk at line ends into one part per
-//! thread, and parses only `time_s` and the requested columns. Floats are parsed exactly:
-//! fast-float2 (correctly rounded like Rust's own parser, 1.7× faster, and it reports where the
-//! number ends, so parsing and cell splitting are one pass) with the protocol's `parse_finite`
-//! as the fallback for anything unusual (blanks around a cell, NaN, infinities, bad syntax), so
-//! values, accepted syntax and every error (`file:line: column: what was wrong`) are those of
-//! the protocol reader. The header may hold the protocol columns in any order and any
-//! subset, as long as the requested ones (and `time_s`, unless the rate is given) are there.
+//! 1.3 GB:
+//!
+//! - **Input.** A regular file is mapped read-only (no copy through a read buffer; the threads
+//!   fault its pages in in parallel) and the pages of each parsed task are dropped from the
+//!   mapping again (`MADV_DONTNEED`), so the resident set stays at the columns; pipes and
+//!   special files are read into memory.
+//! - **Tasks.** The body is cut into 8 MiB tasks at line starts, taken in order by `threads`
+//!   workers (the calling thread is one) and appended to the columns strictly in file order as
+//!   they finish, so the first error in the file is the one reported, whichever thread found
+//!   it. At most 2 × `threads` finished tasks wait for an earlier one.
+//! - **Rows.** A row of the protocol writer's form (plain cells, `\n` or `\r\n`) takes a fast
+//!   path: cells are split and numbers parsed in one pass by `fastnum` (exact, the value Rust's
+//!   parser gives; the protocol's own layout has an unrolled parser). Anything else (blank
+//!   lines, blanks around a cell, `+1`, `.5`, NaN, more than 19 digits, a wrong number of cells,
+//!   errors) goes through the general path: the protocol's `parse_finite` per cell, so values,
+//!   accepted syntax and every error (`file:line: column: what was wrong`) are those of the
+//!   protocol reader.
+//! - **Columns.** Only `time_s` and the requested columns are parsed; the others (`seq`,
+//!   `temperature_c`, unrequested sensor columns) are only split off, so a bad cell there is not
+//!   reported (the protocol reader would reject it): they take no part in the analysis, and a
+//!   row must still have the header's number of cells. The header may hold the protocol columns
+//!   in any order and any subset, as long as the requested ones (and `time_s`, unless the rate
+//!   is given) are there.
 //!
 //! **Time.** Without `--rate`, the rate is `1/period` with the period
 //! `(t_last − t_first)/(N − 1)`, and the samples must be uniform: every interval must be within
 //! [`TIME_TOLERANCE`] (1 %) of the first one, else the error names the first bad line. A
 //! missing sample is a 100 % deviation; clock jitter of real recorders is far below 1 %. With
-//! `--rate` the time column is not read at all.
+//! `--rate` the time column is not read at all. The first interval is taken from the first two
+//! rows before the tasks start, so that every task checks its own intervals; the interval
+//! across two tasks is checked when the later one is appended.
 
 use std::fs::File;
 use std::io::{self, Read};
 use std::path::Path;
+use std::sync::{Condvar, Mutex};
 
 use strapsim_protocol::csv::IMU_SENSOR_COLUMNS;
 use strapsim_protocol::raw::{self, HEADER_LEN, RawError};
 use strapsim_protocol::{ImuSample, ns_to_s, s_to_ns};
 use zerocopy::FromBytes;
 
-use super::SensorKind;
+use super::{SensorKind, fastnum};
 
 /// Largest relative deviation of a sample interval from the first one.
 pub const TIME_TOLERANCE: f64 = 0.01;
-const CHUNK: usize = 16 << 20;
+/// Bytes of CSV per parse task.
+const TASK: usize = 8 << 20;
 
 /// What went wrong reading a record. Display is `file:line: column: message` where a line is
 /// known.
@@ -77,7 +96,7 @@ pub struct ReadOptions {
     pub rate_hz: Option<f64>,
     /// Parser threads (0 or 1: one).
     pub threads: usize,
-    /// Bytes read per chunk (0: 16 MiB). Small values exercise the chunk seams in tests.
+    /// Bytes of CSV per parse task (0: 8 MiB). Small values exercise the task seams in tests.
     pub chunk_bytes: usize,
 }
 
@@ -322,19 +341,48 @@ struct Plan {
     slots: Vec<Slot>,
     /// Header name of each field (for errors).
     names: Vec<&'static str>,
-    columns: usize,
+    /// Whether `time_s` is read (no `--rate`).
+    timed: bool,
+    /// Whether the fields are the protocol's own IMU layout with every sensor column requested
+    /// in order (`seq,time_s,gyro_x…accel_z,temperature_c`): [`fast_row_imu`] then applies.
+    imu_layout: bool,
 }
 
-/// A chunk part's result.
+impl Plan {
+    fn new(slots: Vec<Slot>, names: Vec<&'static str>, timed: bool) -> Self {
+        let mut imu = vec![Slot::Skip, if timed { Slot::Time } else { Slot::Skip }];
+        imu.extend((0..IMU_SENSOR_COLUMNS.len()).map(Slot::Column));
+        imu.push(Slot::Skip);
+        let imu_layout = slots == imu;
+        Plan { slots, names, timed, imu_layout }
+    }
+}
+
+/// The values of one row: the requested columns in request order, and the time in ns.
+#[derive(Debug, Clone, Copy, Default)]
+struct Row {
+    values: [f64; IMU_SENSOR_COLUMNS.len()],
+    time_ns: i64,
+}
+
+/// What one parse task found in its lines.
 #[derive(Debug, Default)]
 struct Part {
-    data: Vec<Vec<f64>>,
-    times: Vec<i64>,
+    /// The requested columns of its rows, row by row (as many values of each as columns).
+    data: Vec<[f64; IMU_SENSOR_COLUMNS.len()]>,
     /// Lines consumed (rows and blank lines).
     lines: u64,
-    /// For each blank line, the number of rows before it in this part.
-    blanks: Vec<u64>,
-    /// The first error: local line (1-based) and what.
+    /// Bytes consumed.
+    bytes: usize,
+    /// Time of the first row and its local line (1-based).
+    first_time: Option<(i64, u64)>,
+    /// The interval between the first two rows.
+    first_dt: Option<i64>,
+    /// Time of the last row.
+    last_ns: i64,
+    /// Rows parsed.
+    rows: usize,
+    /// The first error: local line (1-based) and what. Every row before it was checked.
     error: Option<(u64, PartError)>,
 }
 
@@ -345,21 +393,62 @@ enum PartError {
 }
 
 impl Part {
-    fn clear(&mut self, columns: usize) {
-        self.data.resize_with(columns, Vec::new);
-        for c in &mut self.data {
-            c.clear();
-        }
-        self.times.clear();
+    fn clear(&mut self) {
+        self.data.clear();
         self.lines = 0;
-        self.blanks.clear();
+        self.bytes = 0;
+        self.first_time = None;
+        self.first_dt = None;
+        self.last_ns = 0;
+        self.rows = 0;
         self.error = None;
     }
 
-    /// The local line of row `r` (1-based).
-    fn line_of_row(&self, r: u64) -> u64 {
-        r + 1 + self.blanks.iter().filter(|&&b| b <= r).count() as u64
+    /// Takes the time of the next row (at local line `self.lines`), checking its interval from
+    /// the previous row against `ref_dt`, the file's first interval.
+    #[inline(always)]
+    fn push_time(&mut self, t_ns: i64, ref_dt: Option<i64>) -> Result<(), PartError> {
+        match self.first_time {
+            None => self.first_time = Some((t_ns, self.lines)),
+            Some((first, _)) => {
+                if let Some(message) = interval_error(self.last_ns, t_ns, ref_dt) {
+                    return Err(PartError::Field("time_s", message));
+                }
+                if self.first_dt.is_none() {
+                    self.first_dt = Some(t_ns - first);
+                }
+            }
+        }
+        self.last_ns = t_ns;
+        Ok(())
     }
+}
+
+/// What is wrong with the interval from `prev_ns` to `t_ns`, if anything: it must be positive
+/// and, once the file's first interval `ref_dt` is known, within [`TIME_TOLERANCE`] of it. The
+/// messages of [`TimeCheck`], which this applies part by part.
+#[inline(always)]
+fn interval_error(prev_ns: i64, t_ns: i64, ref_dt: Option<i64>) -> Option<String> {
+    let dt = t_ns - prev_ns;
+    if dt <= 0 {
+        return Some(format!(
+            "time must increase from row to row: {} s follows {} s",
+            ns_to_s(t_ns),
+            ns_to_s(prev_ns)
+        ));
+    }
+    let r = ref_dt?;
+    ((dt - r).unsigned_abs() as f64 > TIME_TOLERANCE * r as f64).then(|| {
+        format!(
+            "not uniformly sampled: the interval from {} s to {} s is {} s, the first interval is {} s \
+             (tolerance {}%): a gap or jitter; resample the record, or pass --rate to ignore time_s",
+            ns_to_s(prev_ns),
+            ns_to_s(t_ns),
+            ns_to_s(dt),
+            ns_to_s(r),
+            TIME_TOLERANCE * 100.0
+        )
+    })
 }
 
 fn parse_cell(cell: &[u8], column: &'static str) -> Result<f64, PartError> {
@@ -372,18 +461,14 @@ fn parse_cell(cell: &[u8], column: &'static str) -> Result<f64, PartError> {
 /// End of the cell starting at `pos` (the next comma or the line end).
 #[inline(always)]
 fn cell_end(line: &[u8], pos: usize) -> usize {
-    line[pos..].iter().position(|&b| b == b',').map_or(line.len(), |i| pos + i)
+    memchr::memchr(b',', &line[pos..]).map_or(line.len(), |i| pos + i)
 }
 
-/// A float cell at `pos`: the value and the end of the cell. Fast path: fast-float2's exact
-/// (correctly rounded, like Rust's parser) partial parse, directly followed by a delimiter.
-/// Anything else (blanks, bad syntax, NaN, infinities) goes through the protocol's
-/// `parse_finite`, so values and messages are exactly the protocol reader's.
-#[inline(always)]
+/// A float cell at `pos` of a line: the value and the end of the cell. The fast parser if it
+/// decides and the cell ends there, else the protocol's `parse_finite` on the whole cell, so
+/// values and messages are exactly the protocol reader's.
 fn float_cell(line: &[u8], pos: usize, column: &'static str) -> Result<(f64, usize), PartError> {
-    if let Ok((v, len)) = fast_float2::parse_partial::<f64, _>(&line[pos..])
-        && len > 0
-        && v.is_finite()
+    if let Some((v, len)) = fastnum::parse(&line[pos..])
         && line.get(pos + len).is_none_or(|&b| b == b',')
     {
         return Ok((v, pos + len));
@@ -392,101 +477,389 @@ fn float_cell(line: &[u8], pos: usize, column: &'static str) -> Result<(f64, usi
     parse_cell(&line[pos..end], column).map(|v| (v, end))
 }
 
-/// `time_s` in ns. Fast path for plain decimals `123.456789` with at most 9 decimals and less
-/// than 2e6 s, which is exact and equal to `s_to_ns(parse(text))`; else through the float.
+/// `time_s` in ns for plain decimals `123.456789` with at most 9 decimals and less than 2e6 s,
+/// which is exact and equal to `s_to_ns(parse(text))`; the value and its length.
 #[inline(always)]
-fn time_cell(line: &[u8], pos: usize) -> Result<(i64, usize), PartError> {
-    let mut i = pos;
+fn plain_time(s: &[u8]) -> Option<(i64, usize)> {
+    let mut i = 0;
     let mut int: i64 = 0;
-    while i < line.len() && line[i].is_ascii_digit() && i - pos < 7 {
-        int = int * 10 + i64::from(line[i] - b'0');
+    while i < s.len() && s[i].is_ascii_digit() && i < 7 {
+        int = int * 10 + i64::from(s[i] - b'0');
         i += 1;
     }
-    if i > pos && int < 2_000_000 {
-        let mut frac: i64 = 0;
-        let mut digits = 0u32;
-        if line.get(i) == Some(&b'.') {
+    if i == 0 || int >= 2_000_000 {
+        return None;
+    }
+    let mut frac: i64 = 0;
+    let mut digits = 0u32;
+    if s.get(i) == Some(&b'.') {
+        i += 1;
+        while i < s.len() && s[i].is_ascii_digit() && digits < 9 {
+            frac = frac * 10 + i64::from(s[i] - b'0');
+            digits += 1;
             i += 1;
-            while i < line.len() && line[i].is_ascii_digit() && digits < 9 {
-                frac = frac * 10 + i64::from(line[i] - b'0');
-                digits += 1;
-                i += 1;
-            }
         }
-        if line.get(i).is_none_or(|&b| b == b',') {
-            return Ok((int * 1_000_000_000 + frac * 10i64.pow(9 - digits), i));
-        }
+    }
+    const SCALE: [i64; 10] =
+        [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1000, 100, 10, 1];
+    Some((int * 1_000_000_000 + frac * SCALE[digits as usize], i))
+}
+
+/// `time_s` of a line in ns: [`plain_time`] if the cell ends there, else through the float.
+fn time_cell(line: &[u8], pos: usize) -> Result<(i64, usize), PartError> {
+    if let Some((t, len)) = plain_time(&line[pos..])
+        && line.get(pos + len).is_none_or(|&b| b == b',')
+    {
+        return Ok((t, pos + len));
     }
     float_cell(line, pos, "time_s").map(|(t, end)| (s_to_ns(t), end))
 }
 
-/// Parses one non-blank line (without its line break) into `out`.
-#[inline(always)]
-fn parse_row(line: &[u8], plan: &Plan, out: &mut Part) -> Result<(), PartError> {
+/// The general row parser: one non-blank line (without its line break), every syntax the
+/// protocol reader accepts and its messages. `time` is set as soon as the time cell is read,
+/// so that a bad time is reported before a bad cell later in the same row.
+fn slow_row(line: &[u8], plan: &Plan, row: &mut Row, time: &mut bool) -> Result<(), PartError> {
     let mut pos = 0usize;
     let width = plan.slots.len();
+    let width_error = || PartError::Width(line.split(|&b| b == b',').count());
     for (field, slot) in plan.slots.iter().enumerate() {
         let end = match *slot {
             Slot::Skip => cell_end(line, pos),
             Slot::Time => {
                 let (t, end) = time_cell(line, pos)?;
-                out.times.push(t);
+                row.time_ns = t;
+                *time = true;
                 end
             }
             Slot::Column(k) => {
                 let (v, end) = float_cell(line, pos, plan.names[field])?;
-                out.data[k].push(v);
+                row.values[k] = v;
                 end
             }
         };
         let last = field + 1 == width;
         if end >= line.len() {
-            if !last {
-                return Err(PartError::Width(line.split(|&b| b == b',').count()));
-            }
-            return Ok(());
+            return if last { Ok(()) } else { Err(width_error()) };
         }
         if last {
-            return Err(PartError::Width(line.split(|&b| b == b',').count()));
+            return Err(width_error());
         }
         pos = end + 1; // past the comma
     }
     Ok(())
 }
 
-fn parse_part(bytes: &[u8], plan: &Plan, out: &mut Part) {
-    out.clear(plan.columns);
-    let mut rest = bytes;
-    while !rest.is_empty() {
-        let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
-        let line = &rest[..end];
-        rest = if end < rest.len() { &rest[end + 1..] } else { &[] };
-        out.lines += 1;
-        let line = line.strip_suffix(b"\r").unwrap_or(line);
-        if line.trim_ascii().is_empty() {
-            out.blanks.push(out.times.len().max(out.data.first().map_or(0, Vec::len)) as u64);
-            continue;
+/// The end of a skipped cell starting at `pos`: the next `,` or `\n` (or the end of the data).
+#[inline(always)]
+fn skip_cell(bytes: &[u8], mut pos: usize) -> usize {
+    while pos < bytes.len() && bytes[pos] != b',' && bytes[pos] != b'\n' {
+        pos += 1;
+    }
+    pos
+}
+
+/// Where the next line starts after a row whose last cell ends at `end`: past `\n` or `\r\n`,
+/// or at the end of the data; `None` if anything else follows.
+#[inline(always)]
+fn after_row(bytes: &[u8], end: usize) -> Option<usize> {
+    match bytes.get(end) {
+        None => Some(end),
+        Some(b'\n') => Some(end + 1),
+        Some(b'\r') if bytes.get(end + 1) == Some(&b'\n') => Some(end + 2),
+        _ => None,
+    }
+}
+
+/// [`fast_row`] unrolled for [`Plan::imu_layout`], the layout the protocol writer produces.
+#[inline(always)]
+fn fast_row_imu(bytes: &[u8], pos: usize, timed: bool, row: &mut Row) -> Option<usize> {
+    let mut i = skip_cell(bytes, pos);
+    if bytes.get(i) != Some(&b',') {
+        return None;
+    }
+    i += 1;
+    if timed {
+        let (t, len) = plain_time(&bytes[i..])?;
+        row.time_ns = t;
+        i += len;
+    } else {
+        i = skip_cell(bytes, i);
+    }
+    for v in &mut row.values {
+        if bytes.get(i) != Some(&b',') {
+            return None;
         }
-        if let Err(e) = parse_row(line, plan, out) {
+        let (x, len) = fastnum::parse(&bytes[i + 1..])?;
+        *v = x;
+        i += 1 + len;
+    }
+    if bytes.get(i) != Some(&b',') {
+        return None;
+    }
+    after_row(bytes, skip_cell(bytes, i + 1))
+}
+
+/// The fast row parser: a row of the protocol writer's form starting at `bytes[pos]` (cells of
+/// [`fastnum`]'s and [`plain_time`]'s syntax, exactly the header's number of fields, `\n` or
+/// `\r\n` or the end of the data after the last). Returns where the next line starts, or `None`
+/// for anything else (blank lines, errors, unusual syntax), which then goes to [`slow_row`].
+/// It never accepts a row that [`slow_row`] would read differently.
+#[inline(always)]
+fn fast_row(bytes: &[u8], mut pos: usize, plan: &Plan, row: &mut Row) -> Option<usize> {
+    let last = plan.slots.len() - 1;
+    for (field, slot) in plan.slots.iter().enumerate() {
+        let end = match *slot {
+            Slot::Skip => skip_cell(bytes, pos),
+            Slot::Time => {
+                let (t, len) = plain_time(&bytes[pos..])?;
+                row.time_ns = t;
+                pos + len
+            }
+            Slot::Column(k) => {
+                let (v, len) = fastnum::parse(&bytes[pos..])?;
+                row.values[k] = v;
+                pos + len
+            }
+        };
+        if field < last {
+            if bytes.get(end) != Some(&b',') {
+                return None;
+            }
+            pos = end + 1;
+        } else {
+            return after_row(bytes, end);
+        }
+    }
+    None
+}
+
+/// Parses the lines that start in `bytes[begin..end]` into `out` (cleared first), checking
+/// time against `ref_dt` (see [`Part::push_time`]); stops at the first error, or after
+/// `max_rows` rows.
+fn parse_lines(
+    bytes: &[u8],
+    begin: usize,
+    end: usize,
+    plan: &Plan,
+    ref_dt: Option<i64>,
+    max_rows: usize,
+    out: &mut Part,
+) {
+    out.clear();
+    let mut row = Row::default();
+    let mut pos = begin;
+    while pos < end && out.rows < max_rows {
+        out.lines += 1;
+        let fast = if plan.imu_layout {
+            fast_row_imu(bytes, pos, plan.timed, &mut row)
+        } else {
+            fast_row(bytes, pos, plan, &mut row)
+        };
+        let next = match fast {
+            Some(next) => next,
+            None => {
+                let line_end = memchr::memchr(b'\n', &bytes[pos..]).map_or(bytes.len(), |i| pos + i);
+                let next = (line_end + 1).min(bytes.len());
+                let line = &bytes[pos..line_end];
+                let line = line.strip_suffix(b"\r").unwrap_or(line);
+                if line.trim_ascii().is_empty() {
+                    pos = next;
+                    continue;
+                }
+                let mut timed = false;
+                let result = slow_row(line, plan, &mut row, &mut timed);
+                // A row's time is checked before a bad cell after it in the same row.
+                if timed
+                    && result.is_err()
+                    && let Err(e) = out.push_time(row.time_ns, ref_dt)
+                {
+                    out.error = Some((out.lines, e));
+                    break;
+                }
+                if let Err(e) = result {
+                    out.error = Some((out.lines, e));
+                    break;
+                }
+                next
+            }
+        };
+        if plan.timed
+            && let Err(e) = out.push_time(row.time_ns, ref_dt)
+        {
             out.error = Some((out.lines, e));
-            return;
+            break;
+        }
+        out.data.push(row.values);
+        out.rows += 1;
+        pos = next;
+    }
+    out.bytes = pos - begin;
+}
+
+/// The bytes of a file: mapped read-only where possible (no copy through a read buffer; the
+/// parse threads fault pages in in parallel), else read into memory (pipes, special files).
+#[derive(Debug)]
+enum FileBytes {
+    Mapped(Mapping),
+    Read(Vec<u8>),
+}
+
+impl FileBytes {
+    fn bytes(&self) -> &[u8] {
+        match self {
+            FileBytes::Mapped(m) => m.bytes(),
+            FileBytes::Read(v) => v,
+        }
+    }
+
+    /// Drops the pages wholly inside `range` from this process's mapping once parsed, so that
+    /// the resident set stays at the columns (the pages stay in the page cache; a later access
+    /// would fault them in again with the same contents).
+    fn release(&self, range: std::ops::Range<usize>) {
+        if let FileBytes::Mapped(m) = self {
+            m.release(range);
         }
     }
 }
 
-/// Where to split `bytes` (which ends at a line end) into `parts` pieces of whole lines.
-fn split_points(bytes: &[u8], parts: usize) -> Vec<usize> {
-    let mut cuts = vec![0];
-    for p in 1..parts {
-        let at = (bytes.len() * p / parts).max(*cuts.last().expect("nonempty"));
-        let cut = match memchr::memchr(b'\n', &bytes[at..]) {
-            Some(i) => at + i + 1,
-            None => bytes.len(),
+/// A read-only private mapping of a whole file (libc, already a dependency of the workspace).
+/// The file must not be truncated while it is read (that raises SIGBUS, as for any reader that
+/// maps files); it is only read.
+#[derive(Debug)]
+struct Mapping {
+    ptr: *mut libc::c_void,
+    len: usize,
+}
+
+// SAFETY: the mapping is read-only memory owned by this value; shared references only read it.
+unsafe impl Send for Mapping {}
+// SAFETY: as above; nothing writes through the mapping.
+unsafe impl Sync for Mapping {}
+
+const PAGE: usize = 4096;
+
+impl Mapping {
+    fn new(file: &File, len: usize) -> io::Result<Self> {
+        use std::os::fd::AsRawFd;
+        // SAFETY: a fresh mapping of `len` > 0 bytes of an open file, read-only and private; the
+        // kernel chooses the address, so no existing memory is affected.
+        let ptr = unsafe {
+            libc::mmap(std::ptr::null_mut(), len, libc::PROT_READ, libc::MAP_PRIVATE, file.as_raw_fd(), 0)
         };
-        cuts.push(cut);
+        if ptr == libc::MAP_FAILED {
+            return Err(io::Error::last_os_error());
+        }
+        Ok(Mapping { ptr, len })
     }
-    cuts.push(bytes.len());
-    cuts
+
+    fn bytes(&self) -> &[u8] {
+        // SAFETY: `ptr` is a live mapping of `len` readable bytes until `drop`, and nothing
+        // writes to it (PROT_READ, MAP_PRIVATE).
+        unsafe { std::slice::from_raw_parts(self.ptr.cast::<u8>(), self.len) }
+    }
+
+    fn release(&self, range: std::ops::Range<usize>) {
+        let start = range.start.div_ceil(PAGE) * PAGE;
+        let end = range.end.min(self.len) / PAGE * PAGE;
+        if end > start {
+            // SAFETY: the pages lie inside the mapping. MADV_DONTNEED on a read-only private file
+            // mapping only unmaps them: a later read faults the same file contents back in, so
+            // the bytes that `bytes()` hands out never change. Failure is harmless (advice).
+            unsafe {
+                libc::madvise(self.ptr.cast::<u8>().add(start).cast(), end - start, libc::MADV_DONTNEED)
+            };
+        }
+    }
+}
+
+impl Drop for Mapping {
+    fn drop(&mut self) {
+        // SAFETY: unmaps exactly the mapping made in `new`; no references outlive `self`.
+        unsafe { libc::munmap(self.ptr, self.len) };
+    }
+}
+
+/// The file's rows in task order, as the parse tasks finish.
+#[derive(Debug, Default)]
+struct Merge {
+    next_task: usize,
+    next_commit: usize,
+    pending: Vec<Option<Part>>,
+    pool: Vec<Part>,
+    data: Vec<Vec<f64>>,
+    first_ns: Option<i64>,
+    last_ns: i64,
+    count: u64,
+    /// Lines before the next part to commit (the header: 1).
+    line_base: u64,
+    error: Option<InputError>,
+}
+
+impl Merge {
+    /// Appends `part` (the next in file order); `Err` on the first problem of the file.
+    fn commit(
+        &mut self,
+        part: &Part,
+        plan: &Plan,
+        ref_dt: Option<i64>,
+        path: &str,
+        body_len: usize,
+    ) -> Result<(), InputError> {
+        if let Some((t0, line0)) = part.first_time {
+            match self.first_ns {
+                None => self.first_ns = Some(t0),
+                Some(_) => {
+                    if let Some(message) = interval_error(self.last_ns, t0, ref_dt) {
+                        return Err(InputError::Field {
+                            path: path.to_owned(),
+                            line: self.line_base + line0,
+                            column: "time_s",
+                            message,
+                        });
+                    }
+                }
+            }
+            self.last_ns = part.last_ns;
+            self.count += part.rows as u64;
+        }
+        if let Some((local, e)) = &part.error {
+            let (path, line) = (path.to_owned(), self.line_base + local);
+            return Err(match e {
+                PartError::Width(found) => {
+                    InputError::Width { path, line, expected: plan.slots.len(), found: *found }
+                }
+                PartError::Field(column, message) => {
+                    InputError::Field { path, line, column, message: message.clone() }
+                }
+            });
+        }
+        if self.data.first().is_none_or(|c| c.capacity() == 0) && part.rows > 0 {
+            // Reserve once for the whole file from the bytes per row of the first rows (2 %
+            // over: the pages never written cost nothing).
+            let per_row = (part.bytes as f64 / part.rows as f64).max(1.0);
+            let estimate = (body_len as f64 / per_row * 1.02) as usize + 1024;
+            for c in &mut self.data {
+                c.reserve_exact(estimate);
+            }
+        }
+        for (k, dst) in self.data.iter_mut().enumerate() {
+            dst.extend(part.data.iter().map(|r| r[k]));
+        }
+        self.line_base += part.lines;
+        Ok(())
+    }
+}
+
+/// Where the lines of task `i` (those starting in `[i·task, (i+1)·task)`) begin.
+fn task_begin(body: &[u8], i: usize, task: usize) -> usize {
+    let at = i.saturating_mul(task);
+    if at == 0 {
+        0
+    } else if at >= body.len() {
+        body.len()
+    } else {
+        memchr::memchr(b'\n', &body[at - 1..]).map_or(body.len(), |j| at + j)
+    }
 }
 
 fn read_csv(
@@ -498,26 +871,27 @@ fn read_csv(
     opts: &ReadOptions,
 ) -> Result<Record, InputError> {
     let io = |source, path: &str| InputError::Io { path: path.to_owned(), source };
-    let mut buf = head;
-    // The header line.
-    let header_end = loop {
-        if let Some(i) = memchr::memchr(b'\n', &buf) {
-            break Some(i);
-        }
-        let before = buf.len();
-        (&mut file).take(1 << 16).read_to_end(&mut buf).map_err(|e| io(e, &path))?;
-        if buf.len() == before {
-            break None;
+    let regular = file.metadata().map_err(|e| io(e, &path))?.is_file();
+    let source = match usize::try_from(len) {
+        Ok(n) if regular && n > 0 => FileBytes::Mapped(Mapping::new(&file, n).map_err(|e| io(e, &path))?),
+        _ => {
+            let mut all = head;
+            file.read_to_end(&mut all).map_err(|e| io(e, &path))?;
+            FileBytes::Read(all)
         }
     };
-    let header_bytes = &buf[..header_end.unwrap_or(buf.len())];
+    let bytes = source.bytes();
+    // The header line.
+    let header_end = memchr::memchr(b'\n', bytes);
+    let header_bytes = &bytes[..header_end.unwrap_or(bytes.len())];
     let header =
         String::from_utf8_lossy(header_bytes.strip_suffix(b"\r").unwrap_or(header_bytes)).into_owned();
     let fields: Vec<&str> = header.split(',').map(str::trim).collect();
     let mut slots = vec![Slot::Skip; fields.len()];
     let mut field_names: Vec<&'static str> = vec![""; fields.len()];
     let mut needed: Vec<&'static str> = names.to_vec();
-    if opts.rate_hz.is_none() {
+    let timed = opts.rate_hz.is_none();
+    if timed {
         needed.insert(0, "time_s");
     }
     for &col in &needed {
@@ -530,86 +904,79 @@ fn read_csv(
             _ => Slot::Time,
         };
     }
-    let plan = Plan { slots, names: field_names, columns: names.len() };
-    buf.drain(..header_end.map_or(buf.len(), |i| i + 1));
+    let plan = Plan::new(slots, field_names, timed);
+    let offset = header_end.map_or(bytes.len(), |i| i + 1);
+    let body = &bytes[offset..];
+
+    // The file's first interval, which every part checks its intervals against. If the file
+    // has no two rows before its first error, no interval needs it (see `interval_error`).
+    let ref_dt = if timed {
+        let mut first = Part::default();
+        parse_lines(body, 0, body.len(), &plan, None, 2, &mut first);
+        first.first_dt
+    } else {
+        None
+    };
 
     let threads = opts.threads.max(1);
-    let chunk = if opts.chunk_bytes == 0 { CHUNK } else { opts.chunk_bytes };
-    let mut parts: Vec<Part> = (0..threads).map(|_| Part::default()).collect();
-    let mut data: Vec<Vec<f64>> = names.iter().map(|_| Vec::new()).collect();
-    let mut time = TimeCheck::default();
-    let mut line_base = 1u64; // lines before the current chunk (the header)
-    let mut consumed = 0u64;
-    let mut eof = false;
-    let mut reserved = false;
-    while !eof || !buf.is_empty() {
-        if !eof {
-            let before = buf.len();
-            (&mut file)
-                .take((chunk - before.min(chunk)) as u64 + 1)
-                .read_to_end(&mut buf)
-                .map_err(|e| io(e, &path))?;
-            eof = buf.len() == before;
-        }
-        // Parse whole lines only, unless the file has ended.
-        let end = if eof { buf.len() } else { memchr::memrchr(b'\n', &buf).map_or(0, |i| i + 1) };
-        if end == 0 {
-            if eof {
-                break;
-            }
-            continue; // a line longer than the chunk: read more
-        }
-        let body = &buf[..end];
-        let cuts = split_points(body, threads);
-        std::thread::scope(|s| {
-            let plan = &plan;
-            let (first, others) = parts.split_first_mut().expect("one part at least");
-            for (k, part) in others.iter_mut().enumerate() {
-                let piece = &body[cuts[k + 1]..cuts[k + 2]];
-                s.spawn(move || parse_part(piece, plan, part));
-            }
-            parse_part(&body[cuts[0]..cuts[1]], plan, first);
-        });
-        for part in &parts {
-            let rows = part.data.first().map_or(part.times.len(), Vec::len);
-            if !reserved && rows > 0 {
-                // Reserve once for the whole file from the bytes per row of the first part.
-                let per_row = (cuts[1] as f64 / rows as f64).max(1.0);
-                let estimate = (len.saturating_sub(consumed) as f64 / per_row * 1.02) as usize + 1024;
-                data.iter_mut().for_each(|c| c.reserve(estimate));
-                reserved = true;
-            }
-            if opts.rate_hz.is_none() {
-                for (r, &t) in part.times.iter().enumerate() {
-                    if let Err(message) = time.push(t) {
-                        return Err(InputError::Field {
-                            path,
-                            line: line_base + part.line_of_row(r as u64),
-                            column: "time_s",
-                            message,
-                        });
-                    }
+    let task = if opts.chunk_bytes == 0 { TASK } else { opts.chunk_bytes };
+    let tasks = body.len().div_ceil(task);
+    let merge = Mutex::new(Merge {
+        pending: (0..tasks).map(|_| None).collect(),
+        data: names.iter().map(|_| Vec::new()).collect(),
+        line_base: 1,
+        ..Default::default()
+    });
+    let progress = Condvar::new();
+    // Tasks parsed ahead of the next one to commit are held in memory; bound them.
+    let ahead = 2 * threads;
+    let work = || {
+        loop {
+            let i = {
+                let mut m = merge.lock().expect("no panics while locked");
+                while m.error.is_none() && m.next_task < tasks && m.next_task >= m.next_commit + ahead {
+                    m = progress.wait(m).expect("no panics while locked");
                 }
+                if m.error.is_some() || m.next_task >= tasks {
+                    break;
+                }
+                m.next_task += 1;
+                (m.next_task - 1, m.pool.pop().unwrap_or_default())
+            };
+            let (i, mut p) = i;
+            let (begin, end) = (task_begin(body, i, task), task_begin(body, i + 1, task));
+            parse_lines(body, begin, end, &plan, ref_dt, usize::MAX, &mut p);
+            source.release(offset + i * task..offset + (i + 1) * task);
+            let mut m = merge.lock().expect("no panics while locked");
+            m.pending[i] = Some(p);
+            while m.error.is_none() && m.next_commit < tasks {
+                let k = m.next_commit;
+                let Some(done) = m.pending[k].take() else { break };
+                if let Err(e) = m.commit(&done, &plan, ref_dt, &path, body.len()) {
+                    m.error = Some(e);
+                }
+                m.pool.push(done);
+                m.next_commit += 1;
             }
-            // Rows parsed before an error are complete for time but maybe not for all columns.
-            if let Some((local, e)) = &part.error {
-                let line = line_base + local;
-                return Err(match e {
-                    PartError::Width(found) => {
-                        InputError::Width { path, line, expected: plan.slots.len(), found: *found }
-                    }
-                    PartError::Field(column, message) => {
-                        InputError::Field { path, line, column, message: message.clone() }
-                    }
-                });
-            }
-            for (dst, src) in data.iter_mut().zip(&part.data) {
-                dst.extend_from_slice(src);
-            }
-            line_base += part.lines;
+            drop(m);
+            progress.notify_all();
         }
-        consumed += end as u64;
-        buf.drain(..end);
+    };
+    std::thread::scope(|s| {
+        for _ in 1..threads.min(tasks.max(1)) {
+            s.spawn(work);
+        }
+        work();
+    });
+    let m = merge.into_inner().expect("no panics while locked");
+    if let Some(e) = m.error {
+        return Err(e);
     }
-    finish(path, Format::Csv, names, data, &time, opts, line_base)
+    let time = TimeCheck {
+        first_ns: m.first_ns,
+        last_ns: m.last_ns,
+        ref_dt_ns: ref_dt.unwrap_or(0),
+        count: m.count,
+    };
+    finish(path, Format::Csv, names, m.data, &time, opts, m.line_base)
 }

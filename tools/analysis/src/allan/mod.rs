@@ -45,6 +45,7 @@
 //! - No sinusoidal or exponentially correlated (Gauss–Markov) terms in the fit; a Markov bias
 //!   shows up as bias instability plus rate random walk, as in IEEE Std 952 practice.
 
+mod fastnum;
 mod identify;
 pub mod input;
 mod pipeline;
@@ -236,53 +237,130 @@ pub fn integrate(data: &[f64]) -> (Vec<f64>, f64) {
     let mut theta = Vec::with_capacity(data.len() + 1);
     theta.push(0.0);
     theta.extend_from_slice(data);
-    let mean = integrate_in_place(&mut theta);
+    let mean = integrate_in_place(&mut theta[1..]);
     (theta, mean)
 }
 
-/// [`integrate`] in place: `buf = [_, x_0, …, x_{N−1}]` becomes `[θ_0, …, θ_N]`.
-fn integrate_in_place(buf: &mut [f64]) -> f64 {
-    buf[0] = 0.0;
-    let data = &buf[1..];
-    if data.is_empty() {
-        return 0.0;
+/// [`integrate`] in place and without the leading zero: `x_0, …, x_{N−1}` become
+/// `θ_1, …, θ_N` (`θ_0 = 0` is implicit, so a long record needs no shift by one element).
+fn integrate_in_place(data: &mut [f64]) -> f64 {
+    match level(data) {
+        Level::Constant(value) => value,
+        Level::Mean(mean) => {
+            running_sums([data], [mean]);
+            mean
+        }
     }
-    let (lo, hi) =
-        data.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
-    if lo == hi {
-        buf.fill(0.0);
-        return lo;
-    }
-    let mean = accurate_sum(data) / data.len() as f64;
-    let mut acc = CompensatedSum::default();
-    for v in &mut buf[1..] {
-        acc.add(*v - mean);
-        *v = acc.value();
-    }
-    mean
 }
 
-/// For every cluster size in `ms`: the sum of squared second differences of `theta`
-/// (σ²·2n·m², unit: samples).
+/// Integrates columns of the same length in place, each exactly as [`integrate_in_place`]
+/// would (the same operations in the same order: the same bits), and returns their means. The
+/// compensated running sum is a chain of dependent additions, so up to three columns run side
+/// by side in one pass, which fills the pipeline (about 2.8× faster than one after the other).
+pub(crate) fn integrate_columns(cols: &mut [&mut [f64]]) -> Vec<f64> {
+    let mut means = Vec::with_capacity(cols.len());
+    let mut open: Vec<(&mut [f64], f64)> = Vec::new();
+    for c in cols.iter_mut() {
+        match level(c) {
+            Level::Constant(value) => means.push(value),
+            Level::Mean(mean) => {
+                means.push(mean);
+                open.push((&mut **c, mean));
+            }
+        }
+    }
+    for group in open.chunks_mut(3) {
+        match group {
+            [(a, ma)] => running_sums([a], [*ma]),
+            [(a, ma), (b, mb)] => running_sums([a, b], [*ma, *mb]),
+            [(a, ma), (b, mb), (c, mc)] => running_sums([a, b, c], [*ma, *mb, *mc]),
+            _ => unreachable!("chunks of at most 3"),
+        }
+    }
+    means
+}
+
+/// A record's level: constant (then zeroed: its θ is all zeros) or its mean.
+enum Level {
+    Constant(f64),
+    Mean(f64),
+}
+
+fn level(data: &mut [f64]) -> Level {
+    let Some(&first) = data.first() else {
+        return Level::Constant(0.0);
+    };
+    // Constant? (Stops at the first differing sample, so free on real records.)
+    if data.iter().all(|&x| x == first) {
+        let lo = data.iter().fold(f64::INFINITY, |lo, &x| lo.min(x));
+        data.fill(0.0);
+        return Level::Constant(lo);
+    }
+    Level::Mean(accurate_sum(data) / data.len() as f64)
+}
+
+/// The compensated running sums of `x − mean` of `L` columns of the same length, in place, in
+/// one interleaved pass (each column's chain is that of [`CompensatedSum`]).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // k runs over L columns at once
+fn running_sums<const L: usize>(cols: [&mut [f64]; L], means: [f64; L]) {
+    let n = cols[0].len();
+    assert!(cols.iter().all(|c| c.len() == n), "columns of one record");
+    let mut acc = [CompensatedSum::default(); L];
+    for k in 0..n {
+        for l in 0..L {
+            let x = &mut cols[l][k];
+            acc[l].add(*x - means[l]);
+            *x = acc[l].value();
+        }
+    }
+}
+
+/// For every cluster size in `ms`: the sum of squared second differences of the angle `θ`
+/// given as `theta1 = θ_1 … θ_N` (θ_0 = 0; σ²·2n·m², unit: samples).
 ///
 /// Memory-bound on a long record, so the sum runs tile by tile over k (2048 values): within a
 /// tile every m reads `θ[k]`, `θ[k+m]`, `θ[k+2m]`, and on the octave grid the `θ[k+2m]` tile of
 /// one m is the `θ[k+m]` tile of the next, still in cache. That reads the record about
 /// log2(N) + 1 times instead of 3 × log2(N). Eight independent lanes (vectorised, no bounds
-/// checks) per tile; tile sums go into one compensated total per m.
-fn sums_sq_second_diff(theta: &[f64], ms: &[usize]) -> Vec<f64> {
+/// checks) per tile; tile sums go into one compensated total per m. On x86-64 with AVX2 the
+/// same code is compiled for 256-bit vectors (the same operations in the same order per lane,
+/// so the same bits; no FMA contraction in Rust).
+fn sums_sq_second_diff(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { sums_sq_second_diff_avx2(theta1, ms) };
+    }
+    sums_sq_second_diff_generic(theta1, ms)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sums_sq_second_diff_avx2(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
+    sums_sq_second_diff_generic(theta1, ms)
+}
+
+#[inline(always)]
+fn sums_sq_second_diff_generic(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
     const TILE: usize = 2048;
     const LANES: usize = 8;
+    let len = theta1.len() + 1; // θ_0 … θ_N
+    // θ[i] is theta1[i − 1]; the first tile's θ[k] slice starts with θ_0 = 0 and is copied.
+    let mut first = [0.0f64; TILE];
+    let head = TILE.min(len) - 1;
+    first[1..=head].copy_from_slice(&theta1[..head]);
     let mut totals = vec![CompensatedSum::default(); ms.len()];
     let mut k0 = 0;
-    while k0 < theta.len() {
+    while k0 < len {
         for (total, &m) in totals.iter_mut().zip(ms) {
-            let n = theta.len() - 2 * m;
+            let n = len - 2 * m;
             if k0 >= n {
                 continue;
             }
             let end = (k0 + TILE).min(n);
-            let (a, b, c) = (&theta[k0..end], &theta[k0 + m..end + m], &theta[k0 + 2 * m..end + 2 * m]);
+            let a = if k0 == 0 { &first[..end] } else { &theta1[k0 - 1..end - 1] };
+            let (b, c) = (&theta1[k0 + m - 1..end + m - 1], &theta1[k0 + 2 * m - 1..end + 2 * m - 1]);
             let mut lanes = [0.0f64; LANES];
             let (ac, bc, cc) = (a.chunks_exact(LANES), b.chunks_exact(LANES), c.chunks_exact(LANES));
             let mut tail = 0.0;
@@ -329,24 +407,30 @@ pub fn oadev(data: &[f64], rate_hz: f64, taus: &TauSet) -> AllanCurve {
 
 /// [`oadev`] at given cluster sizes; sizes outside `1 ..= (N − 1)/2` are skipped.
 pub fn oadev_at(data: &[f64], rate_hz: f64, clusters: &[usize]) -> AllanCurve {
-    let (theta, mean) = integrate(data);
-    curve(&theta, mean, rate_hz, clusters)
+    let mut theta1 = data.to_vec();
+    let mean = integrate_in_place(&mut theta1);
+    curve(&theta1, mean, rate_hz, clusters)
 }
 
 /// [`oadev`] that takes the samples by value and integrates them in place, so a long record
 /// needs no second buffer of its size.
 pub fn oadev_owned(mut data: Vec<f64>, rate_hz: f64, taus: &TauSet) -> AllanCurve {
     let clusters = cluster_sizes(data.len(), taus);
-    data.insert(0, 0.0);
     let mean = integrate_in_place(&mut data);
     curve(&data, mean, rate_hz, &clusters)
 }
 
-fn curve(theta: &[f64], mean: f64, rate_hz: f64, clusters: &[usize]) -> AllanCurve {
-    let samples = theta.len() - 1;
+/// [`oadev`] of a record already integrated by [`integrate_columns`]: `theta1 = θ_1 … θ_N`.
+pub(crate) fn oadev_integrated(theta1: &[f64], mean: f64, rate_hz: f64, taus: &TauSet) -> AllanCurve {
+    curve(theta1, mean, rate_hz, &cluster_sizes(theta1.len(), taus))
+}
+
+/// The curve from `theta1 = θ_1 … θ_N` (see [`sums_sq_second_diff`]).
+fn curve(theta1: &[f64], mean: f64, rate_hz: f64, clusters: &[usize]) -> AllanCurve {
+    let samples = theta1.len();
     let max_m = max_cluster(samples);
     let ms: Vec<usize> = clusters.iter().copied().filter(|&m| m >= 1 && m <= max_m).collect();
-    let sums = sums_sq_second_diff(theta, &ms);
+    let sums = sums_sq_second_diff(theta1, &ms);
     let points = ms.iter().zip(sums).map(|(&m, s)| point(samples, m, s, rate_hz)).collect();
     AllanCurve { rate_hz, samples, mean, points }
 }

@@ -4,7 +4,10 @@
 use std::sync::Mutex;
 
 use super::input::Column;
-use super::{AllanCurve, Identification, NoiseFit, SensorKind, TauSet, fit, identify, oadev, oadev_owned};
+use super::{
+    AllanCurve, Identification, NoiseFit, SensorKind, TauSet, fit, identify, integrate_columns, oadev,
+    oadev_integrated,
+};
 
 /// Everything computed for one column.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,21 +34,43 @@ impl ColumnAnalysis {
 
 /// Analyses `columns` on up to `threads` threads, integrating each column in its own buffer and
 /// freeing it when done (a day of six columns is 415 MB). Results are in the order of `columns`.
-pub fn analyze(columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: usize) -> Vec<ColumnAnalysis> {
+///
+/// First the columns are integrated, one group per thread (several columns per pass, see
+/// `integrate_columns`), then curves, readings and fits are computed one column at a time.
+pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: usize) -> Vec<ColumnAnalysis> {
     let count = columns.len();
-    let queue = Mutex::new(columns.into_iter().enumerate());
+    let threads = threads.clamp(1, count.max(1));
+    let mut means = vec![0.0; count];
+    let per = count.div_ceil(threads).max(1);
+    let integrate = |cols: &mut [Column], means: &mut [f64]| {
+        let mut data: Vec<&mut [f64]> = cols.iter_mut().map(|c| c.data.as_mut_slice()).collect();
+        means.copy_from_slice(&integrate_columns(&mut data));
+    };
+    std::thread::scope(|s| {
+        let mut groups = columns.chunks_mut(per).zip(means.chunks_mut(per));
+        let first = groups.next();
+        for (cols, ms) in groups {
+            s.spawn(move || integrate(cols, ms));
+        }
+        if let Some((cols, ms)) = first {
+            integrate(cols, ms);
+        }
+    });
+    let queue = Mutex::new(columns.into_iter().zip(means).enumerate());
     let results: Mutex<Vec<Option<ColumnAnalysis>>> = Mutex::new(vec![None; count]);
     let work = || {
         loop {
-            let Some((i, col)) = queue.lock().expect("no panics while locked").next() else {
+            let Some((i, (col, mean))) = queue.lock().expect("no panics while locked").next() else {
                 break;
             };
-            let a = ColumnAnalysis::of_curve(col.name, col.kind, oadev_owned(col.data, rate_hz, taus));
+            let curve = oadev_integrated(&col.data, mean, rate_hz, taus);
+            drop(col.data);
+            let a = ColumnAnalysis::of_curve(col.name, col.kind, curve);
             results.lock().expect("no panics while locked")[i] = Some(a);
         }
     };
     std::thread::scope(|s| {
-        for _ in 1..threads.clamp(1, count.max(1)) {
+        for _ in 1..threads {
             s.spawn(work);
         }
         work();
