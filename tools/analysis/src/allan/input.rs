@@ -723,8 +723,8 @@ impl FileBytes {
 }
 
 /// A read-only private mapping of a whole file (libc, already a dependency of the workspace).
-/// The file must not be truncated while it is read (that raises SIGBUS, as for any reader that
-/// maps files); it is only read.
+/// As for any reader that maps files, the file must not be modified while it is read (a
+/// truncation raises SIGBUS); it is only read.
 #[derive(Debug)]
 struct Mapping {
     ptr: *mut libc::c_void,
@@ -872,9 +872,14 @@ fn read_csv(
 ) -> Result<Record, InputError> {
     let io = |source, path: &str| InputError::Io { path: path.to_owned(), source };
     let regular = file.metadata().map_err(|e| io(e, &path))?.is_file();
-    let source = match usize::try_from(len) {
-        Ok(n) if regular && n > 0 => FileBytes::Mapped(Mapping::new(&file, n).map_err(|e| io(e, &path))?),
-        _ => {
+    let mapped = match usize::try_from(len) {
+        Ok(n) if regular && n > 0 => Mapping::new(&file, n).ok(),
+        _ => None,
+    };
+    let source = match mapped {
+        Some(m) => FileBytes::Mapped(m),
+        None => {
+            // Not mappable (a pipe, a special file, a file system without mmap): read it all.
             let mut all = head;
             file.read_to_end(&mut all).map_err(|e| io(e, &path))?;
             FileBytes::Read(all)
