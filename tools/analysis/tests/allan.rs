@@ -247,6 +247,32 @@ fn a_constant_signal_has_zero_deviation_and_nothing_identifiable() {
 
 /// σ(τ) from window sums of exact differences: for data within a factor 2 of each other
 /// every `x_a − x_b` is exact (Sterbenz), so the only rounding is in compensated sums.
+#[test]
+fn the_threaded_analysis_gives_the_single_threaded_curve_to_the_bit() {
+    // Long enough for several tasks of second-difference sums per column (256 tiles of 2048),
+    // three columns side by side in one integration pass, and a constant column among them.
+    let rate = 100.0;
+    let len = 600_001;
+    let data = [
+        white(2e-4, rate, len, 31),
+        random_walk(1e-5, rate, len, 32).iter().map(|x| x - 9.80665).collect::<Vec<_>>(),
+        vec![7.25; len],
+        white(3e-3, rate, len, 33),
+    ];
+    let cols: Vec<Column> = data
+        .iter()
+        .map(|d| Column { name: "gyro_x_rad_s", kind: SensorKind::Gyro, data: d.clone() })
+        .collect();
+    for threads in [1, 2, 3, 5] {
+        let got = allan::analyze(cols.clone(), rate, &TauSet::Octave, threads);
+        for (a, d) in got.iter().zip(&data) {
+            let want = oadev(d, rate, &TauSet::Octave);
+            assert_eq!(a.curve, want, "threads {threads}");
+            assert!(want.points.len() >= 18);
+        }
+    }
+}
+
 fn exact_reference(x: &[f64], m: usize, rate: f64) -> f64 {
     fn neumaier(it: impl Iterator<Item = f64>) -> f64 {
         let (mut s, mut c) = (0.0f64, 0.0f64);

@@ -32,9 +32,11 @@
 //! cumulative sum lose most digits: the mean (computed with compensated summation) is
 //! subtracted first, which leaves every second difference unchanged in exact arithmetic, and the
 //! residuals are summed with compensation (TwoSum), so each stored `θ_k` is the running sum
-//! rounded once. The squares are summed in blocks into a compensated total. σ is then
-//! right to about `1e-13 · √(N/m)` relative (tested against an exact reference at 1e-12); a
-//! constant signal gives σ = 0 exactly.
+//! rounded once. The squares are summed in tiles of 2048 values of k (eight lanes each), and
+//! the tile sums of each τ in tile order into a compensated total, so the result is the same
+//! to the bit however [`analyze`] shares the tiles out to threads. σ is then right to about
+//! `1e-13 · √(N/m)` relative (tested against an exact reference at 1e-12); a constant signal
+//! gives σ = 0 exactly.
 //!
 //! # What is NOT done
 //!
@@ -316,44 +318,80 @@ fn running_sums<const L: usize>(cols: [&mut [f64]; L], means: [f64; L]) {
     }
 }
 
+/// Values of k per tile of [`tile_sums`].
+const TILE: usize = 2048;
+
 /// For every cluster size in `ms`: the sum of squared second differences of the angle `θ`
-/// given as `theta1 = θ_1 … θ_N` (θ_0 = 0; σ²·2n·m², unit: samples).
-///
-/// Memory-bound on a long record, so the sum runs tile by tile over k (2048 values): within a
-/// tile every m reads `θ[k]`, `θ[k+m]`, `θ[k+2m]`, and on the octave grid the `θ[k+2m]` tile of
-/// one m is the `θ[k+m]` tile of the next, still in cache. That reads the record about
-/// log2(N) + 1 times instead of 3 × log2(N). Eight independent lanes (vectorised, no bounds
-/// checks) per tile; tile sums go into one compensated total per m. On x86-64 with AVX2 the
-/// same code is compiled for 256-bit vectors (the same operations in the same order per lane,
-/// so the same bits; no FMA contraction in Rust).
+/// given as `theta1 = θ_1 … θ_N` (θ_0 = 0; σ²·2n·m², unit: samples): the [`tile_sums`] of all
+/// tiles, [`combined`].
 fn sums_sq_second_diff(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
+    let tiles = tile_count(theta1.len());
+    let mut sums = vec![0.0; tiles * ms.len()];
+    tile_sums(theta1, ms, 0..tiles, &mut sums);
+    combined(theta1.len(), ms, &sums)
+}
+
+/// Number of tiles of k for a record of `samples` rate samples (k = 0 … N).
+pub(crate) fn tile_count(samples: usize) -> usize {
+    (samples + 1).div_ceil(TILE)
+}
+
+/// The per-m totals from the tile sums of all tiles (`sums[t · ms.len() + j]`): each m's tile
+/// sums in tile order into one compensated total, so the result does not depend on how the
+/// tiles were shared out.
+pub(crate) fn combined(samples: usize, ms: &[usize], sums: &[f64]) -> Vec<f64> {
+    let len = samples + 1;
+    ms.iter()
+        .enumerate()
+        .map(|(j, &m)| {
+            let mut total = CompensatedSum::default();
+            let n = len - 2 * m;
+            for t in 0..n.div_ceil(TILE) {
+                total.add(sums[t * ms.len() + j]);
+            }
+            total.value()
+        })
+        .collect()
+}
+
+/// The sums of squared second differences of `theta1` (as for [`sums_sq_second_diff`]) per
+/// tile of 2048 values of k, for the tiles in `tiles` and each m in `ms`, into
+/// `out[(t − tiles.start) · ms.len() + j]` (tiles past m's last term are left alone).
+///
+/// Memory-bound on a long record, so all m run tile by tile: within a tile every m reads
+/// `θ[k]`, `θ[k+m]`, `θ[k+2m]`, and on the octave grid the `θ[k+2m]` tile of one m is the
+/// `θ[k+m]` tile of the next, still in cache. That reads the record about log2(N) + 1 times
+/// instead of 3 × log2(N). Eight independent lanes (vectorised, no bounds checks) per tile. On
+/// x86-64 with AVX2 the same code is compiled for 256-bit vectors (the same operations in the
+/// same order per lane, so the same bits; no FMA contraction in Rust).
+pub(crate) fn tile_sums(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { sums_sq_second_diff_avx2(theta1, ms) };
+        return unsafe { tile_sums_avx2(theta1, ms, tiles, out) };
     }
-    sums_sq_second_diff_generic(theta1, ms)
+    tile_sums_generic(theta1, ms, tiles, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn sums_sq_second_diff_avx2(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
-    sums_sq_second_diff_generic(theta1, ms)
+fn tile_sums_avx2(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
+    tile_sums_generic(theta1, ms, tiles, out)
 }
 
 #[inline(always)]
-fn sums_sq_second_diff_generic(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
-    const TILE: usize = 2048;
+fn tile_sums_generic(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
     const LANES: usize = 8;
     let len = theta1.len() + 1; // θ_0 … θ_N
     // θ[i] is theta1[i − 1]; the first tile's θ[k] slice starts with θ_0 = 0 and is copied.
     let mut first = [0.0f64; TILE];
-    let head = TILE.min(len) - 1;
-    first[1..=head].copy_from_slice(&theta1[..head]);
-    let mut totals = vec![CompensatedSum::default(); ms.len()];
-    let mut k0 = 0;
-    while k0 < len {
-        for (total, &m) in totals.iter_mut().zip(ms) {
+    if tiles.start == 0 {
+        let head = TILE.min(len) - 1;
+        first[1..=head].copy_from_slice(&theta1[..head]);
+    }
+    for (t, row) in tiles.zip(out.chunks_exact_mut(ms.len().max(1))) {
+        let k0 = t * TILE;
+        for (sum, &m) in row.iter_mut().zip(ms) {
             let n = len - 2 * m;
             if k0 >= n {
                 continue;
@@ -375,11 +413,9 @@ fn sums_sq_second_diff_generic(theta1: &[f64], ms: &[usize]) -> Vec<f64> {
                 }
             }
             let tile: f64 = lanes.iter().sum();
-            total.add(tile + tail);
+            *sum = tile + tail;
         }
-        k0 += TILE;
     }
-    totals.iter().map(CompensatedSum::value).collect()
 }
 
 /// One point of the curve from the sum of squared second differences `s` at cluster size `m`
@@ -420,17 +456,28 @@ pub fn oadev_owned(mut data: Vec<f64>, rate_hz: f64, taus: &TauSet) -> AllanCurv
     curve(&data, mean, rate_hz, &clusters)
 }
 
-/// [`oadev`] of a record already integrated by [`integrate_columns`]: `theta1 = θ_1 … θ_N`.
-pub(crate) fn oadev_integrated(theta1: &[f64], mean: f64, rate_hz: f64, taus: &TauSet) -> AllanCurve {
-    curve(theta1, mean, rate_hz, &cluster_sizes(theta1.len(), taus))
+/// The usable cluster sizes of `clusters` for a record of `samples` rate samples.
+pub(crate) fn usable_clusters(samples: usize, clusters: &[usize]) -> Vec<usize> {
+    let max_m = max_cluster(samples);
+    clusters.iter().copied().filter(|&m| m >= 1 && m <= max_m).collect()
 }
 
 /// The curve from `theta1 = θ_1 … θ_N` (see [`sums_sq_second_diff`]).
 fn curve(theta1: &[f64], mean: f64, rate_hz: f64, clusters: &[usize]) -> AllanCurve {
-    let samples = theta1.len();
-    let max_m = max_cluster(samples);
-    let ms: Vec<usize> = clusters.iter().copied().filter(|&m| m >= 1 && m <= max_m).collect();
+    let ms = usable_clusters(theta1.len(), clusters);
     let sums = sums_sq_second_diff(theta1, &ms);
+    curve_of_sums(theta1.len(), mean, rate_hz, &ms, sums)
+}
+
+/// The curve of a record of `samples` rate samples from its sums of squared second
+/// differences at the (usable) cluster sizes `ms`.
+pub(crate) fn curve_of_sums(
+    samples: usize,
+    mean: f64,
+    rate_hz: f64,
+    ms: &[usize],
+    sums: Vec<f64>,
+) -> AllanCurve {
     let points = ms.iter().zip(sums).map(|(&m, s)| point(samples, m, s, rate_hz)).collect();
     AllanCurve { rate_hz, samples, mean, points }
 }

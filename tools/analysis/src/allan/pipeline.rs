@@ -5,9 +5,13 @@ use std::sync::Mutex;
 
 use super::input::Column;
 use super::{
-    AllanCurve, Identification, NoiseFit, SensorKind, TauSet, fit, identify, integrate_columns, oadev,
-    oadev_integrated,
+    AllanCurve, Identification, NoiseFit, SensorKind, TauSet, cluster_sizes, combined, curve_of_sums, fit,
+    identify, integrate_columns, oadev, tile_count, tile_sums, usable_clusters,
 };
+
+/// Tiles (of 2048 values of k) per task of the second-difference sums: 17 tasks per column
+/// of a day at 100 Hz, so that two threads share the work evenly even if one core is slower.
+const TASK_TILES: usize = 256;
 
 /// Everything computed for one column.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,14 +36,17 @@ impl ColumnAnalysis {
     }
 }
 
-/// Analyses `columns` on up to `threads` threads, integrating each column in its own buffer and
-/// freeing it when done (a day of six columns is 415 MB). Results are in the order of `columns`.
+/// Analyses `columns` on up to `threads` threads, integrating each column in its own buffer.
+/// Results are in the order of `columns`.
 ///
 /// First the columns are integrated, one group per thread (several columns per pass, see
-/// `integrate_columns`), then curves, readings and fits are computed one column at a time.
+/// `integrate_columns`); then the sums of squared second differences are computed in tasks of
+/// 256 tiles of one column, shared out to the threads as they come free, and
+/// combined per column in tile order (so the result does not depend on the sharing); then the
+/// curves, readings and fits.
 pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: usize) -> Vec<ColumnAnalysis> {
     let count = columns.len();
-    let threads = threads.clamp(1, count.max(1));
+    let threads = threads.max(1);
     let mut means = vec![0.0; count];
     let per = count.div_ceil(threads).max(1);
     let integrate = |cols: &mut [Column], means: &mut [f64]| {
@@ -56,17 +63,25 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
             integrate(cols, ms);
         }
     });
-    let queue = Mutex::new(columns.into_iter().zip(means).enumerate());
-    let results: Mutex<Vec<Option<ColumnAnalysis>>> = Mutex::new(vec![None; count]);
+    let ms: Vec<Vec<usize>> =
+        columns.iter().map(|c| usable_clusters(c.data.len(), &cluster_sizes(c.data.len(), taus))).collect();
+    let mut sums: Vec<Vec<f64>> =
+        columns.iter().zip(&ms).map(|(c, ms)| vec![0.0; tile_count(c.data.len()) * ms.len()]).collect();
+    let mut tasks = Vec::new();
+    for (i, buf) in sums.iter_mut().enumerate() {
+        let width = ms[i].len().max(1);
+        for (k, chunk) in buf.chunks_mut(TASK_TILES * width).enumerate() {
+            let tiles = k * TASK_TILES..k * TASK_TILES + chunk.len() / width;
+            tasks.push((i, tiles, chunk));
+        }
+    }
+    let queue = Mutex::new(tasks.into_iter());
     let work = || {
         loop {
-            let Some((i, (col, mean))) = queue.lock().expect("no panics while locked").next() else {
+            let Some((i, tiles, out)) = queue.lock().expect("no panics while locked").next() else {
                 break;
             };
-            let curve = oadev_integrated(&col.data, mean, rate_hz, taus);
-            drop(col.data);
-            let a = ColumnAnalysis::of_curve(col.name, col.kind, curve);
-            results.lock().expect("no panics while locked")[i] = Some(a);
+            tile_sums(&columns[i].data, &ms[i], tiles, out);
         }
     };
     std::thread::scope(|s| {
@@ -75,10 +90,15 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
         }
         work();
     });
-    results
-        .into_inner()
-        .expect("no panics while locked")
+    columns
         .into_iter()
-        .map(|a| a.expect("every column done"))
+        .zip(means)
+        .zip(ms.iter().zip(&sums))
+        .map(|((col, mean), (ms, sums))| {
+            let samples = col.data.len();
+            drop(col.data);
+            let curve = curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums));
+            ColumnAnalysis::of_curve(col.name, col.kind, curve)
+        })
         .collect()
 }
