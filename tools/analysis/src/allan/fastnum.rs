@@ -1,20 +1,324 @@
-//! The number parser of the CSV fast path: `fast-float2` (exact: the value Rust's `str::parse`
-//! gives, to the last bit, and where the number ends, so a cell is split and parsed in one pass)
-//! behind the syntax gate the reader relies on. It declines (returns `None`) anything the
-//! protocol's `parse_finite` should decide or reject with its own message: a cell that does not
-//! start with `-` or a digit (blanks, `+`, `.5`, `inf`, `NaN`), one that ends in `.` or `e`, and
-//! values that are not finite (`-inf`, `1e400`). Where it decides, the general parser would
-//! give the same value; what follows the number is the caller's to check.
+//! Exact decimal → f64 conversion for the cells the protocol writer produces (ryu's shortest
+//! round-trip form: `-0.0018330848500828561`, `-9.805129374065986`, `1.2345e-7`, `25.0`), about
+//! twice as fast as a general parser on them, and the same value to the last bit.
+//!
+//! Digits are read 8 at a time (SWAR), leading zeros of a fraction are skipped before counting
+//! significant digits, and the decimal `w · 10^q` (at most 19 significant digits, so `w` is an
+//! exact u64) is rounded to nearest-even by Clinger's fast path (`w ≤ 2^53`, `|q| ≤ 22`: one
+//! exact IEEE division or multiplication) or else by the Eisel–Lemire algorithm on a 128-bit
+//! power of five, exactly as fast-float / Rust's `core::num::dec2flt` do. Anything outside that
+//! form or range (blanks, `+`, `.5`, `1.`, NaN, infinities, more than 19 significant digits,
+//! |q| beyond the table, and the rare products Eisel–Lemire cannot round safely) returns `None`,
+//! and the caller uses a general parser: the fast path never decides a value the general parser
+//! would decide differently, it only declines.
+//!
+//! Why not the `fast-float2` crate: it was the reader's parser before this module, and with it
+//! the 24 h benchmark (`benches/allan_24h.sh`) took 1.33–1.78 s against 1.05–1.16 s with this
+//! one, alternating runs on the same machine: below the 10× over allantools. The tests
+//! below hold this module to the standard library's bits on 1.6 M inputs.
 
-/// The finite number at the start of `s` and the number of bytes it spans, or `None` where the
-/// general parser has to decide (see the module docs).
+/// Range of decimal exponents `q` covered by [`POW5`] (values from about 1e-64 to 1e50).
+const Q_MIN: i32 = -64;
+const Q_MAX: i32 = 32;
+
+/// `5^q` for `q` in `Q_MIN ..= Q_MAX`, normalised to 128 bits (top bit set), as (high, low)
+/// 64-bit words: the rows of fast-float's `POWER_OF_FIVE_128` (MIT / Apache-2.0, generated
+/// there with big integers and tested against them) for this range.
+#[allow(clippy::unreadable_literal)]
+static POW5: [(u64, u64); (Q_MAX - Q_MIN + 1) as usize] = [
+    (0xa87fea27a539e9a5, 0x3f2398d747b36224), // 5^-64
+    (0xd29fe4b18e88640e, 0x8eec7f0d19a03aad), // 5^-63
+    (0x83a3eeeef9153e89, 0x1953cf68300424ac), // 5^-62
+    (0xa48ceaaab75a8e2b, 0x5fa8c3423c052dd7), // 5^-61
+    (0xcdb02555653131b6, 0x3792f412cb06794d), // 5^-60
+    (0x808e17555f3ebf11, 0xe2bbd88bbee40bd0), // 5^-59
+    (0xa0b19d2ab70e6ed6, 0x5b6aceaeae9d0ec4), // 5^-58
+    (0xc8de047564d20a8b, 0xf245825a5a445275), // 5^-57
+    (0xfb158592be068d2e, 0xeed6e2f0f0d56712), // 5^-56
+    (0x9ced737bb6c4183d, 0x55464dd69685606b), // 5^-55
+    (0xc428d05aa4751e4c, 0xaa97e14c3c26b886), // 5^-54
+    (0xf53304714d9265df, 0xd53dd99f4b3066a8), // 5^-53
+    (0x993fe2c6d07b7fab, 0xe546a8038efe4029), // 5^-52
+    (0xbf8fdb78849a5f96, 0xde98520472bdd033), // 5^-51
+    (0xef73d256a5c0f77c, 0x963e66858f6d4440), // 5^-50
+    (0x95a8637627989aad, 0xdde7001379a44aa8), // 5^-49
+    (0xbb127c53b17ec159, 0x5560c018580d5d52), // 5^-48
+    (0xe9d71b689dde71af, 0xaab8f01e6e10b4a6), // 5^-47
+    (0x9226712162ab070d, 0xcab3961304ca70e8), // 5^-46
+    (0xb6b00d69bb55c8d1, 0x3d607b97c5fd0d22), // 5^-45
+    (0xe45c10c42a2b3b05, 0x8cb89a7db77c506a), // 5^-44
+    (0x8eb98a7a9a5b04e3, 0x77f3608e92adb242), // 5^-43
+    (0xb267ed1940f1c61c, 0x55f038b237591ed3), // 5^-42
+    (0xdf01e85f912e37a3, 0x6b6c46dec52f6688), // 5^-41
+    (0x8b61313bbabce2c6, 0x2323ac4b3b3da015), // 5^-40
+    (0xae397d8aa96c1b77, 0xabec975e0a0d081a), // 5^-39
+    (0xd9c7dced53c72255, 0x96e7bd358c904a21), // 5^-38
+    (0x881cea14545c7575, 0x7e50d64177da2e54), // 5^-37
+    (0xaa242499697392d2, 0xdde50bd1d5d0b9e9), // 5^-36
+    (0xd4ad2dbfc3d07787, 0x955e4ec64b44e864), // 5^-35
+    (0x84ec3c97da624ab4, 0xbd5af13bef0b113e), // 5^-34
+    (0xa6274bbdd0fadd61, 0xecb1ad8aeacdd58e), // 5^-33
+    (0xcfb11ead453994ba, 0x67de18eda5814af2), // 5^-32
+    (0x81ceb32c4b43fcf4, 0x80eacf948770ced7), // 5^-31
+    (0xa2425ff75e14fc31, 0xa1258379a94d028d), // 5^-30
+    (0xcad2f7f5359a3b3e, 0x96ee45813a04330),  // 5^-29
+    (0xfd87b5f28300ca0d, 0x8bca9d6e188853fc), // 5^-28
+    (0x9e74d1b791e07e48, 0x775ea264cf55347e), // 5^-27
+    (0xc612062576589dda, 0x95364afe032a819e), // 5^-26
+    (0xf79687aed3eec551, 0x3a83ddbd83f52205), // 5^-25
+    (0x9abe14cd44753b52, 0xc4926a9672793543), // 5^-24
+    (0xc16d9a0095928a27, 0x75b7053c0f178294), // 5^-23
+    (0xf1c90080baf72cb1, 0x5324c68b12dd6339), // 5^-22
+    (0x971da05074da7bee, 0xd3f6fc16ebca5e04), // 5^-21
+    (0xbce5086492111aea, 0x88f4bb1ca6bcf585), // 5^-20
+    (0xec1e4a7db69561a5, 0x2b31e9e3d06c32e6), // 5^-19
+    (0x9392ee8e921d5d07, 0x3aff322e62439fd0), // 5^-18
+    (0xb877aa3236a4b449, 0x9befeb9fad487c3),  // 5^-17
+    (0xe69594bec44de15b, 0x4c2ebe687989a9b4), // 5^-16
+    (0x901d7cf73ab0acd9, 0xf9d37014bf60a11),  // 5^-15
+    (0xb424dc35095cd80f, 0x538484c19ef38c95), // 5^-14
+    (0xe12e13424bb40e13, 0x2865a5f206b06fba), // 5^-13
+    (0x8cbccc096f5088cb, 0xf93f87b7442e45d4), // 5^-12
+    (0xafebff0bcb24aafe, 0xf78f69a51539d749), // 5^-11
+    (0xdbe6fecebdedd5be, 0xb573440e5a884d1c), // 5^-10
+    (0x89705f4136b4a597, 0x31680a88f8953031), // 5^-9
+    (0xabcc77118461cefc, 0xfdc20d2b36ba7c3e), // 5^-8
+    (0xd6bf94d5e57a42bc, 0x3d32907604691b4d), // 5^-7
+    (0x8637bd05af6c69b5, 0xa63f9a49c2c1b110), // 5^-6
+    (0xa7c5ac471b478423, 0xfcf80dc33721d54),  // 5^-5
+    (0xd1b71758e219652b, 0xd3c36113404ea4a9), // 5^-4
+    (0x83126e978d4fdf3b, 0x645a1cac083126ea), // 5^-3
+    (0xa3d70a3d70a3d70a, 0x3d70a3d70a3d70a4), // 5^-2
+    (0xcccccccccccccccc, 0xcccccccccccccccd), // 5^-1
+    (0x8000000000000000, 0x0),                // 5^0
+    (0xa000000000000000, 0x0),                // 5^1
+    (0xc800000000000000, 0x0),                // 5^2
+    (0xfa00000000000000, 0x0),                // 5^3
+    (0x9c40000000000000, 0x0),                // 5^4
+    (0xc350000000000000, 0x0),                // 5^5
+    (0xf424000000000000, 0x0),                // 5^6
+    (0x9896800000000000, 0x0),                // 5^7
+    (0xbebc200000000000, 0x0),                // 5^8
+    (0xee6b280000000000, 0x0),                // 5^9
+    (0x9502f90000000000, 0x0),                // 5^10
+    (0xba43b74000000000, 0x0),                // 5^11
+    (0xe8d4a51000000000, 0x0),                // 5^12
+    (0x9184e72a00000000, 0x0),                // 5^13
+    (0xb5e620f480000000, 0x0),                // 5^14
+    (0xe35fa931a0000000, 0x0),                // 5^15
+    (0x8e1bc9bf04000000, 0x0),                // 5^16
+    (0xb1a2bc2ec5000000, 0x0),                // 5^17
+    (0xde0b6b3a76400000, 0x0),                // 5^18
+    (0x8ac7230489e80000, 0x0),                // 5^19
+    (0xad78ebc5ac620000, 0x0),                // 5^20
+    (0xd8d726b7177a8000, 0x0),                // 5^21
+    (0x878678326eac9000, 0x0),                // 5^22
+    (0xa968163f0a57b400, 0x0),                // 5^23
+    (0xd3c21bcecceda100, 0x0),                // 5^24
+    (0x84595161401484a0, 0x0),                // 5^25
+    (0xa56fa5b99019a5c8, 0x0),                // 5^26
+    (0xcecb8f27f4200f3a, 0x0),                // 5^27
+    (0x813f3978f8940984, 0x4000000000000000), // 5^28
+    (0xa18f07d736b90be5, 0x5000000000000000), // 5^29
+    (0xc9f2c9cd04674ede, 0xa400000000000000), // 5^30
+    (0xfc6f7c4045812296, 0x4d00000000000000), // 5^31
+    (0x9dc5ada82b70b59d, 0xf020000000000000), // 5^32
+];
+
+/// Exact powers of ten representable in f64.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18,
+    1e19, 1e20, 1e21, 1e22,
+];
+
+/// Whether the 8 bytes (little endian) are all ASCII digits.
+#[inline(always)]
+fn is_8digits(v: u64) -> bool {
+    let a = v.wrapping_add(0x4646_4646_4646_4646);
+    let b = v.wrapping_sub(0x3030_3030_3030_3030);
+    (a | b) & 0x8080_8080_8080_8080 == 0
+}
+
+/// The value of 8 ASCII digits (little endian: the first digit in the low byte).
+#[inline(always)]
+fn parse_8digits(mut v: u64) -> u64 {
+    const MASK: u64 = 0x0000_00FF_0000_00FF;
+    const MUL1: u64 = 0x000F_4240_0000_0064;
+    const MUL2: u64 = 0x0000_2710_0000_0001;
+    v -= 0x3030_3030_3030_3030;
+    v = (v * 10) + (v >> 8);
+    let v1 = (v & MASK).wrapping_mul(MUL1);
+    let v2 = ((v >> 16) & MASK).wrapping_mul(MUL2);
+    u64::from((v1.wrapping_add(v2) >> 32) as u32)
+}
+
+/// Parses the number at the start of `s`: `-?D+(.D+)?([eE][-+]?D+)?` with at most 19
+/// significant digits. Returns the correctly rounded value and the number of bytes it spans, or
+/// `None` where the general parser has to decide (see the module docs). What follows the
+/// number is the caller's to check.
 #[inline(always)]
 pub fn parse(s: &[u8]) -> Option<(f64, usize)> {
-    if !matches!(s.first(), Some(b'-' | b'0'..=b'9')) {
+    let neg = s.first() == Some(&b'-');
+    let mut i = usize::from(neg);
+    let int_start = i;
+    // Integer part; a single digit is the common case.
+    let mut w = u64::from(s.get(i)?.wrapping_sub(b'0'));
+    if w > 9 {
         return None;
     }
-    let (v, len) = fast_float2::parse_partial::<f64, _>(s).ok()?;
-    (v.is_finite() && len > 0 && s[len - 1].is_ascii_digit()).then_some((v, len))
+    i += 1;
+    while let Some(&c) = s.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 || i - int_start == 19 {
+            break;
+        }
+        w = w * 10 + u64::from(d);
+        i += 1;
+    }
+    let int_digits = i - int_start;
+    if s.get(i).is_some_and(u8::is_ascii_digit) {
+        return None;
+    }
+    // Significant digits so far; leading zeros of the integer part are counted (conservative).
+    let mut sig = if w == 0 { 0 } else { int_digits };
+    let mut q: i32 = 0;
+    if s.get(i) == Some(&b'.') {
+        i += 1;
+        let frac_start = i;
+        if w == 0 {
+            // Leading zeros of the fraction, 8 at a time (their number varies from value to
+            // value, which a byte loop would mispredict).
+            if let Some(chunk) = s.get(i..i + 8) {
+                let v = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+                i += ((v ^ 0x3030_3030_3030_3030).trailing_zeros() / 8) as usize;
+            }
+            while s.get(i) == Some(&b'0') {
+                i += 1;
+            }
+        }
+        while sig + 8 <= 19 {
+            let Some(chunk) = s.get(i..i + 8) else { break };
+            let v = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+            if !is_8digits(v) {
+                break;
+            }
+            w = w * 100_000_000 + parse_8digits(v);
+            i += 8;
+            sig += 8;
+        }
+        while let Some(&c) = s.get(i) {
+            let d = c.wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            if sig == 19 {
+                return None;
+            }
+            w = w * 10 + u64::from(d);
+            i += 1;
+            sig += 1;
+        }
+        let frac_digits = i - frac_start;
+        if frac_digits == 0 {
+            return None;
+        }
+        q = -(frac_digits as i32);
+    }
+    if let Some(b'e' | b'E') = s.get(i) {
+        let mut j = i + 1;
+        let exp_neg = match s.get(j) {
+            Some(b'-') => {
+                j += 1;
+                true
+            }
+            Some(b'+') => {
+                j += 1;
+                false
+            }
+            _ => false,
+        };
+        let exp_start = j;
+        let mut e: i32 = 0;
+        while let Some(&c) = s.get(j) {
+            let d = c.wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            if j - exp_start == 4 {
+                return None;
+            }
+            e = e * 10 + i32::from(d);
+            j += 1;
+        }
+        if j == exp_start {
+            return None;
+        }
+        q += if exp_neg { -e } else { e };
+        i = j;
+    }
+    let v = if w == 0 {
+        0.0
+    } else if w <= 1 << 53 && (-22..=22).contains(&q) {
+        // Clinger: both operands exact, so the one rounding is the correct one.
+        let f = w as f64;
+        if q < 0 { f / POW10[(-q) as usize] } else { f * POW10[q as usize] }
+    } else {
+        eisel_lemire(q, w)?
+    };
+    Some((if neg { -v } else { v }, i))
+}
+
+/// `w · 10^q` (w > 0) rounded to nearest-even, or `None` if the 128-bit product cannot decide
+/// it or `q` is outside the table. A transcription of fast-float's `compute_float::<f64>`
+/// (which `core::num::dec2flt` also uses) restricted to normal results.
+#[inline(always)]
+pub fn eisel_lemire(q: i32, w: u64) -> Option<f64> {
+    const MANTISSA_BITS: i32 = 52;
+    if !(Q_MIN..=Q_MAX).contains(&q) {
+        return None;
+    }
+    let lz = w.leading_zeros();
+    let w = w << lz;
+    let (p_hi, p_lo) = POW5[(q - Q_MIN) as usize];
+    // The product w · 5^q to 55 significant bits (precision of the high word, plus the low
+    // word's contribution only where the high word's low bits are all ones).
+    let mask = u64::MAX >> (MANTISSA_BITS + 3);
+    let first = u128::from(w) * u128::from(p_hi);
+    let (mut lo, mut hi) = (first as u64, (first >> 64) as u64);
+    if hi & mask == mask {
+        let second_hi = ((u128::from(w) * u128::from(p_lo)) >> 64) as u64;
+        lo = lo.wrapping_add(second_hi);
+        if second_hi > lo {
+            hi += 1;
+        }
+    }
+    if lo == u64::MAX && !(-27..=55).contains(&q) {
+        return None;
+    }
+    let upperbit = (hi >> 63) as i32;
+    let shift = upperbit + 64 - MANTISSA_BITS - 3;
+    let mut mantissa = hi >> shift;
+    // Binary exponent: floor(q · log2(10)) + 63 via the 16.16 fixed-point constant.
+    let power = (q.wrapping_mul(152_170 + 65536) >> 16) + 63;
+    let mut power2 = power + upperbit - lz as i32 + 1023;
+    if power2 <= 0 {
+        return None; // subnormal: not on this path
+    }
+    // Exactly halfway between two floats (only possible for small |q|): round to even.
+    if lo <= 1 && (-4..=23).contains(&q) && mantissa & 3 == 1 && (mantissa << shift) == hi {
+        mantissa &= !1;
+    }
+    mantissa += mantissa & 1;
+    mantissa >>= 1;
+    if mantissa >= 2 << MANTISSA_BITS {
+        mantissa = 1 << MANTISSA_BITS;
+        power2 += 1;
+    }
+    mantissa &= !(1 << MANTISSA_BITS);
+    if power2 >= 0x7FF {
+        return None;
+    }
+    Some(f64::from_bits(mantissa | (power2 as u64) << MANTISSA_BITS))
 }
 
 #[cfg(test)]
@@ -121,33 +425,26 @@ mod tests {
 
     #[test]
     fn unusual_syntax_is_left_to_the_general_parser() {
-        for text in ["", "-", "5.", "+1.5", "inf", "-inf", "NaN", "-nan", " 1", "e5", "1e400", "-1e400"] {
+        for text in [
+            "", "-", ".5", "5.", "-.5", "+1.5", "1e", "1e+", "1e-", "1.5e", "inf", "NaN", " 1", "e5",
+            "1e00001",
+        ] {
+            assert_eq!(parse(text.as_bytes()), None, "`{text}`");
+        }
+        // More than 19 significant digits, or an exponent outside the table.
+        for text in
+            ["0.12345678901234567890", "12345678901234567890", "1e-80", "1e60", "123456789012.34567890"]
+        {
             assert_eq!(parse(text.as_bytes()), None, "`{text}`");
         }
         // What follows a number is not part of it (the caller checks the delimiter).
         assert_eq!(parse(b"1.5,2"), Some((1.5, 3)));
         assert_eq!(parse(b"-0.25\r\n"), Some((-0.25, 5)));
         assert_eq!(parse(b"1.5x"), Some((1.5, 3)));
-        assert_eq!(parse(b"1e,"), Some((1.0, 1)));
-        // Zeros, signs, leading zeros, long mantissas and far exponents as Rust reads them.
-        for text in [
-            "0.0",
-            "-0.0",
-            "0",
-            "-0",
-            "00.5",
-            "-.5",
-            "0.000000000000000000000001",
-            "-9.805129374065986",
-            "25.0",
-            "0.12345678901234567890",
-            "12345678901234567890",
-            "1e-80",
-            "1e60",
-            "1e00001",
-            "4.4e-115",
-            "1e-400",
-        ] {
+        // Zeros, signs and leading zeros as Rust reads them.
+        for text in
+            ["0.0", "-0.0", "0", "-0", "00.5", "0.000000000000000000000001", "-9.805129374065986", "25.0"]
+        {
             assert!(agrees(text), "`{text}`");
         }
         assert!(parse(b"-0.0").unwrap().0.is_sign_negative());

@@ -16,7 +16,7 @@
 //! - **Rows.** A row of the protocol writer's form (plain cells, `\n` or `\r\n`) takes a fast
 //!   path: cells are split and numbers parsed in one pass by `fastnum` (exact, the value Rust's
 //!   parser gives; the protocol's own layout has an unrolled parser). Anything else (blank
-//!   lines, blanks around a cell, `+1`, `.5`, NaN, `1.`, a wrong number of cells,
+//!   lines, blanks around a cell, `+1`, `.5`, NaN, more than 19 digits, a wrong number of cells,
 //!   errors) goes through the general path: the protocol's `parse_finite` per cell, so values,
 //!   accepted syntax and every error (`file:line: column: what was wrong`) are those of the
 //!   protocol reader.
