@@ -15,7 +15,7 @@
 //! Why not the `fast-float2` crate: it was the reader's parser before this module, and with it
 //! the 24 h benchmark (`benches/allan_24h.sh`) took 1.33–1.78 s against 1.05–1.16 s with this
 //! one, alternating runs on the same machine: below the 10× over allantools. The tests
-//! below hold this module to the standard library's bits on 1.6 M inputs.
+//! below hold this module to the standard library's bits on more than 2 M inputs.
 
 /// Range of decimal exponents `q` covered by [`POW5`] (values from about 1e-64 to 1e50).
 const Q_MIN: i32 = -64;
