@@ -36,13 +36,7 @@ pub fn hop_subscriber(run: &str) -> Result<()> {
             next += 1;
             Ok(s.header.is_end_of_stream())
         })?;
-        Ok(if ended {
-            Flow::Stop
-        } else if n > 0 {
-            Flow::Progress
-        } else {
-            Flow::Continue
-        })
+        Ok(Flow::after_drain(n, ended))
     })?;
     let secs = start.map_or(0.0, |s| s.elapsed().as_secs_f64());
     println!("{} {secs}", next - 1);

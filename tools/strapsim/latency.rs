@@ -105,13 +105,7 @@ fn baseline(
             }
             Ok(s.header.is_end_of_stream())
         })?;
-        Ok(if ended {
-            Flow::Stop
-        } else if n > 0 {
-            Flow::Progress
-        } else {
-            Flow::Continue
-        })
+        Ok(Flow::after_drain(n, ended))
     });
     let status = publisher.wait()?;
     result?;
@@ -258,13 +252,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
             for p in probes.iter().rev() {
                 n += p.drain(&mut tracker)?;
             }
-            Ok(if tracker.all_ended() {
-                Flow::Stop
-            } else if n > 0 {
-                Flow::Progress
-            } else {
-                Flow::Continue
-            })
+            Ok(Flow::after_drain(n, tracker.all_ended()))
         })?;
         if let Some(i) = failed {
             return Err(fail_run(&run, &mut stages, Some(i)));

@@ -529,6 +529,20 @@ pub enum Flow {
     Stop,
 }
 
+impl Flow {
+    /// What a drain of `received` samples means to the wait loop: [`Flow::Stop`] once the
+    /// end of stream arrived, else [`Flow::Progress`] if anything came, else [`Flow::Continue`].
+    pub fn after_drain(received: u64, ended: bool) -> Flow {
+        if ended {
+            Flow::Stop
+        } else if received > 0 {
+            Flow::Progress
+        } else {
+            Flow::Continue
+        }
+    }
+}
+
 /// The iceoryx2 listener type of this crate's subscribers.
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
 
@@ -701,7 +715,7 @@ pub fn run_stage<S: Stage>(bus: &Bus, stage: S, opts: &StageOptions) -> Result<S
             ended = true;
             return Ok(Flow::Stop);
         }
-        Ok(if received > 0 { Flow::Progress } else { Flow::Continue })
+        Ok(Flow::after_drain(received, false))
     })?;
     debug_assert!(ended);
     Ok(StageReport { consumed: driver.consumed(), emitted: driver.emitted() })

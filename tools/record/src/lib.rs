@@ -302,13 +302,7 @@ pub fn record_live(bus: &Bus, opts: &LiveOptions) -> Result<Vec<TopicSummary>, R
             }
         }
         let all_ended = recs.iter().all(AnyRec::is_ended);
-        Ok(if all_ended {
-            Flow::Stop
-        } else if progress {
-            Flow::Progress
-        } else {
-            Flow::Continue
-        })
+        Ok(Flow::after_drain(u64::from(progress), all_ended))
     });
     let mut summaries = Vec::with_capacity(recs.len());
     for r in recs {
