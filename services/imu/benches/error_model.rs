@@ -3,11 +3,13 @@
 //! Method: the STIM300 preset with every other term switched on as well (temperature ramp with
 //! bias and scale-factor polynomials, run-to-run bias, rate random walk, rate ramp,
 //! g²-sensitivity, lever arm, quantization, range, one vibration sinusoid per triad), so each
-//! sample draws 5 normal variates per axis (white 1, Gauss–Markov 2, random walk 2). Samples
-//! at 100 Hz with a moving input from a 1024-entry table; each run processes N samples in one
-//! thread, `black_box` on input and output; the best and median of R runs are printed as
-//! samples per second of the thread's CPU time (Linux schedstat; wall time elsewhere), since the
-//! machine may be shared and wall time would count other processes' slices.
+//! sample draws 18 normal variates (white noise, Gauss–Markov and random walk on six axes).
+//! Samples at 100 Hz from a ring of 4096 moving samples built before the clock starts (as they
+//! sit in shared memory or a file buffer in a real run), so the temperature of the ramp changes
+//! at every sample; each run processes N samples in one thread, `black_box` on input and
+//! output; the best and median of R runs are printed as samples per second of the thread's CPU
+//! time (Linux schedstat; wall time elsewhere), since the machine may be shared and wall time
+//! would count other processes' slices.
 //! `IMU_BENCH_BREAKDOWN=all` first prints the cost as the terms are switched on one by one;
 //! `IMU_BENCH_SAMPLES=N` sets N (default 2·10⁷).
 
@@ -43,13 +45,22 @@ fn thread_cpu_ns() -> Option<u64> {
 /// (best, median) samples per second of `runs` runs of `n` samples; per CPU second where the
 /// thread's CPU time is available, else per wall second.
 fn measure(cfg: &ImuConfig, n: u64, runs: usize) -> (f64, f64) {
-    let table: Vec<([f64; 3], [f64; 3])> = (0..1024)
+    // The inputs are in memory before the clock starts, as they are in the shared-memory
+    // segment or the file buffer of a real run: a ring of RING samples (the simulated time
+    // wraps every RING samples, which changes no cost).
+    const RING: usize = 4096;
+    let period_ns = 10_000_000i64;
+    let inputs: Vec<ImuSample> = (0..RING)
         .map(|k| {
             let t = k as f64 * 0.01;
-            ([0.1 * t.sin(), -0.05, 0.02 * (3.0 * t).cos()], [0.3 * t.cos(), 0.1, -9.8 + 0.01 * t])
+            ImuSample {
+                header: SampleHeader::new(k as u64, (k as i64 + 1) * period_ns),
+                gyro_rad_s: [0.1 * t.sin(), -0.05, 0.02 * (3.0 * t).cos()],
+                accel_m_s2: [0.3 * t.cos(), 0.1, -9.8 + 0.01 * t],
+                temperature_c: 25.0,
+            }
         })
         .collect();
-    let period_ns = 10_000_000i64;
     let mut rates = Vec::new();
     for _ in 0..runs {
         let mut m = ImuErrorModel::new(cfg, 1, 100.0).expect("model");
@@ -57,14 +68,7 @@ fn measure(cfg: &ImuConfig, n: u64, runs: usize) -> (f64, f64) {
         let cpu0 = thread_cpu_ns();
         let start = Instant::now();
         for k in 0..n {
-            let (w, f) = table[(k & 1023) as usize];
-            let s = ImuSample {
-                header: SampleHeader::new(k, (k as i64 + 1) * period_ns),
-                gyro_rad_s: w,
-                accel_m_s2: f,
-                temperature_c: 25.0,
-            };
-            let out = m.process(black_box(&s));
+            let out = m.process(black_box(&inputs[k as usize % RING]));
             acc += black_box(out).gyro_rad_s[0];
         }
         let wall = start.elapsed().as_secs_f64();
@@ -105,7 +109,14 @@ fn main() {
         steps.push(("+ rate random walk", c.clone()));
         strip(&mut c, &|t| t.quantization = Quantization::Increment([1e-7; 3]));
         steps.push(("+ quantization", c.clone()));
-        steps.push(("+ vibration, temperature ramp (full)", full.clone()));
+        steps.push(("+ vibration", ImuConfig { temperature: TemperatureProfile::default(), ..full.clone() }));
+        let mut r = full.clone();
+        r.gyro.triad.bias_temp_poly = [[0.0; 3]; 3];
+        r.gyro.triad.scale_factor_temp_poly = [[0.0; 3]; 3];
+        r.accel.triad.bias_temp_poly = [[0.0; 3]; 3];
+        r.accel.triad.scale_factor_temp_poly = [[0.0; 3]; 3];
+        steps.push(("+ temperature ramp", r));
+        steps.push(("+ temperature polynomials (full)", full.clone()));
         let only: Option<usize> = std::env::var("IMU_BENCH_BREAKDOWN").ok().and_then(|s| s.parse().ok());
         for (i, (name, c)) in steps.iter().enumerate() {
             if only.is_some_and(|o| o != i) {

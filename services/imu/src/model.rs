@@ -196,17 +196,16 @@ impl Sinusoid {
 
 #[derive(Debug, Clone)]
 struct TriadModel {
-    /// 1 + s.
-    sf: [f64; 3],
-    /// I + S + S_T(T) + M (the diagonal follows the temperature).
+    /// I + S + M; the diagonal at the current temperature is in [`Terms::diag`].
     a: [[f64; 3]; 3],
-    /// Fixed + run-to-run.
-    bias: [f64; 3],
-    temp_bias: [[f64; 3]; 3],
-    temp_sf: [[f64; 3]; 3],
+    /// The temperature terms, six lanes (bias of axes 0..3, then 1 + s of axes 0..3): lane l at
+    /// ΔT is `base[l] + ΔT·(c[0][l] + ΔT·(c[1][l] + ΔT·c[2][l]))`. Laid out by coefficient so
+    /// that the six evaluations per sample run side by side.
+    temp: TempPoly,
     has_temp: bool,
     last_temp: f64,
-    eff_bias: [f64; 3],
+    /// The terms at `last_temp` (at any temperature without temperature terms).
+    terms: Terms,
     axes: [Axis; 3],
     /// The random streams of the enabled stochastic terms; each draws one standard normal per
     /// sample, all together.
@@ -214,8 +213,37 @@ struct TriadModel {
     vib: Vec<Sinusoid>,
 }
 
-fn poly3(c: &[f64; 3], x: f64) -> f64 {
-    x * (c[0] + x * (c[1] + x * c[2]))
+/// The temperature-dependent terms of a triad at one temperature: the bias (fixed +
+/// run-to-run + B_T(T)) and the diagonal 1 + s + S_T(T) of the sensor matrix. A step computes
+/// them into registers and uses them from there: written to memory and read back at once they
+/// would cost a store-forwarding stall per wide load (15 ns a sample, measured).
+#[derive(Debug, Clone, Copy)]
+struct Terms {
+    bias: [f64; 3],
+    diag: [f64; 3],
+}
+
+#[derive(Debug, Clone)]
+struct TempPoly {
+    base: [f64; 6],
+    c: [[f64; 6]; 3],
+}
+
+impl TempPoly {
+    fn new(bias: &[f64; 3], sf: &[f64; 3], bias_poly: &[[f64; 3]; 3], sf_poly: &[[f64; 3]; 3]) -> TempPoly {
+        let lane = |l: usize| if l < 3 { (bias[l], bias_poly[l]) } else { (sf[l - 3], sf_poly[l - 3]) };
+        TempPoly {
+            base: core::array::from_fn(|l| lane(l).0),
+            c: core::array::from_fn(|k| core::array::from_fn(|l| lane(l).1[k])),
+        }
+    }
+
+    /// The six lanes at ΔT = `x` (Horner; the same operations per lane as one polynomial alone).
+    #[inline(always)]
+    fn at(&self, x: f64) -> [f64; 6] {
+        let c = &self.c;
+        core::array::from_fn(|l| self.base[l] + x * (c[0][l] + x * (c[1][l] + x * c[2][l])))
+    }
 }
 
 impl TriadModel {
@@ -262,54 +290,50 @@ impl TriadModel {
         });
         let sf = cfg.scale_factor.map(|s| 1.0 + s);
         let has_temp = cfg.bias_temp_poly != [[0.0; 3]; 3] || cfg.scale_factor_temp_poly != [[0.0; 3]; 3];
-        let mut a = cfg.misalignment;
-        for i in 0..3 {
-            a[i][i] = sf[i];
-        }
         TriadModel {
-            sf,
-            a,
-            bias,
-            temp_bias: cfg.bias_temp_poly,
-            temp_sf: cfg.scale_factor_temp_poly,
+            a: cfg.misalignment,
+            temp: TempPoly::new(&bias, &sf, &cfg.bias_temp_poly, &cfg.scale_factor_temp_poly),
             has_temp,
             last_temp: f64::NAN,
-            eff_bias: bias,
+            terms: Terms { bias, diag: sf },
             axes,
             streams: StreamBank::new(&streams),
             vib: cfg.vibration.iter().map(|v| Sinusoid::new(v, dt)).collect(),
         }
     }
 
-    #[inline]
-    fn set_temperature(&mut self, t_c: f64) {
+    /// The terms at sensor temperature `t_c`.
+    #[inline(always)]
+    fn terms_at(&mut self, t_c: f64) -> Terms {
         if self.has_temp && t_c.to_bits() != self.last_temp.to_bits() {
-            let dt = t_c - REFERENCE_TEMPERATURE_C;
-            for i in 0..3 {
-                self.eff_bias[i] = self.bias[i] + poly3(&self.temp_bias[i], dt);
-                self.a[i][i] = self.sf[i] + poly3(&self.temp_sf[i], dt);
-            }
+            let v = self.temp.at(t_c - REFERENCE_TEMPERATURE_C);
+            let terms = Terms { bias: [v[0], v[1], v[2]], diag: [v[3], v[4], v[5]] };
+            self.terms = terms;
             self.last_temp = t_c;
+            terms
+        } else {
+            self.terms
         }
     }
 
-    /// Row i of (I + S + S_T + M) times `v`.
+    /// Row i of (I + S + S_T + M) times `v`, the diagonal from `k`.
     #[inline(always)]
-    fn row(&self, i: usize, v: &[f64; 3]) -> f64 {
-        let a = &self.a[i];
+    fn row(&self, k: &Terms, i: usize, v: &[f64; 3]) -> f64 {
+        let mut a = self.a[i];
+        a[i] = k.diag[i];
         a[0] * v[0] + a[1] * v[1] + a[2] * v[2]
     }
 
-    /// (I + S + S_T + M) times `v`.
+    /// (I + S + S_T + M) times `v`, the diagonal from `k`.
     #[inline(always)]
-    fn apply(&self, v: &[f64; 3]) -> [f64; 3] {
-        [self.row(0, v), self.row(1, v), self.row(2, v)]
+    fn apply(&self, k: &Terms, v: &[f64; 3]) -> [f64; 3] {
+        [self.row(k, 0, v), self.row(k, 1, v), self.row(k, 2, v)]
     }
 
     /// Adds biases, in-run noise and vibration to the deterministic part `v`, clips and
     /// quantizes, in place. Returns a bit per clipped axis.
     #[inline(always)]
-    fn finish(&mut self, v: &mut [f64; 3], t_ns: i64, t_mid: f64, dt: f64, z: &Ziggurat) -> u32 {
+    fn finish(&mut self, k: &Terms, v: &mut [f64; 3], t_ns: i64, t_mid: f64, dt: f64, z: &Ziggurat) -> u32 {
         let mut vib = [0.0; 3];
         for s in &mut self.vib {
             s.advance(t_ns, dt);
@@ -324,7 +348,7 @@ impl TriadModel {
         let mut clipped = 0u32;
         for (i, v) in v.iter_mut().enumerate() {
             let a = &mut self.axes[i];
-            let mut x = *v + self.eff_bias[i];
+            let mut x = *v + k.bias[i];
             if let Some((gm, j)) = &mut a.gm {
                 x += gm.step(w[*j]);
             }
@@ -399,6 +423,9 @@ pub struct ImuErrorModel {
     lever: Option<Lever>,
     wdot: OmegaDot,
     counts: SaturationCounts,
+    /// Whether [`ImuErrorModel::step`] runs its AVX2 build.
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
 }
 
 fn check_config(c: &ImuConfig) -> Result<(), ModelError> {
@@ -459,6 +486,8 @@ impl ImuErrorModel {
             }),
             wdot: OmegaDot::default(),
             counts: SaturationCounts::default(),
+            #[cfg(target_arch = "x86_64")]
+            avx2: std::arch::is_x86_feature_detected!("avx2"),
         })
     }
 
@@ -481,23 +510,45 @@ impl ImuErrorModel {
 
     /// The sensor temperature the profile gives for `ideal` (its own `temperature_c` for the
     /// `input` profile).
+    #[inline]
     pub fn temperature_at(&self, ideal: &ImuSample) -> f64 {
         self.profile.at(ideal.header.time_s(), ideal.temperature_c)
     }
 
     /// Measures one ideal sample at sensor temperature `temperature_c`: the header is copied
     /// (with [`flags::SATURATED`] set if a value was clipped), `temperature_c` is the given one.
+    ///
+    /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (about 7 % faster,
+    /// measured). The output is the same to the bit: the same operations in the same order,
+    /// and Rust never contracts a multiply and an add into an FMA.
     #[inline]
     pub fn step(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2 (see `new`).
+            return unsafe { self.step_avx2(ideal, temperature_c) };
+        }
+        self.step_generic(ideal, temperature_c)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,popcnt,lzcnt")]
+    fn step_avx2(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
+        self.step_generic(ideal, temperature_c)
+    }
+
+    /// [`step`](Self::step) compiled for the baseline of the target, whatever the CPU has.
+    #[inline(always)]
+    pub(crate) fn step_generic(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
         let dt = self.dt;
         let t_ns = ideal.header.sim_time_ns;
         let t_mid = ideal.header.time_s() - 0.5 * dt;
         let w = &ideal.gyro_rad_s;
         let f = &ideal.accel_m_s2;
-        self.gyro.set_temperature(temperature_c);
-        self.accel.set_temperature(temperature_c);
+        let gk = self.gyro.terms_at(temperature_c);
+        let ak = self.accel.terms_at(temperature_c);
 
-        let mut g = self.gyro.apply(w);
+        let mut g = self.gyro.apply(&gk, w);
         if let Some(gs) = &self.g_sens {
             for i in 0..3 {
                 g[i] += gs[i][0] * f[0] + gs[i][1] * f[1] + gs[i][2] * f[2];
@@ -510,7 +561,7 @@ impl ImuErrorModel {
         }
 
         let mut a = match &self.lever {
-            None => self.accel.apply(f),
+            None => self.accel.apply(&ak, f),
             Some(lever) => {
                 // f + L·r with L = [ω̇×] + [ω×]² + (Δt²/12)[ω̇×]², [v×]² = v vᵀ − |v|² I.
                 let wd = self.wdot.update(w, self.inv_dt);
@@ -533,19 +584,19 @@ impl ImuErrorModel {
                     ]
                 };
                 match lever {
-                    Lever::Common(r) => self.accel.apply(&at(r)),
+                    Lever::Common(r) => self.accel.apply(&ak, &at(r)),
                     Lever::PerSensor(r) => [
-                        self.accel.row(0, &at(&r[0])),
-                        self.accel.row(1, &at(&r[1])),
-                        self.accel.row(2, &at(&r[2])),
+                        self.accel.row(&ak, 0, &at(&r[0])),
+                        self.accel.row(&ak, 1, &at(&r[1])),
+                        self.accel.row(&ak, 2, &at(&r[2])),
                     ],
                 }
             }
         };
 
         let z = Ziggurat::get();
-        let gc = self.gyro.finish(&mut g, t_ns, t_mid, dt, z);
-        let ac = self.accel.finish(&mut a, t_ns, t_mid, dt, z);
+        let gc = self.gyro.finish(&gk, &mut g, t_ns, t_mid, dt, z);
+        let ac = self.accel.finish(&ak, &mut a, t_ns, t_mid, dt, z);
         let mut header = ideal.header;
         self.counts.samples += 1;
         if gc | ac != 0 {
@@ -616,5 +667,61 @@ impl Stage for ImuStage {
         self.last_ns = Some(t);
         emit(self.model.process(input));
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Vibration;
+    use strapsim_protocol::SampleHeader;
+
+    /// Every term on, the temperature changing at every sample, the lever arms per sensor.
+    fn every_term() -> ImuConfig {
+        let mut c = ImuConfig::preset("stim300").unwrap();
+        c.temperature =
+            TemperatureProfile::Ramp { start_s: 0.0, duration_s: 100.0, start_c: 20.0, end_c: 40.0 };
+        for t in [&mut c.gyro.triad, &mut c.accel.triad] {
+            t.rate_random_walk = [1e-6; 3];
+            t.rate_ramp = [1e-9; 3];
+            t.bias_temp_poly = [[1e-6, 1e-8, 1e-10]; 3];
+            t.scale_factor_temp_poly = [[1e-5, 1e-7, 1e-9]; 3];
+            t.bias_run_to_run = [1e-5; 3];
+            t.quantization = Quantization::Increment([1e-7; 3]);
+            t.range = [0.2; 3];
+            t.vibration = vec![Vibration { frequency_hz: 31.0, amplitude: [1e-3; 3], phase_rad: [0.1; 3] }];
+        }
+        c.gyro.g_sensitivity = [[1e-5, 2e-6, 0.0], [0.0, 1e-5, 0.0], [3e-6, 0.0, 1e-5]];
+        c.gyro.g2_sensitivity = [1e-7; 3];
+        c.accel.lever_arm_m = [[0.01, 0.02, -0.01], [0.02, 0.01, 0.0], [0.0, -0.01, 0.03]];
+        c
+    }
+
+    #[test]
+    fn the_dispatched_build_gives_the_bits_of_the_portable_one() {
+        let c = every_term();
+        let mut fast = ImuErrorModel::new(&c, 7, 100.0).unwrap();
+        let mut portable = ImuErrorModel::new(&c, 7, 100.0).unwrap();
+        for k in 0..20_000u64 {
+            let t = k as f64 * 0.01;
+            let ideal = ImuSample {
+                header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000),
+                // Up to 0.3 rad/s on gyro x, beyond the 0.2 range now and then (saturation).
+                gyro_rad_s: [0.3 * t.sin(), -0.05, 0.02 * (3.0 * t).cos()],
+                accel_m_s2: [0.3 * t.cos(), 0.1, -9.8 + 0.01 * t],
+                temperature_c: 25.0,
+            };
+            let temp = fast.temperature_at(&ideal);
+            let a = fast.step(&ideal, temp);
+            let b = portable.step_generic(&ideal, temp);
+            assert_eq!(a.header, b.header, "sample {k}");
+            for (x, y) in
+                a.gyro_rad_s.iter().chain(&a.accel_m_s2).zip(b.gyro_rad_s.iter().chain(&b.accel_m_s2))
+            {
+                assert_eq!(x.to_bits(), y.to_bits(), "sample {k}: {x:e} vs {y:e}");
+            }
+        }
+        assert_eq!(fast.saturation(), portable.saturation());
+        assert!(fast.saturation().saturated_samples > 0);
     }
 }
