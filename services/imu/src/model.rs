@@ -528,18 +528,19 @@ impl ImuErrorModel {
             // SAFETY: `avx2` is set only where the CPU has AVX2 (see `new`).
             return unsafe { self.step_avx2(ideal, temperature_c) };
         }
-        self.step_generic(ideal, temperature_c)
+        self.step_portable(ideal, temperature_c)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,bmi1,bmi2,popcnt,lzcnt")]
     fn step_avx2(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
-        self.step_generic(ideal, temperature_c)
+        self.step_portable(ideal, temperature_c)
     }
 
-    /// [`step`](Self::step) compiled for the baseline of the target, whatever the CPU has.
+    /// [`step`](Self::step) compiled for the baseline of the target, whatever the CPU has: the
+    /// reference the AVX2 build is tested against.
     #[inline(always)]
-    pub(crate) fn step_generic(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
+    pub fn step_portable(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
         let dt = self.dt;
         let t_ns = ideal.header.sim_time_ns;
         let t_mid = ideal.header.time_s() - 0.5 * dt;
@@ -667,61 +668,5 @@ impl Stage for ImuStage {
         self.last_ns = Some(t);
         emit(self.model.process(input));
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::Vibration;
-    use strapsim_protocol::SampleHeader;
-
-    /// Every term on, the temperature changing at every sample, the lever arms per sensor.
-    fn every_term() -> ImuConfig {
-        let mut c = ImuConfig::preset("stim300").unwrap();
-        c.temperature =
-            TemperatureProfile::Ramp { start_s: 0.0, duration_s: 100.0, start_c: 20.0, end_c: 40.0 };
-        for t in [&mut c.gyro.triad, &mut c.accel.triad] {
-            t.rate_random_walk = [1e-6; 3];
-            t.rate_ramp = [1e-9; 3];
-            t.bias_temp_poly = [[1e-6, 1e-8, 1e-10]; 3];
-            t.scale_factor_temp_poly = [[1e-5, 1e-7, 1e-9]; 3];
-            t.bias_run_to_run = [1e-5; 3];
-            t.quantization = Quantization::Increment([1e-7; 3]);
-            t.range = [0.2; 3];
-            t.vibration = vec![Vibration { frequency_hz: 31.0, amplitude: [1e-3; 3], phase_rad: [0.1; 3] }];
-        }
-        c.gyro.g_sensitivity = [[1e-5, 2e-6, 0.0], [0.0, 1e-5, 0.0], [3e-6, 0.0, 1e-5]];
-        c.gyro.g2_sensitivity = [1e-7; 3];
-        c.accel.lever_arm_m = [[0.01, 0.02, -0.01], [0.02, 0.01, 0.0], [0.0, -0.01, 0.03]];
-        c
-    }
-
-    #[test]
-    fn the_dispatched_build_gives_the_bits_of_the_portable_one() {
-        let c = every_term();
-        let mut fast = ImuErrorModel::new(&c, 7, 100.0).unwrap();
-        let mut portable = ImuErrorModel::new(&c, 7, 100.0).unwrap();
-        for k in 0..20_000u64 {
-            let t = k as f64 * 0.01;
-            let ideal = ImuSample {
-                header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000),
-                // Up to 0.3 rad/s on gyro x, beyond the 0.2 range now and then (saturation).
-                gyro_rad_s: [0.3 * t.sin(), -0.05, 0.02 * (3.0 * t).cos()],
-                accel_m_s2: [0.3 * t.cos(), 0.1, -9.8 + 0.01 * t],
-                temperature_c: 25.0,
-            };
-            let temp = fast.temperature_at(&ideal);
-            let a = fast.step(&ideal, temp);
-            let b = portable.step_generic(&ideal, temp);
-            assert_eq!(a.header, b.header, "sample {k}");
-            for (x, y) in
-                a.gyro_rad_s.iter().chain(&a.accel_m_s2).zip(b.gyro_rad_s.iter().chain(&b.accel_m_s2))
-            {
-                assert_eq!(x.to_bits(), y.to_bits(), "sample {k}: {x:e} vs {y:e}");
-            }
-        }
-        assert_eq!(fast.saturation(), portable.saturation());
-        assert!(fast.saturation().saturated_samples > 0);
     }
 }

@@ -655,3 +655,26 @@ fn the_model_rejects_bad_rates_and_out_of_domain_configs() {
     c.gyro.triad.white_noise = [-1.0, 0.0, 0.0];
     assert!(matches!(ImuErrorModel::new(&c, 0, 100.0), Err(ModelError::Config(_))));
 }
+
+#[test]
+fn the_dispatched_build_gives_the_bits_of_the_portable_one() {
+    let mut c = full_config();
+    c.accel.lever_arm_m = [[0.01, 0.02, -0.01], [0.02, 0.01, 0.0], [0.0, -0.01, 0.03]];
+    c.gyro.g_sensitivity = [[1e-5, 2e-6, 0.0], [0.0, 1e-5, 0.0], [3e-6, 0.0, 1e-5]];
+    c.gyro.triad.range = [0.09; 3]; // gyro x reaches 0.1 rad/s: saturation as well
+    let mut fast = ImuErrorModel::new(&c, 7, 100.0).unwrap();
+    let mut portable = ImuErrorModel::new(&c, 7, 100.0).unwrap();
+    for k in 0..20_000 {
+        let (w, f) = moving(k);
+        let ideal = sample(k as u64, 10_000_000, w, f);
+        let temp = fast.temperature_at(&ideal);
+        let a = fast.step(&ideal, temp);
+        let b = portable.step_portable(&ideal, temp);
+        assert_eq!(a.header, b.header, "sample {k}");
+        for (x, y) in a.gyro_rad_s.iter().chain(&a.accel_m_s2).zip(b.gyro_rad_s.iter().chain(&b.accel_m_s2)) {
+            assert_eq!(x.to_bits(), y.to_bits(), "sample {k}: {x:e} vs {y:e}");
+        }
+    }
+    assert_eq!(fast.saturation(), portable.saturation());
+    assert!(fast.saturation().saturated_samples > 0);
+}
