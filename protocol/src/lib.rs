@@ -214,6 +214,17 @@ pub enum PayloadKind {
     Nav,
 }
 
+impl PayloadKind {
+    /// Size of one sample of this kind, bytes (on the wire and in a raw file).
+    pub fn size(self) -> usize {
+        match self {
+            PayloadKind::Imu => size_of::<ImuSample>(),
+            PayloadKind::Truth => size_of::<TruthSample>(),
+            PayloadKind::Nav => size_of::<NavSample>(),
+        }
+    }
+}
+
 impl Topic {
     pub const ALL: [Topic; 5] = [Topic::Truth, Topic::ImuIdeal, Topic::ImuRaw, Topic::ImuClean, Topic::Nav];
 

@@ -135,7 +135,6 @@ pub struct Driver<S: Stage> {
     out_seq: u64,
     started: bool,
     ended: bool,
-    buf: Vec<S::Out>,
 }
 
 /// What went wrong driving a stage.
@@ -163,14 +162,7 @@ impl std::error::Error for DriveError {}
 
 impl<S: Stage> Driver<S> {
     pub fn new(stage: S) -> Self {
-        Self {
-            stage,
-            input: SeqCheck::from_start(),
-            out_seq: 0,
-            started: false,
-            ended: false,
-            buf: Vec::new(),
-        }
+        Self { stage, input: SeqCheck::from_start(), out_seq: 0, started: false, ended: false }
     }
 
     /// Number of input samples consumed (not counting end of stream).
@@ -203,13 +195,13 @@ impl<S: Stage> Driver<S> {
             return Ok(());
         }
         self.started = true;
-        let buf = &mut self.buf;
-        self.stage.start(&mut |o| buf.push(o)).map_err(DriveError::Stage)?;
-        for mut o in self.buf.drain(..) {
-            Self::number(&mut self.out_seq, &mut o, 0, 0);
-            emit(o);
-        }
-        Ok(())
+        let out_seq = &mut self.out_seq;
+        self.stage
+            .start(&mut |mut o| {
+                Self::number(out_seq, &mut o, 0, 0);
+                emit(o)
+            })
+            .map_err(DriveError::Stage)
     }
 
     /// Processes one input (data or end of stream). On end of stream the stage is finished and
@@ -222,17 +214,18 @@ impl<S: Stage> Driver<S> {
         self.input.check(h.seq).map_err(DriveError::Sequence)?;
         self.start(emit)?;
         let delay = self.stage.delay_samples();
-        let buf = &mut self.buf;
+        let out_seq = &mut self.out_seq;
+        // Outputs carry the delay of everything upstream of their input plus this stage's.
+        let mut number = |mut o: S::Out| {
+            Self::number(out_seq, &mut o, h.delay_samples, delay);
+            emit(o)
+        };
         if h.is_end_of_stream() {
-            self.stage.finish(&mut |o| buf.push(o)).map_err(DriveError::Stage)?;
+            self.stage.finish(&mut number)
         } else {
-            self.stage.step(input, &mut |o| buf.push(o)).map_err(DriveError::Stage)?;
+            self.stage.step(input, &mut number)
         }
-        for mut o in self.buf.drain(..) {
-            // Outputs carry the delay of everything upstream of their input plus this stage's.
-            Self::number(&mut self.out_seq, &mut o, h.delay_samples, delay);
-            emit(o);
-        }
+        .map_err(DriveError::Stage)?;
         if h.is_end_of_stream() {
             self.ended = true;
             // The marker takes the next number but is not counted as an output sample.

@@ -12,34 +12,30 @@ use std::process::{Command, Stdio};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use strapsim_bus::{Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, WaitStrategy, Wake, wait_loop};
-use strapsim_protocol::{ImuSample, SampleHeader, Topic};
+use strapsim_bus::{Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, WaitStrategy, Wake, chain_port, wait_loop};
+use strapsim_protocol::{ImuSample, SampleHeader, SeqCheck, Topic};
 
 /// Receives `samples` from the hop publisher and prints the rate it saw.
 pub fn hop_subscriber(run: &str) -> Result<()> {
     let bus = Bus::new(run, "bench-sub")?;
-    let sub = bus.subscriber::<ImuSample>(Topic::ImuIdeal, "chain/bench")?;
-    let mut next = 0u64;
+    let sub = bus.subscriber::<ImuSample>(Topic::ImuIdeal, &chain_port("bench"))?;
+    let mut seq = SeqCheck::from_start();
     let mut start = None;
     wait_loop(&[sub.listener()], WaitStrategy::Event, |wake| {
         if wake == Wake::Tick {
             return Ok(Flow::Continue);
         }
         let (n, ended) = sub.drain(|s| -> Result<bool, BusError> {
-            if s.header.seq != next {
-                return Err(BusError::Port {
-                    topic: Topic::ImuIdeal,
-                    message: format!("gap at {next}: got {}", s.header.seq),
-                });
-            }
+            seq.check(s.header.seq)
+                .map_err(|e| BusError::Port { topic: Topic::ImuIdeal, message: e.to_string() })?;
             start.get_or_insert_with(Instant::now);
-            next += 1;
             Ok(s.header.is_end_of_stream())
         })?;
         Ok(Flow::after_drain(n, ended))
     })?;
     let secs = start.map_or(0.0, |s| s.elapsed().as_secs_f64());
-    println!("{} {secs}", next - 1);
+    // Data samples: every one received but the end-of-stream marker.
+    println!("{} {secs}", seq.received - 1);
     Ok(())
 }
 

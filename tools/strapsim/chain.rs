@@ -92,7 +92,7 @@ impl Topology {
 /// The INS of a scenario, starting at the trajectory's initial state.
 pub fn ins_stage(scenario: &Scenario, generator: &TruthGenerator) -> Ins {
     let init = generator.initial();
-    let period = generator.time_ns(1) - generator.time_ns(0);
+    let period = generator.period_ns();
     Ins::new(
         &init.state,
         init.header.sim_time_ns,

@@ -15,8 +15,7 @@ use serde_json::json;
 use strapsim_analysis::latency::{Distribution, Summary, Tracker};
 use strapsim_bus::pacing::{Monotonic, Pacer};
 use strapsim_bus::{
-    Bus, BusError, Flow, Subscriber, WaitStrategy, Wake, cleanup_dead_nodes, mono_ns, stop_requested,
-    wait_loop,
+    Bus, BusError, Flow, Subscriber, WaitStrategy, Wake, chain_port, mono_ns, stop_requested, wait_loop,
 };
 use strapsim_protocol::{ImuSample, NavSample, SampleHeader, Topic};
 
@@ -92,7 +91,7 @@ fn baseline(
         pin(0, cpu)?;
     }
     let bus = Bus::new(&run, "baseline")?;
-    let sub = bus.subscriber::<ImuSample>(Topic::ImuIdeal, "chain/baseline")?;
+    let sub = bus.subscriber::<ImuSample>(Topic::ImuIdeal, &chain_port("baseline"))?;
     let mut hop = Distribution::new();
     let result = wait_loop(&[sub.listener()], strategy, |wake| {
         if wake == Wake::Tick {
@@ -170,7 +169,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let mut scenario = Scenario::load(&name)?;
     let truth_gen = generator(&mut scenario, Some(args.rate), Some(args.duration))?;
     let samples = truth_gen.planned_samples();
-    let period_ns = truth_gen.time_ns(1) - truth_gen.time_ns(0);
+    let period_ns = truth_gen.period_ns();
     drop(truth_gen);
     let topo = Topology::of(&scenario);
     let rt = RealtimeArgs {
@@ -234,8 +233,8 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         let mut probes = Vec::new();
         for &t in &probed {
             probes.push(match t {
-                Topic::Nav => Probe::Nav(bus.subscriber(t, "chain/probe")?),
-                _ => Probe::Imu(t, bus.quiet_subscriber(t, "chain/probe")?),
+                Topic::Nav => Probe::Nav(bus.subscriber(t, &chain_port("probe"))?),
+                _ => Probe::Imu(t, bus.quiet_subscriber(t, &chain_port("probe"))?),
             });
         }
         let listeners: Vec<_> =
@@ -243,7 +242,6 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         let mut failed = None;
         wait_loop(&listeners, strategy, |wake| {
             if wake == Wake::Tick {
-                cleanup_dead_nodes();
                 failed = poll_stages(&mut stages);
                 return Ok(if failed.is_some() { Flow::Stop } else { Flow::Continue });
             }

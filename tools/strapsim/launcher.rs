@@ -290,10 +290,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Stage>> {
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<String>>();
     let mut specs: Vec<(&'static str, Vec<String>)> = Vec::new();
     if !c.recorded.is_empty() {
-        let format = match c.format {
-            Format::Csv => "csv",
-            Format::Raw => "raw",
-        };
+        let format = c.format.extension();
         let topics = join(c.recorded).replace(' ', "");
         let dir = c.record_dir.display().to_string();
         let mut args = s(&[
@@ -470,22 +467,27 @@ fn run_live(
     Ok(summaries)
 }
 
-/// Data rows of a recorded file.
+/// Data rows of a recorded file (a CSV is streamed, not loaded: a recording can be gigabytes).
 fn count_rows(path: &Path, format: Format, topic: Topic) -> Result<u64> {
     Ok(match format {
         Format::Csv => {
-            let text = std::fs::read(path)?;
-            text.iter().filter(|&&b| b == b'\n').count().saturating_sub(1) as u64
+            let mut r = std::io::BufReader::with_capacity(1 << 16, std::fs::File::open(path)?);
+            let mut lines = 0u64;
+            loop {
+                let buf = std::io::BufRead::fill_buf(&mut r)?;
+                if buf.is_empty() {
+                    break;
+                }
+                lines += buf.iter().filter(|&&b| b == b'\n').count() as u64;
+                let n = buf.len();
+                std::io::BufRead::consume(&mut r, n);
+            }
+            lines.saturating_sub(1)
         }
         Format::Raw => {
             let len =
                 std::fs::metadata(path)?.len().saturating_sub(strapsim_protocol::raw::HEADER_LEN as u64);
-            let size = match topic.payload() {
-                strapsim_protocol::PayloadKind::Imu => size_of::<strapsim_protocol::ImuSample>(),
-                strapsim_protocol::PayloadKind::Truth => size_of::<TruthSample>(),
-                strapsim_protocol::PayloadKind::Nav => size_of::<NavSample>(),
-            };
-            len / size as u64
+            len / topic.payload().size() as u64
         }
     })
 }

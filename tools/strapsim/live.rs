@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use strapsim_analysis::latency::Pacing;
 use strapsim_bus::pacing::{Monotonic, Pacer};
-use strapsim_bus::{Bus, BusError, StageOptions, WaitStrategy, mono_ns, run_stage};
+use strapsim_bus::{Bus, BusError, StageOptions, WaitStrategy, chain_port, mono_ns, run_stage};
 use strapsim_protocol::{ImuSample, Stage, Topic, TruthSample};
 use strapsim_record::{Format, LiveOptions, Start, record_live};
 
@@ -60,14 +60,16 @@ pub fn truth(
     imu_pub.wait_for_subscribers(cfg.expected(Topic::ImuIdeal, 1), cfg.startup_timeout)?;
     truth_pub.wait_for_subscribers(cfg.expected(Topic::Truth, 0), cfg.startup_timeout)?;
     let start = Instant::now();
-    let period_ns = truth_gen.time_ns(1) - truth_gen.time_ns(0);
+    let period_ns = truth_gen.period_ns();
+    // The wall-clock period, ns.
+    let paced_period = |r: &Realtime| period_ns as f64 / r.speed;
     // The schedule starts a few periods from now, so that the first deadline is not already late.
-    let pacer = realtime.map(|r| {
-        Pacer::new(Monotonic, mono_ns() + 5 * (period_ns as f64 / r.speed) as u64, r.speed, PACING_SPIN)
+    let mut paced = realtime.map(|r| {
+        let start_ns = mono_ns() + 5 * paced_period(r) as u64;
+        (Pacer::new(Monotonic, start_ns, r.speed, PACING_SPIN), Pacing::new(paced_period(r).round() as i64))
     });
-    let mut pacing = realtime.map(|r| Pacing::new((period_ns as f64 / r.speed).round() as i64));
     let mut init = truth_gen.initial();
-    if let Some(p) = &pacer {
+    if let Some((p, _)) = &paced {
         p.wait(0);
     }
     init.header.origin_mono_ns = mono_ns();
@@ -75,9 +77,9 @@ pub fn truth(
     let mut n = 0u64;
     let mut last_t = 0;
     while let Some((mut imu, mut truth)) = truth_gen.step()? {
-        if let Some(p) = &pacer {
-            let (deadline, _) = p.wait(imu.header.sim_time_ns);
-            pacing.as_mut().expect("paced").record(deadline, mono_ns());
+        if let Some((p, stats)) = &mut paced {
+            let (deadline, now) = p.wait(imu.header.sim_time_ns);
+            stats.record(deadline, now);
         }
         let now = mono_ns();
         imu.header.origin_mono_ns = now;
@@ -94,7 +96,7 @@ pub fn truth(
     truth_pub.end_of_stream(n + 1, last_t)?;
     let secs = start.elapsed().as_secs_f64();
     eprintln!("strapsim truth: {n} samples in {secs:.3} s ({:.0} samples/s)", n as f64 / secs);
-    if let (Some(p), Some(r)) = (&pacing, realtime) {
+    if let (Some((_, p)), Some(r)) = (&paced, realtime) {
         let lateness = p.lateness().summary();
         eprintln!(
             "strapsim truth: real time x{}: mean period error {:.4} µs, lateness p50 {:.1} p99 {:.1} max {:.1} µs, {} deadline misses",
@@ -110,7 +112,7 @@ pub fn truth(
                 "schema": "strapsim.pacing/1",
                 "samples": p.published(),
                 "speed": r.speed,
-                "period_ns": (period_ns as f64 / r.speed).round(),
+                "period_ns": paced_period(r).round(),
                 "mean_period_error_ns": p.mean_period_error_ns(),
                 "deadline_misses": p.misses,
                 "worst_lateness_ns": p.worst_ns,
@@ -216,7 +218,7 @@ pub fn record(
         dir: dir.clone(),
         format,
         start: if from_start { Start::FromFirst } else { Start::Attach },
-        port_name: if from_start { "chain/record".into() } else { "record".into() },
+        port_name: if from_start { chain_port("record") } else { "record".into() },
         strategy,
     };
     let summaries = record_live(&bus, &opts).with_context(|| format!("recording run {run}"))?;

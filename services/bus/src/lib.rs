@@ -30,7 +30,6 @@
 
 pub mod pacing;
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -57,6 +56,11 @@ pub const DEFAULT_NOTIFY_BATCH: u32 = 128;
 /// Port-name prefix of the subscribers that belong to a run's chain (see
 /// [`Publisher::wait_for_subscribers`]).
 pub const CHAIN_PREFIX: &str = "chain/";
+
+/// The port name of a chain member `name` (counted by the start barrier, see [`CHAIN_PREFIX`]).
+pub fn chain_port(name: &str) -> String {
+    format!("{CHAIN_PREFIX}{name}")
+}
 /// How often a blocked loop checks for dead nodes and a vanished upstream publisher.
 pub const LIVENESS_TICK: Duration = Duration::from_millis(200);
 
@@ -167,14 +171,6 @@ impl Bus {
         Ok(Bus { node, run: run.to_owned() })
     }
 
-    pub fn run(&self) -> &str {
-        &self.run
-    }
-
-    pub fn node(&self) -> &Node<ipc::Service> {
-        &self.node
-    }
-
     fn service_name(&self, topic: Topic) -> Result<ServiceName, BusError> {
         let s = service_name(&self.run, topic);
         ServiceName::new(&s).map_err(|e| BusError::Service { topic, service: s, message: format!("{e:?}") })
@@ -210,7 +206,7 @@ impl Bus {
 
     /// A lossless publisher on `topic`, notifying every `notify_batch` samples.
     pub fn publisher<T: Sample>(&self, topic: Topic, notify_batch: u32) -> Result<Publisher<T>, BusError> {
-        let factory = Arc::new(self.pubsub::<T>(topic)?);
+        let factory = self.pubsub::<T>(topic)?;
         let events = self.events(topic)?;
         let port = factory
             .publisher_builder()
@@ -277,7 +273,7 @@ impl Bus {
         } else {
             None
         };
-        Ok(Subscriber { topic, factory, port, listener, seen_publisher: true.into(), last_seq: None.into() })
+        Ok(Subscriber { topic, factory, port, listener, last_seq: None.into() })
     }
 }
 
@@ -297,7 +293,7 @@ fn backpressure(info: &BackpressureInfo) -> BackpressureAction {
 /// A typed lossless publisher with batched notifications.
 pub struct Publisher<T: Sample> {
     topic: Topic,
-    factory: Arc<PubSubFactory<ipc::Service, T, ()>>,
+    factory: PubSubFactory<ipc::Service, T, ()>,
     port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
     pending: u32,
@@ -315,19 +311,6 @@ impl<T: Sample> core::fmt::Debug for Publisher<T> {
 }
 
 impl<T: Sample> Publisher<T> {
-    pub fn topic(&self) -> Topic {
-        self.topic
-    }
-
-    /// Samples sent so far (including an end-of-stream marker).
-    pub fn sent(&self) -> u64 {
-        self.sent
-    }
-
-    pub fn subscribers(&self) -> usize {
-        self.factory.dynamic_config().number_of_subscribers()
-    }
-
     /// Subscribers that belong to the chain: their port name starts with `chain/` (stages and
     /// the run's recorder). Attached tools and custom consumers do not count.
     pub fn chain_subscribers(&self) -> usize {
@@ -339,11 +322,6 @@ impl<T: Sample> Publisher<T> {
             CallbackProgression::Continue
         });
         n
-    }
-
-    /// Changes how many samples go out between notifications (1 = every sample).
-    pub fn set_notify_batch(&mut self, batch: u32) {
-        self.batch = batch.max(1);
     }
 
     /// Blocks until at least `expected` chain subscribers ([`Self::chain_subscribers`]) exist,
@@ -361,18 +339,14 @@ impl<T: Sample> Publisher<T> {
             {
                 return Err(BusError::SubscriberTimeout { topic: self.topic, expected, found, waited: t });
             }
-            if self.port_wait(Duration::from_millis(1)).is_err() {
+            std::thread::sleep(Duration::from_millis(1));
+            if stop_requested() {
                 return Err(BusError::Stopped);
             }
         }
         self.port
             .update_connections()
             .map_err(|e| port_err(self.topic, "cannot connect to the subscribers", e))
-    }
-
-    fn port_wait(&self, d: Duration) -> Result<(), ()> {
-        std::thread::sleep(d);
-        if stop_requested() { Err(()) } else { Ok(()) }
     }
 
     /// Sends `sample` (stamping its publish time) into shared memory; blocks while a
@@ -416,7 +390,6 @@ pub struct Subscriber<T: Sample> {
     factory: PubSubFactory<ipc::Service, T, ()>,
     port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
     listener: Option<Listener>,
-    seen_publisher: core::cell::Cell<bool>,
     last_seq: core::cell::Cell<Option<u64>>,
 }
 
@@ -430,10 +403,6 @@ impl<T: Sample> core::fmt::Debug for Subscriber<T> {
 pub type Received<T> = IoxSample<ipc::Service, T, ()>;
 
 impl<T: Sample> Subscriber<T> {
-    pub fn topic(&self) -> Topic {
-        self.topic
-    }
-
     pub fn publishers(&self) -> usize {
         self.factory.dynamic_config().number_of_publishers()
     }
@@ -480,18 +449,13 @@ impl<T: Sample> Subscriber<T> {
         }
     }
 
-    /// Fails if the publisher went away without an end of stream (checked on liveness ticks).
+    /// Fails if the publisher went away without an end of stream (checked on liveness ticks; a
+    /// subscriber exists only once its topic has had a publisher, see [`Bus::subscriber`]).
     pub fn check_upstream(&self) -> Result<(), BusError> {
-        match self.publishers() {
-            0 if self.seen_publisher.get() => {
-                Err(BusError::UpstreamGone { topic: self.topic, last_seq: self.last_seq.get() })
-            }
-            0 => Ok(()),
-            _ => {
-                self.seen_publisher.set(true);
-                Ok(())
-            }
+        if self.publishers() == 0 {
+            return Err(BusError::UpstreamGone { topic: self.topic, last_seq: self.last_seq.get() });
         }
+        Ok(())
     }
 
     /// The wake-up listener (to attach to a WaitSet); a quiet subscriber has none.
@@ -547,8 +511,9 @@ impl Flow {
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
 
 /// Waits on `listeners` with `strategy`, calling `on_wake` whenever inputs may have data and
-/// on every liveness tick, until it returns [`Flow::Stop`] or a termination signal arrives
-/// ([`BusError::Stopped`]). The callback must drain its inputs on [`Wake::Data`].
+/// on every liveness tick (after cleaning up dead nodes, whose ports would otherwise hold
+/// publishers and subscribers forever), until it returns [`Flow::Stop`] or a termination signal
+/// arrives ([`BusError::Stopped`]). The callback must drain its inputs on [`Wake::Data`].
 pub fn wait_loop(
     listeners: &[&Listener],
     strategy: WaitStrategy,
@@ -567,11 +532,23 @@ pub fn wait_loop(
         .attach_interval(LIVENESS_TICK)
         .map_err(|e| BusError::Node(format!("waitset interval: {e:?}")))?;
     let mut last_tick = Instant::now();
+    let last_progress = core::cell::Cell::new(Instant::now());
+    // Calls back, with the housekeeping of a tick and the bookkeeping of progress.
+    let mut wake = |w: Wake| -> Result<Flow, BusError> {
+        if w == Wake::Tick {
+            cleanup_dead_nodes();
+        }
+        let flow = on_wake(w)?;
+        if flow == Flow::Progress {
+            last_progress.set(Instant::now());
+        }
+        Ok(flow)
+    };
     // Drain first: samples may have arrived before the waitset existed.
-    if on_wake(Wake::Data)? == Flow::Stop {
+    if wake(Wake::Data)? == Flow::Stop {
         return Ok(());
     }
-    let mut last_progress = Instant::now();
+    last_progress.set(Instant::now());
     loop {
         if stop_requested() {
             return Err(BusError::Stopped);
@@ -582,19 +559,19 @@ pub fn wait_loop(
             WaitStrategy::SpinThenBlock(b) => Some(b),
         };
         if let Some(budget) = spin_budget
-            && last_progress.elapsed() < budget
+            && last_progress.get().elapsed() < budget
         {
             // Spin: poll without sleeping; still tick and watch for signals.
             for _ in 0..1024 {
-                match on_wake(Wake::Data)? {
+                match wake(Wake::Data)? {
                     Flow::Stop => return Ok(()),
-                    Flow::Progress => last_progress = Instant::now(),
+                    Flow::Progress => {}
                     Flow::Continue => core::hint::spin_loop(),
                 }
             }
             if last_tick.elapsed() >= LIVENESS_TICK {
                 last_tick = Instant::now();
-                if on_wake(Wake::Tick)? == Flow::Stop {
+                if wake(Wake::Tick)? == Flow::Stop {
                     return Ok(());
                 }
             }
@@ -619,24 +596,16 @@ pub fn wait_loop(
             }
             _ => {}
         }
-        if woke_data {
-            match on_wake(Wake::Data)? {
-                Flow::Stop => return Ok(()),
-                Flow::Progress => last_progress = Instant::now(),
-                Flow::Continue => {}
-            }
+        if woke_data && wake(Wake::Data)? == Flow::Stop {
+            return Ok(());
         }
         if woke_tick || last_tick.elapsed() >= LIVENESS_TICK {
             last_tick = Instant::now();
             // A lost wake-up (see `Subscriber::drain`) costs at most one tick.
-            if !woke_data {
-                match on_wake(Wake::Data)? {
-                    Flow::Stop => return Ok(()),
-                    Flow::Progress => last_progress = Instant::now(),
-                    Flow::Continue => {}
-                }
+            if !woke_data && wake(Wake::Data)? == Flow::Stop {
+                return Ok(());
             }
-            if on_wake(Wake::Tick)? == Flow::Stop {
+            if wake(Wake::Tick)? == Flow::Stop {
                 return Ok(());
             }
         }
@@ -670,55 +639,49 @@ pub struct StageReport {
 pub fn run_stage<S: Stage>(bus: &Bus, stage: S, opts: &StageOptions) -> Result<StageReport, BusError> {
     // Publisher first (downstream may wait for it), then subscribe once upstream publishes.
     let mut output = bus.publisher::<S::Out>(opts.output, opts.notify_batch)?;
-    let input = bus.subscriber::<S::In>(opts.input, &format!("{CHAIN_PREFIX}{}", opts.name))?;
+    let input = bus.subscriber::<S::In>(opts.input, &chain_port(&opts.name))?;
     output.wait_for_subscribers(opts.expect_subscribers, opts.startup_timeout)?;
     let mut driver = Driver::new(stage);
-    let mut send_err: Option<BusError> = None;
     let topic = opts.input;
+    let mut send_err: Option<BusError> = None;
     driver
-        .start(&mut |o| {
-            if let Err(e) = output.send(o)
-                && send_err.is_none()
-            {
-                send_err = Some(e);
-            }
-        })
+        .start(&mut send_into(&mut output, &mut send_err))
         .map_err(|source| BusError::Drive { topic, source })?;
     if let Some(e) = send_err.take() {
         return Err(e);
     }
     output.flush()?;
-    let mut ended = false;
     wait_loop(&[input.listener()], opts.strategy, |wake| {
         if wake == Wake::Tick {
-            cleanup_dead_nodes();
             input.check_upstream()?;
             return Ok(Flow::Continue);
         }
         let (received, done) = input.drain(|sample| {
             let done = driver
-                .push(sample, &mut |o| {
-                    if let Err(e) = output.send(o)
-                        && send_err.is_none()
-                    {
-                        send_err = Some(e);
-                    }
-                })
+                .push(sample, &mut send_into(&mut output, &mut send_err))
                 .map_err(|source| BusError::Drive { topic, source })?;
-            match send_err.take() {
-                Some(e) => Err(e),
-                None => Ok(done),
-            }
+            send_err.take().map_or(Ok(done), Err)
         })?;
         output.flush()?;
-        if done {
-            ended = true;
-            return Ok(Flow::Stop);
-        }
-        Ok(Flow::after_drain(received, false))
+        Ok(Flow::after_drain(received, done))
     })?;
-    debug_assert!(ended);
+    debug_assert!(driver.has_ended());
     Ok(StageReport { consumed: driver.consumed(), emitted: driver.emitted() })
+}
+
+/// An emit callback that sends to `output`, keeping the first send error in `err` (the
+/// driver's callback cannot return one; the caller checks `err` once the driver returns).
+fn send_into<'a, T: Sample>(
+    output: &'a mut Publisher<T>,
+    err: &'a mut Option<BusError>,
+) -> impl FnMut(T) + 'a {
+    move |o| {
+        if let Err(e) = output.send(o)
+            && err.is_none()
+        {
+            *err = Some(e);
+        }
+    }
 }
 
 /// A live topic, as `strapsim topics` shows it.

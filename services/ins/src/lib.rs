@@ -25,7 +25,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use strapsim_nav::earth::EarthFrame;
-use strapsim_nav::{State, Vec3};
+use strapsim_nav::{State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavSample, NavState, SampleHeader};
 
 /// The mechanization scheme.
@@ -233,14 +233,6 @@ impl Ins {
         kahan_add(&mut p.alt_m, &mut c[2], dh);
         self.rates_now = [dlat_end, dlon_end];
     }
-}
-
-/// `sum += x` with Kahan compensation `comp`.
-fn kahan_add(sum: &mut f64, comp: &mut f64, x: f64) {
-    let y = x - *comp;
-    let t = *sum + y;
-    *comp = (t - *sum) - y;
-    *sum = t;
 }
 
 /// The live and offline `ins` stage: the initial state first, then one navigation sample per

@@ -86,6 +86,17 @@ pub fn row_from_wire(seq: u64, sim_time_ns: i64, s: &NavState) -> StateRow {
     State::from_wire(s).to_row(seq, sim_time_ns)
 }
 
+/// `sum += x` with Kahan compensation `comp` (the error of the previous additions, carried
+/// to the next): what the truth integrator and the INS use to keep a long sum of small
+/// increments exact to the last bits.
+#[inline]
+pub fn kahan_add(sum: &mut f64, comp: &mut f64, x: f64) {
+    let y = x - *comp;
+    let t = *sum + y;
+    *comp = (t - *sum) - y;
+    *sum = t;
+}
+
 /// Wraps an angle to (−180°, 180°].
 pub fn wrap_deg(a: f64) -> f64 {
     let w = a.rem_euclid(360.0);

@@ -14,7 +14,7 @@
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use strapsim_nav::earth::{EarthFrame, gravity};
 use strapsim_nav::frame::{Attitude, Euler, Rotation};
-use strapsim_nav::{State, Vec3};
+use strapsim_nav::{State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
 
 use crate::config::Trajectory;
@@ -118,7 +118,6 @@ pub struct TruthGenerator {
     y_comp: Y,
     /// Index of the last produced sample time (0 = initial state).
     k: u64,
-    t_s: f64,
     active: Active,
     next_segment: usize,
     /// End of the scenario: the end of the last segment, or the duration override.
@@ -130,7 +129,10 @@ pub struct TruthGenerator {
 
 impl core::fmt::Debug for TruthGenerator {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("TruthGenerator").field("k", &self.k).field("t_s", &self.t_s).finish_non_exhaustive()
+        f.debug_struct("TruthGenerator")
+            .field("k", &self.k)
+            .field("t_ns", &self.time_ns(self.k))
+            .finish_non_exhaustive()
     }
 }
 
@@ -154,7 +156,6 @@ impl TruthGenerator {
             y,
             y_comp: [0.0; 16],
             k: 0,
-            t_s: 0.0,
             active: Active {
                 index: None,
                 start_s: 0.0,
@@ -196,6 +197,12 @@ impl TruthGenerator {
             Some(dt) => k as i64 * dt,
             None => (k as f64 * 1e9 / self.traj.imu_rate_hz).round() as i64,
         }
+    }
+
+    /// The sample period, ns: the length of the first interval (every interval's where the rate
+    /// divides 1 s into whole ns; the others round each sample time to the ns).
+    pub fn period_ns(&self) -> i64 {
+        self.time_ns(1) - self.time_ns(0)
     }
 
     /// Planned end of the scenario, s.
@@ -307,7 +314,6 @@ impl TruthGenerator {
             }
             break;
         }
-        self.t_s = t1;
         // Keep the quaternion on the unit sphere between intervals.
         let n = (self.y[..4].iter().map(|v| v * v).sum::<f64>()).sqrt();
         self.y[..4].iter_mut().for_each(|v| *v /= n);
@@ -340,9 +346,11 @@ impl TruthGenerator {
             let k4 = self.deriv(t + h, &axpy(y, h, &k3));
             let mut next = *y;
             for j in 0..16 {
-                let inc = h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) - self.y_comp[j];
-                next[j] = y[j] + inc;
-                self.y_comp[j] = (next[j] - y[j]) - inc;
+                kahan_add(
+                    &mut next[j],
+                    &mut self.y_comp[j],
+                    h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]),
+                );
             }
             self.y = next;
         }

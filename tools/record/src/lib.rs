@@ -10,7 +10,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use strapsim_bus::{Bus, BusError, Flow, Subscriber, WaitStrategy, Wake, cleanup_dead_nodes, wait_loop};
+use strapsim_bus::{Bus, BusError, Flow, Subscriber, WaitStrategy, Wake, wait_loop};
 use strapsim_protocol::csv::{CsvError, CsvWriter, StateRow};
 use strapsim_protocol::raw::{RawError, RawWriter};
 use strapsim_protocol::{ImuSample, NavSample, PayloadKind, Sample, SeqCheck, SeqError, Topic, TruthSample};
@@ -286,7 +286,6 @@ pub fn record_live(bus: &Bus, opts: &LiveOptions) -> Result<Vec<TopicSummary>, R
     let mut error: Option<RecordError> = None;
     let result = wait_loop(&listeners, opts.strategy, |wake| {
         if wake == Wake::Tick {
-            cleanup_dead_nodes();
             for (s, r) in subs.iter().zip(&recs) {
                 if !r.is_ended() {
                     s.check_upstream()?;
