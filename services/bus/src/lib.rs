@@ -451,11 +451,20 @@ impl<T: Sample> Subscriber<T> {
 
     /// Fails if the publisher went away without an end of stream (checked on liveness ticks; a
     /// subscriber exists only once its topic has had a publisher, see [`Bus::subscriber`]).
+    /// What it sent before it left is still in this subscriber's buffer and may hold the end
+    /// of the stream: while samples remain, the publisher is not declared gone (the next drain
+    /// takes them; a publisher that ends normally exits right after its end-of-stream marker,
+    /// usually before a slow consumer has read the last buffer-full).
     pub fn check_upstream(&self) -> Result<(), BusError> {
-        if self.publishers() == 0 {
+        if self.publishers() == 0 && !self.has_samples()? {
             return Err(BusError::UpstreamGone { topic: self.topic, last_seq: self.last_seq.get() });
         }
         Ok(())
+    }
+
+    /// Whether samples wait in this subscriber's buffer.
+    pub fn has_samples(&self) -> Result<bool, BusError> {
+        self.port.has_samples().map_err(|e| port_err(self.topic, "cannot check for samples", e))
     }
 
     /// The wake-up listener (to attach to a WaitSet); a quiet subscriber has none.
