@@ -54,10 +54,6 @@ pub struct PresetsArgs {
     pub name: Option<String>,
 }
 
-fn unknown_preset(name: &str) -> anyhow::Error {
-    anyhow!("unknown preset `{name}` (presets: {})", presets::names().join(", "))
-}
-
 pub fn run(a: &ImuArgs) -> Result<()> {
     if a.live.live {
         let Some(scenario) = &a.scenario else { bail!("--live needs --scenario") };
@@ -72,9 +68,10 @@ pub fn run(a: &ImuArgs) -> Result<()> {
                 std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
             (ImuConfig::parse(&path.display().to_string(), &text)?, path.display().to_string())
         }
-        (None, Some(name)) => {
-            (ImuConfig::preset(name).ok_or_else(|| unknown_preset(name))?, format!("preset {name}"))
-        }
+        (None, Some(name)) => (
+            ImuConfig::preset(name).ok_or_else(|| anyhow!(presets::unknown(name)))?,
+            format!("preset {name}"),
+        ),
         (None, None) => bail!("give --config FILE or --preset NAME"),
     };
     let path = ideal.display().to_string();
@@ -97,20 +94,13 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     let rows = std::iter::once(Ok(first)).chain(second.map(Ok)).chain(reader);
     let mut stage = ImuStage::new(&cfg, a.seed, rate)?;
     let mut w = CsvWriter::create::<ImuSample>(out)?;
-    let mut write_err = None;
+    // The outputs of one step (one for this 1:1 stage), written once the step is done.
+    let mut outs = Vec::with_capacity(1);
     for (line, sample) in (2u64..).zip(rows) {
         let sample = sample?;
-        stage
-            .step(&sample, &mut |o| {
-                if write_err.is_none()
-                    && let Err(e) = w.write(&o)
-                {
-                    write_err = Some(e);
-                }
-            })
-            .map_err(|e| anyhow!("{path}:{line}: {e}"))?;
-        if let Some(e) = write_err.take() {
-            return Err(e.into());
+        stage.step(&sample, &mut |o| outs.push(o)).map_err(|e| anyhow!("{path}:{line}: {e}"))?;
+        for o in outs.drain(..) {
+            w.write(&o)?;
         }
     }
     w.finish()?;
@@ -142,7 +132,7 @@ fn bias_figure(t: &TriadConfig) -> f64 {
 
 pub fn run_presets(a: &PresetsArgs) -> Result<()> {
     if let Some(name) = &a.name {
-        let p = presets::find(name).ok_or_else(|| unknown_preset(name))?;
+        let p = presets::find(name).ok_or_else(|| anyhow!(presets::unknown(name)))?;
         print!("{}", p.toml);
         return Ok(());
     }

@@ -63,19 +63,43 @@ impl<'a> Source<'a> {
 
     /// Parses the whole text as `T`.
     pub fn parse<T: DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        toml::from_str(self.text)
-            .map_err(|e| {
-                let pos = e.span().map_or(0, |s| s.start);
-                let (line, column) = if e.span().is_some() { self.line_col(pos) } else { (0, 0) };
-                ConfigError {
-                    file: self.file.to_owned(),
-                    line,
-                    column,
-                    key: String::new(),
-                    message: e.message().trim_end().to_owned(),
-                }
-            })
-            .map_err(|e| name_key(e, self.text))
+        toml::from_str(self.text).map_err(|e| {
+            let (line, column) = e.span().map_or((0, 0), |s| self.line_col(s.start));
+            let err = ConfigError {
+                file: self.file.to_owned(),
+                line,
+                column,
+                key: String::new(),
+                message: e.message().trim_end().to_owned(),
+            };
+            name_key(err, self.text)
+        })
+    }
+
+    /// Rejects a key that does not apply: `given` lists every optional key with where it is
+    /// written ([`start`]), `allowed` the keys that apply to `owner` (`a \`ramp\` temperature
+    /// profile`). The first key given but not allowed is reported as `key(name)`, e.g.
+    /// `does not apply to a \`ramp\` temperature profile (its keys: start_c, end_c)`.
+    pub fn only_keys(
+        &self,
+        given: &[(&str, Option<usize>)],
+        allowed: &[&str],
+        key: impl Fn(&str) -> String,
+        owner: &str,
+    ) -> Result<(), ConfigError> {
+        for &(name, pos) in given {
+            if let Some(pos) = pos
+                && !allowed.contains(&name)
+            {
+                let keys = if allowed.is_empty() { "none".to_owned() } else { allowed.join(", ") };
+                return Err(self.error_at(
+                    pos,
+                    key(name),
+                    format!("does not apply to {owner} (its keys: {keys})"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Checks that `v` is finite and satisfies `ok`, else names `key` and the expectation.
@@ -120,10 +144,15 @@ impl<'a> Source<'a> {
     }
 }
 
+/// Where an optional value is written (the start of its span), `None` when it is not given.
+pub fn start<T>(v: &Option<Value<T>>) -> Option<usize> {
+    v.as_ref().map(|v| v.span().start)
+}
+
 /// The TOML parser's errors (unknown key, wrong type or shape) carry a position but no key:
 /// name the key written on the error's line, under the table it is in (`gyro.arw_deg_sqrt_h`).
 /// Errors that already have a key, or whose line holds no `key =`, are returned as they are.
-pub fn name_key(mut e: ConfigError, text: &str) -> ConfigError {
+fn name_key(mut e: ConfigError, text: &str) -> ConfigError {
     if !e.key.is_empty() || e.line == 0 {
         return e;
     }

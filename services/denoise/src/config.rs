@@ -19,7 +19,7 @@
 //! names the file, line, column and key (`denoise.cutoff_hz`).
 
 use serde::Deserialize;
-use strapsim_config::{ConfigError, Source, Value};
+use strapsim_config::{ConfigError, Source, Value, start};
 
 use crate::stream::{ChannelStream, DenoiseStage, MAX_STREAM_LEVEL};
 use crate::{
@@ -151,29 +151,22 @@ impl DenoiseSettings {
             out.method = *m.get_ref();
         }
         let given: [(&str, Option<usize>); 9] = [
-            ("wavelet", s.wavelet.as_ref().map(|v| v.span().start)),
-            ("level", s.level.as_ref().map(|v| v.span().start)),
-            ("threshold", s.threshold.as_ref().map(|v| v.span().start)),
-            ("sigma", s.sigma.as_ref().map(|v| v.span().start)),
-            ("mode", s.mode.as_ref().map(|v| v.span().start)),
-            ("block", s.block.as_ref().map(|v| v.span().start)),
-            ("cutoff_hz", s.cutoff_hz.as_ref().map(|v| v.span().start)),
-            ("order", s.order.as_ref().map(|v| v.span().start)),
-            ("window", s.window.as_ref().map(|v| v.span().start)),
+            ("wavelet", start(&s.wavelet)),
+            ("level", start(&s.level)),
+            ("threshold", start(&s.threshold)),
+            ("sigma", start(&s.sigma)),
+            ("mode", start(&s.mode)),
+            ("block", start(&s.block)),
+            ("cutoff_hz", start(&s.cutoff_hz)),
+            ("order", start(&s.order)),
+            ("window", start(&s.window)),
         ];
-        let allowed = out.method.keys();
-        for (name, pos) in given {
-            if let Some(pos) = pos
-                && !allowed.contains(&name)
-            {
-                let keys = if allowed.is_empty() { "none".to_owned() } else { allowed.join(", ") };
-                return Err(src.error_at(
-                    pos,
-                    format!("denoise.{name}"),
-                    format!("does not apply to method `{}` (its keys: {keys})", out.method.as_str()),
-                ));
-            }
-        }
+        src.only_keys(
+            &given,
+            out.method.keys(),
+            |name| format!("denoise.{name}"),
+            &format!("method `{}`", out.method.as_str()),
+        )?;
         if let Some(v) = &s.wavelet {
             Wavelet::from_name(v.get_ref()).map_err(|e| src.error(v, "denoise.wavelet", e.to_string()))?;
             out.wavelet = v.get_ref().trim().to_ascii_lowercase();
@@ -316,7 +309,7 @@ impl DenoiseConfig {
             };
             match e {
                 DenoiseError::CutoffAboveNyquist { .. } | DenoiseError::BadCutoff { .. } => {
-                    at("cutoff_hz", s.cutoff_hz.as_ref().map(|v| v.span().start))
+                    at("cutoff_hz", start(&s.cutoff_hz))
                 }
                 _ => src.error(spec, "denoise", e.to_string()),
             }
@@ -377,7 +370,7 @@ impl DenoiseConfig {
 }
 
 fn s_level_pos(spec: &Value<DenoiseSpec>) -> Option<usize> {
-    spec.get_ref().level.as_ref().map(|v| v.span().start)
+    start(&spec.get_ref().level)
 }
 
 #[cfg(test)]

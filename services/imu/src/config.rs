@@ -4,7 +4,7 @@
 //! Every error names `file:line:column: key` (the key path includes the table prefix, e.g.
 //! `imu.gyro.arw_deg_sqrt_h` in a scenario) and says what was expected.
 
-use strapsim_config::{ConfigError, Source, Value};
+use strapsim_config::{ConfigError, Source, Value, start};
 
 use crate::spec::{AccelSpec, Axes, GyroSpec, ImuSpec, Rows3, TemperatureKind, TemperatureSpec};
 use crate::units::*;
@@ -168,15 +168,7 @@ impl ImuConfig {
         let base = match &spec.preset {
             None => ImuPartial::default(),
             Some(name) => crate::presets::partial(name.get_ref()).ok_or_else(|| {
-                src.error(
-                    name,
-                    format!("{prefix}preset"),
-                    format!(
-                        "unknown preset `{}` (presets: {})",
-                        name.get_ref(),
-                        crate::presets::names().join(", ")
-                    ),
-                )
+                src.error(name, format!("{prefix}preset"), crate::presets::unknown(name.get_ref()))
             })?,
         };
         base.overlay(user).finish()
@@ -185,7 +177,7 @@ impl ImuConfig {
     /// Parses and validates an IMU file of its own (`file` names it in errors).
     pub fn parse(file: &str, text: &str) -> Result<ImuConfig, ConfigError> {
         let src = Source::new(file, text);
-        let spec: ImuSpec = src.parse().map_err(|e| name_key(e, text))?;
+        let spec: ImuSpec = src.parse()?;
         Self::from_spec(&src, &spec, "")
     }
 
@@ -193,11 +185,6 @@ impl ImuConfig {
     pub fn preset(name: &str) -> Option<ImuConfig> {
         crate::presets::partial(name).map(|p| p.finish().expect("presets are valid (tested)"))
     }
-}
-
-/// The TOML parser's errors carry a position but no key: see [`strapsim_config::name_key`].
-pub fn name_key(e: ConfigError, text: &str) -> ConfigError {
-    strapsim_config::name_key(e, text)
 }
 
 /// Where a value came from, for errors found after presets and overrides are merged.
@@ -707,7 +694,7 @@ fn gyro(c: &Ctx<'_>, s: &GyroSpec) -> Result<(TriadPartial, GyroExtra), ConfigEr
             "g²-sensitivity",
             &[
                 ("g2_sensitivity_deg_h_g2", &s.g2_sensitivity_deg_h_g2, t(DEG_H_G2)),
-                ("g2_sensitivity_deg_s_g2", &s.g2_sensitivity_deg_s_g2, t(DEG_S / (G0 * G0))),
+                ("g2_sensitivity_deg_s_g2", &s.g2_sensitivity_deg_s_g2, t(DEG_S_G2)),
             ],
             Finite,
         )?,
@@ -846,12 +833,12 @@ fn temperature(
     let kind = *s.kind.get_ref();
     let key = |k: &str| format!("{prefix}{k}");
     let given: [(&str, Option<usize>); 6] = [
-        ("value_c", s.value_c.as_ref().map(|v| v.span().start)),
-        ("start_c", s.start_c.as_ref().map(|v| v.span().start)),
-        ("end_c", s.end_c.as_ref().map(|v| v.span().start)),
-        ("start_s", s.start_s.as_ref().map(|v| v.span().start)),
-        ("duration_s", s.duration_s.as_ref().map(|v| v.span().start)),
-        ("points", s.points.as_ref().map(|v| v.span().start)),
+        ("value_c", start(&s.value_c)),
+        ("start_c", start(&s.start_c)),
+        ("end_c", start(&s.end_c)),
+        ("start_s", start(&s.start_s)),
+        ("duration_s", start(&s.duration_s)),
+        ("points", start(&s.points)),
     ];
     let allowed: &[&str] = match kind {
         TemperatureKind::Constant => &["value_c"],
@@ -859,18 +846,7 @@ fn temperature(
         TemperatureKind::Table => &["points"],
         TemperatureKind::Input => &[],
     };
-    for (name, pos) in given {
-        if let Some(pos) = pos
-            && !allowed.contains(&name)
-        {
-            let keys = if allowed.is_empty() { "none".to_owned() } else { allowed.join(", ") };
-            return Err(src.error_at(
-                pos,
-                key(name),
-                format!("does not apply to a `{}` temperature profile (its keys: {keys})", kind.as_str()),
-            ));
-        }
-    }
+    src.only_keys(&given, allowed, key, &format!("a `{}` temperature profile", kind.as_str()))?;
     let need = |v: &Option<Value<f64>>, name: &str| -> Result<f64, ConfigError> {
         let v = v.as_ref().ok_or_else(|| {
             src.error(&s.kind, key(name), format!("a `{}` temperature profile needs `{name}`", kind.as_str()))

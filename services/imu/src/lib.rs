@@ -23,8 +23,8 @@
 //! - Scenario: add `imu: Option<ImuSpec>` to the scenario's serde struct (so `[imu]`,
 //!   `[imu.gyro]`, `[imu.temperature]` parse with spans) and validate it with
 //!   [`ImuConfig::from_spec`]`(&src, &spec, "imu")`; errors then name `imu.gyro.arw_deg_sqrt_h`.
-//!   No `[imu]` table: [`ImuConfig::default()`] (an ideal IMU). Parser errors (wrong shape) have
-//!   no key from `strapsim_config`; [`config::name_key`] fills it in from the file text.
+//!   No `[imu]` table: [`ImuConfig::default()`] (an ideal IMU). Parser errors (wrong shape)
+//!   name their key too: `strapsim_config::Source::parse` takes it from the file text.
 //! - Live stage: [`ImuStage::new`]`(&cfg, scenario.seed, scenario.imu_rate_hz)` is a
 //!   `Stage<In = ImuSample, Out = ImuSample>` (imu/ideal → imu/raw, 1:1, no delay); it sets
 //!   [`strapsim_protocol::flags::SATURATED`] on clipped samples, and

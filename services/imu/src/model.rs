@@ -173,11 +173,12 @@ impl Sinusoid {
         }
     }
 
+    /// To the sample at `t_ns`, whose interval's centre is `t_mid` = t_k − Δt/2 (s).
     #[inline]
-    fn advance(&mut self, t_ns: i64, dt: f64) {
+    fn advance(&mut self, t_ns: i64, t_mid: f64) {
         let step = t_ns.wrapping_sub(self.last_ns);
         if self.count == 0 || step != self.step_ns || self.count >= Self::REANCHOR {
-            let theta = self.omega * (strapsim_protocol::ns_to_s(t_ns) - 0.5 * dt);
+            let theta = self.omega * t_mid;
             (self.sin, self.cos) = libm::sincos(theta);
             if step != self.step_ns {
                 self.step_ns = step;
@@ -201,8 +202,8 @@ struct TriadModel {
     /// The temperature terms, six lanes (bias of axes 0..3, then 1 + s of axes 0..3): lane l at
     /// ΔT is `base[l] + ΔT·(c[0][l] + ΔT·(c[1][l] + ΔT·c[2][l]))`. Laid out by coefficient so
     /// that the six evaluations per sample run side by side.
-    temp: TempPoly,
-    has_temp: bool,
+    /// `None` without temperature terms.
+    temp: Option<TempPoly>,
     last_temp: f64,
     /// The terms at `last_temp` (at any temperature without temperature terms).
     terms: Terms,
@@ -292,8 +293,8 @@ impl TriadModel {
         let has_temp = cfg.bias_temp_poly != [[0.0; 3]; 3] || cfg.scale_factor_temp_poly != [[0.0; 3]; 3];
         TriadModel {
             a: cfg.misalignment,
-            temp: TempPoly::new(&bias, &sf, &cfg.bias_temp_poly, &cfg.scale_factor_temp_poly),
-            has_temp,
+            temp: has_temp
+                .then(|| TempPoly::new(&bias, &sf, &cfg.bias_temp_poly, &cfg.scale_factor_temp_poly)),
             last_temp: f64::NAN,
             terms: Terms { bias, diag: sf },
             axes,
@@ -305,8 +306,10 @@ impl TriadModel {
     /// The terms at sensor temperature `t_c`.
     #[inline(always)]
     fn terms_at(&mut self, t_c: f64) -> Terms {
-        if self.has_temp && t_c.to_bits() != self.last_temp.to_bits() {
-            let v = self.temp.at(t_c - REFERENCE_TEMPERATURE_C);
+        if let Some(temp) = &self.temp
+            && t_c.to_bits() != self.last_temp.to_bits()
+        {
+            let v = temp.at(t_c - REFERENCE_TEMPERATURE_C);
             let terms = Terms { bias: [v[0], v[1], v[2]], diag: [v[3], v[4], v[5]] };
             self.terms = terms;
             self.last_temp = t_c;
@@ -336,7 +339,7 @@ impl TriadModel {
     fn finish(&mut self, k: &Terms, v: &mut [f64; 3], t_ns: i64, t_mid: f64, dt: f64, z: &Ziggurat) -> u32 {
         let mut vib = [0.0; 3];
         for s in &mut self.vib {
-            s.advance(t_ns, dt);
+            s.advance(t_ns, t_mid);
             for ((v, c), sn) in vib.iter_mut().zip(&s.c).zip(&s.s) {
                 *v += c * s.sin + sn * s.cos;
             }
@@ -374,21 +377,29 @@ impl TriadModel {
 }
 
 /// Estimates the interval-average angular acceleration from the ideal gyro samples.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 struct OmegaDot {
     prev: [[f64; 3]; 2],
     n: u32,
+    /// 1/Δt and ½/Δt.
+    inv_dt: f64,
+    half_inv_dt: f64,
 }
 
 impl OmegaDot {
+    fn new(inv_dt: f64) -> Self {
+        OmegaDot { prev: [[0.0; 3]; 2], n: 0, inv_dt, half_inv_dt: 0.5 * inv_dt }
+    }
+
     #[inline]
-    fn update(&mut self, w: &[f64; 3], inv_dt: f64) -> [f64; 3] {
+    fn update(&mut self, w: &[f64; 3]) -> [f64; 3] {
         let [p1, p2] = self.prev;
+        let inv_dt = self.inv_dt;
         let d = match self.n {
             0 => [0.0; 3],
             1 => [(w[0] - p1[0]) * inv_dt, (w[1] - p1[1]) * inv_dt, (w[2] - p1[2]) * inv_dt],
             _ => {
-                let h = 0.5 * inv_dt;
+                let h = self.half_inv_dt;
                 [
                     (3.0 * w[0] - 4.0 * p1[0] + p2[0]) * h,
                     (3.0 * w[1] - 4.0 * p1[1] + p2[1]) * h,
@@ -409,19 +420,26 @@ enum Lever {
     PerSensor([[f64; 3]; 3]),
 }
 
+/// The lever-arm term: the positions, the ω̇ estimate it needs and its constant Δt²/12.
+#[derive(Debug, Clone)]
+struct LeverArm {
+    r: Lever,
+    wdot: OmegaDot,
+    /// Δt²/12.
+    k: f64,
+}
+
 /// The IMU error model (SPEC §4): ideal interval-average samples in, measured samples out.
 /// Pure (no clocks, no I/O); reproducible from its seed.
 #[derive(Debug, Clone)]
 pub struct ImuErrorModel {
     dt: f64,
-    inv_dt: f64,
     profile: TemperatureProfile,
     gyro: TriadModel,
     accel: TriadModel,
     g_sens: Option<[[f64; 3]; 3]>,
     g2: Option<[f64; 3]>,
-    lever: Option<Lever>,
-    wdot: OmegaDot,
+    lever: Option<LeverArm>,
     counts: SaturationCounts,
     /// Whether [`ImuErrorModel::step`] runs its AVX2 build.
     #[cfg(target_arch = "x86_64")]
@@ -474,7 +492,6 @@ impl ImuErrorModel {
         let nz = |m: &[[f64; 3]; 3]| *m != [[0.0; 3]; 3];
         Ok(ImuErrorModel {
             dt,
-            inv_dt: sample_rate_hz,
             profile: cfg.temperature.clone(),
             gyro: TriadModel::new(&cfg.gyro.triad, Triad::Gyro, seed, dt),
             accel: TriadModel::new(&cfg.accel.triad, Triad::Accel, seed, dt),
@@ -482,30 +499,21 @@ impl ImuErrorModel {
             g2: (cfg.gyro.g2_sensitivity != [0.0; 3]).then_some(cfg.gyro.g2_sensitivity),
             lever: nz(&cfg.accel.lever_arm_m).then(|| {
                 let r = cfg.accel.lever_arm_m;
-                if r[0] == r[1] && r[1] == r[2] { Lever::Common(r[0]) } else { Lever::PerSensor(r) }
+                LeverArm {
+                    r: if r[0] == r[1] && r[1] == r[2] { Lever::Common(r[0]) } else { Lever::PerSensor(r) },
+                    wdot: OmegaDot::new(sample_rate_hz),
+                    k: dt * dt / 12.0,
+                }
             }),
-            wdot: OmegaDot::default(),
             counts: SaturationCounts::default(),
             #[cfg(target_arch = "x86_64")]
             avx2: std::arch::is_x86_feature_detected!("avx2"),
         })
     }
 
-    /// The sample period Δt, s.
-    pub fn sample_period_s(&self) -> f64 {
-        self.dt
-    }
-
     /// Saturation counts so far.
     pub fn saturation(&self) -> SaturationCounts {
         self.counts
-    }
-
-    /// The LSB of the increment (rad or m/s) of the gyro (`gyro = true`) or accelerometer axis
-    /// `axis`, if it is quantized.
-    pub fn quantization_lsb(&self, gyro: bool, axis: usize) -> Option<f64> {
-        let t = if gyro { &self.gyro } else { &self.accel };
-        t.axes[axis].quant.as_ref().map(|q| q.lsb)
     }
 
     /// The sensor temperature the profile gives for `ideal` (its own `temperature_c` for the
@@ -561,12 +569,12 @@ impl ImuErrorModel {
             g[2] += g2[2] * f[2] * f[1];
         }
 
-        let mut a = match &self.lever {
+        let mut a = match &mut self.lever {
             None => self.accel.apply(&ak, f),
             Some(lever) => {
                 // f + L·r with L = [ω̇×] + [ω×]² + (Δt²/12)[ω̇×]², [v×]² = v vᵀ − |v|² I.
-                let wd = self.wdot.update(w, self.inv_dt);
-                let k = dt * dt / 12.0;
+                let wd = lever.wdot.update(w);
+                let k = lever.k;
                 let d = w[0] * w[0]
                     + w[1] * w[1]
                     + w[2] * w[2]
@@ -584,7 +592,7 @@ impl ImuErrorModel {
                         f[2] + (l[2][0] * r[0] + l[2][1] * r[1] + l[2][2] * r[2]),
                     ]
                 };
-                match lever {
+                match &lever.r {
                     Lever::Common(r) => self.accel.apply(&ak, &at(r)),
                     Lever::PerSensor(r) => [
                         self.accel.row(&ak, 0, &at(&r[0])),
@@ -633,10 +641,6 @@ impl ImuStage {
     pub fn new(cfg: &ImuConfig, seed: u64, sample_rate_hz: f64) -> Result<Self, ModelError> {
         let model = ImuErrorModel::new(cfg, seed, sample_rate_hz)?;
         Ok(ImuStage { period_ns: 1e9 / sample_rate_hz, model, last_ns: None })
-    }
-
-    pub fn model(&self) -> &ImuErrorModel {
-        &self.model
     }
 
     /// Saturation counts so far (for the run's report).

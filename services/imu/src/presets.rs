@@ -145,6 +145,11 @@ pub fn names() -> Vec<&'static str> {
     PRESETS.iter().map(|p| p.name).collect()
 }
 
+/// The message for a preset `name` that does not exist (it lists the presets there are).
+pub fn unknown(name: &str) -> String {
+    format!("unknown preset `{name}` (presets: {})", names().join(", "))
+}
+
 /// The validated quantities of preset `name`.
 pub(crate) fn partial(name: &str) -> Option<ImuPartial> {
     let p = find(name)?;

@@ -201,26 +201,21 @@ impl StreamBank {
     pub fn new(streams: &[Xoshiro256pp]) -> Self {
         assert!(streams.len() <= BANK_LANES, "a stream bank holds at most {BANK_LANES} streams");
         // Unused lanes step too (a fixed trip count vectorizes best); any non-zero state will do.
-        let mut s = [[GOLDEN; BANK_LANES]; 4];
+        let mut bank = StreamBank { s: [[GOLDEN; BANK_LANES]; 4], len: streams.len() };
         for (j, g) in streams.iter().enumerate() {
-            for (row, w) in s.iter_mut().zip(g.s) {
-                row[j] = w;
-            }
+            bank.set_lane(j, g);
         }
-        StreamBank { s, len: streams.len() }
+        bank
     }
 
-    /// Number of streams.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
+    /// Whether the bank holds no streams.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
 
+    /// The next u64 of every lane.
     #[inline(always)]
-    fn step_lanes(&mut self, out: &mut [u64; BANK_LANES]) {
+    fn next_all(&mut self, out: &mut [u64; BANK_LANES]) {
         let [s0, s1, s2, s3] = &mut self.s;
         for j in 0..BANK_LANES {
             out[j] = s0[j].wrapping_add(s3[j]).rotate_left(23).wrapping_add(s0[j]);
@@ -232,12 +227,6 @@ impl StreamBank {
             s2[j] ^= t;
             s3[j] = s3[j].rotate_left(45);
         }
-    }
-
-    /// The next u64 of every lane.
-    #[inline]
-    pub fn next_all(&mut self, out: &mut [u64; BANK_LANES]) {
-        self.step_lanes(out);
     }
 
     fn lane(&self, j: usize) -> Xoshiro256pp {

@@ -39,6 +39,8 @@ pub const DEG_H_G: f64 = DEG_H / G0;
 pub const DEG_S_G: f64 = DEG_S / G0;
 /// (°/h)/g² → (rad/s)/(m/s²)².
 pub const DEG_H_G2: f64 = DEG_H / (G0 * G0);
+/// (°/s)/g² → (rad/s)/(m/s²)².
+pub const DEG_S_G2: f64 = DEG_S / (G0 * G0);
 
 /// mg → m/s².
 pub const MG: f64 = 1e-3 * G0;
@@ -133,6 +135,7 @@ mod tests {
         assert!(close(0.1 * DEG_S_G * G0, 0.1 * DEG));
         assert!(close(DEG_H_G * G0, DEG_H));
         assert!(close(DEG_H_G2 * G0 * G0, DEG_H));
+        assert!(close(DEG_S_G2 * G0 * G0, DEG_S));
     }
 
     #[test]

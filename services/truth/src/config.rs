@@ -33,7 +33,7 @@
 //! flying "nose first": no sideslip, no angle of attack.
 
 use serde::Deserialize;
-use strapsim_config::{ConfigError, Source, Value};
+use strapsim_config::{ConfigError, Source, Value, start};
 use strapsim_nav::{Euler, Geodetic};
 
 /// The `[initial]` table.
@@ -235,20 +235,20 @@ fn validate_segment(src: &Source<'_>, i: usize, seg: &Value<SegmentSpec>) -> Res
     let key = |k: &str| format!("segment[{}].{k}", i + 1);
     // Every key the spec has, with whether it is set: used to reject keys that do not apply.
     let given: [(&str, Option<usize>); 14] = [
-        ("duration_s", s.duration_s.as_ref().map(|v| v.span().start)),
-        ("speed_change_m_s", s.speed_change_m_s.as_ref().map(|v| v.span().start)),
-        ("target_speed_m_s", s.target_speed_m_s.as_ref().map(|v| v.span().start)),
-        ("heading_change_deg", s.heading_change_deg.as_ref().map(|v| v.span().start)),
-        ("bank_deg", s.bank_deg.as_ref().map(|v| v.span().start)),
-        ("roll_time_s", s.roll_time_s.as_ref().map(|v| v.span().start)),
-        ("altitude_change_m", s.altitude_change_m.as_ref().map(|v| v.span().start)),
-        ("pitch_deg", s.pitch_deg.as_ref().map(|v| v.span().start)),
-        ("pitch_time_s", s.pitch_time_s.as_ref().map(|v| v.span().start)),
-        ("roll_change_deg", s.roll_change_deg.as_ref().map(|v| v.span().start)),
-        ("pitch_change_deg", s.pitch_change_deg.as_ref().map(|v| v.span().start)),
-        ("body_rates_deg_s", s.body_rates_deg_s.as_ref().map(|v| v.span().start)),
-        ("accel_m_s2", s.accel_m_s2.as_ref().map(|v| v.span().start)),
-        ("ramp_s", s.ramp_s.as_ref().map(|v| v.span().start)),
+        ("duration_s", start(&s.duration_s)),
+        ("speed_change_m_s", start(&s.speed_change_m_s)),
+        ("target_speed_m_s", start(&s.target_speed_m_s)),
+        ("heading_change_deg", start(&s.heading_change_deg)),
+        ("bank_deg", start(&s.bank_deg)),
+        ("roll_time_s", start(&s.roll_time_s)),
+        ("altitude_change_m", start(&s.altitude_change_m)),
+        ("pitch_deg", start(&s.pitch_deg)),
+        ("pitch_time_s", start(&s.pitch_time_s)),
+        ("roll_change_deg", start(&s.roll_change_deg)),
+        ("pitch_change_deg", start(&s.pitch_change_deg)),
+        ("body_rates_deg_s", start(&s.body_rates_deg_s)),
+        ("accel_m_s2", start(&s.accel_m_s2)),
+        ("ramp_s", start(&s.ramp_s)),
     ];
     let allowed: &[&str] = match kind {
         SegmentKind::Cruise => &["duration_s"],
@@ -258,17 +258,8 @@ fn validate_segment(src: &Source<'_>, i: usize, seg: &Value<SegmentSpec>) -> Res
         SegmentKind::Attitude => &["duration_s", "roll_change_deg", "pitch_change_deg", "heading_change_deg"],
         SegmentKind::Body => &["duration_s", "body_rates_deg_s", "accel_m_s2", "ramp_s"],
     };
-    for (name, pos) in given {
-        if let Some(pos) = pos
-            && !allowed.contains(&name)
-        {
-            return Err(src.error_at(
-                pos,
-                key(name),
-                format!("does not apply to a `{}` segment (its keys: {})", kind.as_str(), allowed.join(", ")),
-            ));
-        }
-    }
+    // Every kind has keys, so the message never says "its keys: none".
+    src.only_keys(&given, allowed, key, &format!("a `{}` segment", kind.as_str()))?;
     let need = |v: &Option<Value<f64>>, name: &str| -> Result<Value<f64>, ConfigError> {
         v.clone()
             .ok_or_else(|| src.error(seg, key(name), format!("a `{}` segment needs `{name}`", kind.as_str())))
