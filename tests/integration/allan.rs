@@ -3,11 +3,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use strapsim_protocol::csv::IMU_HEADER;
+use strapsim_protocol::csv::{IMU_HEADER, write_all};
 use strapsim_protocol::raw::RawWriter;
 use strapsim_protocol::{ImuSample, SampleHeader};
 
-use crate::common::{TempDir, run as strapsim};
+use crate::common::{TempDir, p, run as strapsim, text};
 
 fn dir(tag: &str) -> TempDir {
     TempDir::new(&format!("allan-{tag}"))
@@ -37,37 +37,27 @@ fn samples(rows: usize) -> Vec<ImuSample> {
         .collect()
 }
 
-fn csv_text(rows: &[ImuSample]) -> String {
-    let mut w = strapsim_protocol::csv::CsvWriter::new::<ImuSample>(Vec::new(), "mem".into()).unwrap();
-    rows.iter().for_each(|r| w.write(r).unwrap());
-    String::from_utf8(w.finish().unwrap()).unwrap()
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+/// `rows` as the IMU CSV `name` in `dir`.
+fn imu_csv(dir: &TempDir, name: &str, rows: &[ImuSample]) -> PathBuf {
+    let path = dir.path(name);
+    write_all(&path, rows).unwrap();
+    path
 }
 
 /// The error line of a failed run, with the file path replaced by `FILE`.
-fn failure(o: &Output, path: &Path) -> String {
-    assert!(!o.status.success(), "expected a failure, stdout: {}", String::from_utf8_lossy(&o.stdout));
+fn failure(o: &Output, path: &str) -> String {
+    assert!(!o.status.success(), "expected a failure, stdout: {}", text(&o.stdout));
     assert_eq!(o.status.code(), Some(1));
-    stderr(o).trim().replace(&path.display().to_string(), "FILE")
+    text(&o.stderr).trim().replace(path, "FILE")
 }
 
 #[test]
 fn allan_prints_a_table_per_column_and_writes_the_plot() {
     let d = dir("text");
-    let csv = write(&d, "imu.csv", &csv_text(&samples(4000)));
+    let csv = imu_csv(&d, "imu.csv", &samples(4000));
     let svg = d.join("allan.svg");
-    let o =
-        strapsim(&["allan", csv.to_str().unwrap(), "--plot", svg.to_str().unwrap(), "--units", "datasheet"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = strapsim(&["allan", p(&csv), "--plot", p(&svg), "--units", "datasheet"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
     let out = String::from_utf8(o.stdout).unwrap();
     for c in strapsim_protocol::csv::IMU_SENSOR_COLUMNS {
         assert!(out.contains(&format!("\n{c} (mean")), "{c} missing:\n{out}");
@@ -81,17 +71,10 @@ fn allan_prints_a_table_per_column_and_writes_the_plot() {
 #[test]
 fn allan_json_holds_the_requested_columns_in_the_documented_schema() {
     let d = dir("json");
-    let csv = write(&d, "imu.csv", &csv_text(&samples(3000)));
-    let o = strapsim(&[
-        "allan",
-        csv.to_str().unwrap(),
-        "--json",
-        "--columns",
-        "accel_z_m_s2,gyro_x_rad_s",
-        "--taus",
-        "decade",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = imu_csv(&d, "imu.csv", &samples(3000));
+    let o =
+        strapsim(&["allan", p(&csv), "--json", "--columns", "accel_z_m_s2,gyro_x_rad_s", "--taus", "decade"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["schema"], "strapsim.allan/1");
     assert_eq!(v["taus"], "decade");
@@ -109,14 +92,14 @@ fn allan_json_holds_the_requested_columns_in_the_documented_schema() {
 fn allan_reads_the_recorders_raw_dump_like_the_csv() {
     let d = dir("raw");
     let rows = samples(2500);
-    let csv = write(&d, "imu.csv", &csv_text(&rows));
+    let csv = imu_csv(&d, "imu.csv", &rows);
     let raw = d.join("imu.raw");
     let mut w = RawWriter::<ImuSample>::create(&raw).unwrap();
     rows.iter().for_each(|r| w.write(r).unwrap());
     w.finish().unwrap();
-    let run = |p: &Path| -> serde_json::Value {
-        let o = strapsim(&["allan", p.to_str().unwrap(), "--json"]);
-        assert!(o.status.success(), "{}", stderr(&o));
+    let run = |file: &Path| -> serde_json::Value {
+        let o = strapsim(&["allan", p(file), "--json"]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
         serde_json::from_slice(&o.stdout).unwrap()
     };
     let (a, b) = (run(&csv), run(&raw));
@@ -131,34 +114,31 @@ fn rows_text(from: usize, to: usize) -> String {
 #[test]
 fn allan_fails_on_a_missing_column_naming_the_file_and_header_line() {
     let d = dir("missing");
-    let p = write(&d, "imu.csv", &format!("seq,time_s,gyro_x_rad_s\n{}", "0,0.01,1\n1,0.02,2\n2,0.03,3\n"));
-    let o = strapsim(&["allan", p.to_str().unwrap()]);
+    let file = d.write("imu.csv", &format!("seq,time_s,gyro_x_rad_s\n{}", "0,0.01,1\n1,0.02,2\n2,0.03,3\n"));
+    let o = strapsim(&["allan", &file]);
     assert_eq!(
-        failure(&o, &p),
+        failure(&o, &file),
         "strapsim: error: FILE:1: header: no column `gyro_y_rad_s` (the header is `seq,time_s,gyro_x_rad_s`)"
     );
-    assert!(strapsim(&["allan", p.to_str().unwrap(), "--columns", "gyro_x_rad_s"]).status.success());
+    assert!(strapsim(&["allan", &file, "--columns", "gyro_x_rad_s"]).status.success());
 }
 
 #[test]
 fn allan_fails_on_a_non_numeric_cell_naming_file_line_and_column() {
     let d = dir("cell");
-    let p = write(
-        &d,
-        "imu.csv",
-        &format!("{IMU_HEADER}\n{}9,0.1,0.1,0.2,n/a,0.4,0.5,-9.8,25\n", rows_text(0, 9)),
-    );
-    let o = strapsim(&["allan", p.to_str().unwrap()]);
-    assert_eq!(failure(&o, &p), "strapsim: error: FILE:11: gyro_z_rad_s: expected a number, found `n/a`");
+    let file =
+        d.write("imu.csv", &format!("{IMU_HEADER}\n{}9,0.1,0.1,0.2,n/a,0.4,0.5,-9.8,25\n", rows_text(0, 9)));
+    let o = strapsim(&["allan", &file]);
+    assert_eq!(failure(&o, &file), "strapsim: error: FILE:11: gyro_z_rad_s: expected a number, found `n/a`");
 }
 
 #[test]
 fn allan_fails_on_too_few_samples_for_any_tau() {
     let d = dir("few");
-    let p = write(&d, "imu.csv", &format!("{IMU_HEADER}\n{}", rows_text(0, 2)));
-    let o = strapsim(&["allan", p.to_str().unwrap()]);
+    let file = d.write("imu.csv", &format!("{IMU_HEADER}\n{}", rows_text(0, 2)));
+    let o = strapsim(&["allan", &file]);
     assert_eq!(
-        failure(&o, &p),
+        failure(&o, &file),
         "strapsim: error: FILE:3: only 2 samples; the Allan deviation needs at least 3 (m = 1 needs N − 2m + 1 ≥ 2)"
     );
 }
@@ -166,15 +146,15 @@ fn allan_fails_on_too_few_samples_for_any_tau() {
 #[test]
 fn allan_fails_on_non_uniform_time_naming_the_first_bad_line_unless_the_rate_is_given() {
     let d = dir("time");
-    let p = write(&d, "imu.csv", &format!("{IMU_HEADER}\n{}{}", rows_text(0, 20), rows_text(21, 40)));
-    let o = strapsim(&["allan", p.to_str().unwrap()]);
-    let e = failure(&o, &p);
+    let file = d.write("imu.csv", &format!("{IMU_HEADER}\n{}{}", rows_text(0, 20), rows_text(21, 40)));
+    let o = strapsim(&["allan", &file]);
+    let e = failure(&o, &file);
     assert!(
         e.starts_with("strapsim: error: FILE:22: time_s: not uniformly sampled: the interval from 0.2 s to 0.22 s is 0.02 s"),
         "{e}"
     );
-    let o = strapsim(&["allan", p.to_str().unwrap(), "--rate", "100", "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = strapsim(&["allan", &file, "--rate", "100", "--json"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["rate_source"], "--rate");
     assert_eq!(v["samples"], 39);
@@ -183,15 +163,15 @@ fn allan_fails_on_non_uniform_time_naming_the_first_bad_line_unless_the_rate_is_
 #[test]
 fn allan_rejects_an_unknown_tau_set_and_column() {
     let d = dir("args");
-    let p = write(&d, "imu.csv", &format!("{IMU_HEADER}\n{}", rows_text(0, 10)));
-    let o = strapsim(&["allan", p.to_str().unwrap(), "--taus", "weekly"]);
+    let file = d.write("imu.csv", &format!("{IMU_HEADER}\n{}", rows_text(0, 10)));
+    let o = strapsim(&["allan", &file, "--taus", "weekly"]);
     assert!(
-        !o.status.success() && stderr(&o).contains("expected `octave`, `decade`, `all`"),
+        !o.status.success() && text(&o.stderr).contains("expected `octave`, `decade`, `all`"),
         "{}",
-        stderr(&o)
+        text(&o.stderr)
     );
-    let o = strapsim(&["allan", p.to_str().unwrap(), "--columns", "gyro_w"]);
-    assert!(failure(&o, &p).contains("--columns: `gyro_w` is not a sensor column"), "{}", stderr(&o));
+    let o = strapsim(&["allan", &file, "--columns", "gyro_w"]);
+    assert!(failure(&o, &file).contains("--columns: `gyro_w` is not a sensor column"), "{}", text(&o.stderr));
 }
 
 /// Item 3 of the Allan issue: the IMU error model's output for a known preset, fed to the
@@ -203,7 +183,6 @@ fn allan_rejects_an_unknown_tau_set_and_column() {
 fn allan_recovers_the_white_noise_and_random_walk_of_a_preset() {
     use strapsim_analysis::allan::{TauSet, Term, identify, oadev};
     use strapsim_imu::{ImuConfig, ImuErrorModel};
-    use strapsim_protocol::{ImuSample, SampleHeader};
 
     // EuRoC's ADIS16448: only white noise and (rate) random walk, in Kalibr's units.
     let cfg = ImuConfig::preset("adis16448-euroc").expect("preset exists");

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use strapsim_protocol::csv::IMU_HEADER;
 
-use crate::common::{TempDir, fails_with, p, run as strapsim, text};
+use crate::common::{TempDir, fails_with, p, run as strapsim, succeeds, text};
 
 /// A fresh directory for one test, removed at its end.
 fn scratch(name: &str) -> TempDir {
@@ -40,7 +40,7 @@ fn denoise_writes_an_imu_csv_with_the_input_rows_and_reports_snr_per_column() {
     let (ideal, raw) = write_pair(&dir, 3000);
     let out = dir.join("clean.csv");
     let o = strapsim(&["denoise", p(&raw), "--reference", p(&ideal), "--out", p(&out)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    succeeds(&o);
     let clean = std::fs::read_to_string(&out).unwrap();
     let lines: Vec<&str> = clean.lines().collect();
     assert_eq!(lines[0], IMU_HEADER);
@@ -61,8 +61,8 @@ fn the_live_stage_over_a_file_equals_the_offline_transform_in_symmetric_mode() {
     let (a, b) = (dir.join("offline.csv"), dir.join("stream.csv"));
     assert!(strapsim(&["denoise", p(&raw), "--out", p(&a)]).status.success());
     let o = strapsim(&["denoise", p(&raw), "--stream", "--block", "16", "--out", p(&b)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("latency 64 samples (0.64 s)"), "{}", text(&o.stderr));
+    let err = succeeds(&o);
+    assert!(err.contains("latency 64 samples (0.64 s)"), "{err}");
     let parse = |f: &Path| -> Vec<f64> {
         std::fs::read_to_string(f)
             .unwrap()
@@ -82,7 +82,7 @@ fn snr_table_has_the_layout_of_table_3_5() {
     let dir = scratch("table");
     let (ideal, raw) = write_pair(&dir, 3500);
     let o = strapsim(&["denoise", p(&raw), "--reference", p(&ideal), "--snr-table"]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    succeeds(&o);
     let stdout = text(&o.stdout);
     assert!(stdout.contains("lowpass: lowpass Butterworth order 4, cutoff 6.25 Hz"), "{stdout}");
     let gyro_y = stdout.split("gyro_y_rad_s\n").nth(1).expect("a block per column");
@@ -171,6 +171,6 @@ fn config_file_errors_name_line_column_and_key() {
     std::fs::write(&cfg, "[denoise]\nmethod = \"moving-average\"\nwindow = 7\n").unwrap();
     let out = dir.join("o.csv");
     let o = strapsim(&["denoise", p(&raw), "--config", p(&cfg), "--out", p(&out)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("moving-average window 7"), "{}", text(&o.stderr));
+    let err = succeeds(&o);
+    assert!(err.contains("moving-average window 7"), "{err}");
 }

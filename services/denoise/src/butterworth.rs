@@ -16,10 +16,10 @@ pub const MAX_ORDER: usize = 20;
 
 /// One second-order section `b0 + b1 z⁻¹ + b2 z⁻²` over `1 + a1 z⁻¹ + a2 z⁻²`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Section {
-    pub b: [f64; 3],
+struct Section {
+    b: [f64; 3],
     /// `[a1, a2]` (a0 = 1).
-    pub a: [f64; 2],
+    a: [f64; 2],
 }
 
 impl Section {
@@ -93,12 +93,6 @@ impl Butterworth {
     pub fn cutoff_hz(&self) -> f64 {
         self.cutoff_hz
     }
-    pub fn sample_rate_hz(&self) -> f64 {
-        self.sample_rate_hz
-    }
-    pub fn sections(&self) -> &[Section] {
-        &self.sections
-    }
 
     /// Odd-reflection padding of [`filtfilt`](Self::filtfilt) at each end: `3·(order+1)`.
     pub fn padlen(&self) -> usize {
@@ -144,15 +138,8 @@ impl Butterworth {
         ext.extend_from_slice(x);
         ext.extend((0..pad).map(|k| 2.0 * x[n - 1] - x[n - 2 - k]));
         let pass = |v: &mut [f64]| {
-            let x0 = v[0];
-            let mut z: Vec<[f64; 2]> = self.sections.iter().map(|s| s.steady_state(x0)).collect();
-            for y in v.iter_mut() {
-                let mut u = *y;
-                for (s, z) in self.sections.iter().zip(z.iter_mut()) {
-                    u = s.step(z, u);
-                }
-                *y = u;
-            }
+            let mut c = self.causal();
+            v.iter_mut().for_each(|y| *y = c.step(*y));
         };
         pass(&mut ext);
         ext.reverse();

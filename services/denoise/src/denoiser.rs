@@ -33,7 +33,7 @@ impl WaveletDenoiser {
     pub fn denoise(&self, x: &[f64]) -> Result<Vec<f64>, DenoiseError> {
         let level = resolve_level(x.len(), &self.wavelet, self.level)?;
         let mut out = Vec::new();
-        self.run(&mut Workspace::default(), x, level, None, &mut out);
+        self.run(&mut Workspace::default(), x, level, &mut None, &mut out);
         Ok(out)
     }
 
@@ -45,7 +45,7 @@ impl WaveletDenoiser {
             return Err(DenoiseError::ThresholdCount { given: lambdas.len(), level });
         }
         let mut out = Vec::new();
-        self.run(&mut Workspace::default(), x, level, Some(lambdas), &mut out);
+        self.run(&mut Workspace::default(), x, level, &mut Some(lambdas.to_vec()), &mut out);
         Ok(out)
     }
 
@@ -62,26 +62,25 @@ impl WaveletDenoiser {
     }
 
     /// The core, without level checks (the block stream transforms segments of any length):
-    /// denoises `x` at `level` into `out` (trimmed to `x.len()`), with `fixed` thresholds or the
-    /// universal rule's, which it returns.
+    /// denoises `x` at `level` into `out` (trimmed to `x.len()`). Soft and hard thresholds use
+    /// `lambdas` if set, else set it to the universal rule's; approximation-only leaves it alone.
     pub(crate) fn run(
         &self,
         ws: &mut Workspace,
         x: &[f64],
         level: usize,
-        fixed: Option<&[f64]>,
+        lambdas: &mut Option<Vec<f64>>,
         out: &mut Vec<f64>,
-    ) -> Vec<f64> {
-        decompose(ws, x, &self.wavelet, self.mode, level, self.threshold != Threshold::Approx);
-        let lambdas = match (self.threshold, fixed) {
-            (Threshold::Approx, _) => Vec::new(),
-            (_, Some(l)) => l.to_vec(),
-            (_, None) => threshold::universal_thresholds(&ws.details, x.len(), self.sigma),
-        };
-        threshold::apply(&mut ws.details, self.threshold, &lambdas);
-        recompose(ws, &self.wavelet, self.mode, self.threshold != Threshold::Approx, out);
+    ) {
+        let with_details = self.threshold != Threshold::Approx;
+        decompose(ws, x, &self.wavelet, self.mode, level, with_details);
+        if with_details {
+            let l = lambdas
+                .get_or_insert_with(|| threshold::universal_thresholds(&ws.details, x.len(), self.sigma));
+            threshold::apply(&mut ws.details, self.threshold, l);
+        }
+        recompose(ws, &self.wavelet, self.mode, with_details, out);
         out.truncate(x.len());
-        lambdas
     }
 
     /// `db4 level 3 approx symmetric`, `db8 level max soft (per-level σ) periodization`.

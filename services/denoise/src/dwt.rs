@@ -362,9 +362,7 @@ pub(crate) fn decompose(
     with_details: bool,
 ) {
     ws.approx.resize_with(level, Vec::new);
-    ws.approx.truncate(level);
     ws.details.resize_with(level, Vec::new);
-    ws.details.truncate(level);
     let Workspace { u, v, approx, details, .. } = ws;
     for j in 0..level {
         let (done, rest) = approx.split_at_mut(j);

@@ -52,7 +52,7 @@ pub mod stream;
 pub mod threshold;
 mod wavelet;
 
-pub use butterworth::{Butterworth, CausalLowpass, Section};
+pub use butterworth::{Butterworth, CausalLowpass};
 pub use config::{DEFAULT_BLOCK, DenoiseConfig, DenoiseSettings, DenoiseSpec, LevelSpec, Method, MethodKind};
 pub use denoiser::WaveletDenoiser;
 pub use dwt::{Decomposition, Mode, dwt, dwt_coeff_len, dwt_max_level, idwt, wavedec, waverec};

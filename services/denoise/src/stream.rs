@@ -136,7 +136,7 @@ impl BlockWavelet {
     /// The thresholds in use (finest level first) once the first segment has set them; `None`
     /// before, and for approximation-only.
     pub fn thresholds(&self) -> Option<&[f64]> {
-        self.lambdas.as_deref().filter(|l| !l.is_empty())
+        self.lambdas.as_deref()
     }
 
     fn align(&self) -> usize {
@@ -150,8 +150,7 @@ impl BlockWavelet {
     /// Transforms the segment `[s, end)` and queues outputs `[self.computed, to)`.
     fn compute(&mut self, s: usize, end: usize, to: usize) {
         let seg = &self.buf[s - self.buf_start..end - self.buf_start];
-        let lambdas = self.den.run(&mut self.ws, seg, self.level, self.lambdas.as_deref(), &mut self.out);
-        self.lambdas.get_or_insert(lambdas);
+        self.den.run(&mut self.ws, seg, self.level, &mut self.lambdas, &mut self.out);
         self.ready.extend(&self.out[self.computed - s..to - s]);
         self.computed = to;
     }
@@ -238,14 +237,6 @@ impl ChannelStream {
             StreamKind::Identity | StreamKind::Lowpass(_) => 0,
             StreamKind::Wavelet(w) => w.delay_samples(),
             StreamKind::MovingAverage(m) => m.half(),
-        }
-    }
-
-    /// The wavelet stream, to inspect its footprint and thresholds.
-    pub fn as_wavelet(&self) -> Option<&BlockWavelet> {
-        match &self.kind {
-            StreamKind::Wavelet(w) => Some(w),
-            _ => None,
         }
     }
 }

@@ -81,10 +81,14 @@ impl core::str::FromStr for Sigma {
 
 /// The median (numpy's: mean of the two middle values for an even count); NaN if empty.
 pub fn median(values: &[f64]) -> f64 {
-    if values.is_empty() {
+    median_in_place(&mut values.to_vec())
+}
+
+/// [`median`] of `values`, reordering them instead of copying.
+pub fn median_in_place(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
         return f64::NAN;
     }
-    let mut v = values.to_vec();
     let n = v.len();
     let (_, hi, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
     let hi = *hi;
@@ -98,8 +102,8 @@ pub fn median(values: &[f64]) -> f64 {
 
 /// σ = median(|d|)/0.6745.
 pub fn mad_sigma(details: &[f64]) -> f64 {
-    let abs: Vec<f64> = details.iter().map(|d| d.abs()).collect();
-    median(&abs) / MAD_TO_SIGMA
+    let mut abs: Vec<f64> = details.iter().map(|d| d.abs()).collect();
+    median_in_place(&mut abs) / MAD_TO_SIGMA
 }
 
 /// λ = σ√(2 ln n) for an `n`-sample signal.

@@ -44,14 +44,6 @@ impl Distribution {
         self.hist.record(v).expect("value within the histogram's bounds");
     }
 
-    pub fn len(&self) -> u64 {
-        self.hist.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.hist.is_empty()
-    }
-
     /// The summary row: count, mean and the percentiles every report shows.
     pub fn summary(&self) -> Summary {
         let q = |p: f64| self.hist.value_at_quantile(p) as f64 / 1e3;

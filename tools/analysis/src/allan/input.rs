@@ -196,26 +196,13 @@ impl TimeCheck {
             self.last_ns = t_ns;
             return Ok(());
         };
-        let dt = t_ns - self.last_ns;
-        if dt <= 0 {
-            return Err(format!(
-                "time must increase from row to row: {} s follows {} s",
-                ns_to_s(t_ns),
-                ns_to_s(self.last_ns)
-            ));
+        // The first interval is the reference of the ones after it.
+        let ref_dt = (self.count > 2).then_some(self.ref_dt_ns);
+        if let Some(message) = interval_error(self.last_ns, t_ns, ref_dt) {
+            return Err(message);
         }
         if self.count == 2 {
-            self.ref_dt_ns = dt;
-        } else if (dt - self.ref_dt_ns).unsigned_abs() as f64 > TIME_TOLERANCE * self.ref_dt_ns as f64 {
-            return Err(format!(
-                "not uniformly sampled: the interval from {} s to {} s is {} s, the first interval is {} s \
-                 (tolerance {}%): a gap or jitter; resample the record, or pass --rate to ignore time_s",
-                ns_to_s(self.last_ns),
-                ns_to_s(t_ns),
-                ns_to_s(dt),
-                ns_to_s(self.ref_dt_ns),
-                TIME_TOLERANCE * 100.0
-            ));
+            self.ref_dt_ns = t_ns - self.last_ns;
         }
         self.last_ns = t_ns;
         Ok(())
@@ -426,7 +413,7 @@ impl Part {
 
 /// What is wrong with the interval from `prev_ns` to `t_ns`, if anything: it must be positive
 /// and, once the file's first interval `ref_dt` is known, within [`TIME_TOLERANCE`] of it. The
-/// messages of [`TimeCheck`], which this applies part by part.
+/// check of [`TimeCheck`] row by row, and of the parse tasks part by part.
 #[inline(always)]
 fn interval_error(prev_ns: i64, t_ns: i64, ref_dt: Option<i64>) -> Option<String> {
     let dt = t_ns - prev_ns;
@@ -787,9 +774,8 @@ struct Merge {
     pending: Vec<Option<Part>>,
     pool: Vec<Part>,
     data: Vec<Vec<f64>>,
-    first_ns: Option<i64>,
-    last_ns: i64,
-    count: u64,
+    /// First and last time and row count of the rows committed so far.
+    time: TimeCheck,
     /// Lines before the next part to commit (the header: 1).
     line_base: u64,
     error: Option<InputError>,
@@ -806,10 +792,10 @@ impl Merge {
         body_len: usize,
     ) -> Result<(), InputError> {
         if let Some((t0, line0)) = part.first_time {
-            match self.first_ns {
-                None => self.first_ns = Some(t0),
+            match self.time.first_ns {
+                None => self.time.first_ns = Some(t0),
                 Some(_) => {
-                    if let Some(message) = interval_error(self.last_ns, t0, ref_dt) {
+                    if let Some(message) = interval_error(self.time.last_ns, t0, ref_dt) {
                         return Err(InputError::Field {
                             path: path.to_owned(),
                             line: self.line_base + line0,
@@ -819,8 +805,8 @@ impl Merge {
                     }
                 }
             }
-            self.last_ns = part.last_ns;
-            self.count += part.rows as u64;
+            self.time.last_ns = part.last_ns;
+            self.time.count += part.rows as u64;
         }
         if let Some((local, e)) = &part.error {
             let (path, line) = (path.to_owned(), self.line_base + local);
@@ -929,6 +915,7 @@ fn read_csv(
     let merge = Mutex::new(Merge {
         pending: (0..tasks).map(|_| None).collect(),
         data: names.iter().map(|_| Vec::new()).collect(),
+        time: TimeCheck { ref_dt_ns: ref_dt.unwrap_or(0), ..Default::default() },
         line_base: 1,
         ..Default::default()
     });
@@ -977,11 +964,5 @@ fn read_csv(
     if let Some(e) = m.error {
         return Err(e);
     }
-    let time = TimeCheck {
-        first_ns: m.first_ns,
-        last_ns: m.last_ns,
-        ref_dt_ns: ref_dt.unwrap_or(0),
-        count: m.count,
-    };
-    finish(path, Format::Csv, names, m.data, &time, opts, m.line_base)
+    finish(path, Format::Csv, names, m.data, &m.time, opts, m.line_base)
 }

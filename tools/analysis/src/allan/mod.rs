@@ -185,15 +185,6 @@ pub struct AllanCurve {
     pub points: Vec<AllanPoint>,
 }
 
-impl AllanCurve {
-    pub fn taus_s(&self) -> Vec<f64> {
-        self.points.iter().map(|p| p.tau_s).collect()
-    }
-    pub fn adev(&self) -> Vec<f64> {
-        self.points.iter().map(|p| p.adev).collect()
-    }
-}
-
 /// A compensated accumulator: Knuth's TwoSum gives the exact rounding error of every addition
 /// (branch-free, unlike Neumaier's test), and the errors are summed apart.
 #[derive(Debug, Clone, Copy, Default)]
@@ -233,18 +224,9 @@ fn accurate_sum(xs: &[f64]) -> f64 {
     total.value()
 }
 
-/// The integrated residual `θ_k / τ0 − k·mean` for k = 0 … N, with `θ_0 = 0` (see module docs),
-/// and the mean. All zeros for a constant signal.
-pub fn integrate(data: &[f64]) -> (Vec<f64>, f64) {
-    let mut theta = Vec::with_capacity(data.len() + 1);
-    theta.push(0.0);
-    theta.extend_from_slice(data);
-    let mean = integrate_in_place(&mut theta[1..]);
-    (theta, mean)
-}
-
-/// [`integrate`] in place and without the leading zero: `x_0, …, x_{N−1}` become
-/// `θ_1, …, θ_N` (`θ_0 = 0` is implicit, so a long record needs no shift by one element).
+/// The integrated residual `θ_k / τ0 − k·mean` (see module docs) in place, without the leading
+/// `θ_0 = 0`: `x_0, …, x_{N−1}` become `θ_1, …, θ_N` (`θ_0` is implicit, so a long record needs
+/// no shift by one element); returns the mean. All zeros for a constant signal.
 fn integrate_in_place(data: &mut [f64]) -> f64 {
     match level(data) {
         Level::Constant(value) => value,

@@ -6,7 +6,7 @@ use std::sync::Mutex;
 use super::input::Column;
 use super::{
     AllanCurve, Identification, NoiseFit, SensorKind, TauSet, cluster_sizes, combined, curve_of_sums, fit,
-    identify, integrate_columns, oadev, tile_count, tile_sums, usable_clusters,
+    identify, integrate_columns, tile_count, tile_sums, usable_clusters,
 };
 
 /// Tiles (of 2048 values of k) per task of the second-difference sums: 17 tasks per column
@@ -24,11 +24,6 @@ pub struct ColumnAnalysis {
 }
 
 impl ColumnAnalysis {
-    /// Analyses one column of rate samples.
-    pub fn of(name: &'static str, kind: SensorKind, data: &[f64], rate_hz: f64, taus: &TauSet) -> Self {
-        Self::of_curve(name, kind, oadev(data, rate_hz, taus))
-    }
-
     fn of_curve(name: &'static str, kind: SensorKind, curve: AllanCurve) -> Self {
         let ieee952 = identify(&curve);
         let fit = fit(&curve);

@@ -193,10 +193,7 @@ fn panel(out: &mut String, a: &ColumnAnalysis, x0: f64, y0: f64, units: PlotUnit
     out.push_str("</g>");
     // Coefficient labels, top right.
     for (row, (j, term, value)) in labels.iter().enumerate() {
-        let u = match units {
-            PlotUnits::Si => a.kind.si(*term),
-            PlotUnits::Datasheet => a.kind.datasheet(*term),
-        };
+        let u = a.kind.unit(*term, units == PlotUnits::Datasheet);
         let _ = write!(
             out,
             "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\" fill=\"{}\">{} = {} {}</text>",

@@ -144,7 +144,7 @@ pub fn text(source: &Source, analyses: &[ColumnAnalysis], datasheet: bool) -> St
             "IEEE Std 952 line readings (slope tolerance {SLOPE_TOLERANCE_MIN}..{SLOPE_TOLERANCE_MAX}):\n"
         );
         for r in &a.ieee952.readings {
-            let u = if datasheet { a.kind.datasheet(r.term) } else { a.kind.si(r.term) };
+            let u = a.kind.unit(r.term, datasheet);
             let head = format!("  {} {:<17}", r.term.symbol(), r.term.name());
             out += &match r.value {
                 Some(v) => {
@@ -168,7 +168,7 @@ pub fn text(source: &Source, analyses: &[ColumnAnalysis], datasheet: bool) -> St
             a.fit.points, a.fit.chi2_per_dof
         );
         for t in &a.fit.terms {
-            let u = if datasheet { a.kind.datasheet(t.term) } else { a.kind.si(t.term) };
+            let u = a.kind.unit(t.term, datasheet);
             let err = t.rel_err().map_or("at bound 0".to_owned(), |e| format!("±{:.1}%", 100.0 * e));
             out += &format!(
                 "  {} {:<17} {:>12} {:<9} {err}\n",

@@ -83,14 +83,14 @@ impl SensorKind {
         self.pick(gyro, accel)
     }
 
-    /// Unit of the σ(τ) curve (the samples' unit), SI or datasheet.
+    /// Unit of a coefficient of `term`, [`datasheet`](Self::datasheet) or [`si`](Self::si).
+    pub fn unit(self, term: Term, datasheet: bool) -> Unit {
+        if datasheet { self.datasheet(term) } else { self.si(term) }
+    }
+
+    /// Unit of the σ(τ) curve (the samples' unit), SI or datasheet: that of the bias instability.
     pub fn curve(self, datasheet: bool) -> Unit {
-        match (self, datasheet) {
-            (SensorKind::Gyro, false) => Unit { name: "rad/s", factor: 1.0 },
-            (SensorKind::Accel, false) => Unit { name: "m/s²", factor: 1.0 },
-            (SensorKind::Gyro, true) => Unit { name: "deg/h", factor: DEG_PER_RAD * 3600.0 },
-            (SensorKind::Accel, true) => Unit { name: "µg", factor: 1e6 / G0_M_S2 },
-        }
+        self.unit(Term::BiasInstability, datasheet)
     }
 
     fn pick<T>(self, gyro: T, accel: T) -> T {
