@@ -202,8 +202,10 @@ struct TriadModel {
     /// The temperature terms, six lanes (bias of axes 0..3, then 1 + s of axes 0..3): lane l at
     /// ΔT is `base[l] + ΔT·(c[0][l] + ΔT·(c[1][l] + ΔT·c[2][l]))`. Laid out by coefficient so
     /// that the six evaluations per sample run side by side.
-    /// `None` without temperature terms.
-    temp: Option<TempPoly>,
+    temp: TempPoly,
+    /// Whether there are temperature terms. A flag next to an unused `temp` rather than an
+    /// `Option<TempPoly>`: the Option measured 3–7 % slower in the benchmark (every term on).
+    has_temp: bool,
     last_temp: f64,
     /// The terms at `last_temp` (at any temperature without temperature terms).
     terms: Terms,
@@ -293,8 +295,8 @@ impl TriadModel {
         let has_temp = cfg.bias_temp_poly != [[0.0; 3]; 3] || cfg.scale_factor_temp_poly != [[0.0; 3]; 3];
         TriadModel {
             a: cfg.misalignment,
-            temp: has_temp
-                .then(|| TempPoly::new(&bias, &sf, &cfg.bias_temp_poly, &cfg.scale_factor_temp_poly)),
+            temp: TempPoly::new(&bias, &sf, &cfg.bias_temp_poly, &cfg.scale_factor_temp_poly),
+            has_temp,
             last_temp: f64::NAN,
             terms: Terms { bias, diag: sf },
             axes,
@@ -306,10 +308,8 @@ impl TriadModel {
     /// The terms at sensor temperature `t_c`.
     #[inline(always)]
     fn terms_at(&mut self, t_c: f64) -> Terms {
-        if let Some(temp) = &self.temp
-            && t_c.to_bits() != self.last_temp.to_bits()
-        {
-            let v = temp.at(t_c - REFERENCE_TEMPERATURE_C);
+        if self.has_temp && t_c.to_bits() != self.last_temp.to_bits() {
+            let v = self.temp.at(t_c - REFERENCE_TEMPERATURE_C);
             let terms = Terms { bias: [v[0], v[1], v[2]], diag: [v[3], v[4], v[5]] };
             self.terms = terms;
             self.last_temp = t_c;
