@@ -90,8 +90,24 @@ for mode in live offline; do
     s run straight --rate 50 --duration 20 --name "golden-s-$mode-$$" --out "$runs/straight-$mode" \
         --format raw $flag >/dev/null 2>&1
 done
+# Raw recordings of a live run carry CLOCK_MONOTONIC stamps (header bytes 16..32 of every
+# record): zeroed, the rest of every record is compared.
+mask_stamps() {
+    python3 - "$1" <<'EOF'
+import struct, sys
+p = sys.argv[1]
+b = bytearray(open(p, "rb").read())
+size = struct.unpack_from("<I", b, 12)[0]
+for off in range(64, len(b), size):
+    b[off + 16:off + 32] = bytes(16)
+open(p, "wb").write(bytes(b))
+EOF
+}
 for r in "$runs"/*; do
     rm -rf "$r/logs" "$r/summary.txt" "$r/pacing.json"
     strip "$r/summary.json"
+    for f in "$r"/*.raw; do
+        [ -e "$f" ] && mask_stamps "$f"
+    done
 done
 echo "outputs written to $out ($(find "$out" -type f | wc -l) files)"
