@@ -16,8 +16,8 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>()?;
     println!("waiting for run {run}");
-    let truth = subscribe::<TruthSample>(&node, &run, Topic::Truth)?;
-    let nav = subscribe::<NavSample>(&node, &run, Topic::Nav)?;
+    let truth = subscribe::<TruthSample>(&node, &run, Topic::TRUTH)?;
+    let nav = subscribe::<NavSample>(&node, &run, Topic::NAV)?;
     // Truth by time; nav samples to report whose truth has not arrived yet.
     let (mut truth_at, mut waiting) = (BTreeMap::new(), BTreeMap::new());
     let (mut next_seq, mut gaps, mut n) = (None, 0u64, 0u64);

@@ -32,7 +32,9 @@ pub mod csv;
 pub mod raw;
 pub mod stage;
 
-pub use stage::{DriveError, Driver, SeqCheck, SeqError, Stage, StageError};
+pub use stage::{
+    DriveError, Driver, Either, Ports, SeqCheck, SeqError, Source, SourceDriver, Stage, StageError,
+};
 
 /// Version of the wire layout. It is part of every service name, so processes of two
 /// incompatible versions never open each other's services.
@@ -161,106 +163,266 @@ pub trait Sample:
 {
     /// The iceoryx2 type name (also in the `#[type_name]` attribute).
     const TYPE_NAME: &'static str;
+    /// Which of the protocol's payload types this is.
+    const KIND: PayloadKind;
     fn header(&self) -> &SampleHeader;
     fn header_mut(&mut self) -> &mut SampleHeader;
     /// The end-of-stream marker: zero payload, [`flags::END_OF_STREAM`] set.
     fn end_of_stream(seq: u64, sim_time_ns: i64) -> Self;
+    /// This sample as the payload-agnostic [`AnySample`].
+    fn into_any(self) -> AnySample;
+    /// The sample inside `any`, if it is of this type.
+    fn from_any(any: &AnySample) -> Option<&Self>;
 }
 
-macro_rules! impl_sample {
-    ($ty:ty, $name:literal) => {
-        impl Sample for $ty {
-            const TYPE_NAME: &'static str = $name;
-            fn header(&self) -> &SampleHeader {
-                &self.header
+/// Declares the protocol's payload types once: [`PayloadKind`], [`AnySample`] and the
+/// [`Sample`] impls all come from this list.
+macro_rules! payloads {
+    ($($kind:ident => $ty:ident, $name:literal;)+) => {
+        /// The payload types of the protocol, one per `#[repr(C)]` sample struct.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum PayloadKind {
+            $($kind,)+
+        }
+
+        impl PayloadKind {
+            /// Every payload type, in declaration order.
+            pub const ALL: &'static [PayloadKind] = &[$(PayloadKind::$kind,)+];
+
+            /// The iceoryx2 type name of this payload.
+            pub fn type_name(self) -> &'static str {
+                match self {
+                    $(PayloadKind::$kind => $name,)+
+                }
             }
-            fn header_mut(&mut self) -> &mut SampleHeader {
-                &mut self.header
+
+            /// Size of one sample of this kind, bytes (on the wire and in a raw file).
+            pub fn size(self) -> usize {
+                match self {
+                    $(PayloadKind::$kind => size_of::<$ty>(),)+
+                }
             }
-            fn end_of_stream(seq: u64, sim_time_ns: i64) -> Self {
-                let mut s = Self::default();
-                s.header =
-                    SampleHeader { flags: flags::END_OF_STREAM, ..SampleHeader::new(seq, sim_time_ns) };
-                s
+        }
+
+        /// A sample of any payload type: how samples travel where the type is only known at
+        /// run time (the offline twin's routing, recorders of several topics).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnySample {
+            $($kind($ty),)+
+        }
+
+        impl AnySample {
+            pub fn kind(&self) -> PayloadKind {
+                match self {
+                    $(AnySample::$kind(_) => PayloadKind::$kind,)+
+                }
+            }
+
+            pub fn header(&self) -> &SampleHeader {
+                match self {
+                    $(AnySample::$kind(s) => &s.header,)+
+                }
+            }
+
+            pub fn header_mut(&mut self) -> &mut SampleHeader {
+                match self {
+                    $(AnySample::$kind(s) => &mut s.header,)+
+                }
+            }
+
+            /// The end-of-stream marker of payload type `kind`.
+            pub fn end_of_stream(kind: PayloadKind, seq: u64, sim_time_ns: i64) -> AnySample {
+                match kind {
+                    $(PayloadKind::$kind => AnySample::$kind(<$ty as Sample>::end_of_stream(seq, sim_time_ns)),)+
+                }
+            }
+
+            /// The sample's bytes exactly as they are in shared memory.
+            pub fn as_bytes(&self) -> &[u8] {
+                match self {
+                    $(AnySample::$kind(s) => s.as_bytes(),)+
+                }
+            }
+        }
+
+        $(
+            impl Sample for $ty {
+                const TYPE_NAME: &'static str = $name;
+                const KIND: PayloadKind = PayloadKind::$kind;
+                fn header(&self) -> &SampleHeader {
+                    &self.header
+                }
+                fn header_mut(&mut self) -> &mut SampleHeader {
+                    &mut self.header
+                }
+                fn end_of_stream(seq: u64, sim_time_ns: i64) -> Self {
+                    let mut s = Self::default();
+                    s.header =
+                        SampleHeader { flags: flags::END_OF_STREAM, ..SampleHeader::new(seq, sim_time_ns) };
+                    s
+                }
+                fn into_any(self) -> AnySample {
+                    AnySample::$kind(self)
+                }
+                fn from_any(any: &AnySample) -> Option<&Self> {
+                    match any {
+                        AnySample::$kind(s) => Some(s),
+                        #[allow(unreachable_patterns)]
+                        _ => None,
+                    }
+                }
+            }
+        )+
+    };
+}
+
+payloads! {
+    Imu => ImuSample, "strapsim::ImuSample";
+    Truth => TruthSample, "strapsim::TruthSample";
+    Nav => NavSample, "strapsim::NavSample";
+}
+
+/// Runs `$body` with the type alias `$t` set to the payload type of `$kind` (a [`PayloadKind`]):
+/// how code that only knows a topic at run time calls generic code for its payload type.
+///
+/// ```
+/// use strapsim_protocol::{PayloadKind, Sample, with_payload};
+/// let size = with_payload!(PayloadKind::Imu, T => size_of::<T>());
+/// assert_eq!(size, 96);
+/// ```
+#[macro_export]
+macro_rules! with_payload {
+    ($kind:expr, $t:ident => $body:expr) => {
+        match $kind {
+            $crate::PayloadKind::Imu => {
+                type $t = $crate::ImuSample;
+                $body
+            }
+            $crate::PayloadKind::Truth => {
+                type $t = $crate::TruthSample;
+                $body
+            }
+            $crate::PayloadKind::Nav => {
+                type $t = $crate::NavSample;
+                $body
             }
         }
     };
 }
-impl_sample!(ImuSample, "strapsim::ImuSample");
-impl_sample!(TruthSample, "strapsim::TruthSample");
-impl_sample!(NavSample, "strapsim::NavSample");
 
-/// The topics of a run. Each is an iceoryx2 publish-subscribe service (and an event service of
-/// the same name) called `strapsim/v<PROTOCOL_VERSION>/<run>/<topic>`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Topic {
-    /// [`TruthSample`]s from `truth`.
-    Truth,
-    /// Error-free [`ImuSample`]s from `truth`.
-    ImuIdeal,
-    /// [`ImuSample`]s with sensor errors, from `imu`.
-    ImuRaw,
-    /// Denoised [`ImuSample`]s, from `denoise`.
-    ImuClean,
-    /// [`NavSample`]s from `ins`.
-    Nav,
-}
-
-/// The payload type a topic carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PayloadKind {
-    Imu,
-    Truth,
-    Nav,
-}
-
-impl PayloadKind {
-    /// Size of one sample of this kind, bytes (on the wire and in a raw file).
-    pub fn size(self) -> usize {
-        match self {
-            PayloadKind::Imu => size_of::<ImuSample>(),
-            PayloadKind::Truth => size_of::<TruthSample>(),
-            PayloadKind::Nav => size_of::<NavSample>(),
-        }
-    }
+/// A topic of a run: a name inside the run (`imu/raw`) and the payload type it carries. Each is
+/// an iceoryx2 publish-subscribe service (and an event service of the same name) called
+/// `strapsim/v<PROTOCOL_VERSION>/<run>/<topic>`.
+///
+/// The well-known topics are the constants below. A second instance of a stage publishes on an
+/// instance topic `<well-known>/<instance>` (e.g. `nav/raw`), of the well-known topic's type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Topic {
+    name: &'static str,
+    stem: &'static str,
+    payload: PayloadKind,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 5] = [Topic::Truth, Topic::ImuIdeal, Topic::ImuRaw, Topic::ImuClean, Topic::Nav];
+    /// [`TruthSample`]s from `truth`.
+    pub const TRUTH: Topic = Topic { name: "truth", stem: "truth", payload: PayloadKind::Truth };
+    /// Error-free [`ImuSample`]s from `truth`.
+    pub const IMU_IDEAL: Topic = Topic { name: "imu/ideal", stem: "imu_ideal", payload: PayloadKind::Imu };
+    /// [`ImuSample`]s with sensor errors, from `imu`.
+    pub const IMU_RAW: Topic = Topic { name: "imu/raw", stem: "imu_raw", payload: PayloadKind::Imu };
+    /// Denoised [`ImuSample`]s, from `denoise`.
+    pub const IMU_CLEAN: Topic = Topic { name: "imu/clean", stem: "imu_clean", payload: PayloadKind::Imu };
+    /// [`NavSample`]s from `ins`.
+    pub const NAV: Topic = Topic { name: "nav", stem: "nav", payload: PayloadKind::Nav };
 
-    /// The topic's name inside a run: `truth`, `imu/ideal`, `imu/raw`, `imu/clean`, `nav`.
+    /// The well-known topics, in chain order.
+    pub const WELL_KNOWN: [Topic; 5] =
+        [Topic::TRUTH, Topic::IMU_IDEAL, Topic::IMU_RAW, Topic::IMU_CLEAN, Topic::NAV];
+
+    /// The topic's name inside a run: `truth`, `imu/ideal`, `imu/raw`, `imu/clean`, `nav`, ...
     pub fn as_str(self) -> &'static str {
-        match self {
-            Topic::Truth => "truth",
-            Topic::ImuIdeal => "imu/ideal",
-            Topic::ImuRaw => "imu/raw",
-            Topic::ImuClean => "imu/clean",
-            Topic::Nav => "nav",
-        }
+        self.name
     }
 
-    /// A file-name friendly form: `truth`, `imu_ideal`, ...
+    /// A file-name friendly form: `truth`, `imu_ideal`, `nav_raw`, ...
     pub fn file_stem(self) -> &'static str {
-        match self {
-            Topic::Truth => "truth",
-            Topic::ImuIdeal => "imu_ideal",
-            Topic::ImuRaw => "imu_raw",
-            Topic::ImuClean => "imu_clean",
-            Topic::Nav => "nav",
-        }
+        self.stem
     }
 
     pub fn payload(self) -> PayloadKind {
-        match self {
-            Topic::Truth => PayloadKind::Truth,
-            Topic::ImuIdeal | Topic::ImuRaw | Topic::ImuClean => PayloadKind::Imu,
-            Topic::Nav => PayloadKind::Nav,
+        self.payload
+    }
+
+    /// Parses a well-known topic (`imu/ideal`, or its file stem `imu_ideal`), or an instance
+    /// topic `<well-known>/<instance>` (`nav/raw`, stem `nav_raw`) with an instance name of
+    /// 1–32 characters of `[a-z0-9-]`.
+    pub fn parse(s: &str) -> Option<Topic> {
+        if let Some(t) = Topic::WELL_KNOWN.into_iter().find(|t| t.name == s || t.stem == s) {
+            return Some(t);
+        }
+        // The longest well-known prefix, then `/instance` (or `_instance` in a file stem).
+        let (base, instance) = Topic::WELL_KNOWN
+            .into_iter()
+            .filter_map(|t| {
+                let rest = s
+                    .strip_prefix(t.name)
+                    .and_then(|r| r.strip_prefix('/'))
+                    .or_else(|| s.strip_prefix(t.stem).and_then(|r| r.strip_prefix('_')))?;
+                Some((t, rest))
+            })
+            .max_by_key(|(t, _)| t.name.len())?;
+        let valid = !instance.is_empty()
+            && instance.len() <= 32
+            && instance.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-');
+        valid.then(|| Topic::instance(base, instance))
+    }
+
+    /// The instance topic `<base>/<instance>` (same payload type as `base`).
+    fn instance(base: Topic, instance: &str) -> Topic {
+        Topic {
+            name: intern(format!("{}/{instance}", base.name)),
+            stem: intern(format!("{}_{instance}", base.stem)),
+            payload: base.payload,
         }
     }
 
-    /// Parses `truth`, `imu/ideal` (or `imu_ideal`), ...
-    pub fn parse(s: &str) -> Option<Topic> {
-        Topic::ALL.into_iter().find(|t| t.as_str() == s || t.file_stem() == s)
+    /// Position in [`Topic::WELL_KNOWN`] (instance topics after their base).
+    fn rank(self) -> (usize, &'static str) {
+        let base = Topic::WELL_KNOWN
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| self.name == t.name || self.name.starts_with(&format!("{}/", t.name)))
+            .max_by_key(|(_, t)| t.name.len())
+            .map_or(usize::MAX, |(i, _)| i);
+        (base, self.name)
+    }
+}
+
+/// Instance topic names live for the whole process: they are few and made once each.
+fn intern(s: String) -> &'static str {
+    use std::collections::HashSet;
+    use std::sync::{Mutex, OnceLock};
+    static NAMES: OnceLock<Mutex<HashSet<&'static str>>> = OnceLock::new();
+    let mut names = NAMES.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(&n) = names.get(s.as_str()) {
+        return n;
+    }
+    let leaked: &'static str = Box::leak(s.into_boxed_str());
+    names.insert(leaked);
+    leaked
+}
+
+/// Topics order as the chain runs: well-known topics in [`Topic::WELL_KNOWN`] order, each
+/// instance topic right after its base.
+impl Ord for Topic {
+    fn cmp(&self, other: &Self) -> core::cmp::Ordering {
+        self.rank().cmp(&other.rank())
+    }
+}
+
+impl PartialOrd for Topic {
+    fn partial_cmp(&self, other: &Self) -> Option<core::cmp::Ordering> {
+        Some(self.cmp(other))
     }
 }
 
@@ -284,10 +446,10 @@ pub fn service_name(run: &str, topic: Topic) -> String {
 pub fn parse_service_name(name: &str) -> Option<(&str, Topic)> {
     let rest = name.strip_prefix("strapsim/")?;
     let rest = rest.strip_prefix(&format!("v{PROTOCOL_VERSION}/"))?;
-    Topic::ALL.into_iter().find_map(|t| {
-        let run = rest.strip_suffix(t.as_str())?.strip_suffix('/')?;
-        (!run.is_empty()).then_some((run, t))
-    })
+    // Run names have no `/` (is_valid_run_name), so the topic is everything after the first.
+    let (run, topic) = rest.split_once('/')?;
+    (!run.is_empty()).then_some(())?;
+    Some((run, Topic::parse(topic)?))
 }
 
 /// Whether `run` is a valid run name: 1–64 characters of `[A-Za-z0-9_.-]`.
@@ -410,7 +572,7 @@ mod tests {
 
     #[test]
     fn service_names_round_trip_and_carry_the_version() {
-        for t in Topic::ALL {
+        for t in Topic::WELL_KNOWN {
             let name = service_name("run-1", t);
             assert!(name.starts_with("strapsim/v1/run-1/"));
             assert_eq!(parse_service_name(&name), Some(("run-1", t)));
@@ -419,6 +581,37 @@ mod tests {
         }
         assert_eq!(parse_service_name("strapsim/v0/run/nav"), None);
         assert_eq!(parse_service_name("strapsim/v1//nav"), None);
+        let raw = Topic::parse("nav/raw").expect("an instance topic of nav");
+        assert_eq!((raw.as_str(), raw.file_stem(), raw.payload()), ("nav/raw", "nav_raw", PayloadKind::Nav));
+        assert_eq!(Topic::parse("nav_raw"), Some(raw));
+        assert_eq!(parse_service_name("strapsim/v1/r/nav/raw"), Some(("r", raw)));
+        assert_eq!(Topic::parse("imu/raw/b").map(Topic::payload), Some(PayloadKind::Imu));
+        assert_eq!(Topic::parse("nav/"), None);
+        assert_eq!(Topic::parse("nav/Raw"), None);
+        assert_eq!(Topic::parse("gyro"), None);
+    }
+
+    #[test]
+    fn topics_sort_in_chain_order_with_instances_after_their_base() {
+        let mut t = [Topic::NAV, Topic::parse("nav/raw").unwrap(), Topic::IMU_CLEAN, Topic::TRUTH];
+        t.sort();
+        let names: Vec<&str> = t.iter().map(|t| t.as_str()).collect();
+        assert_eq!(names, ["truth", "imu/clean", "nav", "nav/raw"]);
+    }
+
+    #[test]
+    fn any_sample_round_trips_every_payload_type() {
+        let imu = ImuSample { header: SampleHeader::new(3, 30), ..Default::default() };
+        let any = imu.into_any();
+        assert_eq!(any.kind(), PayloadKind::Imu);
+        assert_eq!(ImuSample::from_any(&any), Some(&imu));
+        assert_eq!(NavSample::from_any(&any), None);
+        for &k in PayloadKind::ALL {
+            let eos = AnySample::end_of_stream(k, 9, 90);
+            assert!(eos.header().is_end_of_stream());
+            assert_eq!(eos.as_bytes().len(), k.size());
+            assert_eq!(with_payload!(k, T => <T as Sample>::KIND), k);
+        }
     }
 
     #[test]

@@ -7,6 +7,8 @@
 
 use serde::de::DeserializeOwned;
 
+mod section;
+
 /// A config value with the byte range it came from.
 pub type Value<T> = toml::Spanned<T>;
 
@@ -63,17 +65,20 @@ impl<'a> Source<'a> {
 
     /// Parses the whole text as `T`.
     pub fn parse<T: DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        toml::from_str(self.text).map_err(|e| {
-            let (line, column) = e.span().map_or((0, 0), |s| self.line_col(s.start));
-            let err = ConfigError {
-                file: self.file.to_owned(),
-                line,
-                column,
-                key: String::new(),
-                message: e.message().trim_end().to_owned(),
-            };
-            name_key(err, self.text)
-        })
+        toml::from_str(self.text).map_err(|e| self.toml_error(&e))
+    }
+
+    /// A TOML parser error as a config error at its position, naming its key.
+    fn toml_error(&self, e: &toml::de::Error) -> ConfigError {
+        let (line, column) = e.span().map_or((0, 0), |s| self.line_col(s.start));
+        let err = ConfigError {
+            file: self.file.to_owned(),
+            line,
+            column,
+            key: String::new(),
+            message: e.message().trim_end().to_owned(),
+        };
+        name_key(err, self.text)
     }
 
     /// Rejects a key that does not apply: `given` lists every optional key with where it is

@@ -11,6 +11,7 @@
 pub mod config;
 pub mod generator;
 pub mod profile;
+mod source;
 
 pub use config::{InitialSpec, Motion, SegmentKind, SegmentSpec, Trajectory, TrajectoryDoc};
 pub use generator::{IDEAL_TEMPERATURE_C, PlannedSegment, TruthError, TruthGenerator, initial_state, plan};

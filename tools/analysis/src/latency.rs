@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 
 use hdrhistogram::Histogram;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use strapsim_protocol::{SampleHeader, SeqCheck, Topic};
 
 /// A latency distribution, ns.
@@ -73,7 +73,7 @@ impl Distribution {
 }
 
 /// Percentiles of a distribution, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Summary {
     pub count: u64,
     pub mean_us: f64,
@@ -308,12 +308,12 @@ mod tests {
         // truth publishes imu/ideal at 1000 + k·1e6 ns; imu adds 10 µs, ins 20 µs; the probe
         // receives nav 5 µs after ins published it.
         let mut t =
-            Tracker::new(&[(Topic::ImuIdeal, "imu"), (Topic::ImuRaw, "ins"), (Topic::Nav, "")], 1_000_000);
+            Tracker::new(&[(Topic::IMU_IDEAL, "imu"), (Topic::IMU_RAW, "ins"), (Topic::NAV, "")], 1_000_000);
         for k in 0..100u64 {
             let (time, p0) = (k as i64 * 1_000_000, 1000 + k * 1_000_000);
-            t.push(Topic::ImuIdeal, &h(k, time, p0, p0, 0), p0 + 3_000);
-            t.push(Topic::ImuRaw, &h(k, time, p0, p0 + 10_000, 0), p0 + 12_000);
-            t.push(Topic::Nav, &h(k, time, p0, p0 + 30_000, 0), p0 + 35_000);
+            t.push(Topic::IMU_IDEAL, &h(k, time, p0, p0, 0), p0 + 3_000);
+            t.push(Topic::IMU_RAW, &h(k, time, p0, p0 + 10_000, 0), p0 + 12_000);
+            t.push(Topic::NAV, &h(k, time, p0, p0 + 30_000, 0), p0 + 35_000);
         }
         let s: Vec<_> = (0..3).map(|i| t.hop_latency(i).summary()).collect();
         assert_eq!(t.hops()[0].name, "imu");
@@ -330,13 +330,13 @@ mod tests {
         // denoise emits the output for time t when input t + 3 periods has arrived, 7 µs later.
         let period = 1_000_000;
         let mut t =
-            Tracker::new(&[(Topic::ImuRaw, "denoise"), (Topic::ImuClean, "ins"), (Topic::Nav, "")], period);
+            Tracker::new(&[(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")], period);
         let pub_in = |k: i64| 500 + k as u64 * 1_000_000;
         for k in 0..50i64 {
-            t.push(Topic::ImuRaw, &h(k as u64, k * period, pub_in(k), pub_in(k), 0), pub_in(k));
+            t.push(Topic::IMU_RAW, &h(k as u64, k * period, pub_in(k), pub_in(k), 0), pub_in(k));
             if k >= 3 {
                 let out_t = (k - 3) * period;
-                t.push(Topic::ImuClean, &h((k - 3) as u64, out_t, pub_in(k - 3), pub_in(k) + 7_000, 3), 0);
+                t.push(Topic::IMU_CLEAN, &h((k - 3) as u64, out_t, pub_in(k - 3), pub_in(k) + 7_000, 3), 0);
             }
         }
         let s = t.hop_latency(0).summary();
@@ -346,11 +346,11 @@ mod tests {
 
     #[test]
     fn outputs_received_before_their_inputs_are_measured_too() {
-        let mut t = Tracker::new(&[(Topic::ImuIdeal, "ins"), (Topic::Nav, "")], 1_000_000);
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1_000_000);
         for k in 0..10u64 {
             let (time, p0) = (k as i64 * 1_000_000, 1000 + k * 1_000_000);
-            t.push(Topic::Nav, &h(k, time, p0, p0 + 4_000, 0), p0 + 6_000);
-            t.push(Topic::ImuIdeal, &h(k, time, p0, p0, 0), p0 + 1_000);
+            t.push(Topic::NAV, &h(k, time, p0, p0 + 4_000, 0), p0 + 6_000);
+            t.push(Topic::IMU_IDEAL, &h(k, time, p0, p0, 0), p0 + 1_000);
         }
         let s = t.hop_latency(0).summary();
         assert_eq!(s.count, 10);
@@ -359,11 +359,11 @@ mod tests {
 
     #[test]
     fn gaps_in_a_stream_are_counted_as_lost() {
-        let mut t = Tracker::new(&[(Topic::ImuIdeal, "ins"), (Topic::Nav, "")], 1_000_000);
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1_000_000);
         for k in [0u64, 1, 2, 5, 6] {
-            t.push(Topic::ImuIdeal, &h(k, k as i64, 1, 1, 0), 2);
+            t.push(Topic::IMU_IDEAL, &h(k, k as i64, 1, 1, 0), 2);
         }
-        assert_eq!(t.lost[&Topic::ImuIdeal], 2);
+        assert_eq!(t.lost[&Topic::IMU_IDEAL], 2);
     }
 
     #[test]

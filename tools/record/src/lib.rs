@@ -10,10 +10,13 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use strapsim_bus::{Bus, BusError, Flow, Subscriber, WaitStrategy, Wake, wait_loop};
+use strapsim_bus::{Bus, BusError, Flow, Inlet, SinkEvent, SinkOptions, WaitStrategy, run_sink};
 use strapsim_protocol::csv::{CsvError, CsvWriter, StateRow};
 use strapsim_protocol::raw::{RawError, RawWriter};
-use strapsim_protocol::{ImuSample, NavSample, PayloadKind, Sample, SeqCheck, SeqError, Topic, TruthSample};
+use strapsim_protocol::{
+    AnySample, ImuSample, NavSample, PayloadKind, Sample, SeqCheck, SeqError, Topic, TruthSample,
+    with_payload,
+};
 
 /// File format of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,6 +56,8 @@ pub enum RecordError {
     Sequence { topic: Topic, source: SeqError },
     #[error(transparent)]
     Bus(#[from] BusError),
+    #[error("topic {topic}: a {} sample, not the topic's payload type", found.type_name())]
+    PayloadType { topic: Topic, found: PayloadKind },
 }
 
 /// A sample type the recorder can write as CSV.
@@ -186,64 +191,43 @@ impl<T: Recordable> TopicRecorder<T> {
     }
 }
 
-/// A live subscription of any payload type.
-enum AnySub {
-    Imu(Subscriber<ImuSample>),
-    Truth(Subscriber<TruthSample>),
-    Nav(Subscriber<NavSample>),
+/// A recorder of any payload type: what the live recorder and the offline twin keep per topic.
+pub trait AnyRecorder: core::fmt::Debug {
+    fn topic(&self) -> Topic;
+    /// Records one sample (of this recorder's payload type); returns whether it was the end
+    /// of the stream.
+    fn push_any(&mut self, s: &AnySample) -> Result<bool, RecordError>;
+    fn is_ended(&self) -> bool;
+    /// Flushes the file and summarizes.
+    fn finish_boxed(self: Box<Self>) -> Result<TopicSummary, RecordError>;
 }
 
-/// A recorder of any payload type.
-enum AnyRec {
-    Imu(TopicRecorder<ImuSample>),
-    Truth(TopicRecorder<TruthSample>),
-    Nav(TopicRecorder<NavSample>),
-}
-
-impl AnySub {
-    fn listener(&self) -> &strapsim_bus::Listener {
-        match self {
-            AnySub::Imu(s) => s.listener(),
-            AnySub::Truth(s) => s.listener(),
-            AnySub::Nav(s) => s.listener(),
-        }
+impl<T: Recordable> AnyRecorder for TopicRecorder<T> {
+    fn topic(&self) -> Topic {
+        self.topic
     }
-
-    fn check_upstream(&self) -> Result<(), BusError> {
-        match self {
-            AnySub::Imu(s) => s.check_upstream(),
-            AnySub::Truth(s) => s.check_upstream(),
-            AnySub::Nav(s) => s.check_upstream(),
-        }
+    fn push_any(&mut self, s: &AnySample) -> Result<bool, RecordError> {
+        let s = T::from_any(s).ok_or(RecordError::PayloadType { topic: self.topic, found: s.kind() })?;
+        self.push(s)
     }
-}
-
-impl AnyRec {
     fn is_ended(&self) -> bool {
-        match self {
-            AnyRec::Imu(r) => r.is_ended(),
-            AnyRec::Truth(r) => r.is_ended(),
-            AnyRec::Nav(r) => r.is_ended(),
-        }
+        self.ended
     }
-
-    fn finish(self) -> Result<TopicSummary, RecordError> {
-        match self {
-            AnyRec::Imu(r) => r.finish(),
-            AnyRec::Truth(r) => r.finish(),
-            AnyRec::Nav(r) => r.finish(),
-        }
+    fn finish_boxed(self: Box<Self>) -> Result<TopicSummary, RecordError> {
+        (*self).finish()
     }
 }
 
-/// Drains `sub` into `rec` (same payload type by construction).
-fn drain_any(sub: &AnySub, rec: &mut AnyRec, progress: &mut bool) -> Result<(), RecordError> {
-    match (sub, rec) {
-        (AnySub::Imu(s), AnyRec::Imu(r)) => drain(s, r, progress),
-        (AnySub::Truth(s), AnyRec::Truth(r)) => drain(s, r, progress),
-        (AnySub::Nav(s), AnyRec::Nav(r)) => drain(s, r, progress),
-        _ => unreachable!("subscriber and recorder of one topic have one payload type"),
-    }
+/// A recorder of `topic` into `dir` (its payload type chosen from the topic).
+pub fn recorder(
+    dir: &Path,
+    topic: Topic,
+    format: Format,
+    start: Start,
+) -> Result<Box<dyn AnyRecorder>, RecordError> {
+    with_payload!(topic.payload(), T => {
+        Ok(Box::new(TopicRecorder::<T>::create(dir, topic, format, start)?) as Box<dyn AnyRecorder>)
+    })
 }
 
 /// Options of [`record_live`].
@@ -263,68 +247,26 @@ pub struct LiveOptions {
 pub fn record_live(bus: &Bus, opts: &LiveOptions) -> Result<Vec<TopicSummary>, RecordError> {
     std::fs::create_dir_all(&opts.dir)
         .map_err(|source| CsvError::Io { path: opts.dir.display().to_string(), source })?;
-    let mut subs = Vec::with_capacity(opts.topics.len());
+    let mut inlets = Vec::with_capacity(opts.topics.len());
     let mut recs = Vec::with_capacity(opts.topics.len());
     for &t in &opts.topics {
-        let (d, f, s, name) = (&opts.dir, opts.format, opts.start, opts.port_name.as_str());
-        match t.payload() {
-            PayloadKind::Imu => {
-                subs.push(AnySub::Imu(bus.subscriber(t, name)?));
-                recs.push(AnyRec::Imu(TopicRecorder::create(d, t, f, s)?));
-            }
-            PayloadKind::Truth => {
-                subs.push(AnySub::Truth(bus.subscriber(t, name)?));
-                recs.push(AnyRec::Truth(TopicRecorder::create(d, t, f, s)?));
-            }
-            PayloadKind::Nav => {
-                subs.push(AnySub::Nav(bus.subscriber(t, name)?));
-                recs.push(AnyRec::Nav(TopicRecorder::create(d, t, f, s)?));
-            }
-        }
+        inlets.push(bus.inlet(t, &opts.port_name, true)?);
+        recs.push(recorder(&opts.dir, t, opts.format, opts.start)?);
     }
-    let listeners: Vec<_> = subs.iter().map(AnySub::listener).collect();
-    let mut error: Option<RecordError> = None;
-    let result = wait_loop(&listeners, opts.strategy, |wake| {
-        if wake == Wake::Tick {
-            for (s, r) in subs.iter().zip(&recs) {
-                if !r.is_ended() {
-                    s.check_upstream()?;
-                }
-            }
-            return Ok(Flow::Continue);
+    let inlet_refs: Vec<&dyn Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
+    let sink = SinkOptions { strategy: opts.strategy, check_upstream: true };
+    let result = run_sink(&inlet_refs, &sink, |event| -> Result<Flow, RecordError> {
+        if let SinkEvent::Sample { inlet, sample } = event {
+            recs[inlet].push_any(sample)?;
         }
-        let mut progress = false;
-        for (s, r) in subs.iter().zip(recs.iter_mut()) {
-            if let Err(e) = drain_any(s, r, &mut progress) {
-                error = Some(e);
-                return Ok(Flow::Stop);
-            }
-        }
-        let all_ended = recs.iter().all(AnyRec::is_ended);
-        Ok(Flow::after_drain(u64::from(progress), all_ended))
+        Ok(Flow::Continue)
     });
     let mut summaries = Vec::with_capacity(recs.len());
     for r in recs {
-        summaries.push(r.finish()?);
-    }
-    if let Some(e) = error {
-        return Err(e);
+        summaries.push(r.finish_boxed()?);
     }
     match result {
-        Ok(()) | Err(BusError::Stopped) => Ok(summaries),
-        Err(e) => Err(e.into()),
+        Ok(()) | Err(RecordError::Bus(BusError::Stopped)) => Ok(summaries),
+        Err(e) => Err(e),
     }
-}
-
-fn drain<T: Recordable>(
-    sub: &Subscriber<T>,
-    rec: &mut TopicRecorder<T>,
-    progress: &mut bool,
-) -> Result<(), RecordError> {
-    if rec.is_ended() {
-        return Ok(());
-    }
-    let (n, _) = sub.drain(|s| rec.push(s))?;
-    *progress |= n > 0;
-    Ok(())
 }

@@ -10,6 +10,9 @@ use strapsim_imu::{ImuConfig, ImuStage, PRESETS, TriadConfig, presets};
 use strapsim_protocol::csv::{CsvReader, CsvWriter};
 use strapsim_protocol::{ImuSample, Stage, ns_to_s};
 
+use crate::args::{LiveArgs, Overrides};
+use crate::cmd::stage::StageArgs;
+
 #[derive(Debug, clap::Args)]
 #[command(after_long_help = "\
 The IMU config is TOML with units in its key names (docs/imu-units.md has the conversion
@@ -45,7 +48,7 @@ pub struct ImuArgs {
     #[arg(long)]
     pub duration: Option<f64>,
     #[command(flatten)]
-    pub live: crate::cli::LiveArgs,
+    pub live: LiveArgs,
 }
 
 #[derive(Debug, clap::Args)]
@@ -57,7 +60,8 @@ pub struct PresetsArgs {
 pub fn run(a: &ImuArgs) -> Result<()> {
     if a.live.live {
         let Some(scenario) = &a.scenario else { bail!("--live needs --scenario") };
-        return crate::live::imu(scenario, a.rate, a.duration, &a.live.config()?);
+        let overrides = Overrides { rate: a.rate, duration: a.duration };
+        return crate::cmd::stage::run(&StageArgs::from_live("imu", scenario, &a.live, overrides)?);
     }
     let (Some(ideal), Some(out)) = (&a.ideal, &a.out) else {
         bail!("offline imu needs IDEAL.csv and --out (or --live)")

@@ -12,6 +12,9 @@ use strapsim_denoise::{
 use strapsim_protocol::csv::{IMU_SENSOR_COLUMNS, read_all, write_all};
 use strapsim_protocol::{ImuSample, Stage, ns_to_s};
 
+use crate::args::{LiveArgs, Overrides};
+use crate::cmd::stage::StageArgs;
+
 /// Sample counts of the chapter's table 3.5.
 const TABLE_ROWS: [usize; 5] = [1000, 2000, 3000, 4000, 5000];
 
@@ -78,14 +81,11 @@ pub struct DenoiseArgs {
     /// The scenario whose `[denoise]` table the live stage uses (→ imu/clean).
     #[arg(long, required_if_eq("live", "true"))]
     pub scenario: Option<String>,
-    /// Override the scenario's IMU rate, Hz (live).
-    #[arg(long)]
-    pub rate: Option<f64>,
-    /// Override the scenario's duration, s (live).
-    #[arg(long)]
-    pub duration: Option<f64>,
+    /// Override the scenario's rate and duration (live).
     #[command(flatten)]
-    pub live: crate::cli::LiveArgs,
+    pub overrides: Overrides,
+    #[command(flatten)]
+    pub live: LiveArgs,
 }
 
 /// `--level`: a number, or `max` (`None`).
@@ -250,7 +250,12 @@ fn gain(after: f64, before: f64) -> String {
 pub fn run(args: &DenoiseArgs) -> Result<()> {
     if args.live.live {
         let Some(scenario) = &args.scenario else { bail!("--live needs --scenario") };
-        return crate::live::denoise(scenario, args.rate, args.duration, &args.live.config()?);
+        return crate::cmd::stage::run(&StageArgs::from_live(
+            "denoise",
+            scenario,
+            &args.live,
+            args.overrides,
+        )?);
     }
     let Some(input) = &args.input else { bail!("offline denoise needs an IMU CSV (or --live)") };
     let settings = settings(args)?;

@@ -10,19 +10,17 @@ use std::process::{Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use clap::ValueEnum;
-use serde_json::json;
+use serde::Serialize;
 use strapsim_analysis::latency::{Distribution, Summary, Tracker};
-use strapsim_bus::pacing::{Monotonic, Pacer};
 use strapsim_bus::{
-    Bus, BusError, Flow, Subscriber, WaitStrategy, Wake, chain_port, mono_ns, stop_requested, wait_loop,
+    Bus, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink, stop_requested,
 };
-use strapsim_protocol::{ImuSample, NavSample, SampleHeader, Topic};
+use strapsim_protocol::Topic;
 
-use crate::chain::Topology;
-use crate::cli::{RealtimeArgs, WaitArg};
-use crate::launcher::{ChainSpec, LiveMode, all_ended, fail_run, pin, poll_stages, spawn_chain, stage_rows};
-use crate::offline::generator;
+use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArg, WaitArgs};
+use crate::chain::Chain;
+use crate::procs::{self, ChainSpec};
+use crate::report::{PacingReport, StageRow};
 use crate::scenario::Scenario;
 
 #[derive(Debug, clap::Args)]
@@ -39,15 +37,12 @@ pub struct LatencyArgs {
     /// Samples of the bare-hop baseline [default: rate × duration, at most 10 000].
     #[arg(long)]
     pub baseline_samples: Option<u64>,
-    #[arg(long, value_enum, default_value_t = WaitArg::Event)]
-    pub wait: WaitArg,
-    /// Spin budget of --wait spin-then-block, µs.
-    #[arg(long, default_value_t = 200, value_name = "US")]
-    pub spin_us: u64,
+    #[command(flatten)]
+    pub wait: WaitArgs,
     /// CPU per process (`truth=0,ins=1,probe=1`, or `all=0`); the baseline publisher runs where
     /// truth does and its subscriber where the first stage after truth does.
-    #[arg(long, value_delimiter = ',', value_parser = crate::cli::parse_pin)]
-    pub pin: Vec<(String, usize)>,
+    #[command(flatten)]
+    pub pins: PinArgs,
     /// Print JSON (schema `strapsim.latency/1`, see README).
     #[arg(long)]
     pub json: bool,
@@ -64,7 +59,7 @@ fn baseline(
     samples: u64,
     rate: f64,
     strategy: WaitStrategy,
-    mode: &LiveMode,
+    pins: &PinArgs,
     sub_cpu: Option<usize>,
 ) -> Result<Distribution> {
     let run = format!("lat-hop-{}", std::process::id());
@@ -84,27 +79,25 @@ fn baseline(
         .stderr(Stdio::inherit())
         .spawn()
         .context("cannot start the baseline publisher")?;
-    if let Some(cpu) = mode.cpu_of("truth") {
-        pin(publisher.id(), cpu)?;
+    if let Some(cpu) = pins.cpu_of("truth") {
+        procs::pin(publisher.id(), cpu)?;
     }
     if let Some(cpu) = sub_cpu {
-        pin(0, cpu)?;
+        procs::pin(0, cpu)?;
     }
     let bus = Bus::new(&run, "baseline")?;
-    let sub = bus.subscriber::<ImuSample>(Topic::ImuIdeal, &chain_port("baseline"))?;
+    let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
     let mut hop = Distribution::new();
-    let result = wait_loop(&[sub.listener()], strategy, |wake| {
-        if wake == Wake::Tick {
-            return Ok(Flow::Continue);
-        }
-        let (n, ended) = sub.drain(|s| -> Result<bool, BusError> {
+    let opts = SinkOptions { strategy, check_upstream: false };
+    let result = run_sink(&[sub.as_ref()], &opts, |e| -> Result<Flow> {
+        if let SinkEvent::Sample { sample, .. } = e {
             let now = mono_ns();
-            if !s.header.is_end_of_stream() {
-                hop.record(now as i64 - s.header.publish_mono_ns as i64);
+            let h = sample.header();
+            if !h.is_end_of_stream() {
+                hop.record(now as i64 - h.publish_mono_ns as i64);
             }
-            Ok(s.header.is_end_of_stream())
-        })?;
-        Ok(Flow::after_drain(n, ended))
+        }
+        Ok(Flow::Continue)
     });
     let status = publisher.wait()?;
     result?;
@@ -114,74 +107,19 @@ fn baseline(
     Ok(hop)
 }
 
-/// `strapsim bench hop-pub`: publishes `samples` IMU samples paced at `rate`, one wake-up each.
-pub fn hop_publisher(run: &str, rate: f64, samples: u64) -> Result<()> {
-    let bus = Bus::new(run, "bench-pub")?;
-    let mut p = bus.publisher::<ImuSample>(Topic::ImuIdeal, 1)?;
-    p.wait_for_subscribers(1, None)?;
-    let period = 1e9 / rate;
-    let pacer = Pacer::new(Monotonic, mono_ns() + 5 * period as u64, 1.0, Duration::from_micros(100));
-    for k in 0..samples {
-        let t = (k as f64 * period) as i64;
-        pacer.wait(t);
-        let now = mono_ns();
-        p.send(ImuSample {
-            header: SampleHeader { origin_mono_ns: now, ..SampleHeader::new(k, t) },
-            ..Default::default()
-        })?;
-        if k % 256 == 0 && stop_requested() {
-            bail!("stopped by a termination signal");
-        }
-    }
-    p.end_of_stream(samples, 0)?;
-    Ok(())
-}
-
-enum Probe {
-    Imu(Topic, Subscriber<ImuSample>),
-    Nav(Subscriber<NavSample>),
-}
-
-impl Probe {
-    fn listener(&self) -> &strapsim_bus::Listener {
-        match self {
-            Probe::Imu(_, s) => s.listener(),
-            Probe::Nav(s) => s.listener(),
-        }
-    }
-
-    /// Drains into the tracker; returns the number of samples.
-    fn drain(&self, tracker: &mut Tracker) -> Result<u64, BusError> {
-        let mut push = |topic, h: &SampleHeader| -> Result<bool, BusError> {
-            tracker.push(topic, h, mono_ns());
-            Ok(false)
-        };
-        Ok(match self {
-            Probe::Imu(t, s) => s.drain(|x| push(*t, &x.header))?.0,
-            Probe::Nav(s) => s.drain(|x| push(Topic::Nav, &x.header))?.0,
-        })
-    }
-}
-
 pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     strapsim_bus::init();
     let name = args.scenario.clone().unwrap_or_else(|| "straight".into());
-    let mut scenario = Scenario::load(&name)?;
-    let truth_gen = generator(&mut scenario, Some(args.rate), Some(args.duration))?;
-    let samples = truth_gen.planned_samples();
-    let period_ns = truth_gen.period_ns();
-    drop(truth_gen);
-    let topo = Topology::of(&scenario);
-    let rt = RealtimeArgs {
-        realtime: true,
-        speed: 1.0,
-        wait: args.wait,
-        spin_us: args.spin_us,
-        pin: args.pin.clone(),
+    let overrides = Overrides { rate: Some(args.rate), duration: Some(args.duration) };
+    let scenario = Scenario::load_with(&name, &overrides)?;
+    let chain = Chain::of(&scenario)?;
+    let (samples, period_ns) = {
+        let g = scenario.generator()?;
+        (g.planned_samples(), g.period_ns())
     };
-    let mut mode = rt.mode()?;
-    let strategy = args.wait.strategy(args.spin_us);
-    let first_stage = topo.imu_stages.first().map_or("ins", |(k, _)| k.name());
+    let strategy = args.wait.strategy();
+    let path = chain.imu_path();
+    let first_stage = path.first().map_or("ins", |m| m.name());
 
     let run = format!("latency-{}", std::process::id());
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&run));
@@ -189,108 +127,104 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", dir.display()))?;
     let scenario_path = dir.join("scenario.toml");
     std::fs::write(&scenario_path, &scenario.text)?;
-    mode.pacing_out = Some(dir.join("pacing.json"));
+    let pacing_path = dir.join("pacing.json");
 
     // 1. The bare iceoryx2 hop, same strategy and placement.
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
     eprintln!("strapsim latency: baseline: {base_n} samples over the bare iceoryx2 hop at {} Hz", args.rate);
-    let bare = baseline(base_n, args.rate, strategy, &mode, mode.cpu_of(first_stage))?;
+    let bare = baseline(base_n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage))?;
 
-    // 2. The chain in real time, with this process as the probe.
-    let mut probed: Vec<Topic> = vec![Topic::ImuIdeal];
-    probed.extend(topo.imu_stages.iter().map(|(k, _)| k.output()));
-    probed.push(Topic::Nav);
-    eprintln!("strapsim latency: chain {} in real time for {} s", join_stages(&topo), args.duration);
+    // 2. The chain in real time, with this process as the probe: every topic of the IMU path.
+    let mut probed: Vec<Topic> = vec![Topic::IMU_IDEAL];
+    probed.extend(path.iter().map(|m| m.outputs[0]));
+    eprintln!("strapsim latency: chain {} in real time for {} s", join_stages(&chain), args.duration);
     let spec = ChainSpec {
         run: &run,
         scenario_path: &scenario_path,
         logs: &logs,
-        topo: &topo,
+        chain: &chain,
         recorded: &[],
         record_dir: &dir,
-        format: strapsim_record::Format::Raw,
+        format: FormatArg::Raw,
         probed: &probed,
-        rate: Some(args.rate),
-        duration: Some(args.duration),
-        mode: &mode,
+        overrides,
+        wait: args.wait,
+        pins: &args.pins,
+        pace: PaceArgs { realtime: true, speed: 1.0 },
+        pacing_out: Some(pacing_path.clone()),
     };
-    let mut stages = spawn_chain(&spec)?;
-    if let Some(cpu) = mode.cpu_of("probe") {
-        pin(0, cpu)?;
+    let mut children = procs::spawn_chain(&spec)?;
+    if let Some(cpu) = args.pins.cpu_of("probe") {
+        procs::pin(0, cpu)?;
     }
-    let chain: Vec<(Topic, &str)> = {
-        let mut c: Vec<(Topic, &str)> = topo.imu_stages.iter().map(|(k, input)| (*input, k.name())).collect();
-        c.push((topo.ins_input, "ins"));
-        c.push((Topic::Nav, ""));
+    let hops: Vec<(Topic, &str)> = {
+        let mut c: Vec<(Topic, &str)> = path.iter().map(|m| (m.inputs[0], m.name())).collect();
+        c.push((*probed.last().expect("the path ends in a topic"), ""));
         c
     };
-    let mut tracker = Tracker::new(&chain, period_ns);
+    let mut tracker = Tracker::new(&hops, period_ns);
     let probe_start = Instant::now();
     let result = (|| -> Result<()> {
         let bus = Bus::new(&run, "probe")?;
-        // Woken by the last topic only; the intermediate ones are read quietly after it, so
-        // that the probe adds no wake-ups to the hops it measures.
-        let mut probes = Vec::new();
-        for &t in &probed {
-            probes.push(match t {
-                Topic::Nav => Probe::Nav(bus.subscriber(t, &chain_port("probe"))?),
-                _ => Probe::Imu(t, bus.quiet_subscriber(t, &chain_port("probe"))?),
-            });
+        // Woken by the last topic only, which is drained first so that its receive stamp is not
+        // delayed by the others; the intermediate ones are read quietly after it, so that the
+        // probe adds no wake-ups to the hops it measures.
+        let last = probed.len() - 1;
+        let mut inlets = Vec::with_capacity(probed.len());
+        for (i, &t) in probed.iter().enumerate().rev() {
+            inlets.push(bus.inlet(t, &chain_port("probe"), i == last)?);
         }
-        let listeners: Vec<_> =
-            probes.iter().filter(|p| matches!(p, Probe::Nav(_))).map(Probe::listener).collect();
+        let refs: Vec<&dyn strapsim_bus::Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
         let mut failed = None;
-        wait_loop(&listeners, strategy, |wake| {
-            if wake == Wake::Tick {
-                failed = poll_stages(&mut stages);
-                return Ok(if failed.is_some() { Flow::Stop } else { Flow::Continue });
+        let opts = SinkOptions { strategy, check_upstream: false };
+        run_sink(&refs, &opts, |e| -> Result<Flow> {
+            match e {
+                SinkEvent::Tick => {
+                    failed = procs::poll(&mut children);
+                    Ok(if failed.is_some() { Flow::Stop } else { Flow::Continue })
+                }
+                SinkEvent::Sample { inlet, sample } => {
+                    tracker.push(refs[inlet].topic(), sample.header(), mono_ns());
+                    Ok(if tracker.all_ended() { Flow::Stop } else { Flow::Continue })
+                }
             }
-            // The woken topic first, so that its receive stamp is not delayed by the others.
-            let mut n = 0;
-            for p in probes.iter().rev() {
-                n += p.drain(&mut tracker)?;
-            }
-            Ok(Flow::after_drain(n, tracker.all_ended()))
         })?;
         if let Some(i) = failed {
-            return Err(fail_run(&run, &mut stages, Some(i)));
+            return Err(procs::fail_run(&run, &mut children, Some(i)));
         }
         Ok(())
     })();
     if let Err(e) = result {
-        if !all_ended(&stages) {
-            let _ = fail_run(&run, &mut stages, None);
+        if !procs::all_ended(&children) {
+            let _ = procs::fail_run(&run, &mut children, None);
         }
         return Err(e);
     }
     // The stages exit after the end of the stream.
     let wait_start = Instant::now();
-    while !all_ended(&stages) {
-        if let Some(i) = poll_stages(&mut stages) {
-            return Err(fail_run(&run, &mut stages, Some(i)));
+    while !procs::all_ended(&children) {
+        if let Some(i) = procs::poll(&mut children) {
+            return Err(procs::fail_run(&run, &mut children, Some(i)));
         }
         if wait_start.elapsed() > Duration::from_secs(10) || stop_requested() {
-            return Err(fail_run(&run, &mut stages, None));
+            return Err(procs::fail_run(&run, &mut children, None));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
     let probe_s = probe_start.elapsed().as_secs_f64();
-    let pacing: serde_json::Value = match std::fs::read_to_string(dir.join("pacing.json")) {
-        Ok(text) => serde_json::from_str(&text)?,
-        Err(e) => bail!("truth wrote no pacing statistics ({}): {e}", dir.join("pacing.json").display()),
-    };
+    let pacing = PacingReport::read(&pacing_path).context("truth wrote no pacing statistics")?;
     let report = Report {
         scenario: &scenario,
         args,
-        topo: &topo,
+        chain: &chain,
         bare: &bare,
         tracker: &tracker,
         pacing,
-        stages: stage_rows(&stages),
+        stages: procs::rows(&children),
         probe_s,
     };
     let json = report.json();
-    std::fs::write(dir.join("latency.json"), serde_json::to_string_pretty(&json)? + "\n")?;
+    crate::report::write_json(&dir.join("latency.json"), &json)?;
     if let Some(path) = &args.plot {
         std::fs::write(path, report.svg()).with_context(|| format!("cannot write {}", path.display()))?;
     }
@@ -306,21 +240,58 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn join_stages(topo: &Topology) -> String {
+fn join_stages(chain: &Chain) -> String {
     let mut s = vec!["truth"];
-    s.extend(topo.imu_stages.iter().map(|(k, _)| k.name()));
-    s.push("ins");
+    s.extend(chain.imu_path().iter().map(|m| m.name()));
     s.join(" → ")
+}
+
+/// `strapsim.latency/1`.
+#[derive(Debug, Serialize)]
+struct LatencyReport {
+    schema: &'static str,
+    scenario: String,
+    chain: String,
+    rate_hz: f64,
+    duration_s: f64,
+    wait: &'static str,
+    spin_us: u64,
+    pins: Vec<PinRow>,
+    pacing: PacingReport,
+    samples_lost: u64,
+    baseline: Summary,
+    hops: Vec<HopRow>,
+    end_to_end: Summary,
+    algorithmic_delay_samples: u32,
+    algorithmic_delay_s: f64,
+    stages: Vec<StageRow>,
+    probe_wall_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct PinRow {
+    process: String,
+    cpu: usize,
+}
+
+#[derive(Debug, Serialize)]
+struct HopRow {
+    name: String,
+    from: &'static str,
+    to: &'static str,
+    latency: Summary,
+    p50_ratio: f64,
+    p99_ratio: f64,
 }
 
 struct Report<'a> {
     scenario: &'a Scenario,
     args: &'a LatencyArgs,
-    topo: &'a Topology,
+    chain: &'a Chain,
     bare: &'a Distribution,
     tracker: &'a Tracker,
-    pacing: serde_json::Value,
-    stages: Vec<serde_json::Value>,
+    pacing: PacingReport,
+    stages: Vec<StageRow>,
     probe_s: f64,
 }
 
@@ -345,68 +316,68 @@ impl Report<'_> {
     }
 
     fn placement(&self) -> String {
-        if self.args.pin.is_empty() {
-            "not pinned".into()
-        } else {
-            self.args.pin.iter().map(|(n, c)| format!("{n}={c}")).collect::<Vec<_>>().join(",")
-        }
+        self.args.pins.describe()
     }
 
     fn wait(&self) -> String {
-        match self.args.wait {
+        match self.args.wait.wait {
             WaitArg::Event => "event (WaitSet)".into(),
             WaitArg::Spin => "spin".into(),
-            WaitArg::SpinThenBlock => format!("spin-then-block ({} µs)", self.args.spin_us),
+            WaitArg::SpinThenBlock => format!("spin-then-block ({} µs)", self.args.wait.spin_us),
         }
     }
 
-    fn json(&self) -> serde_json::Value {
+    fn json(&self) -> LatencyReport {
         let bare = self.bare.summary();
-        let hops: Vec<_> = self
+        let hops = self
             .tracker
             .hops()
             .iter()
             .enumerate()
             .map(|(i, h)| {
                 let s = self.tracker.hop_latency(i).summary();
-                json!({
-                    "name": h.name, "from": h.input.as_str(), "to": h.output.map_or("probe", Topic::as_str),
-                    "latency": s, "p50_ratio": ratio(s.p50_us, bare.p50_us), "p99_ratio": ratio(s.p99_us, bare.p99_us),
-                })
+                HopRow {
+                    name: h.name.clone(),
+                    from: h.input.as_str(),
+                    to: h.output.map_or("probe", Topic::as_str),
+                    latency: s,
+                    p50_ratio: ratio(s.p50_us, bare.p50_us),
+                    p99_ratio: ratio(s.p99_us, bare.p99_us),
+                }
             })
             .collect();
         let delay = self.tracker.algorithmic_delay_samples;
-        json!({
-            "schema": "strapsim.latency/1",
-            "scenario": self.scenario.name,
-            "chain": join_stages(self.topo),
-            "rate_hz": self.args.rate,
-            "duration_s": self.args.duration,
-            "wait": self.args.wait.to_possible_value().map(|v| v.get_name().to_owned()),
-            "spin_us": self.args.spin_us,
-            "pins": self.args.pin.iter().map(|(n, c)| json!({"process": n, "cpu": c})).collect::<Vec<_>>(),
-            "pacing": self.pacing,
-            "samples_lost": self.tracker.lost.values().sum::<u64>(),
-            "baseline": bare,
-            "hops": hops,
-            "end_to_end": self.tracker.end_to_end().summary(),
-            "algorithmic_delay_samples": delay,
-            "algorithmic_delay_s": f64::from(delay) / self.args.rate,
-            "stages": self.stages,
-            "probe_wall_s": self.probe_s,
-        })
+        LatencyReport {
+            schema: "strapsim.latency/1",
+            scenario: self.scenario.name.clone(),
+            chain: join_stages(self.chain),
+            rate_hz: self.args.rate,
+            duration_s: self.args.duration,
+            wait: self.args.wait.name(),
+            spin_us: self.args.wait.spin_us,
+            pins: self.args.pins.pin.iter().map(|(n, c)| PinRow { process: n.clone(), cpu: *c }).collect(),
+            pacing: self.pacing.clone(),
+            samples_lost: self.tracker.lost.values().sum::<u64>(),
+            baseline: bare,
+            hops,
+            end_to_end: self.tracker.end_to_end().summary(),
+            algorithmic_delay_samples: delay,
+            algorithmic_delay_s: f64::from(delay) / self.args.rate,
+            stages: self.stages.clone(),
+            probe_wall_s: self.probe_s,
+        }
     }
 
     fn text(&self) -> String {
         let bare = self.bare.summary();
         let p = &self.pacing;
-        let late = &p["lateness"];
+        let late = &p.lateness;
         let mut out = String::new();
         let _ = writeln!(
             out,
             "strapsim latency: {} ({}), {} Hz in real time for {} s; wait {}; {}",
             self.scenario.name,
-            join_stages(self.topo),
+            join_stages(self.chain),
             self.args.rate,
             self.args.duration,
             self.wait(),
@@ -415,12 +386,12 @@ impl Report<'_> {
         let _ = writeln!(
             out,
             "pacing: {} samples, mean period error {:.4} µs, lateness p50 {:.1} p99 {:.1} max {:.1} µs, deadline misses {}",
-            p["samples"],
-            p["mean_period_error_ns"].as_f64().unwrap_or(f64::NAN) / 1e3,
-            late["p50_us"].as_f64().unwrap_or(f64::NAN),
-            late["p99_us"].as_f64().unwrap_or(f64::NAN),
-            late["max_us"].as_f64().unwrap_or(f64::NAN),
-            p["deadline_misses"]
+            p.samples,
+            p.mean_period_error_ns / 1e3,
+            late.p50_us,
+            late.p99_us,
+            late.max_us,
+            p.deadline_misses
         );
         let _ = writeln!(out, "samples lost: {}", self.tracker.lost.values().sum::<u64>());
         let _ = writeln!(
@@ -458,12 +429,7 @@ impl Report<'_> {
         }
         let _ = writeln!(out, "\ncpu per process over the run (s):");
         for s in &self.stages {
-            let _ = writeln!(
-                out,
-                "  {:<8} {:>8.3}",
-                s["name"].as_str().unwrap_or("?"),
-                s["cpu_s"].as_f64().unwrap_or(0.0)
-            );
+            let _ = writeln!(out, "  {:<8} {:>8.3}", s.name, s.cpu_s);
         }
         out
     }

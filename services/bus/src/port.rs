@@ -1,0 +1,419 @@
+//! One process's node and the typed ports of a run's topics, plus [`Inlet`]: a subscriber of
+//! any payload type behind one object-safe interface, for loops over topics of several types.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample as IoxSample;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use strapsim_protocol::{AnySample, Sample, Topic, service_name, with_payload};
+
+use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
+use crate::{
+    CHAIN_PREFIX, LIVENESS_TICK, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, cleanup_dead_nodes,
+    init, mono_ns, stop_requested,
+};
+
+/// The iceoryx2 listener type of this crate's subscribers.
+pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+
+/// One process's access to the topics of one run.
+pub struct Bus {
+    node: Node<ipc::Service>,
+    run: String,
+}
+
+impl core::fmt::Debug for Bus {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Bus").field("run", &self.run).finish_non_exhaustive()
+    }
+}
+
+impl Bus {
+    /// A node named `strapsim-<role>` for run `run`.
+    pub fn new(run: &str, role: &str) -> Result<Bus, NodeError> {
+        if !strapsim_protocol::is_valid_run_name(run) {
+            return Err(NodeError::RunName(run.to_owned()));
+        }
+        init();
+        let name = format!("strapsim-{role}");
+        let node_name =
+            NodeName::new(&name).map_err(|source| NodeError::Name { name: name.clone(), source })?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .create::<ipc::Service>()
+            .map_err(|source| NodeError::Create { name, source })?;
+        Ok(Bus { node, run: run.to_owned() })
+    }
+
+    /// The run this bus belongs to.
+    pub fn run(&self) -> &str {
+        &self.run
+    }
+
+    fn service_name(&self, topic: Topic) -> Result<ServiceName, OpenError> {
+        let service = service_name(&self.run, topic);
+        ServiceName::new(&service).map_err(|source| OpenError::Name { topic, service, source })
+    }
+
+    fn pubsub<T: Sample>(&self, topic: Topic) -> Result<PubSubFactory<ipc::Service, T, ()>, OpenError> {
+        let name = self.service_name(topic)?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(false)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_publishers(MAX_PUBLISHERS)
+            .history_size(0)
+            .open_or_create()
+            .map_err(|source| OpenError::PubSub { topic, service: name.to_string(), source })
+    }
+
+    fn events(&self, topic: Topic) -> Result<EventFactory<ipc::Service>, OpenError> {
+        let name = self.service_name(topic)?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_listeners(MAX_SUBSCRIBERS)
+            .max_notifiers(MAX_PUBLISHERS)
+            .open_or_create()
+            .map_err(|source| OpenError::Event { topic, service: name.to_string(), source })
+    }
+
+    /// A lossless publisher on `topic`, notifying every `notify_batch` samples.
+    pub fn publisher<T: Sample>(&self, topic: Topic, notify_batch: u32) -> Result<Publisher<T>, BusError> {
+        let factory = self.pubsub::<T>(topic)?;
+        let events = self.events(topic)?;
+        let port = factory
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(backpressure)
+            .create()
+            .map_err(|source| PortError::Publisher { topic, source })?;
+        let notifier =
+            events.notifier_builder().create().map_err(|source| PortError::Notifier { topic, source })?;
+        Ok(Publisher { topic, factory, port, notifier, pending: 0, batch: notify_batch.max(1), sent: 0 })
+    }
+
+    /// A subscriber on `topic` named `port_name` (shown by `iox2` and `strapsim topics`).
+    ///
+    /// It is created only once the topic has a publisher: iceoryx2 attaches a new subscriber to
+    /// the publishers that exist at its creation, and a publisher that finds a full buffer of a
+    /// subscriber that has not attached yet drops the sample (0.10 behaviour). So waiting here
+    /// is what makes the first buffer-full of a lossless topic block instead of lose data.
+    pub fn subscriber<T: Sample>(&self, topic: Topic, port_name: &str) -> Result<Subscriber<T>, BusError> {
+        self.subscriber_with(topic, port_name, true)
+    }
+
+    /// A subscriber that is never woken for its topic (no listener: the publisher sends it no
+    /// notifications); it is drained when something else wakes its process. The latency probe
+    /// reads intermediate topics this way, so that watching a hop does not add wake-ups to it.
+    pub fn quiet_subscriber<T: Sample>(
+        &self,
+        topic: Topic,
+        port_name: &str,
+    ) -> Result<Subscriber<T>, BusError> {
+        self.subscriber_with(topic, port_name, false)
+    }
+
+    /// A subscriber of `topic`'s payload type behind [`Inlet`] (`wake`: with a listener, as
+    /// [`Bus::subscriber`]; without, as [`Bus::quiet_subscriber`]).
+    pub fn inlet(&self, topic: Topic, port_name: &str, wake: bool) -> Result<Box<dyn Inlet>, BusError> {
+        with_payload!(topic.payload(), T => {
+            let s = self.subscriber_with::<T>(topic, port_name, wake)?;
+            Ok(Box::new(s) as Box<dyn Inlet>)
+        })
+    }
+
+    fn subscriber_with<T: Sample>(
+        &self,
+        topic: Topic,
+        port_name: &str,
+        wake: bool,
+    ) -> Result<Subscriber<T>, BusError> {
+        let factory = self.pubsub::<T>(topic)?;
+        while factory.dynamic_config().number_of_publishers() == 0 {
+            if stop_requested() {
+                return Err(BusError::Stopped);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let name = PortName::new(port_name).map_err(|source| PortError::Name {
+            topic,
+            name: port_name.to_owned(),
+            source,
+        })?;
+        let port = factory
+            .subscriber_builder()
+            .buffer_size(SUBSCRIBER_BUFFER)
+            .name(&name)
+            .create()
+            .map_err(|source| PortError::Subscriber { topic, source })?;
+        let listener = if wake {
+            let events = self.events(topic)?;
+            Some(events.listener_builder().create().map_err(|source| PortError::Listener { topic, source })?)
+        } else {
+            None
+        };
+        Ok(Subscriber { topic, factory, port, listener, last_seq: None.into(), ended: false.into() })
+    }
+}
+
+/// While a lossless send is blocked on a full subscriber buffer: give up on a termination
+/// signal, and now and then clean up dead nodes (a SIGKILLed subscriber would otherwise block
+/// the publisher forever).
+fn backpressure(info: &BackpressureInfo) -> BackpressureAction {
+    if stop_requested() {
+        return BackpressureAction::DiscardDataAndFail;
+    }
+    if info.elapsed_time >= LIVENESS_TICK && info.retries.is_multiple_of(20) {
+        cleanup_dead_nodes();
+    }
+    BackpressureAction::Retry
+}
+
+/// A typed lossless publisher with batched notifications.
+pub struct Publisher<T: Sample> {
+    topic: Topic,
+    factory: PubSubFactory<ipc::Service, T, ()>,
+    port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    pending: u32,
+    batch: u32,
+    sent: u64,
+}
+
+impl<T: Sample> core::fmt::Debug for Publisher<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Publisher")
+            .field("topic", &self.topic)
+            .field("sent", &self.sent)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Sample> Publisher<T> {
+    pub fn topic(&self) -> Topic {
+        self.topic
+    }
+
+    /// Subscribers that belong to the chain: their port name starts with `chain/` (stages and
+    /// the run's recorder). Attached tools and custom consumers do not count.
+    pub fn chain_subscribers(&self) -> usize {
+        let mut n = 0;
+        self.factory.dynamic_config().list_subscribers(|d| {
+            if d.subscriber_name.to_string().starts_with(CHAIN_PREFIX) {
+                n += 1;
+            }
+            CallbackProgression::Continue
+        });
+        n
+    }
+
+    /// Blocks until at least `expected` chain subscribers ([`Self::chain_subscribers`]) exist,
+    /// then connects to them, so that the first sample reaches them. `timeout` None waits
+    /// forever (until a termination signal).
+    pub fn wait_for_subscribers(&self, expected: usize, timeout: Option<Duration>) -> Result<(), BusError> {
+        let start = Instant::now();
+        loop {
+            let found = self.chain_subscribers();
+            if found >= expected {
+                break;
+            }
+            if let Some(t) = timeout
+                && start.elapsed() > t
+            {
+                return Err(BusError::SubscriberTimeout { topic: self.topic, expected, found, waited: t });
+            }
+            std::thread::sleep(Duration::from_millis(1));
+            if stop_requested() {
+                return Err(BusError::Stopped);
+            }
+        }
+        self.port.update_connections().map_err(|source| PortError::Connect { topic: self.topic, source })?;
+        Ok(())
+    }
+
+    /// Sends `sample` (stamping its publish time) into shared memory; blocks while a
+    /// subscriber's buffer is full.
+    pub fn send(&mut self, mut sample: T) -> Result<(), BusError> {
+        let topic = self.topic;
+        sample.header_mut().publish_mono_ns = mono_ns();
+        let slot = self.port.loan_uninit().map_err(|source| SendError::Loan { topic, source })?;
+        let slot = slot.write_payload(sample);
+        match slot.send() {
+            Ok(_) => {}
+            Err(_) if stop_requested() => return Err(BusError::Stopped),
+            Err(source) => return Err(SendError::Send { topic, source }.into()),
+        }
+        self.sent += 1;
+        self.pending += 1;
+        if self.pending >= self.batch {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Wakes the subscribers for what was sent since the last notification.
+    pub fn flush(&mut self) -> Result<(), BusError> {
+        if self.pending > 0 {
+            self.notifier.notify().map_err(|source| SendError::Notify { topic: self.topic, source })?;
+            self.pending = 0;
+        }
+        Ok(())
+    }
+
+    /// Sends the end-of-stream marker and flushes.
+    pub fn end_of_stream(&mut self, seq: u64, sim_time_ns: i64) -> Result<(), BusError> {
+        self.send(T::end_of_stream(seq, sim_time_ns))?;
+        self.flush()
+    }
+}
+
+/// A typed subscriber with its wake-up listener.
+pub struct Subscriber<T: Sample> {
+    topic: Topic,
+    factory: PubSubFactory<ipc::Service, T, ()>,
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: Option<Listener>,
+    last_seq: core::cell::Cell<Option<u64>>,
+    ended: core::cell::Cell<bool>,
+}
+
+impl<T: Sample> core::fmt::Debug for Subscriber<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Subscriber").field("topic", &self.topic).finish_non_exhaustive()
+    }
+}
+
+/// A received sample, still in shared memory (dereferences to the payload).
+pub type Received<T> = IoxSample<ipc::Service, T, ()>;
+
+impl<T: Sample> Subscriber<T> {
+    pub fn topic(&self) -> Topic {
+        self.topic
+    }
+
+    pub fn publishers(&self) -> usize {
+        self.factory.dynamic_config().number_of_publishers()
+    }
+
+    /// The next sample, if one is there. Zero copy: the sample stays in shared memory until the
+    /// returned handle is dropped.
+    pub fn receive(&self) -> Result<Option<Received<T>>, BusError> {
+        let s = self.port.receive().map_err(|source| ReceiveError::Receive { topic: self.topic, source })?;
+        if let Some(s) = &s {
+            let h = Sample::header(&**s);
+            self.last_seq.set(Some(h.seq));
+            if h.is_end_of_stream() {
+                self.ended.set(true);
+            }
+        }
+        Ok(s)
+    }
+
+    /// Consumes pending wake-ups; returns how many notifications there were.
+    pub fn clear_wakeups(&self) -> u64 {
+        self.listener.as_ref().map_or(0, |l| l.try_wait(|_| {}).unwrap_or(0))
+    }
+
+    /// Receives every available sample into `f` (which returns true to stop early, e.g. at the
+    /// end of the stream). Returns (samples received, stopped early).
+    ///
+    /// The wake-up reset is repeated until it finds no notification: in iceoryx2 0.10 a
+    /// notification that races the listener's reset can be consumed while leaving the event in
+    /// its "notified" state, after which no further wake-up is sent until the next reset. One
+    /// more reset after every drain clears that state; the liveness tick of the wait loop
+    /// drains too, as a last resort.
+    pub fn drain<E: From<BusError>>(
+        &self,
+        mut f: impl FnMut(&T) -> Result<bool, E>,
+    ) -> Result<(u64, bool), E> {
+        let mut n = 0;
+        loop {
+            let notified = self.clear_wakeups();
+            while let Some(sample) = self.receive()? {
+                n += 1;
+                if f(&sample)? {
+                    return Ok((n, true));
+                }
+            }
+            if notified == 0 {
+                return Ok((n, false));
+            }
+        }
+    }
+
+    /// Fails if the publisher went away without an end of stream (checked on liveness ticks; a
+    /// subscriber exists only once its topic has had a publisher, see [`Bus::subscriber`]).
+    /// What it sent before it left is still in this subscriber's buffer and may hold the end
+    /// of the stream: while samples remain, the publisher is not declared gone (the next drain
+    /// takes them; a publisher that ends normally exits right after its end-of-stream marker,
+    /// usually before a slow consumer has read the last buffer-full).
+    pub fn check_upstream(&self) -> Result<(), BusError> {
+        if !self.ended.get() && self.publishers() == 0 && !self.has_samples()? {
+            return Err(BusError::UpstreamGone { topic: self.topic, last_seq: self.last_seq.get() });
+        }
+        Ok(())
+    }
+
+    /// Whether samples wait in this subscriber's buffer.
+    pub fn has_samples(&self) -> Result<bool, BusError> {
+        Ok(self
+            .port
+            .has_samples()
+            .map_err(|e| ReceiveError::Receive { topic: self.topic, source: e.into() })?)
+    }
+
+    /// The wake-up listener (to attach to a WaitSet); a quiet subscriber has none.
+    pub fn listener(&self) -> Option<&Listener> {
+        self.listener.as_ref()
+    }
+}
+
+/// A subscriber of any payload type: what loops over topics of several types drain.
+pub trait Inlet {
+    fn topic(&self) -> Topic;
+    /// The wake-up listener; `None` for a quiet subscriber.
+    fn listener(&self) -> Option<&Listener>;
+    /// Receives every available sample into `f` as an [`AnySample`] (a copy out of shared
+    /// memory); `f` returns true to stop early. Returns (samples received, stopped early).
+    fn drain_any(&self, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError>;
+    /// See [`Subscriber::check_upstream`].
+    fn check_upstream(&self) -> Result<(), BusError>;
+    /// Whether the end-of-stream marker has been received.
+    fn has_ended(&self) -> bool;
+}
+
+impl<T: Sample> Inlet for Subscriber<T> {
+    fn topic(&self) -> Topic {
+        self.topic
+    }
+
+    fn listener(&self) -> Option<&Listener> {
+        Subscriber::listener(self)
+    }
+
+    fn drain_any(&self, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError> {
+        self.drain(|s| Ok::<_, BusError>(f(&s.into_any())))
+    }
+
+    fn check_upstream(&self) -> Result<(), BusError> {
+        Subscriber::check_upstream(self)
+    }
+
+    fn has_ended(&self) -> bool {
+        self.ended.get()
+    }
+}
+
+impl core::fmt::Debug for dyn Inlet + '_ {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Inlet").field("topic", &self.topic()).finish_non_exhaustive()
+    }
+}

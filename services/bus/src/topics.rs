@@ -1,0 +1,51 @@
+//! What is live on this machine: `strapsim topics`.
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
+use strapsim_protocol::{Sample, Topic, parse_service_name, with_payload};
+
+use crate::error::{BusError, NodeError};
+use crate::init;
+
+/// A live topic, as `strapsim topics` shows it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicInfo {
+    pub run: String,
+    pub topic: Topic,
+    pub publishers: usize,
+    pub subscribers: usize,
+}
+
+/// Every strapsim topic that exists on this machine now, sorted by run and topic.
+pub fn list_topics() -> Result<Vec<TopicInfo>, BusError> {
+    init();
+    let mut names = Vec::new();
+    ipc::Service::list(Config::global_config(), |details| {
+        if matches!(details.static_details.messaging_pattern(), MessagingPattern::PublishSubscribe(_)) {
+            names.push(details.static_details.name().to_string());
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(BusError::List)?;
+    let node = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|source| NodeError::Create { name: "(anonymous)".into(), source })?;
+    let mut out = Vec::new();
+    for name in names {
+        let Some((run, topic)) = parse_service_name(&name) else { continue };
+        let Ok(service_name) = ServiceName::new(&name) else { continue };
+        let counts = with_payload!(topic.payload(), T => counts::<T>(&node, &service_name));
+        if let Some((publishers, subscribers)) = counts {
+            out.push(TopicInfo { run: run.to_owned(), topic, publishers, subscribers });
+        }
+    }
+    out.sort_by(|a, b| (&a.run, a.topic).cmp(&(&b.run, b.topic)));
+    Ok(out)
+}
+
+fn counts<T: Sample>(node: &Node<ipc::Service>, name: &ServiceName) -> Option<(usize, usize)> {
+    let s = node.service_builder(name).publish_subscribe::<T>().open().ok()?;
+    let d = s.dynamic_config();
+    Some((d.number_of_publishers(), d.number_of_subscribers()))
+}

@@ -1,0 +1,223 @@
+//! Argument groups several commands share (`#[command(flatten)]`), their value parsers, and
+//! their argv form for the processes the launcher starts. Commands depend on this module, never
+//! on `cli`.
+
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+use strapsim_bus::WaitStrategy;
+use strapsim_protocol::Topic;
+use strapsim_record::Format;
+
+/// The scenario's IMU rate and duration, overridden.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Args)]
+pub struct Overrides {
+    /// Override the scenario's IMU rate, Hz.
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Override the scenario's duration, s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+impl Overrides {
+    pub fn argv(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if let Some(r) = self.rate {
+            v.extend(["--rate".into(), r.to_string()]);
+        }
+        if let Some(d) = self.duration {
+            v.extend(["--duration".into(), d.to_string()]);
+        }
+        v
+    }
+}
+
+/// How a live consumer waits for input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum WaitArg {
+    /// Sleep on an iceoryx2 event in a WaitSet (no CPU while idle).
+    Event,
+    /// Busy-poll (lowest latency; one core per process).
+    Spin,
+    /// Busy-poll for --spin-us after the last input, then sleep on the event.
+    SpinThenBlock,
+}
+
+/// How live consumers wait for their input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Args)]
+pub struct WaitArgs {
+    /// How to wait for input.
+    #[arg(long, value_enum, default_value_t = WaitArg::Event)]
+    pub wait: WaitArg,
+    /// Spin budget of --wait spin-then-block, µs.
+    #[arg(long, default_value_t = 200, value_name = "US")]
+    pub spin_us: u64,
+}
+
+impl Default for WaitArgs {
+    fn default() -> Self {
+        WaitArgs { wait: WaitArg::Event, spin_us: 200 }
+    }
+}
+
+impl WaitArgs {
+    pub fn strategy(&self) -> WaitStrategy {
+        match self.wait {
+            WaitArg::Event => WaitStrategy::Event,
+            WaitArg::Spin => WaitStrategy::Spin,
+            WaitArg::SpinThenBlock => WaitStrategy::SpinThenBlock(Duration::from_micros(self.spin_us)),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self.wait {
+            WaitArg::Event => "event",
+            WaitArg::Spin => "spin",
+            WaitArg::SpinThenBlock => "spin-then-block",
+        }
+    }
+
+    pub fn argv(&self) -> Vec<String> {
+        vec!["--wait".into(), self.name().into(), "--spin-us".into(), self.spin_us.to_string()]
+    }
+}
+
+/// Placement of the processes of a run.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Args)]
+pub struct PinArgs {
+    /// CPU per process: `truth=0,ins=1,record=1` or `all=0` (one core for everything).
+    #[arg(long, value_delimiter = ',', value_parser = parse_pin)]
+    pub pin: Vec<(String, usize)>,
+}
+
+impl PinArgs {
+    /// The CPU `name` is pinned to, if any.
+    pub fn cpu_of(&self, name: &str) -> Option<usize> {
+        self.pin
+            .iter()
+            .find(|(n, _)| n == name)
+            .or_else(|| self.pin.iter().find(|(n, _)| n == "all"))
+            .map(|(_, c)| *c)
+    }
+
+    /// `truth=0,ins=1`, or "not pinned".
+    pub fn describe(&self) -> String {
+        if self.pin.is_empty() {
+            "not pinned".into()
+        } else {
+            self.pin.iter().map(|(n, c)| format!("{n}={c}")).collect::<Vec<_>>().join(",")
+        }
+    }
+}
+
+/// Processes that are not stages but can be pinned.
+pub const TOOL_PROCESSES: [&str; 4] = ["all", "record", "probe", "baseline"];
+
+pub fn parse_pin(s: &str) -> Result<(String, usize), String> {
+    let (name, cpu) = s.split_once('=').ok_or_else(|| format!("expected PROCESS=CPU, found `{s}`"))?;
+    if !crate::stages::names().contains(&name) && !TOOL_PROCESSES.contains(&name) {
+        let mut all = vec!["all"];
+        all.extend(crate::stages::names());
+        all.extend(&TOOL_PROCESSES[1..]);
+        return Err(format!("unknown process `{name}` (one of {})", all.join(", ")));
+    }
+    let cpu: usize =
+        cpu.parse().map_err(|_| format!("expected a CPU number after `{name}=`, found `{cpu}`"))?;
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cpu >= cpus {
+        return Err(format!("CPU {cpu} does not exist on this machine ({cpus} CPUs: 0..{})", cpus - 1));
+    }
+    Ok((name.to_owned(), cpu))
+}
+
+/// Real-time pacing of a run's source.
+#[derive(Debug, Clone, Copy, PartialEq, Args)]
+pub struct PaceArgs {
+    /// Pace the source at the IMU rate against absolute CLOCK_MONOTONIC deadlines
+    /// (hardware-in-the-loop); default: as fast as possible.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Real-time speed (with --realtime): 1 real time, 2 twice as fast.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+}
+
+impl PaceArgs {
+    /// The speed, if paced; an error for a speed that is not a finite number > 0.
+    pub fn speed(&self) -> anyhow::Result<Option<f64>> {
+        if !(self.speed.is_finite() && self.speed > 0.0) {
+            anyhow::bail!("--speed: expected a speed > 0, found {}", self.speed);
+        }
+        Ok(self.realtime.then_some(self.speed))
+    }
+}
+
+/// File format of recordings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FormatArg {
+    /// The protocol CSV layouts.
+    Csv,
+    /// Raw binary dump of the `#[repr(C)]` samples (see README).
+    Raw,
+}
+
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Format {
+        match f {
+            FormatArg::Csv => Format::Csv,
+            FormatArg::Raw => Format::Raw,
+        }
+    }
+}
+
+impl FormatArg {
+    pub fn name(self) -> &'static str {
+        match self {
+            FormatArg::Csv => "csv",
+            FormatArg::Raw => "raw",
+        }
+    }
+}
+
+fn topic_names() -> String {
+    Topic::WELL_KNOWN.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", ")
+}
+
+pub fn parse_topic(s: &str) -> Result<Topic, String> {
+    Topic::parse(s).ok_or_else(|| format!("unknown topic `{s}` ({})", topic_names()))
+}
+
+pub fn parse_expect(s: &str) -> Result<(Topic, usize), String> {
+    let (t, n) = s.split_once('=').ok_or_else(|| format!("expected TOPIC=N, found `{s}`"))?;
+    let topic = parse_topic(t)?;
+    let n = n.parse().map_err(|_| format!("expected a count after `{t}=`, found `{n}`"))?;
+    Ok((topic, n))
+}
+
+/// `truth=1,imu/ideal=2`.
+pub fn expect_argv(expect: &[(Topic, usize)]) -> String {
+    expect.iter().map(|(t, n)| format!("{t}={n}")).collect::<Vec<_>>().join(",")
+}
+
+/// `nav,truth`.
+pub fn topics_argv(topics: &[Topic]) -> String {
+    topics.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(",")
+}
+
+/// How a stage command joins a live run instead of working on files (`--live`).
+#[derive(Debug, Clone, Args)]
+pub struct LiveArgs {
+    /// Run as a live process over shared memory instead of offline over files.
+    #[arg(long)]
+    pub live: bool,
+    /// The run to join (with --live): topics are `strapsim/v1/<RUN>/<topic>`.
+    #[arg(long, value_name = "RUN")]
+    pub run: Option<String>,
+    /// Chain subscribers to wait for before the first sample, e.g. `nav=1` or
+    /// `truth=1,imu/ideal=2` [default: the stages of the chain that read each output].
+    #[arg(long, value_name = "TOPIC=N", value_delimiter = ',', value_parser = parse_expect)]
+    pub expect: Vec<(Topic, usize)>,
+    #[command(flatten)]
+    pub wait: WaitArgs,
+}

@@ -1,0 +1,211 @@
+//! The chain of a scenario: which rows of the stage table run, the topics between them, and the
+//! offline twin that runs the same stages in one process.
+//!
+//!     truth ─truth──────────────────────────────────────────────▶
+//!       └──imu/ideal──▶ [imu] ──imu/raw──▶ [denoise] ──imu/clean──▶ ins ──nav──▶
+//!
+//! A stage whose row says [`Table::Enables`] runs when the scenario has its table; each input
+//! port reads the first topic of its row's list that an earlier stage publishes.
+
+use std::collections::VecDeque;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use strapsim_protocol::{AnySample, Topic};
+use strapsim_record::{AnyRecorder, Format, Start, TopicSummary, recorder};
+
+use crate::scenario::Scenario;
+use crate::stages::{Emitted, Offline, STAGES, StageDef, Table};
+
+/// One stage of a chain, wired.
+#[derive(Debug, Clone)]
+pub struct Member {
+    pub def: &'static StageDef,
+    pub inputs: Vec<Topic>,
+    pub outputs: Vec<Topic>,
+}
+
+impl Member {
+    pub fn name(&self) -> &'static str {
+        self.def.name
+    }
+
+    pub fn is_source(&self) -> bool {
+        self.inputs.is_empty()
+    }
+}
+
+/// The stages of a scenario's chain and the topics between them.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    /// In table order: every stage's inputs are published by stages before it.
+    pub members: Vec<Member>,
+    /// Every topic the chain publishes, sorted (chain order).
+    pub topics: Vec<Topic>,
+}
+
+impl Chain {
+    /// The chain of `scenario`; builds every stage once, so that a bad table fails here, before
+    /// any process starts.
+    pub fn of(scenario: &Scenario) -> Result<Chain> {
+        let mut members: Vec<Member> = Vec::new();
+        let mut topics: Vec<Topic> = Vec::new();
+        for def in STAGES {
+            let present = match def.table {
+                Table::None | Table::Optional(_) => true,
+                Table::Enables(t) => scenario.has(t),
+            };
+            if !present {
+                continue;
+            }
+            let mut inputs = Vec::with_capacity(def.inputs.len());
+            for choices in def.inputs {
+                let Some(&t) = choices.iter().find(|t| topics.contains(t)) else {
+                    bail!(
+                        "stage {}: none of its input topics ({}) is published by the chain",
+                        def.name,
+                        choices.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", ")
+                    );
+                };
+                inputs.push(t);
+            }
+            (def.build)(scenario)?;
+            topics.extend(def.outputs);
+            members.push(Member { def, inputs, outputs: def.outputs.to_vec() });
+        }
+        topics.sort();
+        Ok(Chain { members, topics })
+    }
+
+    pub fn member(&self, name: &str) -> Option<&Member> {
+        self.members.iter().find(|m| m.name() == name)
+    }
+
+    /// Chain stages (not the recorder) that subscribe to `topic`.
+    pub fn readers(&self, topic: Topic) -> usize {
+        self.members.iter().filter(|m| m.inputs.contains(&topic)).count()
+    }
+
+    /// The names of the processes, for messages.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.members.iter().map(Member::name).collect()
+    }
+
+    /// The IMU path: every stage with one IMU input on the way from `imu/ideal` to the first
+    /// navigation output, in order (`imu`, `denoise`, `ins`), as the latency probe measures it.
+    pub fn imu_path(&self) -> Vec<&Member> {
+        let mut path = Vec::new();
+        let mut topic = Topic::IMU_IDEAL;
+        while let Some(m) = self.members.iter().find(|m| m.inputs == [topic] && m.outputs.len() == 1) {
+            path.push(m);
+            topic = m.outputs[0];
+            if topic.payload() != strapsim_protocol::PayloadKind::Imu {
+                break;
+            }
+        }
+        path
+    }
+
+    pub fn join(topics: &[Topic]) -> String {
+        topics.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// Runs the chain of `scenario` in this process, recording `topics` into `dir` exactly as the
+/// live recorder would (same stages, same numbering, same end of stream). Returns the number of
+/// steps of the source and the recording summaries.
+pub fn run_offline(
+    scenario: &Scenario,
+    chain: &Chain,
+    dir: &Path,
+    topics: &[Topic],
+    format: Format,
+) -> Result<(u64, Vec<TopicSummary>)> {
+    let mut recorders: Vec<Box<dyn AnyRecorder>> = Vec::with_capacity(topics.len());
+    for &t in topics {
+        recorders.push(recorder(dir, t, format, Start::FromFirst)?);
+    }
+    let mut nodes = Vec::with_capacity(chain.members.len());
+    for m in &chain.members {
+        let built = (m.def.build)(scenario)?;
+        if let Some(note) = &built.note {
+            eprintln!("{note}");
+        }
+        nodes.push(built.offline());
+    }
+    // Where each topic goes: (member, input port).
+    let readers = |topic: Topic| -> Vec<(usize, usize)> {
+        chain
+            .members
+            .iter()
+            .enumerate()
+            .flat_map(|(i, m)| {
+                m.inputs.iter().enumerate().filter(move |(_, t)| **t == topic).map(move |(p, _)| (i, p))
+            })
+            .collect()
+    };
+    let routes: Vec<Vec<Vec<(usize, usize)>>> =
+        chain.members.iter().map(|m| m.outputs.iter().map(|&t| readers(t)).collect()).collect();
+    let mut queue: VecDeque<(usize, usize, AnySample)> = VecDeque::new();
+    let mut out: Emitted = Vec::new();
+    // Delivers what member `from` emitted, and everything that causes, before the next step.
+    let mut deliver = |from: usize,
+                       out: &mut Emitted,
+                       nodes: &mut Vec<Offline>,
+                       recorders: &mut Vec<Box<dyn AnyRecorder>>|
+     -> Result<()> {
+        queue.extend(out.drain(..).map(|(port, s)| (from, port, s)));
+        while let Some((from, port, sample)) = queue.pop_front() {
+            let topic = chain.members[from].outputs[port];
+            for r in recorders.iter_mut().filter(|r| r.topic() == topic) {
+                r.push_any(&sample)?;
+            }
+            for &(to, input) in &routes[from][port] {
+                let Offline::Stage(stage) = &mut nodes[to] else { unreachable!("sources have no inputs") };
+                let name = chain.members[to].name();
+                stage.push(input, &sample, out).with_context(|| format!("{name}: {topic}"))?;
+                queue.extend(out.drain(..).map(|(port, s)| (to, port, s)));
+            }
+        }
+        Ok(())
+    };
+    // Stage start outputs (the INS's initial state) first, as the live stages send them first.
+    for i in 0..nodes.len() {
+        let mut start: Emitted = Vec::new();
+        if let Offline::Stage(stage) = &mut nodes[i] {
+            stage.start(&mut start).with_context(|| chain.members[i].name())?;
+        }
+        deliver(i, &mut start, &mut nodes, &mut recorders)?;
+    }
+    let sources: Vec<usize> = (0..nodes.len()).filter(|&i| matches!(nodes[i], Offline::Source(_))).collect();
+    let mut steps = 0u64;
+    for &i in &sources {
+        if let Offline::Source(s) = &mut nodes[i] {
+            s.start(&mut out).with_context(|| chain.members[i].name())?;
+        }
+        deliver(i, &mut out, &mut nodes, &mut recorders)?;
+    }
+    // The sources step in turn until every one has ended.
+    let mut running = sources.clone();
+    while !running.is_empty() {
+        let mut still = Vec::with_capacity(running.len());
+        for &i in &running {
+            let Offline::Source(s) = &mut nodes[i] else { unreachable!() };
+            let more = s.step(&mut out).with_context(|| chain.members[i].name())?;
+            deliver(i, &mut out, &mut nodes, &mut recorders)?;
+            if more {
+                still.push(i);
+                if i == sources[0] {
+                    steps += 1;
+                }
+            }
+        }
+        running = still;
+    }
+    let mut summaries = Vec::with_capacity(recorders.len());
+    for r in recorders {
+        summaries.push(r.finish_boxed()?);
+    }
+    summaries.sort_by_key(|s| s.topic);
+    Ok((steps, summaries))
+}

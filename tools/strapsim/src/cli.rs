@@ -1,0 +1,119 @@
+//! The command line: the commands and their dispatch. Each command's arguments and work live in
+//! its module of `cmd`; shared argument groups in `args`.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+use crate::cmd;
+
+#[derive(Debug, Parser)]
+#[command(name = "strapsim", version, about = "MEMS strapdown inertial navigation chain simulator", long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Launch the chain of a scenario, one process per stage, and record it into a run folder.
+    Run(cmd::run::RunArgs),
+    /// Run the chain in real time with a latency probe: per-hop and end-to-end latency
+    /// percentiles, pacing jitter, deadline misses, next to the bare iceoryx2 hop.
+    Latency(cmd::latency::LatencyArgs),
+    /// List the built-in scenarios.
+    Scenarios,
+    /// Run one stage of a scenario's chain as a live process of a run (how `run` starts them).
+    Stage(cmd::stage::StageArgs),
+    /// Generate the truth trajectory and the ideal IMU of a scenario (offline, or --live).
+    Truth(cmd::truth::TruthArgs),
+    /// Integrate IMU samples with the strapdown INS (an IMU CSV offline, or a topic --live).
+    Ins(cmd::ins::InsArgs),
+    /// Record topics of a live run to files (attach at any time).
+    Record(cmd::record::RecordArgs),
+    /// List the live runs and topics on this machine.
+    Topics,
+    /// Benchmarks that print what they measured.
+    #[command(subcommand)]
+    Bench(cmd::bench::BenchCommand),
+    /// Denoise an IMU CSV (wavelet, low-pass, moving average); SNR against a reference.
+    Denoise(cmd::denoise::DenoiseArgs),
+    /// Compare a nav CSV with a truth CSV (rows matched by time_s).
+    Compare(cmd::compare::CompareArgs),
+    /// Allan deviation of an IMU record: noise terms (IEEE Std 952 and a joint fit), plot.
+    Allan(cmd::allan::AllanArgs),
+    /// Apply an IMU error model (a config file or a preset) to an ideal IMU CSV.
+    Imu(cmd::imu::ImuArgs),
+    /// List the built-in IMU presets with their key figures, or print one as a file.
+    Presets(cmd::imu::PresetsArgs),
+    /// The wire protocol.
+    Protocol(cmd::protocol::ProtocolArgs),
+}
+
+pub fn run(cli: Cli) -> Result<ExitCode> {
+    match cli.command {
+        Command::Run(a) => return cmd::run::run(&a),
+        Command::Latency(a) => return cmd::latency::run(&a),
+        Command::Scenarios => cmd::scenarios::run(),
+        Command::Stage(a) => cmd::stage::run(&a),
+        Command::Truth(a) => cmd::truth::run(&a),
+        Command::Ins(a) => cmd::ins::run(&a),
+        Command::Record(a) => cmd::record::run(&a),
+        Command::Topics => cmd::topics::run(),
+        Command::Bench(c) => cmd::bench::run(&c),
+        Command::Denoise(a) => cmd::denoise::run(&a),
+        Command::Compare(a) => cmd::compare::run(&a),
+        Command::Allan(a) => cmd::allan::run(&a),
+        Command::Imu(a) => cmd::imu::run(&a),
+        Command::Presets(a) => cmd::imu::run_presets(&a),
+        Command::Protocol(a) => cmd::protocol::run(&a),
+    }?;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::args::{FormatArg, Overrides, PaceArgs, WaitArg, WaitArgs};
+    use crate::cmd::record::RecordArgs;
+    use crate::cmd::stage::StageArgs;
+    use strapsim_protocol::Topic;
+
+    fn parse(argv: &[String]) -> Command {
+        let mut full = vec!["strapsim".to_owned()];
+        full.extend(argv.iter().cloned());
+        Cli::try_parse_from(full).unwrap_or_else(|e| panic!("{argv:?}: {e}")).command
+    }
+
+    #[test]
+    fn the_launchers_child_argv_parses_back_to_the_same_arguments() {
+        let stage = StageArgs {
+            name: "truth".into(),
+            scenario: "runs/x/scenario.toml".into(),
+            run: "x".into(),
+            expect: vec![(Topic::TRUTH, 1), (Topic::IMU_IDEAL, 2)],
+            input: vec![Topic::IMU_RAW],
+            overrides: Overrides { rate: Some(1000.0), duration: Some(2.5) },
+            wait: WaitArgs { wait: WaitArg::SpinThenBlock, spin_us: 50 },
+            pace: PaceArgs { realtime: true, speed: 2.0 },
+            pacing_out: Some("runs/x/pacing.json".into()),
+        };
+        match parse(&stage.argv()) {
+            Command::Stage(back) => assert_eq!(back, stage),
+            other => panic!("{other:?}"),
+        }
+        let rec = RecordArgs {
+            run: "x".into(),
+            topic: vec![Topic::NAV, Topic::TRUTH],
+            out: "runs/x".into(),
+            format: FormatArg::Raw,
+            from_start: true,
+            wait: WaitArgs::default(),
+        };
+        match parse(&rec.argv()) {
+            Command::Record(back) => assert_eq!(back, rec),
+            other => panic!("{other:?}"),
+        }
+    }
+}

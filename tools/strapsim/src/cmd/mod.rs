@@ -1,0 +1,16 @@
+//! One module per command: its arguments (a clap `Args` struct) and its `run`.
+
+pub mod allan;
+pub mod bench;
+pub mod compare;
+pub mod denoise;
+pub mod imu;
+pub mod ins;
+pub mod latency;
+pub mod protocol;
+pub mod record;
+pub mod run;
+pub mod scenarios;
+pub mod stage;
+pub mod topics;
+pub mod truth;

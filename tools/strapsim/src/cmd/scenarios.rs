@@ -1,0 +1,21 @@
+//! `strapsim scenarios`: the built-in scenarios.
+
+use anyhow::Result;
+
+use crate::scenario::{BUILTIN, Scenario};
+
+pub fn run() -> Result<()> {
+    println!("{:<18} {:>10} {:>8}  description", "name", "duration_s", "rate_hz");
+    for (name, _) in BUILTIN {
+        let s = Scenario::load(name)?;
+        let g = s.generator()?;
+        println!(
+            "{:<18} {:>10.1} {:>8}  {}",
+            name,
+            g.planned_duration_s(),
+            s.trajectory.imu_rate_hz,
+            s.description
+        );
+    }
+    Ok(())
+}

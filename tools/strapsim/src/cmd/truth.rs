@@ -1,0 +1,97 @@
+//! `strapsim truth`: the truth trajectory and the ideal IMU of a scenario, to files (or live).
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use strapsim_protocol::csv::{CsvWriter, StateRow};
+use strapsim_protocol::{ImuSample, ns_to_s};
+
+use crate::args::{LiveArgs, Overrides, PaceArgs};
+use crate::cmd::stage::StageArgs;
+use crate::scenario::Scenario;
+
+/// Segment reference, shown by `strapsim truth --help`.
+pub const SEGMENT_HELP: &str = "\
+SCENARIO FILES (TOML, units in key names, unknown keys rejected):
+
+    name = \"my-flight\"            # optional
+    imu_rate_hz = 100.0
+    duration_s = 600.0            # optional: cut short, or cruise on after the last segment
+    [initial]
+    lat_deg = 45.0                # also lon_deg, alt_m (required)
+    speed_m_s = 100.0             # along body x (default 0); heading_deg, pitch_deg, roll_deg (0)
+    [[segment]]
+    kind = \"turn\"
+    heading_change_deg = 90.0
+
+SEGMENT KINDS (profiles are smooth: continuous angular rate and acceleration):
+    cruise | hold   duration_s
+    accelerate      duration_s, speed_change_m_s | target_speed_m_s
+    turn            heading_change_deg (+ = right), bank_deg, roll_time_s (default 3)
+                    coordinated: roll in, yaw rate g·tan(roll)/V, roll out
+    climb           altitude_change_m (+ = up), pitch_deg, pitch_time_s (default 5)
+    attitude        duration_s, roll_change_deg, pitch_change_deg, heading_change_deg
+    body            duration_s, body_rates_deg_s = [p, q, r] (w.r.t. NED), accel_m_s2 = [x, y, z]
+                    (body axes), ramp_s (default min(1, duration/4))
+
+OUTPUT: truth rows are the state AT time_s (row 0 = initial state); IMU rows hold the average
+rate and specific force over (time_s - dt, time_s], body axes forward-right-down.";
+
+#[derive(Debug, Args)]
+#[command(after_long_help = SEGMENT_HELP)]
+pub struct TruthArgs {
+    /// A built-in scenario name (see `strapsim scenarios`) or a TOML file.
+    pub scenario: String,
+    /// Truth CSV to write (offline).
+    #[arg(long, required_unless_present = "live")]
+    pub truth_out: Option<PathBuf>,
+    /// Ideal IMU CSV to write (offline).
+    #[arg(long, required_unless_present = "live")]
+    pub imu_out: Option<PathBuf>,
+    #[command(flatten)]
+    pub overrides: Overrides,
+    #[command(flatten)]
+    pub live: LiveArgs,
+    /// Publish at the IMU rate against absolute CLOCK_MONOTONIC deadlines (live).
+    #[command(flatten)]
+    pub pace: PaceArgs,
+    /// Write pacing statistics (JSON) here at the end (with --realtime).
+    #[arg(long)]
+    pub pacing_out: Option<PathBuf>,
+}
+
+pub fn run(a: &TruthArgs) -> Result<()> {
+    if a.live.live {
+        let mut stage = StageArgs::from_live("truth", &a.scenario, &a.live, a.overrides)?;
+        stage.pace = a.pace;
+        stage.pacing_out = a.pacing_out.clone();
+        return crate::cmd::stage::run(&stage);
+    }
+    let (Some(truth_out), Some(imu_out)) = (&a.truth_out, &a.imu_out) else {
+        bail!("offline truth needs --truth-out and --imu-out (or --live)")
+    };
+    let s = Scenario::load_with(&a.scenario, &a.overrides)?;
+    let mut g = s.generator()?;
+    let mut tw = CsvWriter::create::<StateRow>(truth_out)?;
+    let mut iw = CsvWriter::create::<ImuSample>(imu_out)?;
+    let init = g.initial();
+    tw.write(&strapsim_nav::row_from_wire(init.header.seq, init.header.sim_time_ns, &init.state))?;
+    let mut n = 0u64;
+    while let Some((imu, truth)) = g.step()? {
+        iw.write(&imu)?;
+        tw.write(&strapsim_nav::row_from_wire(truth.header.seq, truth.header.sim_time_ns, &truth.state))?;
+        n += 1;
+    }
+    tw.finish()?;
+    iw.finish()?;
+    eprintln!(
+        "strapsim truth: {}: {n} IMU samples at {} Hz ({} s) -> {}, {}",
+        s.name,
+        s.trajectory.imu_rate_hz,
+        ns_to_s(g.time_ns(n)),
+        truth_out.display(),
+        imu_out.display()
+    );
+    Ok(())
+}

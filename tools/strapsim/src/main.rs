@@ -1,0 +1,31 @@
+//! The `strapsim` binary: parse the command line, run the command, report errors.
+//!
+//! - `cli`: the commands and their dispatch; `cmd/`: one module per command;
+//! - `args`: the argument groups commands share;
+//! - `stages`: the stage table, every stage of a chain declared once;
+//! - `chain`: a scenario's chain from that table, and its offline twin;
+//! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents.
+
+mod args;
+mod chain;
+mod cli;
+mod cmd;
+mod procs;
+mod report;
+mod scenario;
+mod stages;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    match cli::run(args) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("strapsim: error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

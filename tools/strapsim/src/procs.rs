@@ -1,0 +1,301 @@
+//! The processes of a live run: starting the chain (one process per stage plus the recorder),
+//! watching them, stopping them, and what each one cost.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use strapsim_bus::cleanup_dead_nodes;
+use strapsim_protocol::Topic;
+
+use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArgs};
+use crate::chain::Chain;
+use crate::cmd::record::RecordArgs;
+use crate::cmd::stage::StageArgs;
+use crate::report::StageRow;
+
+/// One child process of a live run.
+#[derive(Debug)]
+pub struct Process {
+    pub name: &'static str,
+    pub child: Child,
+    pub log: PathBuf,
+    exit: Option<Exit>,
+}
+
+/// How a child ended, and what it cost.
+#[derive(Debug, Clone, Copy)]
+struct Exit {
+    code: Option<i32>,
+    signal: Option<i32>,
+    user_s: f64,
+    sys_s: f64,
+}
+
+impl Exit {
+    fn ok(&self) -> bool {
+        self.code == Some(0)
+    }
+
+    fn describe(&self) -> String {
+        match (self.code, self.signal) {
+            (Some(c), _) => format!("exited with status {c}"),
+            (None, Some(s)) => format!("was killed by signal {s} ({})", signal_name(s)),
+            _ => "ended".into(),
+        }
+    }
+}
+
+fn signal_name(s: i32) -> &'static str {
+    match s {
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGINT => "SIGINT",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        _ => "signal",
+    }
+}
+
+/// Reaps `pid` if it has ended (or waits for it when `block`), with its CPU usage.
+fn reap(pid: u32, block: bool) -> Option<Exit> {
+    let mut status = 0;
+    // SAFETY: rusage is plain data; wait4 writes it and `status` for our own child.
+    let mut usage: libc::rusage = unsafe { core::mem::zeroed() };
+    let flags = if block { 0 } else { libc::WNOHANG };
+    // SAFETY: pid is a child of this process that has not been reaped yet.
+    let r = unsafe { libc::wait4(pid as libc::pid_t, &mut status, flags, &mut usage) };
+    if r <= 0 {
+        return None;
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Some(Exit {
+        code: libc::WIFEXITED(status).then(|| libc::WEXITSTATUS(status)),
+        signal: libc::WIFSIGNALED(status).then(|| libc::WTERMSIG(status)),
+        user_s: secs(usage.ru_utime),
+        sys_s: secs(usage.ru_stime),
+    })
+}
+
+/// The CPU this process has used so far, as a row of the run summary.
+pub fn own_usage(name: &str) -> StageRow {
+    // SAFETY: rusage is plain data written by getrusage.
+    let mut u: libc::rusage = unsafe { core::mem::zeroed() };
+    // SAFETY: RUSAGE_SELF of this process.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    let (user_s, sys_s) = (secs(u.ru_utime), secs(u.ru_stime));
+    StageRow {
+        name: name.into(),
+        pid: std::process::id(),
+        exit: Some(0),
+        signal: None,
+        user_s,
+        sys_s,
+        cpu_s: user_s + sys_s,
+        log: None,
+    }
+}
+
+/// Starts `strapsim ARGS` as the process `name`, its output into `logs/<name>.log`.
+pub fn spawn(name: &'static str, args: &[String], logs: &Path) -> Result<Process> {
+    let exe = std::env::current_exe().context("cannot find the strapsim executable")?;
+    let log = logs.join(format!("{name}.log"));
+    let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
+    let err = out.try_clone()?;
+    let child = Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(out)
+        .stderr(err)
+        .spawn()
+        .with_context(|| format!("cannot start the {name} process"))?;
+    Ok(Process { name, child, log, exit: None })
+}
+
+/// Stops the children that still run: SIGTERM, then SIGKILL after `grace`.
+pub fn stop_all(procs: &mut [Process], grace: Duration) {
+    for p in procs.iter().filter(|p| p.exit.is_none()) {
+        // SAFETY: signalling our own, not yet reaped, child.
+        unsafe { libc::kill(p.child.id() as libc::pid_t, libc::SIGTERM) };
+    }
+    let start = Instant::now();
+    while procs.iter().any(|p| p.exit.is_none()) && start.elapsed() < grace {
+        for p in procs.iter_mut().filter(|p| p.exit.is_none()) {
+            p.exit = reap(p.child.id(), false);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for p in procs.iter_mut().filter(|p| p.exit.is_none()) {
+        let _ = p.child.kill();
+        p.exit = reap(p.child.id(), true);
+    }
+    cleanup_dead_nodes();
+}
+
+fn log_tail(path: &Path, lines: usize) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].iter().map(|l| format!("    {l}\n")).collect()
+}
+
+/// Pins process `pid` (0: this one) to `cpu`.
+pub fn pin(pid: u32, cpu: usize) -> Result<()> {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it.
+    let mut set: libc::cpu_set_t = unsafe { core::mem::zeroed() };
+    unsafe {
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+    }
+    // SAFETY: a valid cpu set for an existing process.
+    let r = unsafe { libc::sched_setaffinity(pid as libc::pid_t, size_of::<libc::cpu_set_t>(), &set) };
+    if r != 0 {
+        bail!("cannot pin pid {pid} to CPU {cpu}: {}", std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// What a live chain consists of and how its processes run.
+#[derive(Debug, Clone)]
+pub struct ChainSpec<'a> {
+    pub run: &'a str,
+    pub scenario_path: &'a Path,
+    pub logs: &'a Path,
+    pub chain: &'a Chain,
+    /// Topics the run's recorder records into `record_dir` (none: no recorder).
+    pub recorded: &'a [Topic],
+    pub record_dir: &'a Path,
+    pub format: FormatArg,
+    /// Topics another chain member (the latency probe) subscribes to.
+    pub probed: &'a [Topic],
+    pub overrides: Overrides,
+    pub wait: WaitArgs,
+    pub pins: &'a PinArgs,
+    /// Real-time pacing of the sources.
+    pub pace: PaceArgs,
+    /// Where the source writes its pacing statistics (real time only).
+    pub pacing_out: Option<PathBuf>,
+}
+
+impl ChainSpec<'_> {
+    /// Chain subscribers of `topic`: its stages, the recorder, the probe.
+    fn expected(&self, topic: Topic) -> usize {
+        self.chain.readers(topic)
+            + usize::from(self.recorded.contains(&topic))
+            + usize::from(self.probed.contains(&topic))
+    }
+}
+
+/// Starts the processes of a chain (recorder first, sources last), pinned as asked.
+pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
+    let mut specs: Vec<(&'static str, Vec<String>)> = Vec::new();
+    if !c.recorded.is_empty() {
+        let rec = RecordArgs {
+            run: c.run.to_owned(),
+            topic: c.recorded.to_vec(),
+            out: c.record_dir.to_owned(),
+            format: c.format,
+            from_start: true,
+            wait: c.wait,
+        };
+        specs.push(("record", rec.argv()));
+    }
+    let (sources, stages): (Vec<_>, Vec<_>) = c.chain.members.iter().partition(|m| m.is_source());
+    for m in stages.into_iter().chain(sources) {
+        let stage = StageArgs {
+            name: m.name().to_owned(),
+            scenario: c.scenario_path.display().to_string(),
+            run: c.run.to_owned(),
+            expect: m.outputs.iter().map(|&t| (t, c.expected(t))).collect(),
+            input: Vec::new(),
+            overrides: c.overrides,
+            wait: c.wait,
+            pace: if m.is_source() { c.pace } else { PaceArgs { realtime: false, speed: 1.0 } },
+            pacing_out: if m.is_source() && c.pace.realtime { c.pacing_out.clone() } else { None },
+        };
+        specs.push((m.name(), stage.argv()));
+    }
+    let mut procs = Vec::new();
+    for (name, args) in specs {
+        let started = spawn(name, &args, c.logs).and_then(|p| {
+            if let Some(cpu) = c.pins.cpu_of(name) {
+                pin(p.child.id(), cpu)?;
+            }
+            Ok(p)
+        });
+        match started {
+            Ok(p) => procs.push(p),
+            Err(e) => {
+                stop_all(&mut procs, Duration::from_millis(500));
+                return Err(e);
+            }
+        }
+    }
+    eprintln!(
+        "strapsim run {}: started {} (pids {})",
+        c.run,
+        procs.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+        procs.iter().map(|p| p.child.id().to_string()).collect::<Vec<_>>().join(", ")
+    );
+    Ok(procs)
+}
+
+/// Reaps the children that have ended; returns the index of the first that failed.
+pub fn poll(procs: &mut [Process]) -> Option<usize> {
+    let mut failed = None;
+    for (i, p) in procs.iter_mut().enumerate().filter(|(_, p)| p.exit.is_none()) {
+        p.exit = reap(p.child.id(), false);
+        if matches!(p.exit, Some(e) if !e.ok()) && failed.is_none() {
+            failed = Some(i);
+        }
+    }
+    failed
+}
+
+/// Whether every child has ended.
+pub fn all_ended(procs: &[Process]) -> bool {
+    procs.iter().all(|p| p.exit.is_some())
+}
+
+/// Stops the chain after a failure or an interruption and says why.
+pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyhow::Error {
+    stop_all(procs, Duration::from_millis(1500));
+    match failed {
+        Some(i) => {
+            let p = &procs[i];
+            let e = p.exit.expect("reaped");
+            anyhow::anyhow!(
+                "stage `{}` (pid {}) {}; the run was stopped. Last lines of {}:\n{}",
+                p.name,
+                p.child.id(),
+                e.describe(),
+                p.log.display(),
+                log_tail(&p.log, 8)
+            )
+        }
+        None => anyhow::anyhow!("interrupted: every stage of run {run} was stopped"),
+    }
+}
+
+/// The `stages` rows of summary.json.
+pub fn rows(procs: &[Process]) -> Vec<StageRow> {
+    procs
+        .iter()
+        .map(|p| {
+            let e = p.exit.unwrap_or(Exit { code: None, signal: None, user_s: 0.0, sys_s: 0.0 });
+            StageRow {
+                name: p.name.into(),
+                pid: p.child.id(),
+                exit: e.code,
+                signal: e.signal,
+                user_s: e.user_s,
+                sys_s: e.sys_s,
+                cpu_s: e.user_s + e.sys_s,
+                log: Some(p.log.clone()),
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,195 @@
+//! Scenarios: the TOML file that defines a run (motion, and the settings of every stage), and
+//! the built-in ones embedded in the binary.
+//!
+//! The scenario itself owns the core keys (name, seed, rate, duration, `[initial]`,
+//! `[[segment]]`); every other table belongs to the stage of the stage table that declares it
+//! (`[imu]`, `[denoise]`, `[ins]`), which reads it with [`Scenario::section`]. A table nobody
+//! declares is an error naming it.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+use strapsim_config::{ConfigError, Source, Value};
+use strapsim_truth::{InitialSpec, SegmentSpec, Trajectory, TruthGenerator};
+
+use crate::args::Overrides;
+
+/// The default scenario of `strapsim run`.
+pub const DEFAULT: &str = "demo";
+
+/// Built-in scenarios: (name, TOML text).
+pub const BUILTIN: [(&str, &str); 5] = [
+    ("demo", include_str!("../../../scenarios/demo.toml")),
+    ("straight", include_str!("../../../scenarios/straight.toml")),
+    ("heading-altitude", include_str!("../../../scenarios/heading-altitude.toml")),
+    ("turn180", include_str!("../../../scenarios/turn180.toml")),
+    ("turn180-pitch-up", include_str!("../../../scenarios/turn180-pitch-up.toml")),
+];
+
+/// The scenario's own keys; the stages' tables are read by the stages.
+const CORE_KEYS: [&str; 7] =
+    ["name", "description", "seed", "imu_rate_hz", "duration_s", "initial", "segment"];
+
+#[derive(Debug, Deserialize)]
+struct CoreSpec {
+    name: Option<String>,
+    description: Option<String>,
+    seed: Option<u64>,
+    imu_rate_hz: Value<f64>,
+    /// Ends the run here instead of at the end of the last segment.
+    duration_s: Option<Value<f64>>,
+    initial: InitialSpec,
+    #[serde(default)]
+    segment: Vec<Value<SegmentSpec>>,
+}
+
+/// A loaded scenario: its core validated, its stage tables kept as text for the stages.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    pub seed: u64,
+    /// Where it came from (`builtin:demo` or the file name), for errors.
+    pub origin: String,
+    /// The TOML text, as written into run folders.
+    pub text: String,
+    pub trajectory: Trajectory,
+    pub duration_s: Option<f64>,
+    /// The top-level tables besides the core keys, in file order.
+    tables: Vec<String>,
+}
+
+impl Scenario {
+    /// A built-in name or a path to a TOML file; the core keys validated, the tables checked
+    /// against the stage table (`tables`: the names every stage reads).
+    pub fn load(arg: &str) -> Result<Scenario> {
+        if let Some((name, text)) = BUILTIN.iter().find(|(n, _)| *n == arg) {
+            return Ok(Self::parse(&format!("builtin:{name}"), text)?);
+        }
+        let path = Path::new(arg);
+        if !path.exists() {
+            let names: Vec<_> = BUILTIN.iter().map(|(n, _)| *n).collect();
+            bail!("`{arg}` is neither a built-in scenario ({}) nor an existing file", names.join(", "));
+        }
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read scenario {arg}"))?;
+        Ok(Self::parse(arg, &text)?)
+    }
+
+    /// Parses scenario text; `origin` names it in errors.
+    pub fn parse(origin: &str, text: &str) -> Result<Scenario, ConfigError> {
+        let src = Source::new(origin, text);
+        let mut known: Vec<&str> = CORE_KEYS.to_vec();
+        known.extend(crate::stages::config_tables());
+        src.only_top_level(&known)?;
+        let spec: CoreSpec = src.parse()?;
+        let trajectory = Trajectory::from_spec(&src, &spec.imu_rate_hz, &spec.initial, &spec.segment)?;
+        let duration_s = spec.duration_s.as_ref().map(|d| src.positive(d, "duration_s")).transpose()?;
+        if spec.segment.is_empty() && duration_s.is_none() {
+            return Err(src.error_at(
+                0,
+                "segment",
+                "a scenario needs at least one [[segment]] or a duration_s",
+            ));
+        }
+        let tables = src
+            .top_level_keys()?
+            .into_iter()
+            .map(|(k, _)| k)
+            .filter(|k| !CORE_KEYS.contains(&k.as_str()))
+            .collect();
+        let fallback = origin.rsplit('/').next().unwrap_or(origin).trim_end_matches(".toml");
+        Ok(Scenario {
+            name: spec.name.unwrap_or_else(|| fallback.trim_start_matches("builtin:").to_owned()),
+            description: spec.description.unwrap_or_default(),
+            seed: spec.seed.unwrap_or(0),
+            origin: origin.to_owned(),
+            text: text.to_owned(),
+            trajectory,
+            duration_s,
+            tables,
+        })
+    }
+
+    /// Whether the scenario has the top-level table `name`.
+    pub fn has(&self, name: &str) -> bool {
+        self.tables.iter().any(|t| t == name)
+    }
+
+    /// The scenario's source text, for errors that name file, line, column and key.
+    pub fn source(&self) -> Source<'_> {
+        Source::new(&self.origin, &self.text)
+    }
+
+    /// The top-level table `name` as `T`, if the scenario has it.
+    pub fn section<T: DeserializeOwned>(&self, name: &str) -> Result<Option<T>, ConfigError> {
+        self.source().section(name)
+    }
+
+    /// Applies the command line's rate and duration overrides.
+    pub fn apply(&mut self, o: &Overrides) -> Result<()> {
+        if let Some(r) = o.rate {
+            if !(r.is_finite() && r > 0.0 && r <= 1e6) {
+                bail!("--rate: expected a rate in (0, 1e6] Hz, found {r}");
+            }
+            self.trajectory.imu_rate_hz = r;
+        }
+        if let Some(d) = o.duration {
+            if !(d.is_finite() && d > 0.0) {
+                bail!("--duration: expected a duration > 0 s, found {d}");
+            }
+            self.duration_s = Some(d);
+        }
+        Ok(())
+    }
+
+    /// The truth generator of the scenario (with its duration).
+    pub fn generator(&self) -> Result<TruthGenerator> {
+        let g = TruthGenerator::new(&self.trajectory)?;
+        Ok(match self.duration_s {
+            Some(d) => g.with_duration(d),
+            None => g,
+        })
+    }
+
+    /// Loads `arg` and applies `overrides`.
+    pub fn load_with(arg: &str, overrides: &Overrides) -> Result<Scenario> {
+        let mut s = Scenario::load(arg)?;
+        s.apply(overrides)?;
+        Ok(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_scenario_parses_and_can_be_flown() {
+        for (name, text) in BUILTIN {
+            let s = Scenario::parse(name, text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(s.name, name);
+            let plan = strapsim_truth::plan(&s.trajectory).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let end = plan.last().map(|p| p.start_s + p.duration_s).unwrap();
+            assert!(end > 60.0, "{name} lasts {end} s");
+            crate::chain::Chain::of(&s).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        }
+    }
+
+    #[test]
+    fn unknown_scenario_keys_are_rejected_with_their_line() {
+        let text = "imu_rate_hz = 100\n[initial]\nlat_deg = 1\nlon_deg = 2\nalt_m = 3\nspeed = 4\n";
+        let err = Scenario::parse("s.toml", text).unwrap_err();
+        assert_eq!((err.line, err.column), (6, 1));
+        assert!(err.message.contains("unknown field `speed`"), "{err}");
+    }
+
+    #[test]
+    fn a_table_no_stage_reads_is_rejected_naming_it() {
+        let text = "imu_rate_hz = 100\nduration_s = 1\n[initial]\nlat_deg = 1\nlon_deg = 2\nalt_m = 3\n[imu_errors]\nx = 1\n";
+        let err = Scenario::parse("s.toml", text).unwrap_err();
+        assert_eq!((err.line, err.column, err.key.as_str()), (7, 1, "imu_errors"));
+        assert!(err.message.starts_with("unknown key or table, expected one of name, "), "{err}");
+    }
+}

@@ -1,0 +1,345 @@
+//! The stage table: every stage a chain can have, declared once.
+//!
+//! A row names the stage (its process, its `chain/<name>` subscriber port, its `--pin` name and
+//! log file), the scenario table it reads, its input and output topics, and the factory that
+//! builds its pure [`Stage`] or [`Source`] from the scenario. The launcher, the live stage
+//! process (`strapsim stage NAME`), the offline twin, the latency probe, `--pin`, `topics` and
+//! `protocol --describe` all read this table: adding a stage is a pure crate plus one row.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use strapsim_analysis::latency::Pacing as PacingStats;
+use strapsim_bus::{Bus, Pacing, Wiring, run_source, run_stage};
+use strapsim_denoise::DenoiseConfig;
+use strapsim_imu::{ImuConfig, ImuSpec, ImuStage};
+use strapsim_ins::{Ins, InsConfig, SampleConvention, Scheme};
+use strapsim_protocol::{AnySample, Driver, Ports, Source, SourceDriver, Stage, Topic};
+
+use crate::report::PacingReport;
+use crate::scenario::Scenario;
+
+/// How a stage relates to its scenario table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    /// Always in the chain; reads no table.
+    None,
+    /// Always in the chain; reads this table if the scenario has it.
+    Optional(&'static str),
+    /// In the chain only when the scenario has this table, which configures it.
+    Enables(&'static str),
+}
+
+/// One row of the stage table.
+#[derive(Debug)]
+pub struct StageDef {
+    /// The stage's name: process, `chain/<name>` port, `--pin` name, `logs/<name>.log`.
+    pub name: &'static str,
+    /// What it does, in a few words.
+    pub about: &'static str,
+    pub table: Table,
+    /// Each input port's topic: the first topic of its list that an earlier stage of the chain
+    /// publishes.
+    pub inputs: &'static [&'static [Topic]],
+    /// Each output port's topic.
+    pub outputs: &'static [Topic],
+    /// Builds the pure stage from the scenario (rate and duration overrides applied).
+    pub build: fn(&Scenario) -> Result<Built>,
+}
+
+/// Every stage, in chain order: a stage's inputs come from the rows above it.
+pub const STAGES: &[StageDef] = &[
+    StageDef {
+        name: "truth",
+        about: "truth trajectory and ideal IMU (SPEC §3)",
+        table: Table::None,
+        inputs: &[],
+        outputs: &[Topic::TRUTH, Topic::IMU_IDEAL],
+        build: build_truth,
+    },
+    StageDef {
+        name: "imu",
+        about: "IMU error model (SPEC §4)",
+        table: Table::Enables("imu"),
+        inputs: &[&[Topic::IMU_IDEAL]],
+        outputs: &[Topic::IMU_RAW],
+        build: build_imu,
+    },
+    StageDef {
+        name: "denoise",
+        about: "wavelet / low-pass denoising (SPEC §7)",
+        table: Table::Enables("denoise"),
+        inputs: &[&[Topic::IMU_RAW, Topic::IMU_IDEAL]],
+        outputs: &[Topic::IMU_CLEAN],
+        build: build_denoise,
+    },
+    StageDef {
+        name: "ins",
+        about: "strapdown INS (SPEC §6)",
+        table: Table::Optional("ins"),
+        inputs: &[&[Topic::IMU_CLEAN, Topic::IMU_RAW, Topic::IMU_IDEAL]],
+        outputs: &[Topic::NAV],
+        build: build_ins,
+    },
+];
+
+/// The row of stage `name`.
+pub fn find(name: &str) -> Option<&'static StageDef> {
+    STAGES.iter().find(|d| d.name == name)
+}
+
+/// The stage whose row publishes `topic`.
+pub fn publisher_of(topic: Topic) -> Option<&'static StageDef> {
+    STAGES.iter().find(|d| d.outputs.contains(&topic))
+}
+
+/// The table as text: one line per stage with its topics (`strapsim stage --help`).
+pub fn describe() -> String {
+    let mut out = String::from("STAGES (the stage table):\n");
+    for d in STAGES {
+        let inputs: Vec<String> =
+            d.inputs.iter().map(|c| c.iter().map(|t| t.as_str()).collect::<Vec<_>>().join("|")).collect();
+        let table = match d.table {
+            Table::None => String::new(),
+            Table::Optional(t) => format!(", reads [{t}]"),
+            Table::Enables(t) => format!(", runs with [{t}]"),
+        };
+        out += &format!(
+            "    {:<8} {} -> {}: {}{table}\n",
+            d.name,
+            if inputs.is_empty() { "(source)".to_owned() } else { inputs.join(", ") },
+            d.outputs.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", "),
+            d.about
+        );
+    }
+    out
+}
+
+/// The names of every stage, for messages.
+pub fn names() -> Vec<&'static str> {
+    STAGES.iter().map(|d| d.name).collect()
+}
+
+/// The scenario tables the stages read.
+pub fn config_tables() -> impl Iterator<Item = &'static str> {
+    STAGES.iter().filter_map(|d| match d.table {
+        Table::None => None,
+        Table::Optional(t) | Table::Enables(t) => Some(t),
+    })
+}
+
+fn build_truth(s: &Scenario) -> Result<Built> {
+    Ok(Built::source(s.generator()?))
+}
+
+fn build_imu(s: &Scenario) -> Result<Built> {
+    let spec: ImuSpec = s.section("imu")?.unwrap_or_default();
+    let cfg = ImuConfig::from_spec(&s.source(), &spec, "imu")?;
+    let stage = ImuStage::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
+        .with_context(|| format!("[imu] of scenario {}", s.name))?;
+    Ok(Built::stage(stage))
+}
+
+fn build_denoise(s: &Scenario) -> Result<Built> {
+    let spec = s.section("denoise")?.expect("the denoise stage runs when the table exists");
+    let config = DenoiseConfig::from_spec(&s.source(), &spec, s.trajectory.imu_rate_hz)
+        .with_context(|| format!("[denoise] of scenario {} at {} Hz", s.name, s.trajectory.imu_rate_hz))?;
+    let stage = config.stage().with_context(|| format!("[denoise] of scenario {}", s.name))?;
+    let note = format!("strapsim denoise: {}", stage.describe());
+    Ok(Built::stage(stage).with_note(note))
+}
+
+/// The `[ins]` table.
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InsSpec {
+    scheme: Option<Scheme>,
+}
+
+fn build_ins(s: &Scenario) -> Result<Built> {
+    let spec: InsSpec = s.section("ins")?.unwrap_or_default();
+    let g = s.generator()?;
+    let init = g.initial();
+    let config = InsConfig {
+        scheme: spec.scheme.unwrap_or_default(),
+        convention: SampleConvention::Interval,
+        sample_period_ns: g.period_ns(),
+    };
+    Ok(Built::stage(Ins::new(&init.state, init.header.sim_time_ns, config)))
+}
+
+/// A stage built from a scenario, ready to run live or in the offline twin.
+pub struct Built {
+    kind: Kind,
+    /// A line for the stage's log at start (a denoiser's method and latency).
+    pub note: Option<String>,
+}
+
+impl core::fmt::Debug for Built {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Built").field("note", &self.note).finish_non_exhaustive()
+    }
+}
+
+enum Kind {
+    Source(Box<dyn LiveSource>),
+    Stage(Box<dyn LiveStage>),
+}
+
+impl Built {
+    pub fn source<S: Source + 'static>(s: S) -> Self {
+        Built { kind: Kind::Source(Box::new(Some(s))), note: None }
+    }
+
+    pub fn stage<S: Stage + 'static>(s: S) -> Self {
+        Built { kind: Kind::Stage(Box::new(Some(s))), note: None }
+    }
+
+    pub fn with_note(mut self, note: String) -> Self {
+        self.note = Some(note);
+        self
+    }
+
+    /// Runs as the live process `w.name` of the run `bus` joins; returns the line its log ends
+    /// with. A source is paced by `pacing` (real time) and writes its pacing statistics to
+    /// `pacing_out`.
+    pub fn run_live(
+        self,
+        bus: &Bus,
+        w: &Wiring,
+        pacing: Option<&Pacing>,
+        pacing_out: Option<&PathBuf>,
+    ) -> Result<String> {
+        match self.kind {
+            Kind::Source(mut s) => s.run(bus, w, pacing, pacing_out),
+            Kind::Stage(mut s) => s.run(bus, w),
+        }
+    }
+
+    /// The same stage for the offline twin.
+    pub fn offline(self) -> Offline {
+        match self.kind {
+            Kind::Source(mut s) => Offline::Source(s.offline()),
+            Kind::Stage(mut s) => Offline::Stage(s.offline()),
+        }
+    }
+}
+
+/// A stage in the offline twin: samples travel between stages as [`AnySample`]s, each with the
+/// output port it left on.
+pub enum Offline {
+    Source(Box<dyn OfflineSource>),
+    Stage(Box<dyn OfflineStage>),
+}
+
+/// The outputs of one call, by output port.
+pub type Emitted = Vec<(usize, AnySample)>;
+
+pub trait OfflineSource {
+    fn start(&mut self, out: &mut Emitted) -> Result<()>;
+    /// The next step's outputs; false once ended (after emitting the end-of-stream markers).
+    fn step(&mut self, out: &mut Emitted) -> Result<bool>;
+}
+
+pub trait OfflineStage {
+    fn start(&mut self, out: &mut Emitted) -> Result<()>;
+    fn push(&mut self, port: usize, sample: &AnySample, out: &mut Emitted) -> Result<()>;
+}
+
+impl<S: Source> OfflineSource for SourceDriver<S> {
+    fn start(&mut self, out: &mut Emitted) -> Result<()> {
+        SourceDriver::start(self, &mut |o| out.push((o.port(), o.to_any())))?;
+        Ok(())
+    }
+    fn step(&mut self, out: &mut Emitted) -> Result<bool> {
+        Ok(SourceDriver::step(self, &mut |o| out.push((o.port(), o.to_any())))?)
+    }
+}
+
+impl<S: Stage> OfflineStage for Driver<S> {
+    fn start(&mut self, out: &mut Emitted) -> Result<()> {
+        Driver::start(self, &mut |o| out.push((o.port(), o.to_any())))?;
+        Ok(())
+    }
+    fn push(&mut self, port: usize, sample: &AnySample, out: &mut Emitted) -> Result<()> {
+        let input = S::In::from_any_on(port, sample).context("a sample of the wrong payload type")?;
+        Driver::push(self, &input, &mut |o| out.push((o.port(), o.to_any())))?;
+        Ok(())
+    }
+}
+
+/// A source behind the table's interface (taken by value once: `Option` lets a boxed trait
+/// object hand it on).
+trait LiveSource {
+    fn run(
+        &mut self,
+        bus: &Bus,
+        w: &Wiring,
+        pacing: Option<&Pacing>,
+        out: Option<&PathBuf>,
+    ) -> Result<String>;
+    fn offline(&mut self) -> Box<dyn OfflineSource>;
+}
+
+trait LiveStage {
+    fn run(&mut self, bus: &Bus, w: &Wiring) -> Result<String>;
+    fn offline(&mut self) -> Box<dyn OfflineStage>;
+}
+
+impl<S: Source + 'static> LiveSource for Option<S> {
+    fn run(
+        &mut self,
+        bus: &Bus,
+        w: &Wiring,
+        pacing: Option<&Pacing>,
+        pacing_out: Option<&PathBuf>,
+    ) -> Result<String> {
+        let source = self.take().expect("a built stage runs once");
+        let start = Instant::now();
+        let mut stats = pacing.map(|p| PacingStats::new((p.period_ns as f64 / p.speed).round() as i64));
+        let report = run_source(bus, source, w, pacing, &mut |deadline, now| {
+            if let Some(s) = &mut stats {
+                s.record(deadline, now);
+            }
+        })?;
+        let secs = start.elapsed().as_secs_f64();
+        let n = report.steps;
+        let mut line =
+            format!("strapsim {}: {n} samples in {secs:.3} s ({:.0} samples/s)", w.name, n as f64 / secs);
+        if let (Some(p), Some(stats)) = (pacing, &stats) {
+            let r = PacingReport::new(stats, p);
+            line += &format!("\n{}", r.line(&w.name));
+            if let Some(path) = pacing_out {
+                r.write(path)?;
+            }
+        }
+        Ok(line)
+    }
+
+    fn offline(&mut self) -> Box<dyn OfflineSource> {
+        Box::new(SourceDriver::new(self.take().expect("a built stage runs once")))
+    }
+}
+
+impl<S: Stage + 'static> LiveStage for Option<S> {
+    fn run(&mut self, bus: &Bus, w: &Wiring) -> Result<String> {
+        let stage = self.take().expect("a built stage runs once");
+        let start = Instant::now();
+        let report = run_stage(bus, stage, w)?;
+        let secs = start.elapsed().as_secs_f64();
+        let join = |t: &[Topic]| t.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", ");
+        Ok(format!(
+            "strapsim {}: {} samples in ({}), {} out ({}) in {secs:.3} s",
+            w.name,
+            report.consumed,
+            join(&w.inputs),
+            report.emitted,
+            join(&w.outputs)
+        ))
+    }
+
+    fn offline(&mut self) -> Box<dyn OfflineStage> {
+        Box::new(Driver::new(self.take().expect("a built stage runs once")))
+    }
+}
