@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
-use strapsim_nav::earth::radii;
+use strapsim_nav::earth::{Radii, radii};
 use strapsim_protocol::{NavSample, NavState, Sample, Topic, TruthSample, service_name};
 
 fn main() -> Result<(), Box<dyn core::error::Error>> {
@@ -55,7 +55,7 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
 }
 
 fn report(t_s: f64, nav: &NavState, truth: &NavState) {
-    let (r_m, r_n) = radii(truth.lat_rad);
+    let Radii { meridian_m: r_m, prime_vertical_m: r_n } = radii(truth.lat_rad);
     let north = (nav.lat_rad - truth.lat_rad) * (r_m + truth.alt_m);
     let east = (nav.lon_rad - truth.lon_rad) * (r_n + truth.alt_m) * truth.lat_rad.cos();
     let up = nav.alt_m - truth.alt_m;

@@ -24,7 +24,7 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use strapsim_nav::earth::EarthFrame;
+use strapsim_nav::earth::{EarthFrame, PositionRates};
 use strapsim_nav::{State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavSample, NavState, SampleHeader};
 
@@ -88,8 +88,9 @@ pub struct Ins {
     have_prev: bool,
     /// Velocity change of the previous step (NED), for the mid-interval extrapolation.
     prev_dv_n: Vector3<f64>,
-    /// Position rates (φ̇, λ̇) at the current state, carried from the previous step's end.
-    rates_now: [f64; 2],
+    /// Position rates at the current state, carried from the previous step's end (the
+    /// mechanization uses φ̇ and λ̇).
+    rates_now: PositionRates,
     /// Kahan compensation of (lat, lon, alt): per-step increments are ~1e-7 of the values, so
     /// plain addition would lose ~1e-10 m per step to rounding.
     pos_comp: [f64; 3],
@@ -100,7 +101,7 @@ impl Ins {
     pub fn new(initial: &NavState, t0_ns: i64, config: InsConfig) -> Self {
         let state = State::from_wire(initial);
         let earth = EarthFrame::at(state.pos.lat_rad, state.pos.alt_m);
-        let [dlat, dlon, _] = earth.position_rates(state.vel_n);
+        let rates_now = earth.position_rates(state.vel_n);
         Ins {
             config,
             state,
@@ -110,7 +111,7 @@ impl Ins {
             prev_dv: Vector3::zeros(),
             have_prev: false,
             prev_dv_n: Vector3::zeros(),
-            rates_now: [dlat, dlon],
+            rates_now,
             pos_comp: [0.0; 3],
         }
     }
@@ -170,7 +171,7 @@ impl Ins {
         // Mid-interval position and velocity, extrapolated from the previous step.
         let v_mid = v + 0.5 * self.prev_dv_n;
         let h_mid = s.pos.alt_m - 0.5 * dt * v_mid.z;
-        let lat_mid = s.pos.lat_rad + 0.5 * dt * self.rates_now[0];
+        let lat_mid = s.pos.lat_rad + 0.5 * dt * self.rates_now.lat_rad_s;
         let mid = EarthFrame::at(lat_mid, h_mid);
         let v_mid_n = Vec3::from_vector(v_mid);
         let w_ie = mid.omega_ie_n().v;
@@ -222,16 +223,16 @@ impl Ins {
     /// with the meridian radius of `near` (R_M varies by 1e-11 over a step's latitude change).
     fn advance_position(&mut self, v: Vector3<f64>, v_new: Vector3<f64>, dt: f64, near: &EarthFrame) {
         let p = &mut self.state.pos;
+        let now = self.rates_now;
         let dh = -0.5 * dt * (v.z + v_new.z);
         let h_new = p.alt_m + dh;
-        let lat_pred = p.lat_rad + 0.5 * dt * (self.rates_now[0] + v_new.x / (near.r_m + h_new));
-        let end = EarthFrame::at(lat_pred, h_new);
-        let [dlat_end, dlon_end, _] = end.position_rates(Vec3::from_vector(v_new));
+        let lat_pred = p.lat_rad + 0.5 * dt * (now.lat_rad_s + v_new.x / (near.r_m + h_new));
+        let end = EarthFrame::at(lat_pred, h_new).position_rates(Vec3::from_vector(v_new));
         let c = &mut self.pos_comp;
-        kahan_add(&mut p.lat_rad, &mut c[0], 0.5 * dt * (self.rates_now[0] + dlat_end));
-        kahan_add(&mut p.lon_rad, &mut c[1], 0.5 * dt * (self.rates_now[1] + dlon_end));
+        kahan_add(&mut p.lat_rad, &mut c[0], 0.5 * dt * (now.lat_rad_s + end.lat_rad_s));
+        kahan_add(&mut p.lon_rad, &mut c[1], 0.5 * dt * (now.lon_rad_s + end.lon_rad_s));
         kahan_add(&mut p.alt_m, &mut c[2], dh);
-        self.rates_now = [dlat_end, dlon_end];
+        self.rates_now = end;
     }
 }
 

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use strapsim_config::Source;
 use strapsim_ins::{Ins, InsConfig, InsError, SampleConvention, Scheme};
-use strapsim_nav::earth::{EarthFrame, radii};
+use strapsim_nav::earth::{EarthFrame, Radii, radii};
 use strapsim_nav::frame::{Attitude, Euler};
 use strapsim_nav::{Geodetic, State, Vec3};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader};
@@ -18,7 +18,7 @@ fn config(scheme: Scheme, convention: SampleConvention) -> InsConfig {
 
 /// Horizontal and vertical distance between two states, m.
 fn distance(a: &NavState, b: &NavState) -> (f64, f64) {
-    let (r_m, r_n) = radii(b.lat_rad);
+    let Radii { meridian_m: r_m, prime_vertical_m: r_n } = radii(b.lat_rad);
     let north = (a.lat_rad - b.lat_rad) * (r_m + b.alt_m);
     let east = (a.lon_rad - b.lon_rad) * (r_n + b.alt_m) * b.lat_rad.cos();
     (north.hypot(east), (a.alt_m - b.alt_m).abs())

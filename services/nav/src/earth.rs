@@ -36,7 +36,28 @@ pub struct Geodetic {
     pub alt_m: f64,
 }
 
+/// Radii of curvature of the ellipsoid at one latitude (SPEC §2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Radii {
+    /// Meridian radius of curvature R_M = a(1−e²)/(1−e² sin²φ)^{3/2}, m.
+    pub meridian_m: f64,
+    /// Prime-vertical radius of curvature R_N = a/√(1−e² sin²φ), m.
+    pub prime_vertical_m: f64,
+}
+
+/// Rates of the geodetic coordinates for a velocity (SPEC §2, inverse of eq. 3.30).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PositionRates {
+    /// φ̇ = v_N/(R_M+h), rad/s.
+    pub lat_rad_s: f64,
+    /// λ̇ = v_E/((R_N+h) cos φ), rad/s.
+    pub lon_rad_s: f64,
+    /// ḣ = −v_D, m/s.
+    pub alt_m_s: f64,
+}
+
 /// The latitude-dependent quantities every Earth term needs, computed once.
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EarthFrame {
     pub sin_lat: f64,
@@ -52,7 +73,7 @@ pub struct EarthFrame {
 impl EarthFrame {
     pub fn at(lat_rad: f64, alt_m: f64) -> Self {
         let (sin_lat, cos_lat) = lat_rad.sin_cos();
-        let (r_m, r_n) = radii_from_sin(sin_lat);
+        let Radii { meridian_m: r_m, prime_vertical_m: r_n } = radii_from_sin(sin_lat);
         Self { sin_lat, cos_lat, r_m, r_n, alt_m }
     }
 
@@ -74,21 +95,25 @@ impl EarthFrame {
     }
 
     /// Position rates (φ̇, λ̇, ḣ) for velocity `v_n`.
-    pub fn position_rates(&self, v_n: Vec3<Ned>) -> [f64; 3] {
-        [v_n.x() / (self.r_m + self.alt_m), v_n.y() / ((self.r_n + self.alt_m) * self.cos_lat), -v_n.z()]
+    pub fn position_rates(&self, v_n: Vec3<Ned>) -> PositionRates {
+        PositionRates {
+            lat_rad_s: v_n.x() / (self.r_m + self.alt_m),
+            lon_rad_s: v_n.y() / ((self.r_n + self.alt_m) * self.cos_lat),
+            alt_m_s: -v_n.z(),
+        }
     }
 }
 
-fn radii_from_sin(sin_lat: f64) -> (f64, f64) {
+fn radii_from_sin(sin_lat: f64) -> Radii {
     let w2 = 1.0 - E2 * sin_lat * sin_lat;
     let w = w2.sqrt();
     let r_n = A / w;
     let r_m = A * (1.0 - E2) / (w2 * w);
-    (r_m, r_n)
+    Radii { meridian_m: r_m, prime_vertical_m: r_n }
 }
 
-/// Radii of curvature (R_M meridian, R_N prime vertical), m, at latitude `lat_rad`.
-pub fn radii(lat_rad: f64) -> (f64, f64) {
+/// Radii of curvature R_M and R_N at latitude `lat_rad`.
+pub fn radii(lat_rad: f64) -> Radii {
     radii_from_sin(lat_rad.sin())
 }
 
@@ -156,10 +181,10 @@ mod tests {
 
     #[test]
     fn radii_have_their_known_values() {
-        let (rm, rn) = radii(0.0);
-        assert!((rn - A).abs() < 1e-9);
-        assert!((rm - A * (1.0 - E2)).abs() < 1e-9);
-        let (rm, rn) = radii(90f64.to_radians());
+        let r = radii(0.0);
+        assert!((r.prime_vertical_m - A).abs() < 1e-9);
+        assert!((r.meridian_m - A * (1.0 - E2)).abs() < 1e-9);
+        let Radii { meridian_m: rm, prime_vertical_m: rn } = radii(90f64.to_radians());
         // At the pole both equal a²/b.
         let b = A * (1.0 - F);
         assert!((rm - A * A / b).abs() < 1e-6 && (rn - A * A / b).abs() < 1e-6);
@@ -171,12 +196,12 @@ mod tests {
         let p = Geodetic { lat_rad: 0.7, lon_rad: 0.1, alt_m: 1234.0 };
         let e = EarthFrame::at(p.lat_rad, p.alt_m);
         let v = Vec3::<Ned>::new(3.0, 4.0, -5.0);
-        let [dlat, dlon, dh] = e.position_rates(v);
+        let r = e.position_rates(v);
         let dt = 1e-3;
         let p2 = Geodetic {
-            lat_rad: p.lat_rad + dlat * dt,
-            lon_rad: p.lon_rad + dlon * dt,
-            alt_m: p.alt_m + dh * dt,
+            lat_rad: p.lat_rad + r.lat_rad_s * dt,
+            lon_rad: p.lon_rad + r.lon_rad_s * dt,
+            alt_m: p.alt_m + r.alt_m_s * dt,
         };
         let (a, b) = (geodetic_to_ecef(p), geodetic_to_ecef(p2));
         let d = [(b[0] - a[0]) / dt, (b[1] - a[1]) / dt, (b[2] - a[2]) / dt];

@@ -6,7 +6,7 @@
 //!
 //! | SPEC | item |
 //! |---|---|
-//! | §2 radii R_M, R_N | [`earth::radii`], [`earth::EarthFrame`] |
+//! | §2 radii R_M, R_N | [`earth::radii`], [`earth::Radii`], [`earth::EarthFrame`] |
 //! | §2 normal gravity (3.42, 3.43) | [`earth::gravity`], [`earth::EarthFrame::gravity_n`] |
 //! | §2 Earth rate (3.36) | [`earth::EarthFrame::omega_ie_n`] |
 //! | §2 transport rate (3.37) | [`earth::EarthFrame::omega_en_n`] |
@@ -17,7 +17,7 @@
 pub mod earth;
 pub mod frame;
 
-pub use earth::{EarthFrame, Geodetic};
+pub use earth::{EarthFrame, Geodetic, PositionRates, Radii};
 pub use frame::{Attitude, Body, Euler, Ned, Rotation, Vec3};
 
 use strapsim_protocol::NavState;

@@ -12,7 +12,7 @@
 //! `ω_ib_b = ω_nb_b + C_bn (ω_ie_n + ω_en_n)`, `f_b = C_bn (v̇_n + (2ω_ie_n + ω_en_n) × v_n − g_n)`.
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
-use strapsim_nav::earth::{EarthFrame, gravity};
+use strapsim_nav::earth::{EarthFrame, PositionRates, gravity};
 use strapsim_nav::frame::{Attitude, Euler, Rotation};
 use strapsim_nav::{State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
@@ -390,10 +390,10 @@ impl TruthGenerator {
         let f_b = c_bn * (vdot_n + (2.0 * w_ie + w_en).cross(&v_n) - g);
         // q̇ = ½ q ⊗ [0, ω_nb_b]
         let qd = q * Quaternion::new(0.0, w_nb_b.x, w_nb_b.y, w_nb_b.z) * 0.5;
-        let [dlat, dlon, dh] = earth.position_rates(v);
+        let PositionRates { lat_rad_s, lon_rad_s, alt_m_s } = earth.position_rates(v);
         [
-            qd.w, qd.i, qd.j, qd.k, vdot_n.x, vdot_n.y, vdot_n.z, dlat, dlon, dh, w_ib_b.x, w_ib_b.y,
-            w_ib_b.z, f_b.x, f_b.y, f_b.z,
+            qd.w, qd.i, qd.j, qd.k, vdot_n.x, vdot_n.y, vdot_n.z, lat_rad_s, lon_rad_s, alt_m_s, w_ib_b.x,
+            w_ib_b.y, w_ib_b.z, f_b.x, f_b.y, f_b.z,
         ]
     }
 }

@@ -5,7 +5,7 @@
 //! Rows are matched by exact simulation time (ns); rows without a partner are counted.
 
 use serde::Serialize;
-use strapsim_nav::earth::radii;
+use strapsim_nav::earth::{Radii, radii};
 use strapsim_nav::{State, wrap_deg};
 use strapsim_protocol::csv::StateRow;
 
@@ -103,7 +103,7 @@ impl Comparison {
 
 /// The errors of one estimate row against its truth row, in [`QUANTITIES`] order.
 pub fn row_errors(est: &StateRow, truth: &StateRow) -> [f64; 14] {
-    let (r_m, r_n) = radii(truth.lat_deg.to_radians());
+    let Radii { meridian_m: r_m, prime_vertical_m: r_n } = radii(truth.lat_deg.to_radians());
     let h = truth.alt_m;
     let north = (est.lat_deg - truth.lat_deg).to_radians() * (r_m + h);
     let east =
@@ -209,7 +209,7 @@ mod tests {
     fn position_errors_in_metres_use_the_radii_of_curvature() {
         let d = 1e-5; // degrees of latitude
         let c = compare(&[row(0, 45.0 + d, 0.0)], &[row(0, 45.0, 0.0)]);
-        let (r_m, _) = radii(45f64.to_radians());
+        let r_m = radii(45f64.to_radians()).meridian_m;
         let n = c.get("north_m").unwrap().final_error;
         assert!((n - d.to_radians() * (r_m + 100.0)).abs() < 1e-9, "{n}");
         assert!((c.get("horizontal_m").unwrap().final_error - n).abs() < 1e-12);
