@@ -19,13 +19,18 @@
 //! their interval, so coning and sculling corrections (which model variation within and across
 //! intervals) are not applied to them.
 //!
+//! Frames are in the types ([`strapsim_nav::frame`]): the increments Δθ = ω_ib_b Δt and
+//! Δv = f_b Δt of this and the previous sample and the coning/sculling terms built from them are
+//! `Vec3<Body>`; the nav-frame rotation ζ = (ω_ie_n + ω_en_n) Δt, the Earth and transport rates,
+//! gravity and the velocity change are `Vec3<Ned>`; the attitude is `Rotation<Body, Ned>`
+//! (C_nb), so a body vector enters n only through it.
+//!
 //! Not modelled: a vertical-channel damping loop (a free INS's height diverges: aiding is the
 //! user's filter's job), gravity anomalies, and alignment (the initial state is given).
 
-use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use strapsim_nav::earth::{EarthFrame, PositionRates};
-use strapsim_nav::{State, Vec3, kahan_add};
+use strapsim_nav::{Body, Ned, State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavSample, NavState, SampleHeader};
 
 /// The mechanization scheme.
@@ -83,11 +88,12 @@ pub struct Ins {
     state: State,
     t_ns: i64,
     seq: u64,
-    prev_dtheta: Vector3<f64>,
-    prev_dv: Vector3<f64>,
+    /// Δθ and Δv of the previous sample.
+    prev_dtheta: Vec3<Body>,
+    prev_dv: Vec3<Body>,
     have_prev: bool,
-    /// Velocity change of the previous step (NED), for the mid-interval extrapolation.
-    prev_dv_n: Vector3<f64>,
+    /// Velocity change of the previous step, for the mid-interval extrapolation.
+    prev_dv_n: Vec3<Ned>,
     /// Position rates at the current state, carried from the previous step's end (the
     /// mechanization uses φ̇ and λ̇).
     rates_now: PositionRates,
@@ -107,10 +113,10 @@ impl Ins {
             state,
             t_ns: t0_ns,
             seq: 0,
-            prev_dtheta: Vector3::zeros(),
-            prev_dv: Vector3::zeros(),
+            prev_dtheta: Vec3::zero(),
+            prev_dv: Vec3::zero(),
             have_prev: false,
-            prev_dv_n: Vector3::zeros(),
+            prev_dv_n: Vec3::zero(),
             rates_now,
             pos_comp: [0.0; 3],
         }
@@ -150,8 +156,8 @@ impl Ins {
             }
         };
         let dt = (t_end - self.t_ns) as f64 / 1e9;
-        let dtheta = Vector3::from(imu.gyro_rad_s) * dt;
-        let dv = Vector3::from(imu.accel_m_s2) * dt;
+        let dtheta = Vec3::<Body>::from_array(imu.gyro_rad_s) * dt;
+        let dv = Vec3::<Body>::from_array(imu.accel_m_s2) * dt;
         match self.config.scheme {
             Scheme::Default => self.step_default(dtheta, dv, dt),
             Scheme::FirstOrder => self.step_first_order(dtheta, dv, dt),
@@ -161,40 +167,39 @@ impl Ins {
         Ok(self.current())
     }
 
-    fn step_default(&mut self, dtheta: Vector3<f64>, dv: Vector3<f64>, dt: f64) {
+    fn step_default(&mut self, dtheta: Vec3<Body>, dv: Vec3<Body>, dt: f64) {
         let held = self.config.convention == SampleConvention::Instantaneous;
         let (p_theta, p_dv) =
             if self.have_prev && !held { (self.prev_dtheta, self.prev_dv) } else { (dtheta, dv) };
         let s = &self.state;
-        let v = s.vel_n.v;
+        let v = s.vel_n;
 
         // Mid-interval position and velocity, extrapolated from the previous step.
         let v_mid = v + 0.5 * self.prev_dv_n;
-        let h_mid = s.pos.alt_m - 0.5 * dt * v_mid.z;
+        let h_mid = s.pos.alt_m - 0.5 * dt * v_mid.z();
         let lat_mid = s.pos.lat_rad + 0.5 * dt * self.rates_now.lat_rad_s;
         let mid = EarthFrame::at(lat_mid, h_mid);
-        let v_mid_n = Vec3::from_vector(v_mid);
-        let w_ie = mid.omega_ie_n().v;
-        let w_en = mid.omega_en_n(v_mid_n).v;
-        let g = mid.gravity_n().v;
-        let zeta = (w_ie + w_en) * dt;
+        let w_ie = mid.omega_ie_n();
+        let w_en = mid.omega_en_n(v_mid);
+        let g = mid.gravity_n();
+        let zeta: Vec3<Ned> = (w_ie + w_en) * dt;
 
         // Velocity: specific-force increment in the start-of-step body frame, then in n.
-        let dv_sf_b = dv
+        let dv_sf_b: Vec3<Body> = dv
             + 0.5 * dtheta.cross(&dv)
             + (p_theta.cross(&dv) + p_dv.cross(&dtheta)) / 12.0
             + dtheta.cross(&dtheta.cross(&dv)) / 6.0;
-        let dv_sf_n0 = s.att.apply(Vec3::from_vector(dv_sf_b)).v;
+        let dv_sf_n0: Vec3<Ned> = s.att * dv_sf_b;
         let dv_sf_n = dv_sf_n0 - 0.5 * zeta.cross(&dv_sf_n0);
         let dv_n = dv_sf_n + (g - (2.0 * w_ie + w_en).cross(&v_mid)) * dt;
         let v_new = v + dv_n;
 
         // Attitude: body-frame update with coning, then the nav frame's rotation.
-        let phi = dtheta + p_theta.cross(&dtheta) / 12.0;
-        let att = s.att.then_rotate_source(&phi).then_rotate_target(&zeta);
+        let phi: Vec3<Body> = dtheta + p_theta.cross(&dtheta) / 12.0;
+        let att = s.att.then_rotate_source(phi).then_rotate_target(zeta);
 
         self.advance_position(v, v_new, dt, &mid);
-        self.state.vel_n = Vec3::from_vector(v_new);
+        self.state.vel_n = v_new;
         self.state.att = att;
         self.prev_dtheta = dtheta;
         self.prev_dv = dv;
@@ -202,32 +207,32 @@ impl Ins {
         self.prev_dv_n = dv_n;
     }
 
-    fn step_first_order(&mut self, dtheta: Vector3<f64>, dv: Vector3<f64>, dt: f64) {
+    fn step_first_order(&mut self, dtheta: Vec3<Body>, dv: Vec3<Body>, dt: f64) {
         let s = &self.state;
-        let v = s.vel_n.v;
+        let v = s.vel_n;
         let e = EarthFrame::at(s.pos.lat_rad, s.pos.alt_m);
-        let w_ie = e.omega_ie_n().v;
-        let w_en = e.omega_en_n(s.vel_n).v;
-        let g = e.gravity_n().v;
-        let w_in_b = s.att.inverse().apply(Vec3::from_vector(w_ie + w_en)).v;
-        let att = s.att.then_rotate_source(&(dtheta - w_in_b * dt));
-        let f_n = s.att.apply(Vec3::from_vector(dv)).v;
+        let w_ie = e.omega_ie_n();
+        let w_en = e.omega_en_n(v);
+        let g = e.gravity_n();
+        let w_in_b: Vec3<Body> = s.att.inverse() * (w_ie + w_en);
+        let att = s.att.then_rotate_source(dtheta - w_in_b * dt);
+        let f_n: Vec3<Ned> = s.att * dv;
         let v_new = v + f_n + (g - (2.0 * w_ie + w_en).cross(&v)) * dt;
         self.advance_position(v, v_new, dt, &e);
-        self.state.vel_n = Vec3::from_vector(v_new);
+        self.state.vel_n = v_new;
         self.state.att = att;
     }
 
     /// Trapezoidal position (SPEC §6 step 3): height first, then latitude and longitude with the
     /// position rates at both ends of the step. The end latitude the end rates need is predicted
     /// with the meridian radius of `near` (R_M varies by 1e-11 over a step's latitude change).
-    fn advance_position(&mut self, v: Vector3<f64>, v_new: Vector3<f64>, dt: f64, near: &EarthFrame) {
+    fn advance_position(&mut self, v: Vec3<Ned>, v_new: Vec3<Ned>, dt: f64, near: &EarthFrame) {
         let p = &mut self.state.pos;
         let now = self.rates_now;
-        let dh = -0.5 * dt * (v.z + v_new.z);
+        let dh = -0.5 * dt * (v.z() + v_new.z());
         let h_new = p.alt_m + dh;
-        let lat_pred = p.lat_rad + 0.5 * dt * (now.lat_rad_s + v_new.x / (near.r_m + h_new));
-        let end = EarthFrame::at(lat_pred, h_new).position_rates(Vec3::from_vector(v_new));
+        let lat_pred = p.lat_rad + 0.5 * dt * (now.lat_rad_s + v_new.x() / (near.r_m + h_new));
+        let end = EarthFrame::at(lat_pred, h_new).position_rates(v_new);
         let c = &mut self.pos_comp;
         kahan_add(&mut p.lat_rad, &mut c[0], 0.5 * dt * (now.lat_rad_s + end.lat_rad_s));
         kahan_add(&mut p.lon_rad, &mut c[1], 0.5 * dt * (now.lon_rad_s + end.lon_rad_s));

@@ -1,12 +1,11 @@
 //! The INS against closed forms: a stationary vehicle, held (instantaneous) samples of
 //! piecewise-constant motions, and bad input.
 
-use nalgebra::Vector3;
 use strapsim_config::Source;
 use strapsim_ins::{Ins, InsConfig, InsError, SampleConvention, Scheme};
 use strapsim_nav::earth::{EarthFrame, Radii, radii};
 use strapsim_nav::frame::{Attitude, Euler};
-use strapsim_nav::{Geodetic, State, Vec3};
+use strapsim_nav::{Body, Geodetic, State, Vec3};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader};
 use strapsim_truth::{TrajectoryDoc, TruthGenerator};
 
@@ -61,11 +60,11 @@ fn stationary_start(lat_deg: f64, yaw_deg: f64) -> NavState {
     .to_wire()
 }
 
-fn sample(k: u64, t_ns: i64, gyro: Vector3<f64>, accel: Vector3<f64>) -> ImuSample {
+fn sample(k: u64, t_ns: i64, gyro: Vec3<Body>, accel: Vec3<Body>) -> ImuSample {
     ImuSample {
         header: SampleHeader::new(k, t_ns),
-        gyro_rad_s: gyro.into(),
-        accel_m_s2: accel.into(),
+        gyro_rad_s: gyro.to_array(),
+        accel_m_s2: accel.to_array(),
         temperature_c: 25.0,
     }
 }
@@ -87,8 +86,8 @@ fn held_samples_of_a_yaw_rate_step_integrate_without_a_one_sample_lead() {
         let t = k as f64 * 0.01;
         let c_bn = Attitude::from_euler(Euler::new(0.0, 0.0, yaw_at(t))).inverse();
         let spin = if t >= t_s { r } else { 0.0 };
-        let gyro = Vector3::new(0.0, 0.0, spin) + (c_bn * e.omega_ie_n()).v;
-        let accel = -(c_bn * e.gravity_n()).v;
+        let gyro = Vec3::new(0.0, 0.0, spin) + c_bn * e.omega_ie_n();
+        let accel = -(c_bn * e.gravity_n());
         let nav = ins.step(&sample(k, k as i64 * PERIOD_NS, gyro, accel)).unwrap();
         let t_end = nav.header.time_s();
         assert_eq!(nav.header.sim_time_ns, (k as i64 + 1) * PERIOD_NS);
@@ -104,7 +103,8 @@ fn held_samples_of_an_acceleration_step_integrate_without_a_one_sample_lead() {
     // At rest, then a constant northward acceleration a from t_s on. The instantaneous specific
     // force is exact at the sample times; held, its only error is the linear growth of the
     // Coriolis term over one interval (≈ ω_ie·a·Δt ≈ 4e-7 m/s², i.e. ≈ 4e-5 m/s after 100 s).
-    // A one-sample lead would be a·Δt = 5e-3 m/s ahead.
+    // A one-sample lead would be a·Δt = 5e-3 m/s ahead. The vehicle is level and heads north,
+    // so its body axes are the NED axes.
     let (a, t_s) = (0.5f64, 1.0f64);
     let lat0 = 45f64.to_radians();
     let start = stationary_start(45.0, 0.0);
@@ -119,8 +119,9 @@ fn held_samples_of_an_acceleration_step_integrate_without_a_one_sample_lead() {
         let acc = if t >= t_s { a } else { 0.0 };
         let f_n =
             Vec3::new(acc, 0.0, 0.0) + (e.omega_ie_n() * 2.0 + e.omega_en_n(v_n)).cross(&v_n) - e.gravity_n();
-        let gyro = (e.omega_ie_n() + e.omega_en_n(v_n)).v;
-        let nav = ins.step(&sample(k, k as i64 * PERIOD_NS, gyro, f_n.v)).unwrap();
+        let c_bn = Attitude::identity().inverse();
+        let gyro = c_bn * (e.omega_ie_n() + e.omega_en_n(v_n));
+        let nav = ins.step(&sample(k, k as i64 * PERIOD_NS, gyro, c_bn * f_n)).unwrap();
         // Exact latitude for the next sample: φ̇ = v/(R_M + h), integrated by the midpoint rule.
         let t1 = t + 0.01;
         lat += 0.01 * 0.5 * (v_at(t) + v_at(t1)) / (e.r_m);
@@ -156,14 +157,14 @@ fn the_default_scheme_beats_the_first_order_scheme_on_a_turn() {
 fn samples_that_do_not_advance_in_time_are_rejected() {
     let mut ins =
         Ins::new(&stationary_start(10.0, 0.0), 0, config(Scheme::Default, SampleConvention::Interval));
-    let s = sample(0, 0, Vector3::zeros(), Vector3::new(0.0, 0.0, -9.8));
+    let s = sample(0, 0, Vec3::zero(), Vec3::new(0.0, 0.0, -9.8));
     assert!(matches!(ins.step(&s), Err(InsError::TimeNotIncreasing { .. })));
-    let mut bad = sample(0, PERIOD_NS, Vector3::zeros(), Vector3::zeros());
+    let mut bad = sample(0, PERIOD_NS, Vec3::zero(), Vec3::zero());
     bad.gyro_rad_s[1] = f64::NAN;
     assert!(matches!(ins.step(&bad), Err(InsError::NonFinite { .. })));
     let mut held =
         Ins::new(&stationary_start(10.0, 0.0), 0, config(Scheme::Default, SampleConvention::Instantaneous));
-    let late = sample(0, 3 * PERIOD_NS, Vector3::zeros(), Vector3::zeros());
+    let late = sample(0, 3 * PERIOD_NS, Vec3::zero(), Vec3::zero());
     let err = held.step(&late).unwrap_err();
     assert!(matches!(err, InsError::NotContiguous { .. }), "{err}");
 }

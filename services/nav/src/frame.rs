@@ -1,12 +1,19 @@
 //! Frame-typed vectors and rotations: a thin layer over nalgebra that makes the classic INS
 //! mix-ups (C_nb for C_bn, a body vector added to a NED one) compile errors.
 //!
-//! `Rotation<From, To>` rotates coordinates of a vector in `From` into `To`; the attitude
-//! `C_nb` is `Rotation<Body, Ned>`. Composition only type-checks in the right order:
-//! `Rotation<B, C> * Rotation<A, B> = Rotation<A, C>`.
+//! - [`Vec3<F>`]: a vector resolved in frame `F` ([`Body`], [`Ned`], or any other marker
+//!   type). Vectors add only to vectors of the same frame; a cross product stays in its frame.
+//! - [`Rotation<From, To>`]: a unit quaternion that takes coordinates in `From` to `To`; the
+//!   attitude `C_nb` is `Rotation<Body, Ned>` ([`Attitude`]).
+//! - [`Dcm<From, To>`]: the same map as a direction cosine matrix, for code that multiplies by
+//!   the matrix (a matrix product and a quaternion rotation round differently).
+//!
+//! Composition only type-checks in the right order: `Rotation<B, C> * Rotation<A, B> =
+//! Rotation<A, C>`, and likewise for [`Dcm`]. Plain arrays stay at the edges (wire, CSV);
+//! [`Vec3::as_vector`] and [`Vec3::from_vector`] are the doors to nalgebra.
 
 use core::marker::PhantomData;
-use core::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+use core::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
@@ -18,6 +25,25 @@ pub struct Body;
 pub struct Ned;
 
 /// A 3-vector resolved in frame `F`.
+///
+/// Vectors of the same frame add, subtract and cross:
+///
+/// ```
+/// use strapsim_nav::{Ned, Vec3};
+/// let omega_ie_n = Vec3::<Ned>::new(5.2e-5, 0.0, -5.2e-5);
+/// let omega_en_n = Vec3::<Ned>::new(1.0e-5, -2.0e-5, -1.0e-5);
+/// let omega_in_n = omega_ie_n + omega_en_n;
+/// assert_eq!(omega_in_n.y(), -2.0e-5);
+/// ```
+///
+/// A body vector does not add to a NED one:
+///
+/// ```compile_fail,E0308
+/// use strapsim_nav::{Body, Ned, Vec3};
+/// let omega_ie_n = Vec3::<Ned>::new(5.2e-5, 0.0, -5.2e-5);
+/// let omega_nb_b = Vec3::<Body>::new(1.0e-5, -2.0e-5, -1.0e-5);
+/// let wrong = omega_ie_n + omega_nb_b;
+/// ```
 #[derive(Debug, PartialEq)]
 pub struct Vec3<F> {
     pub v: Vector3<f64>,
@@ -47,11 +73,16 @@ impl<F> Vec3<F> {
     pub fn from_array(a: [f64; 3]) -> Self {
         Self::new(a[0], a[1], a[2])
     }
+    /// The nalgebra vector `v`, taken as resolved in `F`.
     pub fn from_vector(v: Vector3<f64>) -> Self {
         Self { v, _frame: PhantomData }
     }
     pub fn to_array(self) -> [f64; 3] {
         [self.v.x, self.v.y, self.v.z]
+    }
+    /// The components as a nalgebra vector (the frame is dropped).
+    pub fn as_vector(&self) -> &Vector3<f64> {
+        &self.v
     }
     pub fn x(&self) -> f64 {
         self.v.x
@@ -97,6 +128,19 @@ impl<F> Mul<f64> for Vec3<F> {
         Self::from_vector(self.v * k)
     }
 }
+impl<F> Mul<Vec3<F>> for f64 {
+    type Output = Vec3<F>;
+    fn mul(self, v: Vec3<F>) -> Vec3<F> {
+        Vec3::from_vector(self * v.v)
+    }
+}
+/// Divides each component by `k` (a division, not a product with 1/k).
+impl<F> Div<f64> for Vec3<F> {
+    type Output = Self;
+    fn div(self, k: f64) -> Self {
+        Self::from_vector(self.v / k)
+    }
+}
 impl<F> AddAssign for Vec3<F> {
     fn add_assign(&mut self, o: Self) {
         self.v += o.v;
@@ -109,6 +153,46 @@ impl<F> SubAssign for Vec3<F> {
 }
 
 /// A rotation that takes coordinates in frame `From` to frame `To`, stored as a unit quaternion.
+///
+/// It applies to vectors of its source frame:
+///
+/// ```
+/// use strapsim_nav::{Attitude, Body, Euler, Ned, Vec3};
+/// let c_nb = Attitude::from_euler(Euler::from_degrees(0.0, 0.0, 90.0));
+/// let f_b = Vec3::<Body>::new(1.0, 0.0, 0.0);
+/// let f_n: Vec3<Ned> = c_nb * f_b;
+/// assert!((f_n.y() - 1.0).abs() < 1e-15);
+/// ```
+///
+/// `C_nb` does not apply to a NED vector (that needs `C_bn = C_nb.inverse()`):
+///
+/// ```compile_fail,E0277
+/// use strapsim_nav::{Attitude, Body, Euler, Ned, Vec3};
+/// let c_nb = Attitude::from_euler(Euler::from_degrees(0.0, 0.0, 90.0));
+/// let v_n = Vec3::<Ned>::new(1.0, 0.0, 0.0);
+/// let v_b: Vec3<Body> = c_nb * v_n;
+/// ```
+///
+/// Rotations compose when the frames chain, `C_nb · C_bs = C_ns` (here with a sensor frame
+/// `s` misaligned from the body):
+///
+/// ```
+/// use strapsim_nav::{Attitude, Body, Euler, Ned, Rotation};
+/// struct Sensor;
+/// let c_nb = Attitude::from_euler(Euler::from_degrees(10.0, 0.0, 90.0));
+/// let c_bs = Rotation::<Sensor, Body>::from_wxyz([1.0, 1e-3, 0.0, 0.0]);
+/// let c_ns: Rotation<Sensor, Ned> = c_nb * c_bs;
+/// ```
+///
+/// and not in the wrong order:
+///
+/// ```compile_fail,E0277
+/// use strapsim_nav::{Attitude, Body, Euler, Ned, Rotation};
+/// struct Sensor;
+/// let c_nb = Attitude::from_euler(Euler::from_degrees(10.0, 0.0, 90.0));
+/// let c_bs = Rotation::<Sensor, Body>::from_wxyz([1.0, 1e-3, 0.0, 0.0]);
+/// let c_ns = c_bs * c_nb;
+/// ```
 #[derive(Debug, PartialEq)]
 pub struct Rotation<From, To> {
     q: UnitQuaternion<f64>,
@@ -166,9 +250,9 @@ impl<A, B> Rotation<A, B> {
         &self.q
     }
 
-    /// The direction cosine matrix.
-    pub fn matrix(&self) -> Matrix3<f64> {
-        self.q.to_rotation_matrix().into_inner()
+    /// The direction cosine matrix of this rotation.
+    pub fn dcm(&self) -> Dcm<A, B> {
+        Dcm::from_matrix(self.q.to_rotation_matrix().into_inner())
     }
 
     pub fn inverse(&self) -> Rotation<B, A> {
@@ -182,14 +266,14 @@ impl<A, B> Rotation<A, B> {
 
     /// Follows this rotation by a rotation of the SOURCE frame by rotation vector `phi` (resolved
     /// in the source frame): `q ⊗ exp(φ)`. For C_nb this is the body-frame attitude update.
-    pub fn then_rotate_source(&self, phi: &Vector3<f64>) -> Self {
-        Self::from_unit_quaternion(renormalized(self.q * quaternion_from_rotation_vector(phi)))
+    pub fn then_rotate_source(&self, phi: Vec3<A>) -> Self {
+        Self::from_unit_quaternion(renormalized(self.q * quaternion_from_rotation_vector(&phi.v)))
     }
 
     /// Rotates the TARGET frame by rotation vector `zeta` (resolved in the target frame):
     /// `exp(−ζ) ⊗ q`. For C_nb this is the nav-frame update for the frame's rotation ζ.
-    pub fn then_rotate_target(&self, zeta: &Vector3<f64>) -> Self {
-        Self::from_unit_quaternion(renormalized(quaternion_from_rotation_vector(&-zeta) * self.q))
+    pub fn then_rotate_target(&self, zeta: Vec3<B>) -> Self {
+        Self::from_unit_quaternion(renormalized(quaternion_from_rotation_vector(&-zeta.v) * self.q))
     }
 
     /// Rotation angle between two rotations, rad.
@@ -213,6 +297,81 @@ impl<A, B> Mul<Vec3<A>> for Rotation<A, B> {
     type Output = Vec3<B>;
     fn mul(self, v: Vec3<A>) -> Vec3<B> {
         self.apply(v)
+    }
+}
+
+/// A direction cosine matrix that takes coordinates in frame `From` to frame `To`:
+/// `v_to = C · v_from`. Its transpose is the inverse map.
+///
+/// `C_bn = C_nbᵀ` takes NED vectors into the body frame:
+///
+/// ```
+/// use strapsim_nav::{Attitude, Body, Dcm, Euler, Ned, Vec3};
+/// let c_nb: Dcm<Body, Ned> = Attitude::from_euler(Euler::from_degrees(0.0, 0.0, 90.0)).dcm();
+/// let c_bn: Dcm<Ned, Body> = c_nb.transpose();
+/// let v_b = c_bn * Vec3::<Ned>::new(0.0, 1.0, 0.0);
+/// assert!((v_b.x() - 1.0).abs() < 1e-15);
+/// ```
+///
+/// `C_nb` is no `C_bn`: where a `Dcm<Ned, Body>` is needed, a `Dcm<Body, Ned>` is rejected:
+///
+/// ```compile_fail,E0308
+/// use strapsim_nav::{Attitude, Body, Dcm, Euler, Ned, Vec3};
+/// let c_nb: Dcm<Body, Ned> = Attitude::from_euler(Euler::from_degrees(0.0, 0.0, 90.0)).dcm();
+/// let c_bn: Dcm<Ned, Body> = c_nb;
+/// ```
+///
+/// and so is its product with a NED vector:
+///
+/// ```compile_fail,E0277
+/// use strapsim_nav::{Attitude, Body, Dcm, Euler, Ned, Vec3};
+/// let c_nb: Dcm<Body, Ned> = Attitude::from_euler(Euler::from_degrees(0.0, 0.0, 90.0)).dcm();
+/// let v_b = c_nb * Vec3::<Ned>::new(0.0, 1.0, 0.0);
+/// ```
+#[derive(Debug, PartialEq)]
+pub struct Dcm<From, To> {
+    m: Matrix3<f64>,
+    _frames: PhantomData<(From, To)>,
+}
+
+impl<A, B> Clone for Dcm<A, B> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<A, B> Copy for Dcm<A, B> {}
+
+impl<A, B> Dcm<A, B> {
+    pub fn identity() -> Self {
+        Self::from_matrix(Matrix3::identity())
+    }
+
+    /// The matrix `m`, taken as the map from `A` to `B` (it should be orthonormal).
+    pub fn from_matrix(m: Matrix3<f64>) -> Self {
+        Self { m, _frames: PhantomData }
+    }
+
+    pub fn matrix(&self) -> &Matrix3<f64> {
+        &self.m
+    }
+
+    /// The inverse map, `Cᵀ`.
+    pub fn transpose(&self) -> Dcm<B, A> {
+        Dcm::from_matrix(self.m.transpose())
+    }
+}
+
+impl<A, B> Mul<Vec3<A>> for Dcm<A, B> {
+    type Output = Vec3<B>;
+    fn mul(self, v: Vec3<A>) -> Vec3<B> {
+        Vec3::from_vector(self.m * v.v)
+    }
+}
+
+impl<A, B, C> Mul<Dcm<A, B>> for Dcm<B, C> {
+    type Output = Dcm<A, C>;
+    fn mul(self, rhs: Dcm<A, B>) -> Dcm<A, C> {
+        Dcm::from_matrix(self.m * rhs.m)
     }
 }
 
@@ -294,7 +453,7 @@ mod tests {
     #[test]
     fn euler_to_quaternion_matches_the_zyx_matrix_product() {
         for &(r, p, y) in &[(0.1, 0.2, 0.3), (-2.0, 1.2, -3.0), (3.1, -1.5, 0.0), (0.0, 0.0, 3.0)] {
-            let c = Attitude::from_euler(Euler::new(r, p, y)).matrix();
+            let c = *Attitude::from_euler(Euler::new(r, p, y)).dcm().matrix();
             let want = rz(y) * ry(p) * rx(r);
             assert!((c - want).abs().max() < 1e-15, "{r} {p} {y}");
         }
@@ -323,13 +482,13 @@ mod tests {
         // Yaw 90° (facing east): body forward is NED east.
         let c = Attitude::from_euler(Euler::from_degrees(0.0, 0.0, 90.0));
         let v = c * Vec3::<Body>::new(1.0, 0.0, 0.0);
-        assert!((v.v - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-15);
+        assert!((v - Vec3::new(0.0, 1.0, 0.0)).norm() < 1e-15);
         // Pitch up 90°: body forward points up (NED −z).
         let c = Attitude::from_euler(Euler::from_degrees(0.0, 90.0, 0.0));
         let v = c * Vec3::<Body>::new(1.0, 0.0, 0.0);
-        assert!((v.v - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+        assert!((v - Vec3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
         let back: Vec3<Body> = c.inverse() * v;
-        assert!((back.v - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-15);
+        assert!((back - Vec3::new(1.0, 0.0, 0.0)).norm() < 1e-15);
     }
 
     #[test]
@@ -358,11 +517,26 @@ mod tests {
     fn source_and_target_updates_compose_as_quaternion_products() {
         let c = Attitude::from_euler(Euler::new(0.3, -0.2, 1.0));
         let phi = Vector3::new(0.01, 0.02, -0.03);
-        let a = c.then_rotate_source(&phi).matrix();
-        let want = c.matrix() * UnitQuaternion::from_scaled_axis(phi).to_rotation_matrix().into_inner();
-        assert!((a - want).abs().max() < 1e-15);
-        let b = c.then_rotate_target(&phi).matrix();
-        let want = UnitQuaternion::from_scaled_axis(-phi).to_rotation_matrix().into_inner() * c.matrix();
-        assert!((b - want).abs().max() < 1e-15);
+        let a = c.then_rotate_source(Vec3::<Body>::from_vector(phi)).dcm();
+        let want = c.dcm().matrix() * UnitQuaternion::from_scaled_axis(phi).to_rotation_matrix().into_inner();
+        assert!((a.matrix() - want).abs().max() < 1e-15);
+        let b = c.then_rotate_target(Vec3::<Ned>::from_vector(phi)).dcm();
+        let want =
+            UnitQuaternion::from_scaled_axis(-phi).to_rotation_matrix().into_inner() * c.dcm().matrix();
+        assert!((b.matrix() - want).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn the_dcm_maps_like_its_rotation_and_its_transpose_is_the_inverse() {
+        let c_nb = Attitude::from_euler(Euler::new(0.3, -0.2, 1.0));
+        let v_b = Vec3::<Body>::new(1.0, -2.0, 0.5);
+        let dcm_nb = c_nb.dcm();
+        assert!((dcm_nb * v_b - c_nb * v_b).norm() < 1e-15);
+        let back: Vec3<Body> = dcm_nb.transpose() * (dcm_nb * v_b);
+        assert!((back - v_b).norm() < 1e-15);
+        let c_nn = dcm_nb * c_nb.inverse().dcm();
+        assert!((c_nn.matrix() - Dcm::<Ned, Ned>::identity().matrix()).abs().max() < 1e-15);
+        let c_bn = c_nb.inverse();
+        assert!(((c_bn * c_nb).dcm().matrix() - (c_bn.dcm() * dcm_nb).matrix()).abs().max() < 1e-15);
     }
 }

@@ -18,7 +18,7 @@ pub mod earth;
 pub mod frame;
 
 pub use earth::{EarthFrame, Geodetic, PositionRates, Radii};
-pub use frame::{Attitude, Body, Euler, Ned, Rotation, Vec3};
+pub use frame::{Attitude, Body, Dcm, Euler, Ned, Rotation, Vec3};
 
 use strapsim_protocol::NavState;
 use strapsim_protocol::csv::StateRow;
