@@ -10,11 +10,14 @@
 //!
 //! Inverse mechanization (SPEC §3):
 //! `ω_ib_b = ω_nb_b + C_bn (ω_ie_n + ω_en_n)`, `f_b = C_bn (v̇_n + (2ω_ie_n + ω_en_n) × v_n − g_n)`.
+//! The right-hand side computes on frame-typed values: body rates and accelerations are
+//! `Vec3<Body>`, velocity, Earth terms and gravity `Vec3<Ned>`, and the attitude enters as the
+//! matrices `C_nb: Dcm<Body, Ned>` and `C_bn: Dcm<Ned, Body>` of the state's quaternion.
 
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion};
 use strapsim_nav::earth::{EarthFrame, PositionRates, gravity};
-use strapsim_nav::frame::{Attitude, Euler, Rotation};
-use strapsim_nav::{State, Vec3, kahan_add};
+use strapsim_nav::frame::{Attitude, Dcm, Euler, Rotation};
+use strapsim_nav::{Body, Ned, State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
 
 use crate::config::Trajectory;
@@ -359,41 +362,40 @@ impl TruthGenerator {
     /// The ODE right-hand side at time `t` (s since start).
     fn deriv(&self, t: f64, y: &Y) -> Y {
         let q = Quaternion::new(y[0], y[1], y[2], y[3]);
-        let qn = UnitQuaternion::from_quaternion(q);
-        let c_nb: Matrix3<f64> = qn.to_rotation_matrix().into_inner();
-        let c_bn = c_nb.transpose();
-        let v_n = Vector3::new(y[4], y[5], y[6]);
+        let att: Attitude = Rotation::from_unit_quaternion(UnitQuaternion::from_quaternion(q));
+        let c_nb: Dcm<Body, Ned> = att.dcm();
+        let c_bn: Dcm<Ned, Body> = c_nb.transpose();
+        let v_n = Vec3::<Ned>::new(y[4], y[5], y[6]);
         let (lat, h) = (y[7], y[9]);
         let earth = EarthFrame::at(lat, h);
 
-        let (w_nb_b, vdot_n) = if self.active.idle {
-            (Vector3::zeros(), Vector3::zeros())
+        let (w_nb_b, vdot_n): (Vec3<Body>, Vec3<Ned>) = if self.active.idle {
+            (Vec3::zero(), Vec3::zero())
         } else {
             match self.active.law.command(t - self.active.start_s) {
                 Command::Euler { rates, along_accel_m_s2 } => {
-                    let att: Attitude = Rotation::from_unit_quaternion(qn);
                     let e: Euler = att.euler();
-                    let w = e.body_rates(&rates).v;
+                    let w = e.body_rates(&rates);
                     let v_b = c_bn * v_n;
-                    let vdot_b = Vector3::new(along_accel_m_s2, 0.0, 0.0) + w.cross(&v_b);
+                    let vdot_b = Vec3::new(along_accel_m_s2, 0.0, 0.0) + w.cross(&v_b);
                     (w, c_nb * vdot_b)
                 }
                 Command::Body { rates_rad_s, accel_m_s2 } => (rates_rad_s, c_nb * accel_m_s2),
             }
         };
 
-        let v = Vec3::from_vector(v_n);
-        let w_ie = earth.omega_ie_n().v;
-        let w_en = earth.omega_en_n(v).v;
-        let g = earth.gravity_n().v;
+        let w_ie = earth.omega_ie_n();
+        let w_en = earth.omega_en_n(v_n);
+        let g = earth.gravity_n();
         let w_ib_b = w_nb_b + c_bn * (w_ie + w_en);
         let f_b = c_bn * (vdot_n + (2.0 * w_ie + w_en).cross(&v_n) - g);
         // q̇ = ½ q ⊗ [0, ω_nb_b]
-        let qd = q * Quaternion::new(0.0, w_nb_b.x, w_nb_b.y, w_nb_b.z) * 0.5;
-        let PositionRates { lat_rad_s, lon_rad_s, alt_m_s } = earth.position_rates(v);
+        let qd = q * Quaternion::new(0.0, w_nb_b.x(), w_nb_b.y(), w_nb_b.z()) * 0.5;
+        let PositionRates { lat_rad_s, lon_rad_s, alt_m_s } = earth.position_rates(v_n);
+        let [vdot_n, w_ib_b, f_b] = [vdot_n.to_array(), w_ib_b.to_array(), f_b.to_array()];
         [
-            qd.w, qd.i, qd.j, qd.k, vdot_n.x, vdot_n.y, vdot_n.z, lat_rad_s, lon_rad_s, alt_m_s, w_ib_b.x,
-            w_ib_b.y, w_ib_b.z, f_b.x, f_b.y, f_b.z,
+            qd.w, qd.i, qd.j, qd.k, vdot_n[0], vdot_n[1], vdot_n[2], lat_rad_s, lon_rad_s, alt_m_s,
+            w_ib_b[0], w_ib_b[1], w_ib_b[2], f_b[0], f_b[1], f_b[2],
         ]
     }
 }

@@ -5,6 +5,11 @@
 //! IMU sample (interval average of ω_ib_b and f_b) and the truth state at the interval's end.
 //! Pure: no clocks, no I/O; the same code runs offline and as the live `truth` process.
 //!
+//! Frames are in the types of [`strapsim_nav::frame`]: segment commands in body axes
+//! ([`profile::Command::Body`]) are `Vec3<Body>`, and the ODE right-hand side resolves every
+//! vector in a typed frame, so C_nb and C_bn (`Dcm<Body, Ned>`, `Dcm<Ned, Body>`) cannot be
+//! swapped. The ODE state itself and the wire samples are plain arrays.
+//!
 //! Not modelled: recorded trajectories (interpolation of a logged flight), wind, sideslip and
 //! angle of attack (the velocity stays with the body in every segment but `body`).
 

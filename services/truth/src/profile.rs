@@ -1,8 +1,7 @@
 //! Smooth command profiles of the motion segments: what each segment commands as a function of
 //! time since its start, and the laws that turn those commands into body rates and acceleration.
 
-use nalgebra::Vector3;
-use strapsim_nav::frame::Euler;
+use strapsim_nav::frame::{Body, Euler, Vec3};
 
 use crate::config::{MAX_BANK_DEG, Motion, SpeedChange};
 
@@ -94,7 +93,7 @@ pub enum Law {
     /// Euler-angle rates and along-body-x acceleration; velocity is carried with the body.
     Euler { roll: Channel, pitch: Channel, yaw: Yaw, speed: Channel },
     /// Body rates (w.r.t. NED) and body-axis acceleration, scaled by a smooth on/off window.
-    Body { rates_rad_s: Vector3<f64>, accel_m_s2: Vector3<f64>, ramp_s: f64, duration_s: f64 },
+    Body { rates_rad_s: Vec3<Body>, accel_m_s2: Vec3<Body>, ramp_s: f64, duration_s: f64 },
 }
 
 /// What the commands of one instant are.
@@ -103,7 +102,7 @@ pub enum Command {
     /// Euler angle rates and along-x acceleration (velocity carried with the body).
     Euler { rates: Euler, along_accel_m_s2: f64 },
     /// Body rates ω_nb_b and kinematic acceleration resolved in body axes.
-    Body { rates_rad_s: Vector3<f64>, accel_m_s2: Vector3<f64> },
+    Body { rates_rad_s: Vec3<Body>, accel_m_s2: Vec3<Body> },
 }
 
 impl Law {
@@ -130,7 +129,7 @@ impl Law {
             }
             Law::Body { rates_rad_s, accel_m_s2, ramp_s, duration_s } => {
                 let w = window(tau, *ramp_s, *duration_s);
-                Command::Body { rates_rad_s: rates_rad_s * w, accel_m_s2: accel_m_s2 * w }
+                Command::Body { rates_rad_s: *rates_rad_s * w, accel_m_s2: *accel_m_s2 * w }
             }
         }
     }
@@ -347,8 +346,8 @@ pub fn compile(m: &Motion, k: &Kinematics) -> Result<(Law, f64), ProfileError> {
         }
         Motion::Body { duration_s, rates_rad_s, accel_m_s2, ramp_s } => (
             Law::Body {
-                rates_rad_s: Vector3::from(rates_rad_s),
-                accel_m_s2: Vector3::from(accel_m_s2),
+                rates_rad_s: Vec3::from_array(rates_rad_s),
+                accel_m_s2: Vec3::from_array(accel_m_s2),
                 ramp_s,
                 duration_s,
             },

@@ -1,9 +1,8 @@
 //! The truth generator against closed forms and against itself under refinement.
 
-use nalgebra::Vector3;
 use strapsim_config::Source;
 use strapsim_nav::earth::{EarthFrame, gravity};
-use strapsim_nav::{State, Vec3};
+use strapsim_nav::{Body, State, Vec3};
 use strapsim_protocol::{ImuSample, TruthSample};
 use strapsim_truth::{Trajectory, TrajectoryDoc, TruthGenerator};
 
@@ -82,15 +81,15 @@ fn stationary_vehicle_senses_earth_rate_and_gravity_exactly() {
     let init = State::from_wire(&g.initial().state);
     let e = EarthFrame::at(init.pos.lat_rad, init.pos.alt_m);
     let c_bn = init.att.inverse();
-    let w = c_bn * e.omega_ie_n();
-    let f = c_bn * -e.gravity_n();
+    let w = (c_bn * e.omega_ie_n()).to_array();
+    let f = (c_bn * -e.gravity_n()).to_array();
     let samples = run(&mut g);
     assert_eq!(samples.len(), 1000);
     for (imu, truth) in &samples {
         for i in 0..3 {
-            assert!((imu.gyro_rad_s[i] - w.v[i]).abs() < 1e-19, "{:?} vs {:?}", imu.gyro_rad_s, w);
+            assert!((imu.gyro_rad_s[i] - w[i]).abs() < 1e-19, "{:?} vs {:?}", imu.gyro_rad_s, w);
             // RK4 averages four evaluations: a few ulp of 9.8 m/s².
-            assert!((imu.accel_m_s2[i] - f.v[i]).abs() < 1e-13, "{:?} vs {:?}", imu.accel_m_s2, f);
+            assert!((imu.accel_m_s2[i] - f[i]).abs() < 1e-13, "{:?} vs {:?}", imu.accel_m_s2, f);
         }
         assert_eq!(truth.state.vel_ned_m_s, [0.0; 3]);
         assert_eq!(truth.state.lat_rad, init.pos.lat_rad);
@@ -102,22 +101,22 @@ fn stationary_vehicle_senses_earth_rate_and_gravity_exactly() {
 fn expected(
     s0: &TruthSample,
     s1: &TruthSample,
-    w_nb_b: impl Fn(&State) -> Vector3<f64>,
-    a_b: impl Fn(&State) -> Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
+    w_nb_b: impl Fn(&State) -> Vec3<Body>,
+    a_b: impl Fn(&State) -> Vec3<Body>,
+) -> ([f64; 3], [f64; 3]) {
     let one = |s: &TruthSample| {
         let st = State::from_wire(&s.state);
         let e = EarthFrame::at(st.pos.lat_rad, st.pos.alt_m);
         let (w_ie, w_en) = (e.omega_ie_n(), e.omega_en_n(st.vel_n));
         let c_bn = st.att.inverse();
-        let gyro = w_nb_b(&st) + (c_bn * (w_ie + w_en)).v;
+        let gyro = w_nb_b(&st) + c_bn * (w_ie + w_en);
         let cor = (w_ie * 2.0 + w_en).cross(&st.vel_n) - e.gravity_n();
-        let accel = a_b(&st) + (c_bn * cor).v;
+        let accel = a_b(&st) + c_bn * cor;
         (gyro, accel)
     };
     let (g0, a0) = one(s0);
     let (g1, a1) = one(s1);
-    ((g0 + g1) * 0.5, (a0 + a1) * 0.5)
+    (((g0 + g1) * 0.5).to_array(), ((a0 + a1) * 0.5).to_array())
 }
 
 #[test]
@@ -183,13 +182,13 @@ fn coordinated_turn_produces_the_analytic_body_rates_and_no_sideslip_force() {
         if t_s > turn.start_s + 3.01 && t_s < turn.start_s + turn.duration_s - 3.01 {
             let (g_turn, v) = g0.unwrap();
             let psi_dot = g_turn * bank.tan() / v;
-            let w = Vector3::new(0.0, psi_dot * bank.sin(), psi_dot * bank.cos());
+            let w = Vec3::<Body>::new(0.0, psi_dot * bank.sin(), psi_dot * bank.cos());
             let (gyro, accel) = expected(
                 &prev,
                 &truth,
                 |_| w,
                 |s: &State| {
-                    let v_b = (s.att.inverse() * s.vel_n).v;
+                    let v_b = s.att.inverse() * s.vel_n;
                     w.cross(&v_b)
                 },
             );
