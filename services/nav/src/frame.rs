@@ -46,7 +46,7 @@ pub struct Ned;
 /// ```
 #[derive(Debug, PartialEq)]
 pub struct Vec3<F> {
-    pub v: Vector3<f64>,
+    v: Vector3<f64>,
     _frame: PhantomData<F>,
 }
 

@@ -2,6 +2,13 @@
 //! model, normal gravity, Earth and transport rate, and frame-typed attitude (quaternion, DCM,
 //! ZYX Euler). No IPC, no I/O.
 //!
+//! Frames are type parameters ([`frame`]): a [`Vec3<Body>`] and a [`Vec3<Ned>`] do not mix,
+//! [`Rotation<Body, Ned>`] (the attitude `C_nb`) and [`Dcm<Body, Ned>`] apply only to body
+//! vectors and compose only in the order their frames chain. The Earth terms return NED
+//! vectors; results with several units are named structs ([`PositionRates`], [`Radii`]).
+//! The INS mechanization and the truth ODE compute on these types; arrays appear only on the
+//! wire and in CSV rows.
+//!
 //! Where each SPEC equation lives:
 //!
 //! | SPEC | item |
@@ -11,7 +18,7 @@
 //! | §2 Earth rate (3.36) | [`earth::EarthFrame::omega_ie_n`] |
 //! | §2 transport rate (3.37) | [`earth::EarthFrame::omega_en_n`] |
 //! | §2 position rates | [`earth::EarthFrame::position_rates`] |
-//! | §1 attitude `q_nb`, ZYX Euler | [`frame::Attitude`], [`frame::Euler`] |
+//! | §1 attitude `q_nb`, C_nb, ZYX Euler | [`frame::Attitude`], [`frame::Dcm`], [`frame::Euler`] |
 //! | §3 Euler rates → body rates | [`frame::Euler::body_rates`] |
 
 pub mod earth;
@@ -29,7 +36,7 @@ pub struct State {
     pub pos: Geodetic,
     /// Velocity w.r.t. Earth, NED, m/s.
     pub vel_n: Vec3<Ned>,
-    /// C_nb.
+    /// C_nb (body → NED).
     pub att: Attitude,
 }
 
