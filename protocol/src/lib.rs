@@ -335,6 +335,20 @@ impl Topic {
     /// [`NavSample`]s from `ins`.
     pub const NAV: Topic = Topic { name: "nav", stem: "nav", payload: PayloadKind::Nav };
 
+    /// A topic declared in code: a stage's output that is not a well-known topic (`stem` is the
+    /// file-name form, `name` with `/` as `_`). [`Topic::register`] makes [`Topic::parse`] find it.
+    pub const fn declare(name: &'static str, stem: &'static str, payload: PayloadKind) -> Topic {
+        Topic { name, stem, payload }
+    }
+
+    /// Makes [`Topic::parse`] (and [`parse_service_name`]) know a declared topic in this process.
+    pub fn register(topic: Topic) {
+        let mut d = declared().lock().unwrap_or_else(|e| e.into_inner());
+        if !d.contains(&topic) {
+            d.push(topic);
+        }
+    }
+
     /// The well-known topics, in chain order.
     pub const WELL_KNOWN: [Topic; 5] =
         [Topic::TRUTH, Topic::IMU_IDEAL, Topic::IMU_RAW, Topic::IMU_CLEAN, Topic::NAV];
@@ -359,6 +373,15 @@ impl Topic {
     pub fn parse(s: &str) -> Option<Topic> {
         if let Some(t) = Topic::WELL_KNOWN.into_iter().find(|t| t.name == s || t.stem == s) {
             return Some(t);
+        }
+        let found = declared()
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .iter()
+            .copied()
+            .find(|t| t.name == s || t.stem == s);
+        if found.is_some() {
+            return found;
         }
         // The longest well-known prefix, then `/instance` (or `_instance` in a file stem).
         let (base, instance) = Topic::WELL_KNOWN
@@ -396,6 +419,12 @@ impl Topic {
             .map_or(usize::MAX, |(i, _)| i);
         (base, self.name)
     }
+}
+
+/// The topics declared with [`Topic::register`].
+fn declared() -> &'static std::sync::Mutex<Vec<Topic>> {
+    static DECLARED: std::sync::OnceLock<std::sync::Mutex<Vec<Topic>>> = std::sync::OnceLock::new();
+    DECLARED.get_or_init(Default::default)
 }
 
 /// Instance topic names live for the whole process: they are few and made once each.

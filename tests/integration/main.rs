@@ -8,3 +8,4 @@ mod denoise;
 mod imu;
 mod live;
 mod offline;
+mod stages;

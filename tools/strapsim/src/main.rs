@@ -20,6 +20,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    stages::register_topics();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(code) => code,

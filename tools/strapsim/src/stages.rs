@@ -6,7 +6,7 @@
 //! process (`strapsim stage NAME`), the offline twin, the latency probe, `--pin`, `topics` and
 //! `protocol --describe` all read this table: adding a stage is a pure crate plus one row.
 
-use std::path::PathBuf;
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -82,11 +82,27 @@ pub const STAGES: &[StageDef] = &[
         outputs: &[Topic::NAV],
         build: build_ins,
     },
+    StageDef {
+        name: "fixture",
+        about: "test fixture: a fixed gain on the ideal IMU",
+        table: Table::Enables("fixture"),
+        inputs: &[&[Topic::IMU_IDEAL]],
+        outputs: &[strapsim_fixture::TOPIC],
+        build: |s| {
+            let spec: strapsim_fixture::FixtureSpec = s.section("fixture")?.context("no [fixture] table")?;
+            Ok(Built::stage(strapsim_fixture::Gain(spec.gain)))
+        },
+    },
 ];
 
 /// The row of stage `name`.
 pub fn find(name: &str) -> Option<&'static StageDef> {
     STAGES.iter().find(|d| d.name == name)
+}
+
+/// Makes the topics the table declares known to [`Topic::parse`] (the well-known ones are).
+pub fn register_topics() {
+    STAGES.iter().flat_map(|d| d.outputs).for_each(|&t| Topic::register(t));
 }
 
 /// The stage whose row publishes `topic`.
@@ -202,17 +218,10 @@ impl Built {
     }
 
     /// Runs as the live process `w.name` of the run `bus` joins; returns the line its log ends
-    /// with. A source is paced by `pacing` (real time) and writes its pacing statistics to
-    /// `pacing_out`.
-    pub fn run_live(
-        self,
-        bus: &Bus,
-        w: &Wiring,
-        pacing: Option<&Pacing>,
-        pacing_out: Option<&PathBuf>,
-    ) -> Result<String> {
+    /// with. A source is paced in real time with `paced`.
+    pub fn run_live(self, bus: &Bus, w: &Wiring, paced: Option<&Paced<'_>>) -> Result<String> {
         match self.kind {
-            Kind::Source(mut s) => s.run(bus, w, pacing, pacing_out),
+            Kind::Source(mut s) => s.run(bus, w, paced),
             Kind::Stage(mut s) => s.run(bus, w),
         }
     }
@@ -269,16 +278,18 @@ impl<S: Stage> OfflineStage for Driver<S> {
     }
 }
 
+/// Real-time pacing of a live source, and where its statistics go.
+#[derive(Debug, Clone, Copy)]
+pub struct Paced<'a> {
+    pub pacing: Pacing,
+    /// `pacing.json` (`strapsim.pacing/1`).
+    pub stats_out: Option<&'a Path>,
+}
+
 /// A source behind the table's interface (taken by value once: `Option` lets a boxed trait
 /// object hand it on).
 trait LiveSource {
-    fn run(
-        &mut self,
-        bus: &Bus,
-        w: &Wiring,
-        pacing: Option<&Pacing>,
-        out: Option<&PathBuf>,
-    ) -> Result<String>;
+    fn run(&mut self, bus: &Bus, w: &Wiring, paced: Option<&Paced<'_>>) -> Result<String>;
     fn offline(&mut self) -> Box<dyn OfflineSource>;
 }
 
@@ -288,14 +299,9 @@ trait LiveStage {
 }
 
 impl<S: Source + 'static> LiveSource for Option<S> {
-    fn run(
-        &mut self,
-        bus: &Bus,
-        w: &Wiring,
-        pacing: Option<&Pacing>,
-        pacing_out: Option<&PathBuf>,
-    ) -> Result<String> {
+    fn run(&mut self, bus: &Bus, w: &Wiring, paced: Option<&Paced<'_>>) -> Result<String> {
         let source = self.take().expect("a built stage runs once");
+        let pacing = paced.map(|p| &p.pacing);
         let start = Instant::now();
         let mut stats = pacing.map(|p| PacingStats::new((p.period_ns as f64 / p.speed).round() as i64));
         let report = run_source(bus, source, w, pacing, &mut |deadline, now| {
@@ -310,7 +316,7 @@ impl<S: Source + 'static> LiveSource for Option<S> {
         if let (Some(p), Some(stats)) = (pacing, &stats) {
             let r = PacingReport::new(stats, p);
             line += &format!("\n{}", r.line(&w.name));
-            if let Some(path) = pacing_out {
+            if let Some(path) = paced.and_then(|p| p.stats_out) {
                 r.write(path)?;
             }
         }

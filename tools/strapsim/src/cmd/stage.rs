@@ -15,6 +15,7 @@ use crate::args::{
 };
 use crate::chain::Chain;
 use crate::scenario::Scenario;
+use crate::stages::Paced;
 
 /// How long before a deadline the pacer stops sleeping and polls the clock.
 const PACING_SPIN: Duration = Duration::from_micros(200);
@@ -123,10 +124,11 @@ pub fn run(a: &StageArgs) -> Result<()> {
         // Real time: every sample is announced at once (latency); else in batches (throughput).
         notify_batch: if speed.is_some() { 1 } else { DEFAULT_NOTIFY_BATCH },
     };
-    let pacing = match speed {
-        Some(speed) if member.is_source() => {
-            Some(Pacing { speed, period_ns: scenario.generator()?.period_ns(), spin: PACING_SPIN })
-        }
+    let paced = match speed {
+        Some(speed) if member.is_source() => Some(Paced {
+            pacing: Pacing { speed, period_ns: scenario.generator()?.period_ns(), spin: PACING_SPIN },
+            stats_out: a.pacing_out.as_deref(),
+        }),
         Some(_) => bail!("--realtime paces a source; `{}` is a stage with inputs", member.name()),
         None => None,
     };
@@ -135,7 +137,7 @@ pub fn run(a: &StageArgs) -> Result<()> {
         eprintln!("{note}");
     }
     let bus = Bus::new(&a.run, member.name())?;
-    let line = built.run_live(&bus, &wiring, pacing.as_ref(), a.pacing_out.as_ref())?;
+    let line = built.run_live(&bus, &wiring, paced.as_ref())?;
     eprintln!("{line}");
     Ok(())
 }
