@@ -1,13 +1,19 @@
-//! A custom consumer of a live strapsim run, on nothing but `strapsim-protocol` and iceoryx2:
-//! prints the navigation error against the truth as the run goes.
+//! A custom consumer of a live strapsim run, on `strapsim-protocol` (the samples and topic
+//! names), `strapsim-nav` (the Earth's radii) and iceoryx2: prints the navigation error against
+//! the truth as the run goes.
 //!
 //!     strapsim run demo --name flight1 --rate 1000 &
 //!     cargo run --release --example nav_error -- flight1
+//!
+//! It is a tap: when it falls behind, samples are dropped for it alone (the chain never waits
+//! for it), and it reports each loss as a gap in the sequence numbers.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use strapsim_nav::earth::{Radii, radii};
 use strapsim_protocol::{NavSample, NavState, Sample, Topic, TruthSample, service_name};
 
@@ -16,11 +22,13 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>()?;
     println!("waiting for run {run}");
-    let truth = subscribe::<TruthSample>(&node, &run, Topic::TRUTH)?;
-    let nav = subscribe::<NavSample>(&node, &run, Topic::NAV)?;
+    let truth =
+        open::<TruthSample>(&node, &run, Topic::TRUTH)?.subscriber_builder().buffer_size(1024).create()?;
+    let nav_service = open::<NavSample>(&node, &run, Topic::NAV)?;
+    let nav = nav_service.subscriber_builder().buffer_size(1024).create()?;
     // Truth by time; nav samples to report whose truth has not arrived yet.
     let (mut truth_at, mut waiting) = (BTreeMap::new(), BTreeMap::new());
-    let (mut next_seq, mut gaps, mut n) = (None, 0u64, 0u64);
+    let (mut next_seq, mut n, mut lost, mut gaps) = (None::<u64>, 0u64, 0u64, 0u64);
     loop {
         node.wait(Duration::from_millis(1))?;
         while let Some(s) = truth.receive()? {
@@ -34,12 +42,17 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
         }
         while let Some(s) = nav.receive()? {
             let h = s.header;
-            if next_seq.is_some_and(|k| k != h.seq) {
-                gaps += 1;
+            match next_seq {
+                None => println!("joined at seq {}", h.seq),
+                Some(k) if h.seq > k => {
+                    println!("lost {} samples at seq {k}..{}", h.seq - k, h.seq);
+                    (lost, gaps) = (lost + h.seq - k, gaps + 1);
+                }
+                _ => {}
             }
             next_seq = Some(h.seq + 1);
             if h.is_end_of_stream() {
-                println!("nav samples: {n}, gaps: {gaps}");
+                println!("nav samples: {n}, lost: {lost} in {gaps} gaps");
                 return Ok(());
             }
             n += 1;
@@ -50,6 +63,9 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
                 }
             }
             truth_at = truth_at.split_off(&(h.sim_time_ns + 1));
+        }
+        if nav_service.dynamic_config().number_of_publishers() == 0 && !nav.has_samples()? {
+            return Err("the run's ins left without an end of stream".into());
         }
     }
 }
@@ -62,19 +78,19 @@ fn report(t_s: f64, nav: &NavState, truth: &NavState) {
     println!("t = {t_s:9.3} s  horizontal error {:.3e} m  vertical {up:.3e} m", north.hypot(east));
 }
 
-/// Subscribes to `topic` of `run` once it has a publisher (so that no sample is lost before the
-/// subscriber is connected).
-fn subscribe<T: Sample>(
+/// Opens `topic` of `run` once it has a publisher (a subscriber created before would miss the
+/// publisher's first samples). `open`, not `open_or_create`: the run creates its services.
+fn open<T: Sample>(
     node: &Node<ipc::Service>,
     run: &str,
     topic: Topic,
-) -> Result<iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>, Box<dyn core::error::Error>> {
+) -> Result<PortFactory<ipc::Service, T, ()>, Box<dyn core::error::Error>> {
     let name = ServiceName::new(&service_name(run, topic))?;
     loop {
         if let Ok(service) = node.service_builder(&name).publish_subscribe::<T>().open()
             && service.dynamic_config().number_of_publishers() > 0
         {
-            return Ok(service.subscriber_builder().buffer_size(1024).create()?);
+            return Ok(service);
         }
         node.wait(Duration::from_millis(10))?;
     }

@@ -9,7 +9,8 @@ version the strapsim build pins).
 It mirrors the protocol's #[repr(C)] samples with ctypes structures whose `type_name()` is the
 exact iceoryx2 type name of the Rust side (`strapsim::NavSample`, ...), subscribes to the run's
 `truth` and `nav` topics once they have a publisher, and prints the navigation error as the run
-goes. `--check-layout FILE` compares these structures with `strapsim protocol --describe --json`
+goes. It is a tap: when it falls behind, samples are dropped for it alone (the chain never waits
+for it), and it reports each loss as a gap in the sequence numbers. `--check-layout FILE` compares these structures with `strapsim protocol --describe --json`
 instead.
 """
 
@@ -107,13 +108,15 @@ def check_layout(path):
 
 
 def subscribe(node, run, topic, payload):
-    """Subscribes once the topic has a publisher, so no sample is lost before connecting."""
+    """Opens the topic once it has a publisher (a subscriber created before would miss the
+    publisher's first samples) and subscribes; `open`, not `open_or_create`: the run creates its
+    services. Returns (service, subscriber)."""
     name = iox2.ServiceName.new(f"strapsim/v{PROTOCOL_VERSION}/{run}/{topic}")
     while True:
         try:
             service = node.service_builder(name).publish_subscribe(payload).open()
             if service.dynamic_config.number_of_publishers > 0:
-                return service.subscriber_builder().buffer_size(1024).create()
+                return service, service.subscriber_builder().buffer_size(1024).create()
         except iox2.PublishSubscribeOpenError:
             pass
         node.wait(iox2.Duration.from_millis(10))
@@ -130,9 +133,9 @@ def follow(run, every):
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
     node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
     print(f"waiting for run {run}", flush=True)
-    truth_sub = subscribe(node, run, "truth", TruthSample)
-    nav_sub = subscribe(node, run, "nav", NavSample)
-    truth_at, waiting, next_seq, gaps, n = {}, {}, None, 0, 0
+    _, truth_sub = subscribe(node, run, "truth", TruthSample)
+    nav_service, nav_sub = subscribe(node, run, "nav", NavSample)
+    truth_at, waiting, next_seq, n, lost, gaps = {}, {}, None, 0, 0, 0
 
     def report(t_ns, nav_pos, truth):
         r_m, r_n = radii(truth[0])
@@ -155,12 +158,15 @@ def follow(run, every):
         while (s := nav_sub.receive()) is not None:
             nav = s.payload().contents
             h = nav.header
-            if next_seq is not None and h.seq != next_seq:
-                gaps += 1
+            if next_seq is None:
+                print(f"joined at seq {h.seq}", flush=True)
+            elif h.seq > next_seq:
+                print(f"lost {h.seq - next_seq} samples at seq {next_seq}..{h.seq}", flush=True)
+                lost, gaps = lost + h.seq - next_seq, gaps + 1
             next_seq = h.seq + 1
             if h.flags & END_OF_STREAM:
                 s.delete()
-                print(f"nav samples: {n}, gaps: {gaps}")
+                print(f"nav samples: {n}, lost: {lost} in {gaps} gaps")
                 return 0
             n += 1
             if h.seq % every == 0:
@@ -173,6 +179,9 @@ def follow(run, every):
             s.delete()
             for k in [k for k in truth_at if k <= h.sim_time_ns]:
                 del truth_at[k]
+        if nav_service.dynamic_config.number_of_publishers == 0 and not nav_sub.has_samples():
+            print("the run's ins left without an end of stream", file=sys.stderr)
+            return 1
 
 
 def main():

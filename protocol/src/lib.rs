@@ -481,11 +481,13 @@ pub fn parse_service_name(name: &str) -> Option<(&str, Topic)> {
     Some((run, Topic::parse(topic)?))
 }
 
-/// Whether `run` is a valid run name: 1–64 characters of `[A-Za-z0-9_.-]`.
+/// Whether `run` is a valid run name: 1–64 characters of `[A-Za-z0-9_.-]`, not only dots (a
+/// run name is also a folder name: `.` and `..` are not).
 pub fn is_valid_run_name(run: &str) -> bool {
     !run.is_empty()
         && run.len() <= 64
         && run.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.'))
+        && !run.bytes().all(|b| b == b'.')
 }
 
 /// One field of a payload layout, for [`describe`].
@@ -648,6 +650,9 @@ mod tests {
         assert!(is_valid_run_name("demo-2026_12.1"));
         assert!(!is_valid_run_name(""));
         assert!(!is_valid_run_name("a/b"));
+        assert!(!is_valid_run_name("."));
+        assert!(!is_valid_run_name(".."));
+        assert!(is_valid_run_name("a..b"));
         assert!(!is_valid_run_name(&"x".repeat(65)));
     }
 

@@ -65,11 +65,27 @@ fn follow_a_run(mut consumer: Command, run: &str, dir: &TempDir) -> String {
     first + &rest
 }
 
+/// The consumer followed the run: every one of the run's 60 001 nav samples is either received,
+/// reported lost in a gap, or before the sequence number it joined at.
 fn assert_followed(stdout: &str) {
     let last = stdout.lines().last().unwrap_or_default();
-    assert!(last.starts_with("nav samples: ") && last.ends_with("gaps: 0"), "{stdout}");
-    let n: u64 = last["nav samples: ".len()..].split(',').next().unwrap().parse().unwrap();
-    assert!(n > 1000, "received only {n} nav samples");
+    let numbers: Vec<u64> =
+        last.split(|c: char| !c.is_ascii_digit()).filter_map(|w| w.parse().ok()).collect();
+    assert!(last.starts_with("nav samples: ") && numbers.len() == 3, "{stdout}");
+    let (received, lost) = (numbers[0], numbers[1]);
+    let joined: u64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("joined at seq "))
+        .and_then(|n| n.parse().ok())
+        .expect("the consumer says where it joined");
+    let reported: u64 = stdout
+        .lines()
+        .filter_map(|l| l.strip_prefix("lost "))
+        .map(|l| l.split(' ').next().unwrap().parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(reported, lost, "{stdout}");
+    assert_eq!(joined + received + lost, 60_001, "{stdout}");
+    assert!(received > 1000, "received only {received} nav samples");
     assert!(stdout.lines().any(|l| l.contains("horizontal error")), "{stdout}");
 }
 

@@ -264,11 +264,11 @@ fn a_late_recorder_reports_what_it_missed() {
     let out = dir.arg("run");
     let mut launcher = start_flowing_run(&name, &out, 2000, Stdio::null());
     let tap = dir.arg("tap");
-    let rec = run(&["record", "--run", &name, "--topic", "nav", "--out", &tap]);
+    let rec = run(&["record", "--run", &name, "--topic", "nav", "--out", &tap, "--lossless"]);
     let stderr = String::from_utf8_lossy(&rec.stderr);
     assert!(rec.status.success(), "{stderr}");
     assert!(stderr.contains("attached after"), "{stderr}");
-    assert!(!stderr.contains("MISSED"), "a lossless tap misses nothing after attaching: {stderr}");
+    assert!(!stderr.contains("MISSED"), "a lossless recorder misses nothing after attaching: {stderr}");
     assert!(wait_with_limit(&mut launcher, Duration::from_secs(120)).success());
     // What it recorded is exactly the tail of the run's own recording.
     let own = std::fs::read_to_string(Path::new(&out).join("summary.json")).unwrap();

@@ -115,6 +115,13 @@ pub enum BusError {
     UpstreamGone { topic: Topic, last_seq: Option<u64> },
     #[error("topic {topic}: {source}")]
     Drive { topic: Topic, source: DriveError },
+    /// A lossless opt-in consumer blocked a publisher past the stall limit.
+    #[error(
+        "topic {topic}: {stall} blocked the publisher for {:.1} s, longer than the stall limit \
+         (--stall-timeout): a lossless consumer must keep up (or attach as a tap, which may lose samples)",
+        stall.waited.as_secs_f64()
+    )]
+    Stalled { topic: Topic, stall: crate::delivery::Stall },
     /// A loop was given topics that do not fit the stage's ports.
     #[error("{stage}: {message}")]
     Wiring { stage: String, message: String },

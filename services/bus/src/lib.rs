@@ -31,6 +31,7 @@
 //! Samples carry the protocol header inside the payload (not as an iceoryx2 user header), so
 //! one `#[repr(C)]` struct per topic is all a consumer in any language mirrors.
 
+pub mod delivery;
 pub mod error;
 pub mod pacing;
 mod port;
@@ -38,7 +39,7 @@ mod run;
 mod topics;
 mod waiting;
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use iceoryx2::config::Config;
@@ -46,8 +47,9 @@ use iceoryx2::node::NodeState;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 
+pub use delivery::{DEFAULT_STALL_TIMEOUT, LOSSLESS_PREFIX, NodeInfo, Policy, Receiver, Stall};
 pub use error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError, WaitError};
-pub use port::{Bus, Inlet, Listener, Publisher, Received, Subscriber};
+pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subscriber, node_name};
 pub use run::{
     Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_sink, run_source, run_stage,
 };
@@ -74,8 +76,51 @@ pub fn chain_port(name: &str) -> String {
 pub const LIVENESS_TICK: Duration = Duration::from_millis(200);
 
 static STOP: AtomicBool = AtomicBool::new(false);
+/// The first termination signal received (0: none).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// The handlers iceoryx2 had installed for SIGINT, SIGTERM, SIGHUP, which ours call on.
+static PREVIOUS: [AtomicUsize; 3] = [AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0)];
+const SIGNALS: [libc::c_int; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
 
-/// Whether SIGINT/SIGTERM was received (latched: stays true once seen).
+extern "C" fn on_signal(sig: libc::c_int) {
+    let _ = SIGNAL.compare_exchange(0, sig, Ordering::Relaxed, Ordering::Relaxed);
+    STOP.store(true, Ordering::Relaxed);
+    if let Some(i) = SIGNALS.iter().position(|&s| s == sig) {
+        let prev = PREVIOUS[i].load(Ordering::Relaxed);
+        if prev != libc::SIG_DFL && prev != libc::SIG_IGN && prev != 0 {
+            // SAFETY: a handler address that sigaction returned for this signal.
+            let f: extern "C" fn(libc::c_int) = unsafe { core::mem::transmute(prev) };
+            f(sig);
+        }
+    }
+}
+
+/// Installs the termination handling of this process: SIGINT, SIGTERM and SIGHUP make every
+/// loop stop ([`stop_requested`]) and are remembered ([`stop_signal`]); iceoryx2's own handler
+/// (which wakes its waitsets) still runs. Called by [`init`].
+fn install_signal_handlers() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // iceoryx2 installs its handlers when its signal handler is first used: do that first,
+        // so that ours, installed after, are the ones that stay.
+        let _ = SignalHandler::termination_requested();
+        for (i, &sig) in SIGNALS.iter().enumerate() {
+            // SAFETY: sigaction is plain data; the handler only touches atomics and calls on.
+            unsafe {
+                let mut action: libc::sigaction = core::mem::zeroed();
+                action.sa_sigaction = on_signal as *const () as libc::sighandler_t;
+                libc::sigemptyset(&mut action.sa_mask);
+                let mut old: libc::sigaction = core::mem::zeroed();
+                if libc::sigaction(sig, &action, &mut old) == 0 {
+                    PREVIOUS[i].store(old.sa_sigaction, Ordering::Relaxed);
+                }
+            }
+        }
+    });
+}
+
+/// Whether SIGINT, SIGTERM or SIGHUP was received (latched: stays true once seen), or
+/// [`request_stop`] was called.
 pub fn stop_requested() -> bool {
     if STOP.load(Ordering::Relaxed) {
         return true;
@@ -85,6 +130,20 @@ pub fn stop_requested() -> bool {
         return true;
     }
     false
+}
+
+/// The termination signal that stopped this process, if one did.
+pub fn stop_signal() -> Option<i32> {
+    match SIGNAL.load(Ordering::Relaxed) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+/// The exit status by convention for a process stopped by `signal`: 128 + its number (130 for
+/// SIGINT, 143 for SIGTERM, 129 for SIGHUP).
+pub fn signal_exit_code(signal: i32) -> u8 {
+    (128 + signal).clamp(0, 255) as u8
 }
 
 /// Makes every loop of this process stop as if a termination signal had arrived.
@@ -116,9 +175,9 @@ pub fn cleanup_dead_nodes() -> usize {
     n
 }
 
-/// Quiets iceoryx2's own logging (unless `IOX2_LOG_LEVEL` says otherwise) and installs its
-/// SIGINT/SIGTERM handling now rather than at the first wait.
+/// Quiets iceoryx2's own logging (unless `IOX2_LOG_LEVEL` says otherwise) and installs the
+/// termination handling (SIGINT, SIGTERM, SIGHUP) now rather than at the first wait.
 pub fn init() {
     set_log_level_from_env_or(LogLevel::Error);
-    let _ = stop_requested();
+    install_signal_handlers();
 }

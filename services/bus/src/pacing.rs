@@ -7,6 +7,9 @@
 
 use std::time::Duration;
 
+/// The longest sleep of a wait: how soon a paced source sees a stop request.
+pub const MAX_SLEEP: Duration = Duration::from_millis(10);
+
 /// Where the pacer reads the time and waits.
 pub trait Clock {
     fn now_ns(&self) -> u64;
@@ -57,16 +60,20 @@ impl<C: Clock> Pacer<C> {
     }
 
     /// Waits for the deadline of `sim_ns` (returns at once if it has passed) and returns
-    /// (deadline, now).
-    pub fn wait(&self, sim_ns: i64) -> (u64, u64) {
+    /// (deadline, now); `None` when a stop was requested while waiting. Sleeps at most
+    /// [`MAX_SLEEP`] at a time, so that a stop is seen within that, whatever the rate.
+    pub fn wait(&self, sim_ns: i64) -> Option<(u64, u64)> {
         let deadline = self.deadline_ns(sim_ns);
         loop {
             let now = self.clock.now_ns();
             if now >= deadline {
-                return (deadline, now);
+                return Some((deadline, now));
+            }
+            if crate::stop_requested() {
+                return None;
             }
             if deadline - now > self.spin_ns {
-                self.clock.sleep_until(deadline - self.spin_ns);
+                self.clock.sleep_until((deadline - self.spin_ns).min(now + MAX_SLEEP.as_nanos() as u64));
             } else {
                 core::hint::spin_loop();
             }
@@ -109,7 +116,7 @@ mod tests {
         let pacer = Pacer::new(clock, 1_000, 1.0, Duration::from_micros(50));
         let mut published = Vec::new();
         for k in 0..1000i64 {
-            let (deadline, now) = pacer.wait(k * 1_000_000);
+            let (deadline, now) = pacer.wait(k * 1_000_000).expect("no stop requested");
             assert!(now >= deadline, "sample {k} left before its deadline");
             published.push((k, deadline, now));
         }

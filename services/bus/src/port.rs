@@ -1,22 +1,41 @@
 //! One process's node and the typed ports of a run's topics, plus [`Inlet`]: a subscriber of
 //! any payload type behind one object-safe interface, for loops over topics of several types.
 
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample as IoxSample;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use strapsim_protocol::{AnySample, Sample, Topic, service_name, with_payload};
 
+use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, Receiver, Receivers};
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
 use crate::{
-    CHAIN_PREFIX, LIVENESS_TICK, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, cleanup_dead_nodes,
-    init, mono_ns, stop_requested,
+    CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
 };
+
+/// The node name of `role` in run `run`: `strapsim/<run>/<role>`.
+pub fn node_name(run: &str, role: &str) -> String {
+    format!("strapsim/{run}/{role}")
+}
+
+/// The environment variable through which the launcher tells its children its pid.
+pub const LAUNCHER_PID_ENV: &str = "STRAPSIM_LAUNCHER_PID";
+
+fn launcher_pid() -> Option<i32> {
+    std::env::var(LAUNCHER_PID_ENV).ok()?.parse().ok()
+}
+
+/// The parent of process `pid` (Linux: `/proc/<pid>/stat`).
+fn parent_pid(pid: i32) -> Option<i32> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // `pid (comm) state ppid ...`: comm may hold spaces and parentheses.
+    stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()
+}
 
 /// The iceoryx2 listener type of this crate's subscribers.
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
@@ -25,6 +44,7 @@ pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
 pub struct Bus {
     node: Node<ipc::Service>,
     run: String,
+    stall_timeout: Duration,
 }
 
 impl core::fmt::Debug for Bus {
@@ -34,20 +54,27 @@ impl core::fmt::Debug for Bus {
 }
 
 impl Bus {
-    /// A node named `strapsim-<role>` for run `run`.
+    /// A node named `strapsim/<run>/<role>` for run `run` (so `iox2 node list` tells runs
+    /// apart).
     pub fn new(run: &str, role: &str) -> Result<Bus, NodeError> {
         if !strapsim_protocol::is_valid_run_name(run) {
             return Err(NodeError::RunName(run.to_owned()));
         }
         init();
-        let name = format!("strapsim-{role}");
+        let name = node_name(run, role);
         let node_name =
             NodeName::new(&name).map_err(|source| NodeError::Name { name: name.clone(), source })?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .create::<ipc::Service>()
             .map_err(|source| NodeError::Create { name, source })?;
-        Ok(Bus { node, run: run.to_owned() })
+        Ok(Bus { node, run: run.to_owned(), stall_timeout: DEFAULT_STALL_TIMEOUT })
+    }
+
+    /// How long a lossless opt-in consumer may block this process's publishers before they
+    /// fail (and a chain member before they say who they wait for).
+    pub fn set_stall_timeout(&mut self, t: Duration) {
+        self.stall_timeout = t;
     }
 
     /// The run this bus belongs to.
@@ -89,15 +116,31 @@ impl Bus {
     pub fn publisher<T: Sample>(&self, topic: Topic, notify_batch: u32) -> Result<Publisher<T>, BusError> {
         let factory = self.pubsub::<T>(topic)?;
         let events = self.events(topic)?;
+        let receivers = Arc::new(Mutex::new(Receivers::default()));
         let port = factory
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(backpressure)
+            .set_backpressure_handler(delivery::handler(
+                topic.as_str(),
+                receivers.clone(),
+                self.stall_timeout,
+            ))
             .create()
             .map_err(|source| PortError::Publisher { topic, source })?;
         let notifier =
             events.notifier_builder().create().map_err(|source| PortError::Notifier { topic, source })?;
-        Ok(Publisher { topic, factory, port, notifier, pending: 0, batch: notify_batch.max(1), sent: 0 })
+        Ok(Publisher {
+            topic,
+            run: self.run.clone(),
+            factory,
+            port,
+            notifier,
+            receivers,
+            known_subscribers: usize::MAX.into(),
+            pending: 0,
+            batch: notify_batch.max(1),
+            sent: 0,
+        })
     }
 
     /// A subscriber on `topic` named `port_name` (shown by `iox2` and `strapsim topics`).
@@ -164,25 +207,17 @@ impl Bus {
     }
 }
 
-/// While a lossless send is blocked on a full subscriber buffer: give up on a termination
-/// signal, and now and then clean up dead nodes (a SIGKILLed subscriber would otherwise block
-/// the publisher forever).
-fn backpressure(info: &BackpressureInfo) -> BackpressureAction {
-    if stop_requested() {
-        return BackpressureAction::DiscardDataAndFail;
-    }
-    if info.elapsed_time >= LIVENESS_TICK && info.retries.is_multiple_of(20) {
-        cleanup_dead_nodes();
-    }
-    BackpressureAction::Retry
-}
-
-/// A typed lossless publisher with batched notifications.
+/// A typed publisher with batched notifications, lossless or lossy per subscriber as
+/// [`crate::delivery`] says.
 pub struct Publisher<T: Sample> {
     topic: Topic,
+    run: String,
     factory: PubSubFactory<ipc::Service, T, ()>,
     port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    receivers: Arc<Mutex<Receivers>>,
+    /// Subscribers at the last update of `receivers`.
+    known_subscribers: core::cell::Cell<usize>,
     pending: u32,
     batch: u32,
     sent: u64,
@@ -202,17 +237,47 @@ impl<T: Sample> Publisher<T> {
         self.topic
     }
 
-    /// Subscribers that belong to the chain: their port name starts with `chain/` (stages and
-    /// the run's recorder). Attached tools and custom consumers do not count.
+    /// Subscribers that belong to the chain: their port name starts with `chain/`, their node
+    /// belongs to this run (`strapsim/<run>/...`) and, in a launched run, their process is one
+    /// the launcher started (its pid is in `STRAPSIM_LAUNCHER_PID`). A consumer that names its
+    /// port `chain/...` cannot hold up the start.
     pub fn chain_subscribers(&self) -> usize {
-        let mut n = 0;
+        let mut ids = Vec::new();
         self.factory.dynamic_config().list_subscribers(|d| {
             if d.subscriber_name.to_string().starts_with(CHAIN_PREFIX) {
-                n += 1;
+                ids.push(d.node_id.value());
             }
             CallbackProgression::Continue
         });
-        n
+        let launcher = launcher_pid();
+        let prefix = node_name(&self.run, "");
+        ids.into_iter()
+            .filter(|&id| {
+                delivery::node_info(id).is_some_and(|n| {
+                    n.name.starts_with(&prefix)
+                        && launcher.is_none_or(|l| n.pid == l || parent_pid(n.pid) == Some(l))
+                })
+            })
+            .count()
+    }
+
+    /// Every subscriber this publisher has seen, with its policy and what was dropped for it.
+    pub fn receivers(&self) -> Vec<Receiver> {
+        self.receivers.lock().unwrap_or_else(|e| e.into_inner()).all()
+    }
+
+    /// Brings the table of subscribers up to date when their number changed.
+    fn update_receivers(&self) {
+        let d = self.factory.dynamic_config();
+        let n = d.number_of_subscribers();
+        if n != self.known_subscribers.get() {
+            self.known_subscribers.set(n);
+            let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
+            d.list_subscribers(|s| {
+                r.update(s);
+                CallbackProgression::Continue
+            });
+        }
     }
 
     /// Blocks until at least `expected` chain subscribers ([`Self::chain_subscribers`]) exist,
@@ -236,6 +301,7 @@ impl<T: Sample> Publisher<T> {
             }
         }
         self.port.update_connections().map_err(|source| PortError::Connect { topic: self.topic, source })?;
+        self.update_receivers();
         Ok(())
     }
 
@@ -243,13 +309,25 @@ impl<T: Sample> Publisher<T> {
     /// subscriber's buffer is full.
     pub fn send(&mut self, mut sample: T) -> Result<(), BusError> {
         let topic = self.topic;
+        self.update_receivers();
+        let end = Sample::header(&sample).is_end_of_stream();
+        if end {
+            // Taps get the end of their stream too, unless they stopped reading.
+            self.receivers.lock().unwrap_or_else(|e| e.into_inner()).ending = true;
+        }
         sample.header_mut().publish_mono_ns = mono_ns();
         let slot = self.port.loan_uninit().map_err(|source| SendError::Loan { topic, source })?;
         let slot = slot.write_payload(sample);
         match slot.send() {
             Ok(_) => {}
             Err(_) if stop_requested() => return Err(BusError::Stopped),
-            Err(source) => return Err(SendError::Send { topic, source }.into()),
+            Err(source) => {
+                let stalled = self.receivers.lock().unwrap_or_else(|e| e.into_inner()).stalled.take();
+                return Err(match stalled {
+                    Some(stall) => BusError::Stalled { topic, stall },
+                    None => SendError::Send { topic, source }.into(),
+                });
+            }
         }
         self.sent += 1;
         self.pending += 1;

@@ -275,7 +275,9 @@ pub fn run_source<S: Source>(
         if let Some(p) = &pacer
             && data
         {
-            let (deadline, now) = p.wait(first.port_header().sim_time_ns);
+            let Some((deadline, now)) = p.wait(first.port_header().sim_time_ns) else {
+                return Err(BusError::Stopped);
+            };
             if observed {
                 observe(deadline, now);
             }
@@ -300,7 +302,9 @@ pub fn run_source<S: Source>(
             break;
         }
         steps += 1;
-        if steps.is_multiple_of(4096) && stop_requested() {
+        // A paced step checks at once (it waited anyway); as fast as possible, every 256 steps
+        // (well under a millisecond).
+        if (pacer.is_some() || steps.is_multiple_of(256)) && stop_requested() {
             return Err(BusError::Stopped);
         }
     }

@@ -126,10 +126,12 @@ pub(crate) fn wait_loop(
             })
             .map_err(WaitError::Run)?;
         match result {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => {
+            WaitSetRunResult::TerminationRequest => {
                 request_stop();
                 return Err(BusError::Stopped);
             }
+            // Any other signal (SIGCONT after a SIGSTOP, say) interrupts the wait and is no stop.
+            WaitSetRunResult::Interrupt if stop_requested() => return Err(BusError::Stopped),
             _ => {}
         }
         if woke_data && wake(Wake::Data)? == Flow::Stop {

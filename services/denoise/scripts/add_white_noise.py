@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Adds white Gaussian noise to the six sensor columns of a protocol IMU CSV (standard library only).
 
-For the chapter-like SNR table (issue 6, SPEC §7: the chapter had 4.2–5.5 dB before denoising):
+For the chapter-like SNR table (SPEC §7: the chapter had 4.2–5.5 dB before denoising):
 the noise of each column has σ = rms(clean column over the first --over samples) · 10^(−snr_db/20),
 so that every column starts at about --snr-db dB over the table's rows. Fixed seed.
 

@@ -111,16 +111,26 @@ impl Chain {
     }
 }
 
+/// What the offline twin did.
+#[derive(Debug)]
+pub struct OfflineRun {
+    /// Steps of the first source.
+    pub steps: u64,
+    pub recorded: Vec<TopicSummary>,
+    /// Stopped by a termination signal before the end (the files hold complete rows).
+    pub interrupted: bool,
+}
+
 /// Runs the chain of `scenario` in this process, recording `topics` into `dir` exactly as the
-/// live recorder would (same stages, same numbering, same end of stream). Returns the number of
-/// steps of the source and the recording summaries.
+/// live recorder would (same stages, same numbering, same end of stream). A termination signal
+/// stops it within a few hundred steps, with the files flushed.
 pub fn run_offline(
     scenario: &Scenario,
     chain: &Chain,
     dir: &Path,
     topics: &[Topic],
     format: Format,
-) -> Result<(u64, Vec<TopicSummary>)> {
+) -> Result<OfflineRun> {
     let mut recorders: Vec<Box<dyn AnyRecorder>> = Vec::with_capacity(topics.len());
     for &t in topics {
         recorders.push(recorder(dir, t, format, Start::FromFirst)?);
@@ -129,7 +139,7 @@ pub fn run_offline(
     for m in &chain.members {
         let built = (m.def.build)(scenario)?;
         if let Some(note) = &built.note {
-            eprintln!("{note}");
+            note!("{note}");
         }
         nodes.push(built.offline());
     }
@@ -187,7 +197,12 @@ pub fn run_offline(
     }
     // The sources step in turn until every one has ended.
     let mut running = sources.clone();
+    let mut interrupted = false;
     while !running.is_empty() {
+        if steps.is_multiple_of(256) && strapsim_bus::stop_requested() {
+            interrupted = true;
+            break;
+        }
         let mut still = Vec::with_capacity(running.len());
         for &i in &running {
             let Offline::Source(s) = &mut nodes[i] else { unreachable!() };
@@ -207,5 +222,5 @@ pub fn run_offline(
         summaries.push(r.finish_boxed()?);
     }
     summaries.sort_by_key(|s| s.topic);
-    Ok((steps, summaries))
+    Ok(OfflineRun { steps, recorded: summaries, interrupted })
 }

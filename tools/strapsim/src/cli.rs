@@ -98,6 +98,7 @@ mod tests {
             wait: WaitArgs { wait: WaitArg::SpinThenBlock, spin_us: 50 },
             pace: PaceArgs { realtime: true, speed: 2.0 },
             pacing_out: Some("runs/x/pacing.json".into()),
+            stall_timeout: 2.5,
         };
         match parse(&stage.argv()) {
             Command::Stage(back) => assert_eq!(back, stage),
@@ -109,6 +110,7 @@ mod tests {
             out: "runs/x".into(),
             format: FormatArg::Raw,
             from_start: true,
+            lossless: false,
             wait: WaitArgs::default(),
         };
         match parse(&rec.argv()) {

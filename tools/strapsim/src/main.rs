@@ -6,6 +6,8 @@
 //! - `chain`: a scenario's chain from that table, and its offline twin;
 //! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents.
 
+#[macro_use]
+mod out;
 mod args;
 mod chain;
 mod cli;
@@ -25,8 +27,12 @@ fn main() -> ExitCode {
     match cli::run(args) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("strapsim: error: {err:#}");
-            ExitCode::FAILURE
+            note!("strapsim: error: {err:#}");
+            // Stopped by a signal: the conventional status (130 SIGINT, 143 SIGTERM, 129 SIGHUP).
+            match strapsim_bus::stop_signal() {
+                Some(s) => ExitCode::from(strapsim_bus::signal_exit_code(s)),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }

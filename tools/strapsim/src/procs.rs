@@ -48,8 +48,10 @@ impl Exit {
     }
 }
 
-fn signal_name(s: i32) -> &'static str {
+/// The name of signal `s`, for messages.
+pub fn signal_name(s: i32) -> &'static str {
     match s {
+        libc::SIGHUP => "SIGHUP",
         libc::SIGKILL => "SIGKILL",
         libc::SIGTERM => "SIGTERM",
         libc::SIGINT => "SIGINT",
@@ -101,18 +103,39 @@ pub fn own_usage(name: &str) -> StageRow {
 }
 
 /// Starts `strapsim ARGS` as the process `name`, its output into `logs/<name>.log`.
+///
+/// The child dies with this process: Linux's `PR_SET_PDEATHSIG` sends it SIGTERM when the
+/// launcher ends for any reason (SIGKILL included), which every stage handles like a Ctrl-C,
+/// within a second. A process group with a watchdog would need the launcher alive to act; the
+/// kernel's parent-death signal does not. `STRAPSIM_LAUNCHER_PID` tells the child's start
+/// barrier which processes belong to the run.
 pub fn spawn(name: &'static str, args: &[String], logs: &Path) -> Result<Process> {
+    use std::os::unix::process::CommandExt;
     let exe = std::env::current_exe().context("cannot find the strapsim executable")?;
     let log = logs.join(format!("{name}.log"));
     let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
     let err = out.try_clone()?;
-    let child = Command::new(exe)
-        .args(args)
+    let launcher = std::process::id();
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
+        .env(strapsim_bus::LAUNCHER_PID_ENV, launcher.to_string())
         .stdin(Stdio::null())
         .stdout(out)
-        .stderr(err)
-        .spawn()
-        .with_context(|| format!("cannot start the {name} process"))?;
+        .stderr(err);
+    // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, raise).
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher may have died before the prctl: then nobody would signal us.
+            if libc::getppid() as u32 != launcher {
+                libc::raise(libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
+    let child = cmd.spawn().with_context(|| format!("cannot start the {name} process"))?;
     Ok(Process { name, child, log, exit: None })
 }
 
@@ -178,6 +201,8 @@ pub struct ChainSpec<'a> {
     pub pace: PaceArgs,
     /// Where the source writes its pacing statistics (real time only).
     pub pacing_out: Option<PathBuf>,
+    /// The stages' stall limit, s.
+    pub stall_timeout_s: f64,
 }
 
 impl ChainSpec<'_> {
@@ -199,6 +224,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             out: c.record_dir.to_owned(),
             format: c.format,
             from_start: true,
+            lossless: false,
             wait: c.wait,
         };
         specs.push(("record", rec.argv()));
@@ -215,6 +241,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             wait: c.wait,
             pace: if m.is_source() { c.pace } else { PaceArgs { realtime: false, speed: 1.0 } },
             pacing_out: if m.is_source() && c.pace.realtime { c.pacing_out.clone() } else { None },
+            stall_timeout: c.stall_timeout_s,
         };
         specs.push((m.name(), stage.argv()));
     }
@@ -234,7 +261,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             }
         }
     }
-    eprintln!(
+    note!(
         "strapsim run {}: started {} (pids {})",
         c.run,
         procs.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
@@ -262,7 +289,8 @@ pub fn all_ended(procs: &[Process]) -> bool {
 
 /// Stops the chain after a failure or an interruption and says why.
 pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyhow::Error {
-    stop_all(procs, Duration::from_millis(1500));
+    // Within the second the lifecycle promises: the stages check for a stop every 10 ms.
+    stop_all(procs, Duration::from_millis(900));
     match failed {
         Some(i) => {
             let p = &procs[i];
@@ -276,7 +304,10 @@ pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyh
                 log_tail(&p.log, 8)
             )
         }
-        None => anyhow::anyhow!("interrupted: every stage of run {run} was stopped"),
+        None => anyhow::anyhow!(
+            "interrupted by {}: every stage of run {run} was stopped",
+            strapsim_bus::stop_signal().map_or("a stop request", signal_name)
+        ),
     }
 }
 

@@ -144,6 +144,10 @@ impl PacingReport {
 pub struct RunSummary {
     pub schema: String,
     pub run: String,
+    /// Whether every stream ended: false when the run was interrupted or a stage failed.
+    pub complete: bool,
+    /// Why the run is not complete.
+    pub reason: Option<String>,
     /// `live` or `offline`.
     pub mode: String,
     pub scenario: String,

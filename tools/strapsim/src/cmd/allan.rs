@@ -48,7 +48,7 @@ pub fn run(args: &AllanArgs) -> Result<()> {
     let path = record.path.clone();
     let samples = record.samples();
     if args.taus == TauSet::All && samples > 200_000 {
-        eprintln!("strapsim allan: --taus all on {samples} samples costs O(N²): this will take long");
+        note!("strapsim allan: --taus all on {samples} samples costs O(N²): this will take long");
     }
     let source = Source {
         path: &path,
@@ -67,12 +67,12 @@ pub fn run(args: &AllanArgs) -> Result<()> {
         std::fs::write(&tmp, svg)
             .and_then(|()| std::fs::rename(&tmp, plot))
             .with_context(|| format!("writing the plot {}", plot.display()))?;
-        eprintln!("strapsim allan: plot -> {}", plot.display());
+        note!("strapsim allan: plot -> {}", plot.display());
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&allan::json(&source, &analyses))?);
+        outln!("{}", serde_json::to_string_pretty(&allan::json(&source, &analyses))?);
     } else {
-        print!("{}", allan::text(&source, &analyses, datasheet));
+        out!("{}", allan::text(&source, &analyses, datasheet));
     }
     Ok(())
 }

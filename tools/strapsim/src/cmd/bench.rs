@@ -17,7 +17,6 @@ use serde::{Deserialize, Serialize};
 use strapsim_bus::pacing::{Monotonic, Pacer};
 use strapsim_bus::{
     Bus, DEFAULT_NOTIFY_BATCH, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink,
-    stop_requested,
 };
 use strapsim_protocol::{ImuSample, SampleHeader, SeqCheck, Topic};
 
@@ -86,7 +85,7 @@ fn hop_subscriber(run: &str) -> Result<()> {
     })?;
     let seconds = start.map_or(0.0, |s| s.elapsed().as_secs_f64());
     // Data samples: every one received but the end-of-stream marker.
-    println!("{}", serde_json::to_string(&HopResult { received: seq.received - 1, seconds })?);
+    outln!("{}", serde_json::to_string(&HopResult { received: seq.received - 1, seconds })?);
     Ok(())
 }
 
@@ -128,15 +127,14 @@ pub fn hop_publisher(run: &str, rate: f64, samples: u64) -> Result<()> {
     let pacer = Pacer::new(Monotonic, mono_ns() + 5 * period as u64, 1.0, Duration::from_micros(100));
     for k in 0..samples {
         let t = (k as f64 * period) as i64;
-        pacer.wait(t);
+        if pacer.wait(t).is_none() {
+            bail!("stopped by a termination signal");
+        }
         let now = mono_ns();
         p.send(ImuSample {
             header: SampleHeader { origin_mono_ns: now, ..SampleHeader::new(k, t) },
             ..Default::default()
         })?;
-        if k % 256 == 0 && stop_requested() {
-            bail!("stopped by a termination signal");
-        }
     }
     p.end_of_stream(samples, 0)?;
     Ok(())
@@ -144,12 +142,12 @@ pub fn hop_publisher(run: &str, rate: f64, samples: u64) -> Result<()> {
 
 fn chain(a: &ChainArgs) -> Result<()> {
     let samples = a.samples;
-    println!(
+    outln!(
         "strapsim bench chain: {samples} samples, lossless, as fast as possible, this machine ({} cores)",
         cores()
     );
     let (hop_rate, hop_s) = hop(samples)?;
-    println!(
+    outln!(
         "  bare iceoryx2 hop (1 publisher → 1 subscriber process): {:.0} samples/s ({hop_s:.2} s)",
         hop_rate
     );
@@ -178,13 +176,13 @@ fn chain(a: &ChainArgs) -> Result<()> {
     }
     let s = RunSummary::read(&out)?;
     let rate = s.throughput_samples_per_s;
-    println!(
+    outln!(
         "  chain truth → ins → recorder (3 processes): {rate:.0} samples/s ({:.2} s wall incl. start-up), {:.2} of the hop",
         s.wall_s,
         rate / hop_rate
     );
     for st in &s.stages {
-        println!(
+        outln!(
             "    {:<8} cpu {:7.3} s  ({:.0} ns/sample; user {:.3} s, sys {:.3} s)",
             st.name,
             st.cpu_s,

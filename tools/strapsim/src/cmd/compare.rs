@@ -26,9 +26,9 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         bail!("{} and {} have no row with the same time_s", a.nav.display(), a.truth.display());
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&CompareReport::new(&c, &a.nav, &a.truth))?);
+        outln!("{}", serde_json::to_string_pretty(&CompareReport::new(&c, &a.nav, &a.truth))?);
     } else {
-        print!("{}", comparison_text(&c, &a.nav.display().to_string(), &a.truth.display().to_string()));
+        out!("{}", comparison_text(&c, &a.nav.display().to_string(), &a.truth.display().to_string()));
     }
     Ok(())
 }

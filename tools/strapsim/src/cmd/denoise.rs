@@ -202,7 +202,7 @@ fn offline(config: &DenoiseConfig, rows: &[ImuSample], path: &Path) -> Result<Ve
 
 fn streamed(config: &DenoiseConfig, rows: &[ImuSample]) -> Result<Vec<Vec<f64>>> {
     let mut stage = config.stage()?;
-    eprintln!("strapsim denoise: live stage: {}", stage.describe());
+    note!("strapsim denoise: live stage: {}", stage.describe());
     let mut out = Vec::with_capacity(rows.len());
     for s in rows {
         stage.step(s, &mut |o| out.push(o)).map_err(|e| anyhow!("{e}"))?;
@@ -267,7 +267,7 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
     if let Some(out_path) = &args.out {
         let clean = if args.stream { streamed(&config, &raw)? } else { offline(&config, &raw, input)? };
         write_all(out_path, &with_columns(&raw, &clean))?;
-        eprintln!(
+        note!(
             "strapsim denoise: {}: {} samples at {rate_hz} Hz, {}{} -> {}",
             input.display(),
             raw.len(),
@@ -276,12 +276,12 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
             out_path.display()
         );
         if let Some(reference) = &reference {
-            println!("{:<14} {:>10} {:>10} {:>14}", "column", "before_db", "after_db", "improvement_db");
+            outln!("{:<14} {:>10} {:>10} {:>14}", "column", "before_db", "after_db", "improvement_db");
             for (c, name) in IMU_SENSOR_COLUMNS.iter().enumerate() {
                 let s = column(reference, c);
                 let before = snr_db(&s, &column(&raw, c))?;
                 let after = snr_db(&s, &clean[c])?;
-                println!("{name:<14} {:>10} {:>10} {:>14}", db(before), db(after), gain(after, before));
+                outln!("{name:<14} {:>10} {:>10} {:>14}", db(before), db(after), gain(after, before));
             }
         }
     }
@@ -316,28 +316,33 @@ fn snr_table(
     if rows.is_empty() {
         bail!("{}: {} samples, the table needs at least {}", input.display(), raw.len(), TABLE_ROWS[0]);
     }
-    println!(
+    outln!(
         "SNR in dB of the first N samples of {} against {} (each prefix denoised as its own record)",
         input.display(),
         args.reference.as_deref().map(Path::display).expect("checked")
     );
-    println!("wavelet: {}", wavelet.describe());
-    println!("lowpass: {}", lowpass.describe());
+    outln!("wavelet: {}", wavelet.describe());
+    outln!("lowpass: {}", lowpass.describe());
     for (c, name) in IMU_SENSOR_COLUMNS.iter().enumerate() {
         let x = column(raw, c);
         let s = column(reference, c);
-        println!();
-        println!("{name}");
-        println!(
+        outln!();
+        outln!("{name}");
+        outln!(
             "{:>8} {:>10} {:>12} {:>12} {:>12} {:>12}",
-            "samples", "before", "wavelet", "improvement", "lowpass", "improvement"
+            "samples",
+            "before",
+            "wavelet",
+            "improvement",
+            "lowpass",
+            "improvement"
         );
         for &n in &rows {
             let before = snr_db(&s[..n], &x[..n])?;
             let w = wavelet.denoise(&x[..n]).map_err(|e| anyhow!("{name}, first {n} samples: {e}"))?;
             let l = lowpass.denoise(&x[..n]).map_err(|e| anyhow!("{name}, first {n} samples: {e}"))?;
             let (w, l) = (snr_db(&s[..n], &w)?, snr_db(&s[..n], &l)?);
-            println!(
+            outln!(
                 "{n:>8} {:>10} {:>12} {:>12} {:>12} {:>12}",
                 db(before),
                 db(w),

@@ -109,7 +109,7 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     }
     w.finish()?;
     let sat = stage.saturation();
-    eprintln!(
+    note!(
         "strapsim imu: {} samples at {rate} Hz ({} s), {source}, seed {} -> {}; {sat}",
         sat.samples,
         ns_to_s((sat.samples as f64 * 1e9 / rate).round() as i64),
@@ -137,14 +137,14 @@ fn bias_figure(t: &TriadConfig) -> f64 {
 pub fn run_presets(a: &PresetsArgs) -> Result<()> {
     if let Some(name) = &a.name {
         let p = presets::find(name).ok_or_else(|| anyhow!(presets::unknown(name)))?;
-        print!("{}", p.toml);
+        out!("{}", p.toml);
         return Ok(());
     }
     let head =
         ["name", "grade", "arw", "g_instab", "g_bias", "g_range", "vrw", "a_instab", "a_bias", "a_range"];
     let units = ["", "", "deg/rt-h", "deg/h", "deg/h", "deg/s", "m/s/rt-h", "ug", "ug", "g"];
     for row in [head, units] {
-        println!(
+        outln!(
             "{:<16} {:<28} {:>9} {:>9} {:>9} {:>7} {:>9} {:>8} {:>8} {:>7}{}",
             row[0],
             row[1],
@@ -162,7 +162,7 @@ pub fn run_presets(a: &PresetsArgs) -> Result<()> {
     for p in PRESETS {
         let c = ImuConfig::preset(p.name).expect("presets are valid");
         let (g, ac) = (&c.gyro.triad, &c.accel.triad);
-        println!(
+        outln!(
             "{:<16} {:<28} {:>9} {:>9} {:>9} {:>7} {:>9} {:>8} {:>8} {:>7}  {}",
             p.name,
             p.grade,
@@ -177,7 +177,7 @@ pub fn run_presets(a: &PresetsArgs) -> Result<()> {
             p.source
         );
     }
-    println!(
+    outln!(
         "\ninstab: sigma of the Gauss-Markov bias instability; bias: the larger of the run-to-run sigma and\n\
          the fixed bias; every figure is the largest axis. `strapsim presets NAME` prints a preset's file."
     );

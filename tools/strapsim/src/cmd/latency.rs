@@ -131,13 +131,13 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
 
     // 1. The bare iceoryx2 hop, same strategy and placement.
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
-    eprintln!("strapsim latency: baseline: {base_n} samples over the bare iceoryx2 hop at {} Hz", args.rate);
+    note!("strapsim latency: baseline: {base_n} samples over the bare iceoryx2 hop at {} Hz", args.rate);
     let bare = baseline(base_n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage))?;
 
     // 2. The chain in real time, with this process as the probe: every topic of the IMU path.
     let mut probed: Vec<Topic> = vec![Topic::IMU_IDEAL];
     probed.extend(path.iter().map(|m| m.outputs[0]));
-    eprintln!("strapsim latency: chain {} in real time for {} s", join_stages(&chain), args.duration);
+    note!("strapsim latency: chain {} in real time for {} s", join_stages(&chain), args.duration);
     let spec = ChainSpec {
         run: &run,
         scenario_path: &scenario_path,
@@ -152,6 +152,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         pins: &args.pins,
         pace: PaceArgs { realtime: true, speed: 1.0 },
         pacing_out: Some(pacing_path.clone()),
+        stall_timeout_s: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
     };
     let mut children = procs::spawn_chain(&spec)?;
     if let Some(cpu) = args.pins.cpu_of("probe") {
@@ -229,9 +230,9 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         std::fs::write(path, report.svg()).with_context(|| format!("cannot write {}", path.display()))?;
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&json)?);
+        outln!("{}", serde_json::to_string_pretty(&json)?);
     } else {
-        print!("{}", report.text());
+        out!("{}", report.text());
     }
     let lost: u64 = tracker.lost.values().sum();
     if lost > 0 {

@@ -65,13 +65,13 @@ pub fn run(a: &ProtocolArgs) -> Result<()> {
                 })
                 .collect(),
         };
-        println!("{}", serde_json::to_string_pretty(&d)?);
+        outln!("{}", serde_json::to_string_pretty(&d)?);
     } else {
-        println!("protocol version {}", strapsim_protocol::PROTOCOL_VERSION);
+        outln!("protocol version {}", strapsim_protocol::PROTOCOL_VERSION);
         for t in layouts {
-            println!("{} size={} align={}", t.type_name, t.size, t.align);
+            outln!("{} size={} align={}", t.type_name, t.size, t.align);
             for f in t.fields {
-                println!("  {:<24} offset={:<4} size={:<3} {}", f.name, f.offset, f.size, f.kind);
+                outln!("  {:<24} offset={:<4} size={:<3} {}", f.name, f.offset, f.size, f.kind);
             }
         }
     }

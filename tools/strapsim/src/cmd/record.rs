@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use strapsim_bus::{Bus, chain_port};
+use strapsim_bus::{Bus, LOSSLESS_PREFIX, chain_port};
 use strapsim_protocol::Topic;
 use strapsim_record::{LiveOptions, Start, record_live};
 
@@ -27,6 +27,11 @@ pub struct RecordArgs {
     /// own recorder); without it, a late start and gaps are counted and reported.
     #[arg(long)]
     pub from_start: bool,
+    /// Ask for lossless delivery (port `lossless/record`): the chain waits for this recorder,
+    /// up to the stages' stall limit. Without it the recorder is a tap: when it falls behind,
+    /// samples are dropped for it alone and it reports the gaps.
+    #[arg(long, conflicts_with = "from_start")]
+    pub lossless: bool,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -45,6 +50,9 @@ impl RecordArgs {
         if self.from_start {
             v.push("--from-start".into());
         }
+        if self.lossless {
+            v.push("--lossless".into());
+        }
         v.extend(self.wait.argv());
         v
     }
@@ -60,13 +68,19 @@ pub fn run(a: &RecordArgs) -> Result<()> {
         dir: a.out.clone(),
         format: a.format.into(),
         start: if a.from_start { Start::FromFirst } else { Start::Attach },
-        port_name: if a.from_start { chain_port("record") } else { "record".into() },
+        port_name: if a.from_start {
+            chain_port("record")
+        } else if a.lossless {
+            format!("{LOSSLESS_PREFIX}record")
+        } else {
+            "record".into()
+        },
         strategy: a.wait.strategy(),
     };
     let summaries = record_live(&bus, &opts).with_context(|| format!("recording run {}", a.run))?;
     let mut incomplete = Vec::new();
     for s in &summaries {
-        eprintln!(
+        note!(
             "strapsim record: {}: {} rows -> {}{}{}{}",
             s.topic,
             s.rows,

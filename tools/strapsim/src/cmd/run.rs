@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use strapsim_analysis::metrics::compare;
 use strapsim_bus::{cleanup_dead_nodes, stop_requested};
-use strapsim_protocol::csv::{StateRow, read_all};
+use strapsim_protocol::csv::{CsvReader, StateRow};
 use strapsim_protocol::{NavSample, Topic, TruthSample};
 use strapsim_record::{Format, TopicSummary, topic_path};
 
@@ -45,6 +45,10 @@ pub struct RunArgs {
     pub wait: WaitArgs,
     #[command(flatten)]
     pub pins: PinArgs,
+    /// How long a lossless opt-in consumer (port `lossless/...`) may block the chain before the
+    /// run fails naming it, s; a stalled chain member is reported after it too.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    pub stall_timeout: f64,
 }
 
 fn unique_run_name(scenario: &str) -> String {
@@ -57,29 +61,54 @@ fn unique_run_name(scenario: &str) -> String {
     format!("{base}-{secs}-{}", std::process::id())
 }
 
+/// How a run ended.
+#[derive(Debug)]
+enum Ended {
+    Complete,
+    /// By a termination signal (or stop request) to the launcher.
+    Interrupted,
+    /// A stage failed: the message names it.
+    Failed(anyhow::Error),
+}
+
+/// Checks a run name before anything uses it: valid, and not the name of a live run.
+fn check_run_name(run: &str) -> Result<()> {
+    if !strapsim_protocol::is_valid_run_name(run) {
+        bail!("--name: `{run}` is not a valid run name (1-64 characters of [A-Za-z0-9_.-], not only dots)");
+    }
+    let live: Vec<_> = strapsim_bus::list_topics()?
+        .into_iter()
+        .filter(|t| t.run == run && t.publishers + t.subscribers > 0)
+        .collect();
+    if !live.is_empty() {
+        bail!(
+            "--name: run `{run}` is live ({} topics with live publishers or subscribers, e.g. {}): \
+             choose another name, or stop that run first (`strapsim topics` lists live runs)",
+            live.len(),
+            live[0].topic
+        );
+    }
+    Ok(())
+}
+
 pub fn run(a: &RunArgs) -> Result<ExitCode> {
     strapsim_bus::init();
+    // Nodes of processes that were killed (during a previous run's start, say) leave their
+    // resources behind until some node cleans them: this one, now.
+    cleanup_dead_nodes();
     let speed = a.pace.speed()?;
     let arg = a.scenario.as_deref().unwrap_or(scenario::DEFAULT);
     let scenario = Scenario::load_with(arg, &a.overrides)?;
     let chain = Chain::of(&scenario)?;
     let samples_planned = scenario.generator()?.planned_samples();
     let run = a.name.clone().unwrap_or_else(|| unique_run_name(&scenario.name));
-    if !strapsim_protocol::is_valid_run_name(&run) {
-        bail!("--name: `{run}` is not a valid run name (1-64 characters of [A-Za-z0-9_.-])");
-    }
-    let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&run));
-    let logs = dir.join("logs");
-    std::fs::create_dir_all(&logs)
-        .with_context(|| format!("cannot create the run folder {}", dir.display()))?;
-    let scenario_path = dir.join("scenario.toml");
-    std::fs::write(&scenario_path, &scenario.text)
-        .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+    check_run_name(&run)?;
     if speed.is_some() && a.offline {
         bail!("--realtime paces the live chain; it has no meaning with --offline");
     }
-    let pacing_out = speed.map(|_| dir.join("pacing.json"));
-    let recorded = a.record.clone().unwrap_or_else(|| chain.topics.clone());
+    let mut recorded = a.record.clone().unwrap_or_else(|| chain.topics.clone());
+    recorded.sort();
+    recorded.dedup();
     for t in &recorded {
         if !chain.topics.contains(t) {
             bail!(
@@ -88,11 +117,20 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             );
         }
     }
+    let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&run));
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs)
+        .with_context(|| format!("cannot create the run folder {}", dir.display()))?;
+    let scenario_path = dir.join("scenario.toml");
+    std::fs::write(&scenario_path, &scenario.text)
+        .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+    let pacing_out = speed.map(|_| dir.join("pacing.json"));
     let format: Format = a.format.into();
     let start = Instant::now();
-    let (samples, summaries, stages) = if a.offline {
-        let (n, summaries) = run_offline(&scenario, &chain, &dir, &recorded, format)?;
-        (n, summaries, vec![procs::own_usage("offline")])
+    let (samples, summaries, stages, ended) = if a.offline {
+        let r = run_offline(&scenario, &chain, &dir, &recorded, format)?;
+        let ended = if r.interrupted { Ended::Interrupted } else { Ended::Complete };
+        (r.steps, r.recorded, vec![procs::own_usage("offline")], ended)
     } else {
         let spec = ChainSpec {
             run: &run,
@@ -108,33 +146,61 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             pins: &a.pins,
             pace: a.pace,
             pacing_out: pacing_out.clone(),
+            stall_timeout_s: a.stall_timeout,
         };
-        let (summaries, stages) = run_live(&spec, &dir, &recorded, format)?;
+        let (stages, ended) = run_live(&spec)?;
+        let summaries: Vec<TopicSummary> = recorded
+            .iter()
+            .map(|&t| {
+                let path = topic_path(&dir, t, format);
+                let rows = count_rows(&path, format, t).unwrap_or(0);
+                let ended = matches!(ended, Ended::Complete);
+                TopicSummary { topic: t, path, rows, missed_before_attach: 0, missed_in_gaps: 0, ended }
+            })
+            .collect();
         let ins_input = chain.member("ins").and_then(|m| m.inputs.first().copied());
         let samples =
             summaries.iter().find(|s| Some(s.topic) == ins_input).map_or(samples_planned, |s| s.rows);
-        (samples, summaries, stages)
+        (samples, summaries, stages, ended)
     };
     let wall = start.elapsed().as_secs_f64();
     let pacing = pacing_out.as_deref().and_then(|p| PacingReport::read(p).ok());
-    write_summary(&run, &scenario, &dir, a, format, samples, wall, stages, &summaries, pacing)?;
-    Ok(ExitCode::SUCCESS)
+    let reason = match &ended {
+        Ended::Complete => None,
+        Ended::Interrupted => Some(interruption()),
+        Ended::Failed(e) => Some(format!("{e:#}")),
+    };
+    let run_info = RunInfo { run: &run, scenario: &scenario, dir: &dir, offline: a.offline, format };
+    let summary_ended = write_summary(&run_info, samples, wall, stages, &summaries, pacing, reason)?;
+    match (ended, summary_ended) {
+        (Ended::Failed(e), _) => Err(e),
+        (Ended::Interrupted, _) | (_, false) => {
+            note!("strapsim run: {}", interruption());
+            Ok(ExitCode::from(strapsim_bus::stop_signal().map_or(1, strapsim_bus::signal_exit_code)))
+        }
+        (Ended::Complete, true) => Ok(ExitCode::SUCCESS),
+    }
 }
 
-fn run_live(
-    spec: &ChainSpec<'_>,
-    dir: &Path,
-    recorded: &[Topic],
-    format: Format,
-) -> Result<(Vec<TopicSummary>, Vec<StageRow>)> {
+/// "interrupted by SIGINT".
+fn interruption() -> String {
+    format!("interrupted by {}", strapsim_bus::stop_signal().map_or("a stop request", procs::signal_name))
+}
+
+/// Runs the processes of a live chain until they all end, one fails, or a signal comes.
+fn run_live(spec: &ChainSpec<'_>) -> Result<(Vec<StageRow>, Ended)> {
     let mut children = procs::spawn_chain(spec)?;
     let mut last_cleanup = Instant::now();
+    let mut ended = Ended::Complete;
     while !procs::all_ended(&children) {
         if let Some(i) = procs::poll(&mut children) {
-            return Err(procs::fail_run(spec.run, &mut children, Some(i)));
+            ended = Ended::Failed(procs::fail_run(spec.run, &mut children, Some(i)));
+            break;
         }
         if stop_requested() {
-            return Err(procs::fail_run(spec.run, &mut children, None));
+            procs::fail_run(spec.run, &mut children, None);
+            ended = Ended::Interrupted;
+            break;
         }
         if last_cleanup.elapsed() > strapsim_bus::LIVENESS_TICK {
             cleanup_dead_nodes();
@@ -142,15 +208,7 @@ fn run_live(
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    let summaries = recorded
-        .iter()
-        .map(|&t| {
-            let path = topic_path(dir, t, format);
-            let rows = count_rows(&path, format, t).unwrap_or(0);
-            TopicSummary { topic: t, path, rows, missed_before_attach: 0, missed_in_gaps: 0, ended: true }
-        })
-        .collect();
-    Ok((summaries, procs::rows(&children)))
+    Ok((procs::rows(&children), ended))
 }
 
 /// Data rows of a recorded file (a CSV is streamed, not loaded: a recording can be gigabytes).
@@ -178,11 +236,20 @@ fn count_rows(path: &Path, format: Format, topic: Topic) -> Result<u64> {
     })
 }
 
-/// Reads a recorded truth or nav file as rows.
-fn state_rows(dir: &Path, topic: Topic, format: Format) -> Result<Vec<StateRow>> {
+/// Reads a recorded truth or nav file as rows; `None` if a stop was requested meanwhile.
+fn state_rows(dir: &Path, topic: Topic, format: Format) -> Result<Option<Vec<StateRow>>> {
     let path = topic_path(dir, topic, format);
-    Ok(match format {
-        Format::Csv => read_all::<StateRow>(&path)?,
+    let rows: Vec<StateRow> = match format {
+        Format::Csv => {
+            let mut rows = Vec::new();
+            for (k, r) in CsvReader::<_, StateRow>::open(&path)?.enumerate() {
+                if k % 65_536 == 0 && stop_requested() {
+                    return Ok(None);
+                }
+                rows.push(r?);
+            }
+            rows
+        }
         Format::Raw if topic == Topic::TRUTH => strapsim_protocol::raw::read_all::<TruthSample>(&path)?
             .iter()
             .map(|s| strapsim_nav::row_from_wire(s.header.seq, s.header.sim_time_ns, &s.state))
@@ -191,27 +258,42 @@ fn state_rows(dir: &Path, topic: Topic, format: Format) -> Result<Vec<StateRow>>
             .iter()
             .map(|s| strapsim_nav::row_from_wire(s.header.seq, s.header.sim_time_ns, &s.state))
             .collect(),
-    })
+    };
+    Ok((!stop_requested()).then_some(rows))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn write_summary(
-    run: &str,
-    scenario: &Scenario,
-    dir: &Path,
-    a: &RunArgs,
+/// What a summary describes.
+struct RunInfo<'a> {
+    run: &'a str,
+    scenario: &'a Scenario,
+    dir: &'a Path,
+    offline: bool,
     format: Format,
+}
+
+/// Writes summary.json and summary.txt (and prints the text). Returns false if a stop was
+/// requested while it compared the files (the summary then says so and has no errors).
+fn write_summary(
+    info: &RunInfo<'_>,
     samples: u64,
     wall_s: f64,
     stages: Vec<StageRow>,
     recorded: &[TopicSummary],
     pacing: Option<PacingReport>,
-) -> Result<()> {
+    mut reason: Option<String>,
+) -> Result<bool> {
+    let &RunInfo { run, scenario, dir, offline, format } = info;
     let has = |t| recorded.iter().any(|s| s.topic == t);
-    let comparison = if has(Topic::TRUTH) && has(Topic::NAV) {
-        let nav = state_rows(dir, Topic::NAV, format)?;
-        let truth = state_rows(dir, Topic::TRUTH, format)?;
-        Some(compare(&nav, &truth))
+    let mut summary_complete = true;
+    let comparison = if has(Topic::TRUTH) && has(Topic::NAV) && reason.is_none() {
+        match (state_rows(dir, Topic::NAV, format)?, state_rows(dir, Topic::TRUTH, format)?) {
+            (Some(nav), Some(truth)) => Some(compare(&nav, &truth)),
+            _ => {
+                summary_complete = false;
+                reason = Some(format!("{} while comparing nav with truth", interruption()));
+                None
+            }
+        }
     } else {
         None
     };
@@ -220,7 +302,9 @@ fn write_summary(
     let summary = RunSummary {
         schema: RunSummary::SCHEMA.into(),
         run: run.into(),
-        mode: if a.offline { "offline" } else { "live" }.into(),
+        complete: reason.is_none(),
+        reason,
+        mode: if offline { "offline" } else { "live" }.into(),
         scenario: scenario.name.clone(),
         seed: scenario.seed,
         imu_rate_hz: scenario.trajectory.imu_rate_hz,
@@ -244,7 +328,7 @@ fn write_summary(
     let mut text = format!(
         "run {run} ({}, scenario {}, seed {}): {samples} IMU samples at {} Hz\n\
          wall {wall_s:.3} s, {:.0} samples/s through the chain\n\n{:<8} {:>8} {:>8} {:>9} {:>9} {:>9}\n",
-        if a.offline { "offline, one process" } else { "live, one process per stage" },
+        if offline { "offline, one process" } else { "live, one process per stage" },
         scenario.name,
         scenario.seed,
         scenario.trajectory.imu_rate_hz,
@@ -284,9 +368,12 @@ fn write_summary(
         text += "\nINS errors vs truth:\n";
         text += &comparison_text(c, &nav_path.display().to_string(), &truth_path.display().to_string());
     }
+    if let Some(r) = &summary.reason {
+        text += &format!("\nINCOMPLETE: {r}\n");
+    }
     let txt_path = dir.join("summary.txt");
     std::fs::write(&txt_path, &text).with_context(|| format!("cannot write {}", txt_path.display()))?;
-    print!("{text}");
-    eprintln!("strapsim run: wrote {}", dir.display());
-    Ok(())
+    out!("{text}");
+    note!("strapsim run: wrote {}", dir.display());
+    Ok(summary_complete)
 }

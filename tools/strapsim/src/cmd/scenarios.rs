@@ -5,11 +5,11 @@ use anyhow::Result;
 use crate::scenario::{BUILTIN, Scenario};
 
 pub fn run() -> Result<()> {
-    println!("{:<18} {:>10} {:>8}  description", "name", "duration_s", "rate_hz");
+    outln!("{:<18} {:>10} {:>8}  description", "name", "duration_s", "rate_hz");
     for (name, _) in BUILTIN {
         let s = Scenario::load(name)?;
         let g = s.generator()?;
-        println!(
+        outln!(
             "{:<18} {:>10.1} {:>8}  {}",
             name,
             g.planned_duration_s(),

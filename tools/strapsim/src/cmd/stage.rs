@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use strapsim_bus::{Bus, DEFAULT_NOTIFY_BATCH, Pacing, Wiring};
+use strapsim_bus::{Bus, DEFAULT_NOTIFY_BATCH, DEFAULT_STALL_TIMEOUT, Pacing, Wiring};
 use strapsim_protocol::Topic;
 
 use crate::args::{
@@ -47,6 +47,10 @@ pub struct StageArgs {
     /// Write pacing statistics (JSON, `strapsim.pacing/1`) here at the end (a paced source).
     #[arg(long)]
     pub pacing_out: Option<PathBuf>,
+    /// How long a lossless opt-in consumer (port `lossless/...`) may block this stage's outputs
+    /// before the stage fails naming it, s; a stalled chain member is reported after it too.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    pub stall_timeout: f64,
 }
 
 impl StageArgs {
@@ -68,6 +72,7 @@ impl StageArgs {
         if let Some(p) = &self.pacing_out {
             v.extend(["--pacing-out".into(), p.display().to_string()]);
         }
+        v.extend(["--stall-timeout".into(), self.stall_timeout.to_string()]);
         v
     }
 
@@ -84,6 +89,7 @@ impl StageArgs {
             wait: live.wait,
             pace: PaceArgs { realtime: false, speed: 1.0 },
             pacing_out: None,
+            stall_timeout: DEFAULT_STALL_TIMEOUT.as_secs_f64(),
         })
     }
 }
@@ -134,10 +140,14 @@ pub fn run(a: &StageArgs) -> Result<()> {
     };
     let built = (member.def.build)(&scenario)?;
     if let Some(note) = &built.note {
-        eprintln!("{note}");
+        note!("{note}");
     }
-    let bus = Bus::new(&a.run, member.name())?;
+    if !(a.stall_timeout.is_finite() && (0.001..=86_400.0).contains(&a.stall_timeout)) {
+        bail!("--stall-timeout: expected a time in [0.001, 86400] s, found {}", a.stall_timeout);
+    }
+    let mut bus = Bus::new(&a.run, member.name())?;
+    bus.set_stall_timeout(Duration::from_secs_f64(a.stall_timeout));
     let line = built.run_live(&bus, &wiring, paced.as_ref())?;
-    eprintln!("{line}");
+    note!("{line}");
     Ok(())
 }

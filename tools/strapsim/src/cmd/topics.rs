@@ -5,19 +5,13 @@ use anyhow::Result;
 pub fn run() -> Result<()> {
     let topics = strapsim_bus::list_topics()?;
     if topics.is_empty() {
-        println!("no live strapsim runs");
+        outln!("no live strapsim runs");
         return Ok(());
     }
-    println!("{:<40} {:<10} {:<8} {:>10} {:>11}", "run", "topic", "from", "publishers", "subscribers");
+    outln!("{:<40} {:<10} {:<8} {:>10} {:>11}", "run", "topic", "from", "publishers", "subscribers");
     for t in topics {
         let from = crate::stages::publisher_of(t.topic).map_or("-", |d| d.name);
-        println!(
-            "{:<40} {:<10} {from:<8} {:>10} {:>11}",
-            t.run,
-            t.topic.as_str(),
-            t.publishers,
-            t.subscribers
-        );
+        outln!("{:<40} {:<10} {from:<8} {:>10} {:>11}", t.run, t.topic.as_str(), t.publishers, t.subscribers);
     }
     Ok(())
 }

@@ -85,7 +85,7 @@ pub fn run(a: &TruthArgs) -> Result<()> {
     }
     tw.finish()?;
     iw.finish()?;
-    eprintln!(
+    note!(
         "strapsim truth: {}: {n} IMU samples at {} Hz ({} s) -> {}, {}",
         s.name,
         s.trajectory.imu_rate_hz,

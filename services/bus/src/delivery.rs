@@ -1,0 +1,221 @@
+//! The delivery policy of every subscriber, decided by its port name, and what a publisher does
+//! when a subscriber's buffer is full.
+//!
+//! | port name | who | policy | when its buffer is full |
+//! |---|---|---|---|
+//! | `chain/<stage>` | the run's stages and recorder | lossless | the publisher waits as long as the subscriber lives; past the stall limit it says on stderr who it waits for |
+//! | `lossless/<name>` | a consumer that opts in | lossless | the publisher waits up to the stall limit, then fails naming the consumer |
+//! | anything else | every other consumer: a tap | lossy for itself | the sample is dropped for that subscriber alone; it sees a sequence gap; the chain never waits (but for the end-of-stream marker, up to [`TAP_END_GRACE`]) |
+//!
+//! iceoryx2 calls the publisher's backpressure handler for the one receiver whose buffer is
+//! full ([`BackpressureInfo::receiver_port_id`]); the handler looks the receiver up in the
+//! table the publisher keeps of its subscribers and answers Retry, DiscardData (that receiver
+//! only) or DiscardDataAndFail.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use iceoryx2::config::Config;
+use iceoryx2::node::{NodeState, NodeView};
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::prelude::*;
+use iceoryx2::service::dynamic_config::publish_subscribe::SubscriberDetails;
+
+use crate::{LIVENESS_TICK, cleanup_dead_nodes, stop_requested};
+
+/// Port-name prefix of a consumer that opts in to lossless delivery (see the module docs).
+pub const LOSSLESS_PREFIX: &str = "lossless/";
+
+/// How long a lossless opt-in consumer may block a publisher before the publisher fails, and a
+/// chain member before the publisher says who it waits for (`--stall-timeout`).
+pub const DEFAULT_STALL_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// The delivery policy of one subscriber.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Policy {
+    /// A member of the run's chain (`chain/`): lossless, waited for as long as it lives.
+    Chain,
+    /// A consumer that opted in (`lossless/`): lossless up to the stall limit.
+    Lossless,
+    /// Any other consumer: its samples are dropped when its buffer is full.
+    Tap,
+}
+
+impl Policy {
+    /// The policy a subscriber's port name asks for.
+    pub fn of(port_name: &str) -> Policy {
+        if port_name.starts_with(crate::CHAIN_PREFIX) {
+            Policy::Chain
+        } else if port_name.starts_with(LOSSLESS_PREFIX) {
+            Policy::Lossless
+        } else {
+            Policy::Tap
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Policy::Chain => "chain (lossless)",
+            Policy::Lossless => "lossless",
+            Policy::Tap => "tap (may lose)",
+        }
+    }
+}
+
+/// A node's name and process, as `Node::list` knows them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    pub name: String,
+    pub pid: i32,
+}
+
+/// The name and pid of the node with id `id`, if it is alive.
+pub fn node_info(id: u128) -> Option<NodeInfo> {
+    let mut found = None;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(view) = &state
+            && view.id().value() == id
+        {
+            found = view
+                .details()
+                .as_ref()
+                .map(|d| NodeInfo { name: d.name().as_str().to_owned(), pid: d.process_id().value() });
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+/// One subscriber of a publisher's topic.
+#[derive(Debug, Clone)]
+pub struct Receiver {
+    pub port_name: String,
+    pub node_id: u128,
+    pub policy: Policy,
+    /// Samples dropped for this subscriber (taps only).
+    pub dropped: u64,
+    /// Whether the current stall has been reported.
+    warned: bool,
+}
+
+/// Who blocked a publisher past the stall limit.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Stall {
+    pub port_name: String,
+    pub node: Option<NodeInfo>,
+    pub waited: Duration,
+}
+
+impl core::fmt::Display for Stall {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "subscriber `{}`", self.port_name)?;
+        match &self.node {
+            Some(n) => write!(f, " of node `{}` (pid {})", n.name, n.pid),
+            None => write!(f, " (its node is gone)"),
+        }
+    }
+}
+
+/// How long a tap's full buffer holds up the end-of-stream marker: a tap that reads at all gets
+/// the end of its stream; one that stopped reading does not hold the publisher longer.
+pub const TAP_END_GRACE: Duration = Duration::from_secs(1);
+
+/// A publisher's table of its subscribers, shared with its backpressure handler.
+#[derive(Debug, Default)]
+pub(crate) struct Receivers {
+    by_id: HashMap<u128, Receiver>,
+    /// The subscriber that made the last send fail.
+    pub(crate) stalled: Option<Stall>,
+    /// The end-of-stream marker is being sent.
+    pub(crate) ending: bool,
+}
+
+impl Receivers {
+    /// Adds the subscribers it does not know yet.
+    pub(crate) fn update(&mut self, details: &SubscriberDetails) {
+        self.by_id.entry(details.subscriber_id.value()).or_insert_with(|| {
+            let port_name = details.subscriber_name.to_string();
+            Receiver {
+                policy: Policy::of(&port_name),
+                port_name,
+                node_id: details.node_id.value(),
+                dropped: 0,
+                warned: false,
+            }
+        });
+    }
+
+    /// Every subscriber seen so far, with what was dropped for it.
+    pub(crate) fn all(&self) -> Vec<Receiver> {
+        let mut v: Vec<Receiver> = self.by_id.values().cloned().collect();
+        v.sort_by(|a, b| a.port_name.cmp(&b.port_name));
+        v
+    }
+}
+
+/// The backpressure handler of a publisher of `topic`.
+pub(crate) fn handler(
+    topic: &'static str,
+    receivers: Arc<Mutex<Receivers>>,
+    stall_timeout: Duration,
+) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
+    move |info: &BackpressureInfo| {
+        if stop_requested() {
+            return BackpressureAction::DiscardDataAndFail;
+        }
+        let mut r = receivers.lock().unwrap_or_else(|e| e.into_inner());
+        let ending = r.ending;
+        let Some(rx) = r.by_id.get_mut(&info.receiver_port_id) else {
+            // Not in the table yet: a consumer that attached after the last update, so not a
+            // member of the chain (they all exist before the first sample).
+            return BackpressureAction::DiscardData;
+        };
+        let stalled = info.elapsed_time >= stall_timeout;
+        if !stalled {
+            rx.warned = false;
+        }
+        match rx.policy {
+            Policy::Tap if ending && info.elapsed_time < TAP_END_GRACE => BackpressureAction::Retry,
+            Policy::Tap => {
+                rx.dropped += 1;
+                BackpressureAction::DiscardData
+            }
+            Policy::Lossless if stalled => {
+                let stall = Stall {
+                    port_name: rx.port_name.clone(),
+                    node: node_info(rx.node_id),
+                    waited: info.elapsed_time,
+                };
+                r.stalled = Some(stall);
+                BackpressureAction::DiscardDataAndFail
+            }
+            policy => {
+                if stalled && policy == Policy::Chain && !rx.warned {
+                    rx.warned = true;
+                    let stall = Stall {
+                        port_name: rx.port_name.clone(),
+                        node: node_info(rx.node_id),
+                        waited: info.elapsed_time,
+                    };
+                    drop(r);
+                    let _ = std::io::Write::write_fmt(
+                        &mut std::io::stderr(),
+                        format_args!(
+                            "strapsim: topic {topic}: waiting for chain member {stall} for {:.1} s (stopped, or too slow?)\n",
+                            info.elapsed_time.as_secs_f64()
+                        ),
+                    );
+                } else {
+                    drop(r);
+                }
+                // A SIGKILLed subscriber would block the publisher forever: clean up dead nodes.
+                if info.elapsed_time >= LIVENESS_TICK && info.retries.is_multiple_of(20) {
+                    cleanup_dead_nodes();
+                }
+                BackpressureAction::Retry
+            }
+        }
+    }
+}
