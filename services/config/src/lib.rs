@@ -4,8 +4,13 @@
 //! Config structs use `#[serde(deny_unknown_fields)]` and wrap numbers in [`Value`]
 //! (`toml::Spanned`), so that both the parser's errors (unknown key, wrong type) and the
 //! validation after parsing (`bank_deg must be in (0, 80]`) point at the offending text.
+//!
+//! [`units`] holds the unit factors (standard gravity, degrees, hours, datasheet units) that
+//! every crate converts with.
 
 use serde::de::DeserializeOwned;
+
+pub mod units;
 
 /// A config value with the byte range it came from.
 pub type Value<T> = toml::Spanned<T>;

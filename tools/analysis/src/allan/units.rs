@@ -13,12 +13,13 @@
 //! `value_datasheet = value_si · factor`; g0 = 9.80665 m/s² (standard gravity, the µg of
 //! datasheets). Since √s = √h / 60, a value in x/√s is 60 times larger in x/√h:
 //! 1 rad/√s = 60 rad/√h (≈ 3437.7 deg/√h); 1 rad/s/√s = 3600 · 60 rad/h/√h.
+//! The factors are built from [`strapsim_config::units`], the units module the IMU config
+//! converts with (`DEG_PER_RAD` = 180/π, `ARCSEC_PER_DEG`, `HOUR` = 3600 s, `SQRT_HOUR` = 60 √s,
+//! `G0`).
+
+use strapsim_config::units::{ARCSEC_PER_DEG, DEG_PER_RAD, G0, HOUR, SQRT_HOUR};
 
 use super::Term;
-
-/// Standard gravity, m/s² (the g of µg).
-pub const G0_M_S2: f64 = 9.80665;
-const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
 
 /// What a column measures, from its protocol name (`gyro_*`, `accel_*`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,23 +62,24 @@ impl SensorKind {
     /// Unit of a coefficient of `term` in datasheet form, with the factor from SI.
     pub fn datasheet(self, term: Term) -> Unit {
         let (gyro, accel) = match term {
-            Term::Quantization => {
-                (Unit { name: "arcsec", factor: DEG_PER_RAD * 3600.0 }, Unit { name: "m/s", factor: 1.0 })
-            }
-            Term::RandomWalk => {
-                (Unit { name: "deg/√h", factor: DEG_PER_RAD * 60.0 }, Unit { name: "m/s/√h", factor: 60.0 })
-            }
-            Term::BiasInstability => (
-                Unit { name: "deg/h", factor: DEG_PER_RAD * 3600.0 },
-                Unit { name: "µg", factor: 1e6 / G0_M_S2 },
+            Term::Quantization => (
+                Unit { name: "arcsec", factor: DEG_PER_RAD * ARCSEC_PER_DEG },
+                Unit { name: "m/s", factor: 1.0 },
             ),
+            Term::RandomWalk => (
+                Unit { name: "deg/√h", factor: DEG_PER_RAD * SQRT_HOUR },
+                Unit { name: "m/s/√h", factor: SQRT_HOUR },
+            ),
+            Term::BiasInstability => {
+                (Unit { name: "deg/h", factor: DEG_PER_RAD * HOUR }, Unit { name: "µg", factor: 1e6 / G0 })
+            }
             Term::RateRandomWalk => (
-                Unit { name: "deg/h/√h", factor: DEG_PER_RAD * 3600.0 * 60.0 },
-                Unit { name: "m/s/h/√h", factor: 3600.0 * 60.0 },
+                Unit { name: "deg/h/√h", factor: DEG_PER_RAD * HOUR * SQRT_HOUR },
+                Unit { name: "m/s/h/√h", factor: HOUR * SQRT_HOUR },
             ),
             Term::RateRamp => (
-                Unit { name: "deg/h²", factor: DEG_PER_RAD * 3600.0 * 3600.0 },
-                Unit { name: "µg/h", factor: 1e6 / G0_M_S2 * 3600.0 },
+                Unit { name: "deg/h²", factor: DEG_PER_RAD * HOUR * HOUR },
+                Unit { name: "µg/h", factor: 1e6 / G0 * HOUR },
             ),
         };
         self.pick(gyro, accel)
