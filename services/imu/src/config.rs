@@ -1,13 +1,21 @@
 //! The validated IMU error configuration in SI ([`ImuConfig`]), and its construction from the
 //! TOML-level [`ImuSpec`] (preset, then overrides, one quantity at a time).
 //!
+//! One reader serves every quantity table (`[gyro]`, `[accel]`, their `[[vibration]]` terms): it
+//! walks the rows of [`quantities`](crate::quantities) and, for each, takes the one spelling
+//! given (two are an error), checks its numbers as written against the row's range and
+//! converts them with the spelling's factor. Presets are read the same way, from their files.
+//!
 //! Every error names `file:line:column: key` (the key path includes the table prefix, e.g.
 //! `imu.gyro.arw_deg_sqrt_h` in a scenario) and says what was expected.
 
+use std::collections::BTreeMap;
+
 use strapsim_config::{ConfigError, Source, Value, start};
 
-use crate::spec::{AccelSpec, Axes, GyroSpec, ImuSpec, Rows3, TemperatureKind, TemperatureSpec};
-use crate::units::*;
+use crate::presets;
+use crate::quantities::{Check, Conv, Field, Form, Matrix, PerAxis, Quantity};
+use crate::spec::{Axes, Entry, ImuSpec, Rows3, Table, TemperatureKind, TemperatureSpec};
 
 /// T0 of the temperature polynomials (SPEC eq. 3.2, 3.3): ΔT = T − 25 °C.
 pub const REFERENCE_TEMPERATURE_C: f64 = 25.0;
@@ -164,11 +172,11 @@ impl ImuConfig {
     /// (`"imu"` for a scenario's `[imu]`, `""` for a file of its own); errors name keys under it.
     pub fn from_spec(src: &Source<'_>, spec: &ImuSpec, table: &str) -> Result<ImuConfig, ConfigError> {
         let prefix = if table.is_empty() { String::new() } else { format!("{table}.") };
-        let user = partial_from_spec(src, spec, &prefix)?;
+        let user = ImuPartial::read(src, spec, &prefix)?;
         let base = match &spec.preset {
             None => ImuPartial::default(),
-            Some(name) => crate::presets::partial(name.get_ref()).ok_or_else(|| {
-                src.error(name, format!("{prefix}preset"), crate::presets::unknown(name.get_ref()))
+            Some(name) => preset_partial(name.get_ref()).ok_or_else(|| {
+                src.error(name, format!("{prefix}preset"), presets::unknown(name.get_ref()))
             })?,
         };
         base.overlay(user).finish()
@@ -183,13 +191,27 @@ impl ImuConfig {
 
     /// A preset by name (see [`crate::presets`]).
     pub fn preset(name: &str) -> Option<ImuConfig> {
-        crate::presets::partial(name).map(|p| p.finish().expect("presets are valid (tested)"))
+        preset_partial(name).map(|p| p.finish().expect("presets are valid (tested)"))
     }
+}
+
+/// The validated quantities of preset `name`: its file read like a user's.
+fn preset_partial(name: &str) -> Option<ImuPartial> {
+    let p = presets::find(name)?;
+    let origin = format!("preset:{}", p.name);
+    let src = Source::new(&origin, p.toml);
+    let parsed = src.parse::<ImuSpec>().and_then(|spec| {
+        if let Some(v) = &spec.preset {
+            return Err(src.error(v, "preset", "a preset cannot start from another preset"));
+        }
+        ImuPartial::read(&src, &spec, "")
+    });
+    Some(parsed.unwrap_or_else(|e| panic!("built-in preset is invalid (a test checks this): {e}")))
 }
 
 /// Where a value came from, for errors found after presets and overrides are merged.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Loc {
+struct Loc {
     file: String,
     line: usize,
     column: usize,
@@ -209,620 +231,280 @@ impl Loc {
 }
 
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Given<T> {
+struct Given<T> {
     value: T,
     at: Loc,
 }
 
-macro_rules! partial_struct {
-    ($name:ident { $($field:ident : $ty:ty),* $(,)? }) => {
-        #[derive(Debug, Clone, Default, PartialEq)]
-        pub(crate) struct $name { $($field: Option<Given<$ty>>),* }
-        impl $name {
-            /// `top`'s quantities replace `self`'s.
-            fn overlay(self, top: Self) -> Self {
-                Self { $($field: top.$field.or(self.$field)),* }
-            }
-        }
-    };
-}
-
-partial_struct!(TriadPartial {
-    scale_factor: [f64; 3],
-    misalignment: [[f64; 3]; 3],
-    bias: [f64; 3],
-    bias_run_to_run: [f64; 3],
-    bias_temp_poly: [[f64; 3]; 3],
-    scale_factor_temp_poly: [[f64; 3]; 3],
-    white_noise: [f64; 3],
-    bias_instability: [f64; 3],
-    bias_instability_tau_s: [f64; 3],
-    rate_random_walk: [f64; 3],
-    rate_ramp: [f64; 3],
-    quantization: Quantization,
-    range: [f64; 3],
-    vibration: Vec<Vibration>,
-});
-
-partial_struct!(GyroExtra { g_sensitivity: [[f64; 3]; 3], g2_sensitivity: [f64; 3] });
-partial_struct!(AccelExtra { lever_arm_m: [[f64; 3]; 3] });
-partial_struct!(TemperaturePartial { profile: TemperatureProfile });
-
-/// An IMU configuration with only the quantities one source gave.
+/// The quantities one table gave, in SI, by field.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub(crate) struct ImuPartial {
-    temperature: TemperaturePartial,
-    gyro: TriadPartial,
-    gyro_extra: GyroExtra,
-    accel: TriadPartial,
-    accel_extra: AccelExtra,
+struct Partial {
+    axes: BTreeMap<PerAxis, Given<[f64; 3]>>,
+    matrices: BTreeMap<Matrix, Given<[[f64; 3]; 3]>>,
+    quantization: Option<Given<Quantization>>,
+    frequency_hz: Option<f64>,
+    vibration: Option<Given<Vec<Vibration>>>,
 }
 
-impl ImuPartial {
-    fn overlay(self, top: Self) -> Self {
-        ImuPartial {
-            temperature: self.temperature.overlay(top.temperature),
-            gyro: self.gyro.overlay(top.gyro),
-            gyro_extra: self.gyro_extra.overlay(top.gyro_extra),
-            accel: self.accel.overlay(top.accel),
-            accel_extra: self.accel_extra.overlay(top.accel_extra),
+impl Partial {
+    /// `top`'s quantities replace `self`'s, one quantity at a time.
+    fn overlay(mut self, top: Partial) -> Partial {
+        self.axes.extend(top.axes);
+        self.matrices.extend(top.matrices);
+        Partial {
+            axes: self.axes,
+            matrices: self.matrices,
+            quantization: top.quantization.or(self.quantization),
+            frequency_hz: top.frequency_hz.or(self.frequency_hz),
+            vibration: top.vibration.or(self.vibration),
         }
     }
 
-    pub(crate) fn finish(self) -> Result<ImuConfig, ConfigError> {
-        fn v<T>(g: Option<Given<T>>, d: T) -> T {
-            g.map_or(d, |g| g.value)
+    fn axes(&self, f: PerAxis, default: [f64; 3]) -> [f64; 3] {
+        self.axes.get(&f).map_or(default, |g| g.value)
+    }
+
+    fn matrix(&self, m: Matrix) -> [[f64; 3]; 3] {
+        self.matrices.get(&m).map_or([[0.0; 3]; 3], |g| g.value)
+    }
+
+    /// The triad's terms; a Gauss–Markov σ_B needs its τ.
+    fn triad(&self) -> Result<TriadConfig, ConfigError> {
+        let tau = self.axes.get(&PerAxis::BiasInstabilityTau).map(|g| g.value);
+        if let Some(sigma) = self.axes.get(&PerAxis::BiasInstability) {
+            for i in 0..3 {
+                if sigma.value[i] > 0.0 && tau.is_none_or(|t| t[i].is_nan() || t[i] <= 0.0) {
+                    return Err(sigma.at.error(format!(
+                        "a Gauss–Markov bias instability needs its correlation time: give `bias_instability_tau_s` (> 0) \
+                         beside it{}",
+                        if tau.is_some() { format!(", for axis {}", ["x", "y", "z"][i]) } else { String::new() }
+                    )));
+                }
+            }
         }
+        let d = TriadConfig::default();
+        Ok(TriadConfig {
+            scale_factor: self.axes(PerAxis::ScaleFactor, d.scale_factor),
+            misalignment: self.matrix(Matrix::Misalignment),
+            bias: self.axes(PerAxis::Bias, d.bias),
+            bias_run_to_run: self.axes(PerAxis::BiasRunToRun, d.bias_run_to_run),
+            bias_temp_poly: self.matrix(Matrix::BiasTempPoly),
+            scale_factor_temp_poly: self.matrix(Matrix::ScaleFactorTempPoly),
+            white_noise: self.axes(PerAxis::WhiteNoise, d.white_noise),
+            bias_instability: self.axes(PerAxis::BiasInstability, d.bias_instability),
+            bias_instability_tau_s: self.axes(PerAxis::BiasInstabilityTau, d.bias_instability_tau_s),
+            rate_random_walk: self.axes(PerAxis::RateRandomWalk, d.rate_random_walk),
+            rate_ramp: self.axes(PerAxis::RateRamp, d.rate_ramp),
+            quantization: self.quantization.as_ref().map_or(d.quantization, |g| g.value),
+            range: self.axes(PerAxis::Range, d.range),
+            vibration: self.vibration.as_ref().map_or(d.vibration, |g| g.value.clone()),
+        })
+    }
+}
+
+/// An IMU configuration with only the quantities one source gave.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct ImuPartial {
+    temperature: Option<Given<TemperatureProfile>>,
+    gyro: Partial,
+    accel: Partial,
+}
+
+impl ImuPartial {
+    fn read(src: &Source<'_>, spec: &ImuSpec, prefix: &str) -> Result<ImuPartial, ConfigError> {
+        let mut p = ImuPartial::default();
+        if let Some(ts) = &spec.temperature {
+            p.temperature = Some(temperature(src, ts, &format!("{prefix}temperature."))?);
+        }
+        if let Some(g) = &spec.gyro {
+            p.gyro = Ctx { src, prefix: format!("{prefix}gyro.") }.read(g)?;
+        }
+        if let Some(a) = &spec.accel {
+            p.accel = Ctx { src, prefix: format!("{prefix}accel.") }.read(a)?;
+        }
+        Ok(p)
+    }
+
+    fn overlay(self, top: ImuPartial) -> ImuPartial {
+        ImuPartial {
+            temperature: top.temperature.or(self.temperature),
+            gyro: self.gyro.overlay(top.gyro),
+            accel: self.accel.overlay(top.accel),
+        }
+    }
+
+    fn finish(self) -> Result<ImuConfig, ConfigError> {
         Ok(ImuConfig {
-            temperature: v(self.temperature.profile, TemperatureProfile::default()),
+            temperature: self.temperature.map_or_else(TemperatureProfile::default, |g| g.value),
             gyro: GyroConfig {
-                triad: finish_triad(self.gyro)?,
-                g_sensitivity: v(self.gyro_extra.g_sensitivity, [[0.0; 3]; 3]),
-                g2_sensitivity: v(self.gyro_extra.g2_sensitivity, [0.0; 3]),
+                triad: self.gyro.triad()?,
+                g_sensitivity: self.gyro.matrix(Matrix::GSensitivity),
+                g2_sensitivity: self.gyro.axes(PerAxis::G2Sensitivity, [0.0; 3]),
             },
             accel: AccelConfig {
-                triad: finish_triad(self.accel)?,
-                lever_arm_m: v(self.accel_extra.lever_arm_m, [[0.0; 3]; 3]),
+                triad: self.accel.triad()?,
+                lever_arm_m: self.accel.matrix(Matrix::LeverArm),
             },
         })
     }
 }
 
-fn finish_triad(p: TriadPartial) -> Result<TriadConfig, ConfigError> {
-    let d = TriadConfig::default();
-    let tau = p.bias_instability_tau_s.as_ref().map(|g| g.value);
-    if let Some(sigma) = &p.bias_instability {
-        for i in 0..3 {
-            if sigma.value[i] > 0.0 && tau.is_none_or(|t| t[i].is_nan() || t[i] <= 0.0) {
-                return Err(sigma.at.error(format!(
-                    "a Gauss–Markov bias instability needs its correlation time: give `bias_instability_tau_s` (> 0) \
-                     beside it{}",
-                    if tau.is_some() { format!(", for axis {}", ["x", "y", "z"][i]) } else { String::new() }
-                )));
-            }
-        }
-    }
-    macro_rules! take {
-        ($f:ident) => {
-            p.$f.map_or(d.$f.clone(), |g| g.value)
-        };
-    }
-    Ok(TriadConfig {
-        scale_factor: take!(scale_factor),
-        misalignment: take!(misalignment),
-        bias: take!(bias),
-        bias_run_to_run: take!(bias_run_to_run),
-        bias_temp_poly: take!(bias_temp_poly),
-        scale_factor_temp_poly: take!(scale_factor_temp_poly),
-        white_noise: take!(white_noise),
-        bias_instability: take!(bias_instability),
-        bias_instability_tau_s: take!(bias_instability_tau_s),
-        rate_random_walk: take!(rate_random_walk),
-        rate_ramp: take!(rate_ramp),
-        quantization: take!(quantization),
-        range: take!(range),
-        vibration: take!(vibration),
-    })
-}
-
-/// Validation context: the source and the key prefix (`"imu.gyro."`).
+/// The one reader of quantity tables: the source and the key prefix (`"imu.gyro."`).
 struct Ctx<'a> {
     src: &'a Source<'a>,
     prefix: String,
 }
-
-#[derive(Clone, Copy)]
-enum Check {
-    Finite,
-    NonNegative,
-    Positive,
-}
-
-impl Check {
-    fn ok(self, x: f64) -> bool {
-        x.is_finite()
-            && match self {
-                Check::Finite => true,
-                Check::NonNegative => x >= 0.0,
-                Check::Positive => x > 0.0,
-            }
-    }
-    fn expected(self) -> &'static str {
-        match self {
-            Check::Finite => "finite numbers",
-            Check::NonNegative => "finite numbers ≥ 0",
-            Check::Positive => "finite numbers > 0",
-        }
-    }
-}
-
-/// How a spelling's number becomes SI.
-#[derive(Clone, Copy)]
-enum Conv {
-    Times(f64),
-    /// A total factor 1 + s: s = value − 1.
-    MinusOne,
-}
-
-impl Conv {
-    fn apply(self, x: f64) -> f64 {
-        match self {
-            Conv::Times(f) => x * f,
-            Conv::MinusOne => x - 1.0,
-        }
-    }
-}
-
-type Opt<'s, T> = (&'static str, &'s Option<Value<T>>, Conv);
-/// The spelling that was given: key, value, conversion.
-type Picked<'s, T> = (&'static str, &'s Value<T>, Conv);
 
 impl<'a> Ctx<'a> {
     fn key(&self, k: &str) -> String {
         format!("{}{k}", self.prefix)
     }
 
-    fn loc<T>(&self, v: &Value<T>, k: &str) -> Loc {
-        let (line, column) = self.src.line_col(v.span().start);
+    fn loc(&self, pos: usize, k: &str) -> Loc {
+        let (line, column) = self.src.line_col(pos);
         Loc { file: self.src.file.to_owned(), line, column, key: self.key(k) }
     }
 
-    fn err<T>(&self, v: &Value<T>, k: &str, message: impl Into<String>) -> ConfigError {
-        self.src.error(v, self.key(k), message)
+    fn err(&self, pos: usize, k: &str, message: impl Into<String>) -> ConfigError {
+        self.src.error_at(pos, self.key(k), message)
     }
 
-    /// The one spelling of a quantity that was given, if any.
-    fn one_of<'s, T>(&self, what: &str, opts: &[Opt<'s, T>]) -> Result<Option<Picked<'s, T>>, ConfigError> {
-        let mut found: Option<Picked<'s, T>> = None;
-        for (k, v, c) in opts {
-            if let Some(v) = v {
+    /// Walks the rows of `K`: for each quantity, the one spelling given, checked and in SI.
+    fn read(&self, t: &Table) -> Result<Partial, ConfigError> {
+        let mut p = Partial::default();
+        for q in t.quantities {
+            let Some((k, conv, entry)) = self.one_of(q, t)? else { continue };
+            let at = self.loc(entry.start(), k);
+            match entry {
+                Entry::PerAxis(f, v) => {
+                    p.axes.insert(*f, Given { value: self.axes(k, conv, v, q.check)?, at });
+                }
+                Entry::Quantization(v) => {
+                    let lsb = self.axes(k, conv, v, q.check)?;
+                    let value = if lsb == [0.0; 3] {
+                        Quantization::Off
+                    } else if let Conv::RateLsb(_) = conv {
+                        Quantization::Rate(lsb)
+                    } else {
+                        Quantization::Increment(lsb)
+                    };
+                    p.quantization = Some(Given { value, at });
+                }
+                Entry::Matrix(m, form, v) => {
+                    p.matrices.insert(*m, Given { value: self.matrix(k, conv, v, *form, &at)?, at });
+                }
+                Entry::Frequency(v) => {
+                    let x = *v.get_ref();
+                    if !q.check.ok(x) {
+                        let expected = q.check.expected(true);
+                        return Err(self.err(at_start(v), k, format!("expected {expected}, found {x}")));
+                    }
+                    p.frequency_hz = Some(conv.apply(x));
+                }
+                Entry::Vibration(list) => {
+                    p.vibration = Some(Given { value: self.vibration(list)?, at });
+                }
+            }
+        }
+        Ok(p)
+    }
+
+    /// The one spelling of `q` that was given, if any: key, unit, value.
+    fn one_of<'t>(
+        &self,
+        q: &Quantity,
+        t: &'t Table,
+    ) -> Result<Option<(&'static str, Conv, &'t Entry)>, ConfigError> {
+        let mut found: Option<(&'static str, Conv, &'t Entry)> = None;
+        for &(k, conv) in q.keys(t.triad) {
+            if let Some(v) = t.get(k) {
                 if let Some((k0, _, _)) = found {
                     return Err(self.err(
-                        v,
+                        v.start(),
                         k,
-                        format!("`{k0}` and `{k}` are two spellings of the {what}: give only one"),
+                        format!("`{k0}` and `{k}` are two spellings of the {}: give only one", q.what),
                     ));
                 }
-                found = Some((k, v, *c));
+                found = Some((k, conv, v));
             }
         }
         Ok(found)
     }
 
-    fn check_all<T>(&self, v: &Value<T>, k: &str, xs: &[f64], check: Check) -> Result<(), ConfigError> {
+    /// Every number as written satisfies `check`.
+    fn check_all(&self, pos: usize, k: &str, xs: &[f64], check: Check) -> Result<(), ConfigError> {
         if xs.iter().all(|&x| check.ok(x)) {
             Ok(())
         } else {
-            Err(self.err(v, k, format!("expected {}, found {xs:?}", check.expected())))
+            Err(self.err(pos, k, format!("expected {}, found {xs:?}", check.expected(false))))
         }
     }
 
-    /// A per-axis quantity.
-    fn axes(
-        &self,
-        what: &str,
-        opts: &[Opt<'_, Axes>],
-        check: Check,
-    ) -> Result<Option<Given<[f64; 3]>>, ConfigError> {
-        let Some((k, v, conv)) = self.one_of(what, opts)? else { return Ok(None) };
+    fn axes(&self, k: &str, conv: Conv, v: &Value<Axes>, check: Check) -> Result<[f64; 3], ConfigError> {
         let raw = v.get_ref().0;
-        // The chapter-style total factor is checked as given; everything else after conversion
-        // (a conversion never changes sign or finiteness).
-        self.check_all(v, k, &raw, check)?;
-        Ok(Some(Given { value: raw.map(|x| conv.apply(x)), at: self.loc(v, k) }))
+        self.check_all(at_start(v), k, &raw, check)?;
+        Ok(raw.map(|x| conv.apply(x)))
     }
 
-    /// A 3×3 quantity; `one` says what three numbers mean.
-    fn rows(
+    fn matrix(
         &self,
-        what: &str,
-        opts: &[Opt<'_, Rows3>],
-        one: OneRow,
-    ) -> Result<Option<Given<[[f64; 3]; 3]>>, ConfigError> {
-        let Some((k, v, conv)) = self.one_of(what, opts)? else { return Ok(None) };
-        self.check_all(v, k, &v.get_ref().values(), Check::Finite)?;
-        let m = match (*v.get_ref(), one) {
+        k: &str,
+        conv: Conv,
+        v: &Value<Rows3>,
+        form: Form,
+        at: &Loc,
+    ) -> Result<[[f64; 3]; 3], ConfigError> {
+        self.check_all(at_start(v), k, &v.get_ref().values(), Check::Finite)?;
+        let m = match (*v.get_ref(), form) {
             (Rows3::Rows(m), _) => m,
-            (Rows3::One(a), OneRow::Diagonal) => [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]],
-            (Rows3::One(a), OneRow::Repeat) => [a; 3],
-            (Rows3::One(_), OneRow::Reject) => {
+            (Rows3::One(a), Form::Diagonal) => [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]],
+            (Rows3::One(a), Form::EveryRow) => [a; 3],
+            (Rows3::One(_), Form::OffDiagonal) => {
                 return Err(self.err(
-                    v,
+                    at_start(v),
                     k,
                     "expected a 3×3 matrix [[0, m_xy, m_xz], [m_yx, 0, m_yz], [m_zx, m_zy, 0]]",
                 ));
             }
         };
-        Ok(Some(Given { value: m.map(|r| r.map(|x| conv.apply(x))), at: self.loc(v, k) }))
-    }
-
-    fn misalignment(&self, opts: &[Opt<'_, Rows3>]) -> Result<Option<Given<[[f64; 3]; 3]>>, ConfigError> {
-        let m = self.rows("misalignment", opts, OneRow::Reject)?;
-        if let Some(g) = &m {
-            let d = [g.value[0][0], g.value[1][1], g.value[2][2]];
-            if d != [0.0; 3] {
-                return Err(g.at.error(format!(
-                    "the diagonal of a misalignment matrix must be 0 (scale-factor errors have their own keys), found {d:?}"
-                )));
-            }
+        let m = m.map(|r| r.map(|x| conv.apply(x)));
+        let d = [m[0][0], m[1][1], m[2][2]];
+        if form == Form::OffDiagonal && d != [0.0; 3] {
+            return Err(at.error(format!(
+                "the diagonal of a misalignment matrix must be 0 (scale-factor errors have their own keys), found {d:?}"
+            )));
         }
         Ok(m)
     }
 
-    fn quantization(
-        &self,
-        lsb: &[Opt<'_, Axes>],
-        allan_q: &[Opt<'_, Axes>],
-        resolution: &[Opt<'_, Axes>],
-    ) -> Result<Option<Given<Quantization>>, ConfigError> {
-        let all: Vec<Opt<'_, Axes>> = lsb.iter().chain(allan_q).chain(resolution).copied().collect();
-        let Some((k, _, _)) = self.one_of("quantization", &all)? else { return Ok(None) };
-        let pick = |set: &[Opt<'_, Axes>]| set.iter().any(|o| o.0 == k);
-        let g = self.axes("quantization", &all, Check::NonNegative)?.expect("one spelling was given");
-        let value = if pick(resolution) {
-            Quantization::Rate(g.value)
-        } else if pick(allan_q) {
-            Quantization::Increment(g.value.map(|q| q * SQRT_12))
-        } else {
-            Quantization::Increment(g.value)
-        };
-        Ok(Some(Given { value: if g.value == [0.0; 3] { Quantization::Off } else { value }, at: g.at }))
-    }
-
-    fn vibration<S>(
-        &self,
-        list: &Option<Value<Vec<Value<S>>>>,
-        amplitude: impl Fn(&S) -> Vec<Opt<'_, Axes>>,
-        freq: impl Fn(&S) -> &Value<f64>,
-        phase: impl Fn(&S) -> &Option<Value<Axes>>,
-    ) -> Result<Option<Given<Vec<Vibration>>>, ConfigError> {
-        let Some(list) = list else { return Ok(None) };
+    /// `[[vibration]]` terms, each a table of its own rows.
+    fn vibration(&self, list: &Value<Vec<Value<Table>>>) -> Result<Vec<Vibration>, ConfigError> {
         let mut out = Vec::new();
         for (n, item) in list.get_ref().iter().enumerate() {
             let sub = Ctx { src: self.src, prefix: format!("{}vibration[{}].", self.prefix, n + 1) };
-            let s = item.get_ref();
-            let f = self.src.positive(freq(s), &sub.key("frequency_hz"))?;
-            let a = sub.axes("vibration amplitude", &amplitude(s), Check::Finite)?.ok_or_else(|| {
-                let keys: Vec<_> = amplitude(s).iter().map(|o| o.0).collect();
+            let p = sub.read(item.get_ref())?;
+            let amplitude = p.axes.get(&PerAxis::Amplitude).ok_or_else(|| {
+                let t = item.get_ref();
+                let rows = t.quantities.iter().filter(|q| q.field == Field::PerAxis(PerAxis::Amplitude));
+                let keys: Vec<_> = rows.flat_map(|q| q.keys(t.triad).iter().map(|k| k.0)).collect();
                 self.src.error(
                     item,
                     sub.key("amplitude"),
                     format!("a vibration term needs one of {}", keys.join(", ")),
                 )
             })?;
-            let ph = sub.axes("phase", &[("phase_deg", phase(s), Conv::Times(DEG))], Check::Finite)?;
             out.push(Vibration {
-                frequency_hz: f,
-                amplitude: a.value,
-                phase_rad: ph.map_or([0.0; 3], |g| g.value),
+                frequency_hz: p.frequency_hz.expect("the parser requires frequency_hz"),
+                amplitude: amplitude.value,
+                phase_rad: p.axes(PerAxis::Phase, [0.0; 3]),
             });
         }
-        Ok(Some(Given { value: out, at: self.loc(list, "vibration") }))
+        Ok(out)
     }
 }
 
-#[derive(Clone, Copy)]
-enum OneRow {
-    /// Three numbers are the diagonal.
-    Diagonal,
-    /// Three numbers apply to every row.
-    Repeat,
-    /// Only the 3×3 form is allowed.
-    Reject,
-}
-
-fn t(f: f64) -> Conv {
-    Conv::Times(f)
-}
-
-pub(crate) fn partial_from_spec(
-    src: &Source<'_>,
-    spec: &ImuSpec,
-    prefix: &str,
-) -> Result<ImuPartial, ConfigError> {
-    let mut p = ImuPartial::default();
-    if let Some(ts) = &spec.temperature {
-        p.temperature.profile = Some(temperature(src, ts, &format!("{prefix}temperature."))?);
-    }
-    if let Some(g) = &spec.gyro {
-        let ctx = Ctx { src, prefix: format!("{prefix}gyro.") };
-        (p.gyro, p.gyro_extra) = gyro(&ctx, g)?;
-    }
-    if let Some(a) = &spec.accel {
-        let ctx = Ctx { src, prefix: format!("{prefix}accel.") };
-        (p.accel, p.accel_extra) = accel(&ctx, a)?;
-    }
-    Ok(p)
-}
-
-fn gyro(c: &Ctx<'_>, s: &GyroSpec) -> Result<(TriadPartial, GyroExtra), ConfigError> {
-    use Check::*;
-    let triad = TriadPartial {
-        scale_factor: c.axes(
-            "scale-factor error",
-            &[
-                ("scale_factor_ppm", &s.scale_factor_ppm, t(PPM)),
-                ("scale_factor_pct", &s.scale_factor_pct, t(PCT)),
-                ("scale_factor", &s.scale_factor, Conv::MinusOne),
-            ],
-            Finite,
-        )?,
-        misalignment: c.misalignment(&[
-            ("misalignment_mrad", &s.misalignment_mrad, t(MRAD)),
-            ("misalignment_deg", &s.misalignment_deg, t(DEG)),
-            ("misalignment_rad", &s.misalignment_rad, t(1.0)),
-            ("cross_axis_pct", &s.cross_axis_pct, t(PCT)),
-        ])?,
-        bias: c.axes(
-            "bias",
-            &[
-                ("bias_deg_h", &s.bias_deg_h, t(DEG_H)),
-                ("bias_deg_s", &s.bias_deg_s, t(DEG_S)),
-                ("bias_rad_s", &s.bias_rad_s, t(1.0)),
-            ],
-            Finite,
-        )?,
-        bias_run_to_run: c.axes(
-            "run-to-run bias σ",
-            &[
-                ("bias_run_to_run_deg_h", &s.bias_run_to_run_deg_h, t(DEG_H)),
-                ("bias_run_to_run_deg_s", &s.bias_run_to_run_deg_s, t(DEG_S)),
-                ("bias_run_to_run_rad_s", &s.bias_run_to_run_rad_s, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        bias_temp_poly: c.rows(
-            "bias temperature polynomial",
-            &[
-                ("bias_temp_poly_deg_s", &s.bias_temp_poly_deg_s, t(DEG_S)),
-                ("bias_temp_poly_deg_h", &s.bias_temp_poly_deg_h, t(DEG_H)),
-                ("bias_temp_poly_rad_s", &s.bias_temp_poly_rad_s, t(1.0)),
-            ],
-            OneRow::Repeat,
-        )?,
-        scale_factor_temp_poly: c.rows(
-            "scale-factor temperature polynomial",
-            &[
-                ("scale_factor_temp_poly", &s.scale_factor_temp_poly, t(1.0)),
-                ("scale_factor_temp_poly_ppm", &s.scale_factor_temp_poly_ppm, t(PPM)),
-            ],
-            OneRow::Repeat,
-        )?,
-        white_noise: c.axes(
-            "white rate noise (angle random walk)",
-            &[
-                ("arw_deg_sqrt_h", &s.arw_deg_sqrt_h, t(DEG_SQRT_H)),
-                ("noise_density_deg_s_sqrt_hz", &s.noise_density_deg_s_sqrt_hz, t(DEG_S_SQRT_HZ)),
-                ("noise_density_deg_h_sqrt_hz", &s.noise_density_deg_h_sqrt_hz, t(DEG_H_SQRT_HZ)),
-                ("noise_density_rad_s_sqrt_hz", &s.noise_density_rad_s_sqrt_hz, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        bias_instability: c.axes(
-            "bias instability σ",
-            &[
-                ("bias_instability_deg_h", &s.bias_instability_deg_h, t(DEG_H)),
-                ("bias_instability_deg_s", &s.bias_instability_deg_s, t(DEG_S)),
-                ("bias_instability_rad_s", &s.bias_instability_rad_s, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        bias_instability_tau_s: c.axes(
-            "bias instability correlation time",
-            &[("bias_instability_tau_s", &s.bias_instability_tau_s, t(1.0))],
-            Positive,
-        )?,
-        rate_random_walk: c.axes(
-            "rate random walk",
-            &[
-                ("rrw_deg_h_sqrt_h", &s.rrw_deg_h_sqrt_h, t(DEG_H_SQRT_H)),
-                ("random_walk_rad_s2_sqrt_hz", &s.random_walk_rad_s2_sqrt_hz, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        rate_ramp: c.axes(
-            "rate ramp",
-            &[
-                ("rate_ramp_deg_h2", &s.rate_ramp_deg_h2, t(DEG_H2)),
-                ("rate_ramp_rad_s2", &s.rate_ramp_rad_s2, t(1.0)),
-            ],
-            Finite,
-        )?,
-        quantization: c.quantization(
-            &[
-                ("quantization_lsb_rad", &s.quantization_lsb_rad, t(1.0)),
-                ("quantization_lsb_urad", &s.quantization_lsb_urad, t(URAD)),
-                ("quantization_lsb_arcsec", &s.quantization_lsb_arcsec, t(ARCSEC)),
-            ],
-            &[
-                ("quantization_q_arcsec", &s.quantization_q_arcsec, t(ARCSEC)),
-                ("quantization_q_rad", &s.quantization_q_rad, t(1.0)),
-            ],
-            &[
-                ("resolution_deg_s", &s.resolution_deg_s, t(DEG_S)),
-                ("resolution_rad_s", &s.resolution_rad_s, t(1.0)),
-            ],
-        )?,
-        range: c.axes(
-            "measurement range",
-            &[("range_deg_s", &s.range_deg_s, t(DEG_S)), ("range_rad_s", &s.range_rad_s, t(1.0))],
-            Positive,
-        )?,
-        vibration: c.vibration(
-            &s.vibration,
-            |v| {
-                vec![
-                    ("amplitude_deg_s", &v.amplitude_deg_s, t(DEG_S)),
-                    ("amplitude_rad_s", &v.amplitude_rad_s, t(1.0)),
-                ]
-            },
-            |v| &v.frequency_hz,
-            |v| &v.phase_deg,
-        )?,
-    };
-    let extra = GyroExtra {
-        g_sensitivity: c.rows(
-            "g-sensitivity",
-            &[
-                ("g_sensitivity_deg_h_g", &s.g_sensitivity_deg_h_g, t(DEG_H_G)),
-                ("g_sensitivity_deg_s_g", &s.g_sensitivity_deg_s_g, t(DEG_S_G)),
-                ("g_sensitivity_rad_s_m_s2", &s.g_sensitivity_rad_s_m_s2, t(1.0)),
-            ],
-            OneRow::Diagonal,
-        )?,
-        g2_sensitivity: c.axes(
-            "g²-sensitivity",
-            &[
-                ("g2_sensitivity_deg_h_g2", &s.g2_sensitivity_deg_h_g2, t(DEG_H_G2)),
-                ("g2_sensitivity_deg_s_g2", &s.g2_sensitivity_deg_s_g2, t(DEG_S_G2)),
-            ],
-            Finite,
-        )?,
-    };
-    Ok((triad, extra))
-}
-
-fn accel(c: &Ctx<'_>, s: &AccelSpec) -> Result<(TriadPartial, AccelExtra), ConfigError> {
-    use Check::*;
-    let triad = TriadPartial {
-        scale_factor: c.axes(
-            "scale-factor error",
-            &[
-                ("scale_factor_ppm", &s.scale_factor_ppm, t(PPM)),
-                ("scale_factor_pct", &s.scale_factor_pct, t(PCT)),
-                ("scale_factor", &s.scale_factor, Conv::MinusOne),
-            ],
-            Finite,
-        )?,
-        misalignment: c.misalignment(&[
-            ("misalignment_mrad", &s.misalignment_mrad, t(MRAD)),
-            ("misalignment_deg", &s.misalignment_deg, t(DEG)),
-            ("misalignment_rad", &s.misalignment_rad, t(1.0)),
-            ("cross_axis_pct", &s.cross_axis_pct, t(PCT)),
-        ])?,
-        bias: c.axes(
-            "bias",
-            &[
-                ("bias_mg", &s.bias_mg, t(MG)),
-                ("bias_ug", &s.bias_ug, t(UG)),
-                ("bias_m_s2", &s.bias_m_s2, t(1.0)),
-            ],
-            Finite,
-        )?,
-        bias_run_to_run: c.axes(
-            "run-to-run bias σ",
-            &[
-                ("bias_run_to_run_mg", &s.bias_run_to_run_mg, t(MG)),
-                ("bias_run_to_run_ug", &s.bias_run_to_run_ug, t(UG)),
-                ("bias_run_to_run_m_s2", &s.bias_run_to_run_m_s2, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        bias_temp_poly: c.rows(
-            "bias temperature polynomial",
-            &[
-                ("bias_temp_poly_mg", &s.bias_temp_poly_mg, t(MG)),
-                ("bias_temp_poly_m_s2", &s.bias_temp_poly_m_s2, t(1.0)),
-            ],
-            OneRow::Repeat,
-        )?,
-        scale_factor_temp_poly: c.rows(
-            "scale-factor temperature polynomial",
-            &[
-                ("scale_factor_temp_poly", &s.scale_factor_temp_poly, t(1.0)),
-                ("scale_factor_temp_poly_ppm", &s.scale_factor_temp_poly_ppm, t(PPM)),
-            ],
-            OneRow::Repeat,
-        )?,
-        white_noise: c.axes(
-            "white specific-force noise (velocity random walk)",
-            &[
-                ("vrw_m_s_sqrt_h", &s.vrw_m_s_sqrt_h, t(M_S_SQRT_H)),
-                ("noise_density_ug_sqrt_hz", &s.noise_density_ug_sqrt_hz, t(UG_SQRT_HZ)),
-                ("noise_density_m_s2_sqrt_hz", &s.noise_density_m_s2_sqrt_hz, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        bias_instability: c.axes(
-            "bias instability σ",
-            &[
-                ("bias_instability_ug", &s.bias_instability_ug, t(UG)),
-                ("bias_instability_mg", &s.bias_instability_mg, t(MG)),
-                ("bias_instability_m_s2", &s.bias_instability_m_s2, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        bias_instability_tau_s: c.axes(
-            "bias instability correlation time",
-            &[("bias_instability_tau_s", &s.bias_instability_tau_s, t(1.0))],
-            Positive,
-        )?,
-        rate_random_walk: c.axes(
-            "rate random walk",
-            &[
-                ("rrw_m_s_h_sqrt_h", &s.rrw_m_s_h_sqrt_h, t(M_S_H_SQRT_H)),
-                ("random_walk_m_s3_sqrt_hz", &s.random_walk_m_s3_sqrt_hz, t(1.0)),
-            ],
-            NonNegative,
-        )?,
-        rate_ramp: c.axes(
-            "rate ramp",
-            &[
-                ("rate_ramp_m_s_h2", &s.rate_ramp_m_s_h2, t(M_S_H2)),
-                ("rate_ramp_m_s3", &s.rate_ramp_m_s3, t(1.0)),
-            ],
-            Finite,
-        )?,
-        quantization: c.quantization(
-            &[
-                ("quantization_lsb_m_s", &s.quantization_lsb_m_s, t(1.0)),
-                ("quantization_lsb_mm_s", &s.quantization_lsb_mm_s, t(MM_S)),
-            ],
-            &[("quantization_q_m_s", &s.quantization_q_m_s, t(1.0))],
-            &[("resolution_mg", &s.resolution_mg, t(MG)), ("resolution_m_s2", &s.resolution_m_s2, t(1.0))],
-        )?,
-        range: c.axes(
-            "measurement range",
-            &[("range_g", &s.range_g, t(G0)), ("range_m_s2", &s.range_m_s2, t(1.0))],
-            Positive,
-        )?,
-        vibration: c.vibration(
-            &s.vibration,
-            |v| {
-                vec![
-                    ("amplitude_m_s2", &v.amplitude_m_s2, t(1.0)),
-                    ("amplitude_g", &v.amplitude_g, t(G0)),
-                    ("amplitude_mg", &v.amplitude_mg, t(MG)),
-                ]
-            },
-            |v| &v.frequency_hz,
-            |v| &v.phase_deg,
-        )?,
-    };
-    let extra = AccelExtra {
-        lever_arm_m: c.rows("lever arm", &[("lever_arm_m", &s.lever_arm_m, t(1.0))], OneRow::Repeat)?,
-    };
-    Ok((triad, extra))
+fn at_start<T>(v: &Value<T>) -> usize {
+    v.span().start
 }
 
 fn temperature(
@@ -916,6 +598,7 @@ fn temperature(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::units::*;
 
     fn err(text: &str) -> ConfigError {
         ImuConfig::parse("imu.toml", text).unwrap_err()
@@ -1115,6 +798,42 @@ mod tests {
                 Err(e) => !e.message.contains("unknown field"),
             });
             assert!(known, "docs/imu-units.md names `{k}`, which no table accepts");
+        }
+    }
+
+    #[test]
+    fn every_key_of_the_quantity_tables_is_in_the_units_table() {
+        // The other way round: each key the reader accepts is named in docs/imu-units.md, as
+        // itself or as a shorthand `…_unit` / `_unit` beside a key of the same stem in the rows
+        // of its quantity (a row and the rows below it with an empty first cell).
+        let doc = include_str!("../../../docs/imu-units.md");
+        let mut groups: Vec<Vec<&str>> = Vec::new();
+        for line in doc.lines().filter(|l| l.starts_with('|')) {
+            if line.split('|').nth(1).is_some_and(|c| !c.trim().is_empty()) {
+                groups.push(Vec::new());
+            }
+            if let Some(g) = groups.last_mut() {
+                g.extend(line.split('`').skip(1).step_by(2));
+            }
+        }
+        let in_group = |k: &str, g: &[&str]| {
+            g.contains(&k)
+                || g.iter().map(|n| n.trim_start_matches('…')).any(|suffix| {
+                    suffix.starts_with('_')
+                        && k.strip_suffix(suffix).is_some_and(|stem| {
+                            g.iter().any(|n| n.strip_prefix(stem).is_some_and(|r| r.starts_with('_')))
+                        })
+                })
+        };
+        let rows = crate::quantities::TRIAD.iter().chain(crate::quantities::VIBRATION_TERM);
+        for q in rows.filter(|q| q.field != Field::Vibration) {
+            for (k, _) in q.gyro.iter().chain(q.accel) {
+                assert!(
+                    groups.iter().any(|g| in_group(k, g)),
+                    "`{k}` ({}) is not in docs/imu-units.md",
+                    q.what
+                );
+            }
         }
     }
 

@@ -69,6 +69,7 @@ pub mod config;
 pub mod model;
 pub mod presets;
 pub mod process;
+pub mod quantities;
 pub mod rng;
 pub mod spec;
 pub mod units;

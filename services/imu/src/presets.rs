@@ -20,11 +20,6 @@
 //! Every preset runs at a constant 25 °C unless the config sets a `[temperature]` profile, so
 //! temperature coefficients only act when asked for.
 
-use strapsim_config::Source;
-
-use crate::config::ImuPartial;
-use crate::spec::ImuSpec;
-
 /// A built-in preset.
 #[derive(Debug, Clone, Copy)]
 pub struct Preset {
@@ -148,20 +143,6 @@ pub fn names() -> Vec<&'static str> {
 /// The message for a preset `name` that does not exist (it lists the presets there are).
 pub fn unknown(name: &str) -> String {
     format!("unknown preset `{name}` (presets: {})", names().join(", "))
-}
-
-/// The validated quantities of preset `name`.
-pub(crate) fn partial(name: &str) -> Option<ImuPartial> {
-    let p = find(name)?;
-    let origin = format!("preset:{}", p.name);
-    let src = Source::new(&origin, p.toml);
-    let parsed = src.parse::<ImuSpec>().and_then(|spec| {
-        if let Some(v) = &spec.preset {
-            return Err(src.error(v, "preset", "a preset cannot start from another preset"));
-        }
-        crate::config::partial_from_spec(&src, &spec, "")
-    });
-    Some(parsed.unwrap_or_else(|e| panic!("built-in preset is invalid (a test checks this): {e}")))
 }
 
 #[cfg(test)]

@@ -27,6 +27,11 @@
 //! lever_arm_m = [0.01, -0.02, 0.0]   # one point for all three, or one row per accelerometer
 //! ```
 //!
+//! `[gyro]`, `[accel]` and their `[[vibration]]` terms have no field per key: each is a
+//! [`Table`] read by the rows of [`quantities`], which accepts exactly the
+//! keys of its rows (any other key is the parser's `unknown field` error, at the key) and reads
+//! each value in the shape of its row's field (a wrong shape is a parse error at the value).
+//!
 //! Each quantity has several spellings, one per unit (see [`units`](crate::units) for the
 //! table); giving two spellings of one quantity in the same table is an error. Number shapes:
 //! per-axis quantities take a number (all axes) or `[x, y, z]`; matrices take `[[..], [..],
@@ -34,9 +39,14 @@
 //! `[c1, c2, c3]` (all axes) or one such row per axis; the lever arm takes one point `[x, y, z]`
 //! (all accelerometers) or one row per accelerometer.
 
-use serde::de::Error as _;
+use std::fmt;
+use std::marker::PhantomData;
+
+use serde::de::{DeserializeSeed, Error as _, MapAccess, Visitor};
 use serde::{Deserialize, Deserializer};
 use strapsim_config::Value;
+
+use crate::quantities::{self, Field, Form, Matrix, PerAxis, Quantity, Triad};
 
 fn number(v: &toml::Value) -> Option<f64> {
     match v {
@@ -140,155 +150,168 @@ pub struct TemperatureSpec {
     pub points: Option<Value<Vec<Value<[f64; 2]>>>>,
 }
 
-/// One `[[gyro.vibration]]` sinusoid: `A·sin(2πf·t + φ)` added to the rate (interval-averaged).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GyroVibrationSpec {
-    pub frequency_hz: Value<f64>,
-    pub amplitude_deg_s: Option<Value<Axes>>,
-    pub amplitude_rad_s: Option<Value<Axes>>,
-    /// Phase at t = 0, per axis or one for all (default 0).
-    pub phase_deg: Option<Value<Axes>>,
+/// A kind of quantity table, known by type while parsing, so that serde can read a list of such
+/// tables ([`Field::Vibration`]) by the rows of its items.
+pub trait Kind: 'static {
+    /// Its rows.
+    const QUANTITIES: &'static [Quantity];
+    const TRIAD: Triad;
+    /// How the parser names the table when a value of another type stands in its place.
+    const EXPECTING: &'static str;
+    /// The kind of the tables of its lists.
+    type Item: Kind;
 }
 
-/// One `[[accel.vibration]]` sinusoid added to the specific force.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AccelVibrationSpec {
-    pub frequency_hz: Value<f64>,
-    pub amplitude_m_s2: Option<Value<Axes>>,
-    pub amplitude_g: Option<Value<Axes>>,
-    pub amplitude_mg: Option<Value<Axes>>,
-    pub phase_deg: Option<Value<Axes>>,
+macro_rules! kinds {
+    ($($(#[$doc:meta])* $kind:ident: $rows:ident, $triad:ident, $expecting:literal, $item:ident;)*) => {$(
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy)]
+        pub struct $kind;
+        impl Kind for $kind {
+            const QUANTITIES: &'static [Quantity] = quantities::$rows;
+            const TRIAD: Triad = Triad::$triad;
+            const EXPECTING: &'static str = $expecting;
+            type Item = $item;
+        }
+    )*};
 }
 
-/// The `[gyro]` table. Field groups are spellings of one quantity (give at most one of each).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GyroSpec {
-    /// Scale-factor error s (SPEC §4 `S_g = diag(s)`).
-    pub scale_factor_ppm: Option<Value<Axes>>,
-    pub scale_factor_pct: Option<Value<Axes>>,
-    /// The total factor 1 + s, as in the chapter's table 3.1 (1.0294 → s = 0.0294).
-    pub scale_factor: Option<Value<Axes>>,
-    /// Misalignment / cross-coupling `M_g`: 3×3 rows, zero diagonal. Row i: how gyro i senses the
-    /// other axes.
-    pub misalignment_mrad: Option<Value<Rows3>>,
-    pub misalignment_deg: Option<Value<Rows3>>,
-    pub misalignment_rad: Option<Value<Rows3>>,
-    pub cross_axis_pct: Option<Value<Rows3>>,
-    /// Fixed bias.
-    pub bias_deg_h: Option<Value<Axes>>,
-    pub bias_deg_s: Option<Value<Axes>>,
-    pub bias_rad_s: Option<Value<Axes>>,
-    /// σ of the run-to-run bias, a random constant drawn once per run from the seed.
-    pub bias_run_to_run_deg_h: Option<Value<Axes>>,
-    pub bias_run_to_run_deg_s: Option<Value<Axes>>,
-    pub bias_run_to_run_rad_s: Option<Value<Axes>>,
-    /// g-sensitive drift `G_g`: 3×3 rows, or `[x, y, z]` for the diagonal.
-    pub g_sensitivity_deg_h_g: Option<Value<Rows3>>,
-    pub g_sensitivity_deg_s_g: Option<Value<Rows3>>,
-    pub g_sensitivity_rad_s_m_s2: Option<Value<Rows3>>,
-    /// g²-sensitive drift, the chapter's per-axis form `[G2x fx fz, G2y fy fz, G2z fz fy]`.
-    pub g2_sensitivity_deg_h_g2: Option<Value<Axes>>,
-    pub g2_sensitivity_deg_s_g2: Option<Value<Axes>>,
-    /// Bias temperature polynomial `c1 ΔT + c2 ΔT² + c3 ΔT³` (SPEC eq. 3.2): `[c1, c2, c3]` in
-    /// the bias unit per °C, °C², °C³, one for all axes or one row per axis.
-    pub bias_temp_poly_deg_s: Option<Value<Rows3>>,
-    pub bias_temp_poly_deg_h: Option<Value<Rows3>>,
-    pub bias_temp_poly_rad_s: Option<Value<Rows3>>,
-    /// Scale-factor temperature polynomial `d1 ΔT + d2 ΔT² + d3 ΔT³` (SPEC eq. 3.3).
-    pub scale_factor_temp_poly: Option<Value<Rows3>>,
-    pub scale_factor_temp_poly_ppm: Option<Value<Rows3>>,
-    /// White rate noise N (angle random walk).
-    pub arw_deg_sqrt_h: Option<Value<Axes>>,
-    pub noise_density_deg_s_sqrt_hz: Option<Value<Axes>>,
-    pub noise_density_deg_h_sqrt_hz: Option<Value<Axes>>,
-    pub noise_density_rad_s_sqrt_hz: Option<Value<Axes>>,
-    /// σ_B of the first-order Gauss–Markov bias instability (SPEC §4), with its correlation time.
-    pub bias_instability_deg_h: Option<Value<Axes>>,
-    pub bias_instability_deg_s: Option<Value<Axes>>,
-    pub bias_instability_rad_s: Option<Value<Axes>>,
-    pub bias_instability_tau_s: Option<Value<Axes>>,
-    /// Rate random walk K (a random walk of the bias).
-    pub rrw_deg_h_sqrt_h: Option<Value<Axes>>,
-    pub random_walk_rad_s2_sqrt_hz: Option<Value<Axes>>,
-    /// Rate ramp R (`R·t`).
-    pub rate_ramp_deg_h2: Option<Value<Axes>>,
-    pub rate_ramp_rad_s2: Option<Value<Axes>>,
-    /// Quantization of the cumulative angle: its LSB, the Allan coefficient Q (LSB = √12·Q), or
-    /// the LSB of the rate (`resolution_*`, LSB of Δθ = resolution·Δt).
-    pub quantization_lsb_rad: Option<Value<Axes>>,
-    pub quantization_lsb_urad: Option<Value<Axes>>,
-    pub quantization_lsb_arcsec: Option<Value<Axes>>,
-    pub quantization_q_arcsec: Option<Value<Axes>>,
-    pub quantization_q_rad: Option<Value<Axes>>,
-    pub resolution_deg_s: Option<Value<Axes>>,
-    pub resolution_rad_s: Option<Value<Axes>>,
-    /// Measurement range: the rate is clipped to ±range (flagged and counted).
-    pub range_deg_s: Option<Value<Axes>>,
-    pub range_rad_s: Option<Value<Axes>>,
-    /// Sinusoidal (vibration) terms.
-    pub vibration: Option<Value<Vec<Value<GyroVibrationSpec>>>>,
+kinds! {
+    /// `[gyro]`.
+    Gyro: TRIAD, Gyro, "struct GyroSpec", GyroVibration;
+    /// `[accel]`.
+    Accel: TRIAD, Accel, "struct AccelSpec", AccelVibration;
+    /// `[[gyro.vibration]]`.
+    GyroVibration: VIBRATION_TERM, Gyro, "struct GyroVibrationSpec", GyroVibration;
+    /// `[[accel.vibration]]`.
+    AccelVibration: VIBRATION_TERM, Accel, "struct AccelVibrationSpec", AccelVibration;
 }
 
-/// The `[accel]` table. Field groups are spellings of one quantity (give at most one of each).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AccelSpec {
-    /// Scale-factor error s (`S_a = diag(s)`).
-    pub scale_factor_ppm: Option<Value<Axes>>,
-    pub scale_factor_pct: Option<Value<Axes>>,
-    /// The total factor 1 + s, as in the chapter's table 3.2.
-    pub scale_factor: Option<Value<Axes>>,
-    /// Misalignment / cross-coupling `M_a`: 3×3 rows, zero diagonal.
-    pub misalignment_mrad: Option<Value<Rows3>>,
-    pub misalignment_deg: Option<Value<Rows3>>,
-    pub misalignment_rad: Option<Value<Rows3>>,
-    pub cross_axis_pct: Option<Value<Rows3>>,
-    /// Fixed bias.
-    pub bias_mg: Option<Value<Axes>>,
-    pub bias_ug: Option<Value<Axes>>,
-    pub bias_m_s2: Option<Value<Axes>>,
-    /// σ of the run-to-run bias.
-    pub bias_run_to_run_mg: Option<Value<Axes>>,
-    pub bias_run_to_run_ug: Option<Value<Axes>>,
-    pub bias_run_to_run_m_s2: Option<Value<Axes>>,
-    /// Position of the accelerometers relative to the IMU reference point, body axes, m (CG
-    /// offset, chapter eq. 3.7): one point for all, or one row per accelerometer (x, y, z).
-    pub lever_arm_m: Option<Value<Rows3>>,
-    /// Bias temperature polynomial (SPEC eq. 3.2).
-    pub bias_temp_poly_mg: Option<Value<Rows3>>,
-    pub bias_temp_poly_m_s2: Option<Value<Rows3>>,
-    /// Scale-factor temperature polynomial (SPEC eq. 3.3).
-    pub scale_factor_temp_poly: Option<Value<Rows3>>,
-    pub scale_factor_temp_poly_ppm: Option<Value<Rows3>>,
-    /// White specific-force noise (velocity random walk).
-    pub vrw_m_s_sqrt_h: Option<Value<Axes>>,
-    pub noise_density_ug_sqrt_hz: Option<Value<Axes>>,
-    pub noise_density_m_s2_sqrt_hz: Option<Value<Axes>>,
-    /// σ_B of the Gauss–Markov bias instability, and its correlation time.
-    pub bias_instability_ug: Option<Value<Axes>>,
-    pub bias_instability_mg: Option<Value<Axes>>,
-    pub bias_instability_m_s2: Option<Value<Axes>>,
-    pub bias_instability_tau_s: Option<Value<Axes>>,
-    /// Rate random walk K of the accelerometer bias.
-    pub rrw_m_s_h_sqrt_h: Option<Value<Axes>>,
-    pub random_walk_m_s3_sqrt_hz: Option<Value<Axes>>,
-    /// Rate ramp R.
-    pub rate_ramp_m_s_h2: Option<Value<Axes>>,
-    pub rate_ramp_m_s3: Option<Value<Axes>>,
-    /// Quantization of the cumulative velocity: LSB, Allan Q, or specific-force resolution.
-    pub quantization_lsb_m_s: Option<Value<Axes>>,
-    pub quantization_lsb_mm_s: Option<Value<Axes>>,
-    pub quantization_q_m_s: Option<Value<Axes>>,
-    pub resolution_mg: Option<Value<Axes>>,
-    pub resolution_m_s2: Option<Value<Axes>>,
-    /// Measurement range.
-    pub range_g: Option<Value<Axes>>,
-    pub range_m_s2: Option<Value<Axes>>,
-    /// Sinusoidal (vibration) terms.
-    pub vibration: Option<Value<Vec<Value<AccelVibrationSpec>>>>,
+/// The value of one key, read in the shape of its row's field, with where it is written.
+#[derive(Debug, Clone)]
+pub enum Entry {
+    PerAxis(PerAxis, Value<Axes>),
+    Quantization(Value<Axes>),
+    Matrix(Matrix, Form, Value<Rows3>),
+    Frequency(Value<f64>),
+    Vibration(Value<Vec<Value<Table>>>),
+}
+
+impl Entry {
+    /// The byte offset where the value starts.
+    pub fn start(&self) -> usize {
+        match self {
+            Entry::PerAxis(_, v) | Entry::Quantization(v) => v.span().start,
+            Entry::Matrix(_, _, v) => v.span().start,
+            Entry::Frequency(v) => v.span().start,
+            Entry::Vibration(v) => v.span().start,
+        }
+    }
+}
+
+/// A table of quantities (`[gyro]`, `[[accel.vibration]]`, ...) as parsed: its rows, and the
+/// keys given, in file order, each of them a key of one row (any other key is a parse error
+/// that names it).
+#[derive(Debug, Clone)]
+pub struct Table {
+    pub quantities: &'static [Quantity],
+    pub triad: Triad,
+    given: Vec<(&'static str, Entry)>,
+}
+
+impl Table {
+    /// The value of `key`, if given.
+    pub fn get(&self, key: &str) -> Option<&Entry> {
+        self.given.iter().find(|(k, _)| *k == key).map(|(_, v)| v)
+    }
+
+    /// Every key of `quantities` for `triad`, in the order of the rows.
+    pub fn keys(quantities: &'static [Quantity], triad: Triad) -> impl Iterator<Item = &'static str> {
+        quantities.iter().flat_map(move |q| q.keys(triad).iter().map(|k| k.0))
+    }
+}
+
+/// A [`Table`] read by the rows of `K`.
+struct TableOf<K>(Table, PhantomData<K>);
+
+impl<'de, K: Kind> Deserialize<'de> for TableOf<K> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_map(TableVisitor::<K>(PhantomData))
+    }
+}
+
+/// For `#[serde(deserialize_with)]`: a table of kind `K`.
+fn table<'de, D: Deserializer<'de>, K: Kind>(d: D) -> Result<Option<Table>, D::Error> {
+    Ok(Some(TableOf::<K>::deserialize(d)?.0))
+}
+
+struct TableVisitor<K>(PhantomData<K>);
+
+impl<'de, K: Kind> Visitor<'de> for TableVisitor<K> {
+    type Value = TableOf<K>;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(K::EXPECTING)
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<TableOf<K>, A::Error> {
+        let mut given = Vec::new();
+        while let Some((key, field)) = map.next_key_seed(KeySeed::<K>(PhantomData))? {
+            // The value is read in its field's shape, so that a wrong shape is a parse error at
+            // the value.
+            let v = match field {
+                Field::PerAxis(f) => Entry::PerAxis(f, map.next_value()?),
+                Field::Quantization => Entry::Quantization(map.next_value()?),
+                Field::Matrix(m, form) => Entry::Matrix(m, form, map.next_value()?),
+                Field::Frequency => Entry::Frequency(map.next_value()?),
+                Field::Vibration => {
+                    let list: Value<Vec<Value<TableOf<K::Item>>>> = map.next_value()?;
+                    let span = list.span();
+                    let items = list.into_inner().into_iter().map(|t| Value::new(t.span(), t.into_inner().0));
+                    Entry::Vibration(Value::new(span, items.collect()))
+                }
+            };
+            given.push((key, v));
+        }
+        for q in K::QUANTITIES.iter().filter(|q| q.required) {
+            let keys = q.keys(K::TRIAD);
+            if !keys.iter().any(|(k, _)| given.iter().any(|g| g.0 == *k)) {
+                return Err(A::Error::missing_field(keys[0].0));
+            }
+        }
+        Ok(TableOf(Table { quantities: K::QUANTITIES, triad: K::TRIAD, given }, PhantomData))
+    }
+}
+
+/// Reads a key of a `K` table: the key and its row's field, or the parser's `unknown field`
+/// error at the key.
+struct KeySeed<K>(PhantomData<K>);
+
+impl<'de, K: Kind> DeserializeSeed<'de> for KeySeed<K> {
+    type Value = (&'static str, Field);
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_identifier(self)
+    }
+}
+
+impl<'de, K: Kind> Visitor<'de> for KeySeed<K> {
+    type Value = (&'static str, Field);
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("field identifier")
+    }
+
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+        for q in K::QUANTITIES {
+            if let Some((k, _)) = q.keys(K::TRIAD).iter().find(|(k, _)| *k == v) {
+                return Ok((k, q.field));
+            }
+        }
+        // Worded as serde words it for a struct with these fields.
+        let keys: Vec<String> = Table::keys(K::QUANTITIES, K::TRIAD).map(|k| format!("`{k}`")).collect();
+        Err(E::custom(format_args!("unknown field `{v}`, expected one of {}", keys.join(", "))))
+    }
 }
 
 /// The `[imu]` table of a scenario, or a whole IMU file.
@@ -299,6 +322,10 @@ pub struct ImuSpec {
     /// quantity at a time (any spelling replaces the preset's value of that quantity).
     pub preset: Option<Value<String>>,
     pub temperature: Option<TemperatureSpec>,
-    pub gyro: Option<GyroSpec>,
-    pub accel: Option<AccelSpec>,
+    /// `[gyro]`, read by [`quantities::TRIAD`].
+    #[serde(default, deserialize_with = "table::<_, Gyro>")]
+    pub gyro: Option<Table>,
+    /// `[accel]`, read by [`quantities::TRIAD`].
+    #[serde(default, deserialize_with = "table::<_, Accel>")]
+    pub accel: Option<Table>,
 }
