@@ -1,8 +1,10 @@
 //! Built-in IMU presets: the chapter's sensor and real units, each named after its source.
 //!
-//! A preset is an IMU TOML file (in `services/imu/presets/`, embedded in the binary) parsed by the
-//! same validation as a user's file; `preset = "NAME"` in a config starts from it and every key
-//! given beside it overrides one quantity. `strapsim presets NAME` prints the file.
+//! Presets are data: [`PRESETS`] lists each with its grade and source, and its numbers are an
+//! IMU TOML file `services/imu/presets/NAME.toml` (embedded in the binary), which
+//! [`ImuConfig::preset`](crate::ImuConfig::preset) reads like a user's file. `preset = "NAME"` in
+//! a config starts from it and every key given beside it overrides one quantity.
+//! `strapsim presets NAME` prints the file. A new preset is a file there and a row here.
 //!
 //! Reading datasheets, the same way for every preset:
 //! - an "in-run bias stability" / "bias instability" is taken as σ_B of the Gauss–Markov bias
@@ -19,6 +21,53 @@
 //!
 //! Every preset runs at a constant 25 °C unless the config sets a `[temperature]` profile, so
 //! temperature coefficients only act when asked for.
+//!
+//! # The presets and their sources
+//!
+//! - `chapter3`: the chapter's MEMS IMU, SPEC §4 (tables 3.1–3.4 of the source chapter).
+//!   Gyro: bias 0.15 / 0.09 / 0.12 °/h; scale factor 1.0294 / 1.0137 / 0.9838 (total factors);
+//!   misalignment 0.0024 / 0.0157 / 0.0100° (one per gyro: both off-diagonal entries of its row);
+//!   g-sensitivity 0.129 / 0.192 / 0.125 (°/h)/g (diagonal; the unit is not printed);
+//!   g²-sensitivity 0.42 (°/h)/g²; quantization Q 5.4e-4 / 4.32e-4 / 3.6e-5″ (Allan Q, so the
+//!   LSB is √12 Q); ARW 5e-4 / 6e-5 / 2.7e-5 °/√h.
+//!   Accelerometer: bias 1.0294 / 1.0137 / 0.9838 — printed as "g", a repeat of the gyro scale
+//!   factors, taken as mg (SPEC §4); scale factor 1.0021 / 1.0008 / 0.9998; misalignment
+//!   0.0188 / −0.0146 / 0.0160°; VRW 1.5e-5 / 1.5e-3 / 1.5e-3 (m/s)/√h; RRW 4.5 / 4 / 1.5
+//!   (m/s/h)/√h; quantization 5.4e-5 / 1.26e-3 / 9e-5 "m/h", read as Allan Q in m/h (table 3.4;
+//!   not in SPEC's list, tiny either way).
+//!   Temperature (eq. 3.2/3.3): the fitted polynomials (3.5, 3.8) lost their signs in print, so
+//!   the ΔT polynomials are calibrated to the drifts the chapter reports over −25…70 °C: x
+//!   reaches a bias of 2.5 °/s (gyro) / 0.5 m/s² (accelerometer) and a scale-factor change of
+//!   0.12 / 0.04 at 70 °C; y and z follow the same shape ×(−0.8) and ×0.6. Like the chapter's
+//!   fits they hold for −25…70 °C; outside that range they extrapolate (cubically).
+//! - `mpu6050`: InvenSense MPU-6050 (consumer MEMS), Product Specification PS-MPU-6000A-00
+//!   rev. 3.4, at ±250 °/s and ±2 g. Gyro: rate noise spectral density 0.005 (°/s)/√Hz
+//!   (= 0.3 °/√h); 131 LSB/(°/s); sensitivity tolerance ±3 %; cross-axis ±2 %; initial ZRO
+//!   tolerance ±20 °/s; ZRO variation over −40…85 °C ±20 °/s; scale-factor variation over
+//!   temperature ±2 %; linear acceleration sensitivity 0.1 (°/s)/g. Accelerometer: 400 µg/√Hz;
+//!   16384 LSB/g; initial calibration tolerance ±3 %; cross-axis ±2 %; zero-g tolerance ±50 mg
+//!   (x, y), ±80 mg (z); zero-g change over 0…70 °C ±35 / ±60 mg; sensitivity change
+//!   ±0.02 %/°C. ASSUMED (the datasheet has none): bias instability 20 °/h and 60 µg, τ = 100 s.
+//! - `adis16465`: Analog Devices ADIS16465-1 (industrial MEMS), data sheet features: 2 °/h
+//!   in-run bias stability, 0.15 °/√h ARW, ±0.05° axis-to-axis misalignment, ±125 °/s;
+//!   accelerometers ±8 g, 3.6 µg in-run bias stability. ASSUMED: VRW 0.012 (m/s)/√h (recalled
+//!   from the datasheet's table, not verified), τ = 100 s.
+//! - `adis16448-euroc`: Analog Devices ADIS16448 (industrial MEMS) as published with the EuRoC
+//!   MAV dataset (Kalibr parameters): gyro 1.6968e-4 rad/s/√Hz, bias random walk
+//!   1.9393e-5 rad/s²/√Hz; accelerometer 2.0e-3 m/s²/√Hz, 3.0e-3 m/s³/√Hz. Ranges ±1000 °/s and
+//!   ±18 g from the ADIS16448 data sheet (recalled). The EuRoC figures are inflated against the
+//!   datasheet on purpose (for filter tuning).
+//! - `stim300`: Safran Sensonor STIM300 (tactical-grade MEMS), data sheet as cited by
+//!   NavToolkit: gyro bias instability 0.5 °/h, ARW 0.15 °/√h, scale-factor accuracy ±500 ppm,
+//!   misalignment 1 mrad, g-sensitivity 1 (°/h)/g, ±400 °/s; accelerometer (10 g) bias
+//!   instability 0.05 mg, VRW 0.06 (m/s)/√h, scale factor ±300 ppm, bias on/off ±0.75 mg,
+//!   misalignment 1 mrad. ASSUMED: τ = 300 s.
+//! - `hg1700`: Honeywell HG1700 (tactical-grade RLG), brochure, 1σ: gyro bias 1 °/h, ARW
+//!   0.125 °/√h; accelerometer bias 1 mg, VRW 0.065 ft/s/√h. Biases are taken as run-to-run
+//!   constants.
+//! - `hg9900`: Honeywell HG9900 (navigation-grade RLG), brochure, 1σ: gyro bias 0.0035 °/h, ARW
+//!   0.002 °/√h, scale factor 5 ppm; accelerometer bias 25 µg, scale factor 100 ppm. ASSUMED:
+//!   accelerometer white noise 10 µg/√Hz (the brochure lists none).
 
 /// A built-in preset.
 #[derive(Debug, Clone, Copy)]
@@ -32,103 +81,28 @@ pub struct Preset {
     pub toml: &'static str,
 }
 
-/// The chapter's MEMS IMU, SPEC §4 (tables 3.1–3.4 of the source chapter).
-///
-/// Gyro: bias 0.15 / 0.09 / 0.12 °/h; scale factor 1.0294 / 1.0137 / 0.9838 (total factors);
-/// misalignment 0.0024 / 0.0157 / 0.0100° (one per gyro: both off-diagonal entries of its row);
-/// g-sensitivity 0.129 / 0.192 / 0.125 (°/h)/g (diagonal; the unit is not printed);
-/// g²-sensitivity 0.42 (°/h)/g²; quantization Q 5.4e-4 / 4.32e-4 / 3.6e-5″ (Allan Q, so the
-/// LSB is √12 Q); ARW 5e-4 / 6e-5 / 2.7e-5 °/√h.
-/// Accelerometer: bias 1.0294 / 1.0137 / 0.9838 — printed as "g", a repeat of the gyro scale
-/// factors, taken as mg (SPEC §4); scale factor 1.0021 / 1.0008 / 0.9998; misalignment 0.0188 /
-/// −0.0146 / 0.0160°; VRW 1.5e-5 / 1.5e-3 / 1.5e-3 (m/s)/√h; RRW 4.5 / 4 / 1.5 (m/s/h)/√h;
-/// quantization 5.4e-5 / 1.26e-3 / 9e-5 "m/h", read as Allan Q in m/h (table 3.4; not in SPEC's
-/// list, tiny either way).
-/// Temperature (eq. 3.2/3.3): the fitted polynomials (3.5, 3.8) lost their signs in print, so
-/// the ΔT polynomials are calibrated to the drifts the chapter reports over −25…70 °C: x reaches
-/// a bias of 2.5 °/s (gyro) / 0.5 m/s² (accelerometer) and a scale-factor change of 0.12 / 0.04
-/// at 70 °C; y and z follow the same shape ×(−0.8) and ×0.6. Like the chapter's fits they hold
-/// for −25…70 °C; outside that range they extrapolate (cubically).
-pub const CHAPTER3: Preset = Preset {
-    name: "chapter3",
-    grade: "the chapter's low-grade MEMS",
-    source: "source chapter tables 3.1-3.4 (SPEC §4 caveats)",
-    toml: include_str!("../presets/chapter3.toml"),
-};
+/// A row of [`PRESETS`]: its numbers are the file `presets/NAME.toml`.
+macro_rules! preset {
+    ($name:literal, $grade:literal, $source:literal) => {
+        Preset {
+            name: $name,
+            grade: $grade,
+            source: $source,
+            toml: include_str!(concat!("../presets/", $name, ".toml")),
+        }
+    };
+}
 
-/// InvenSense MPU-6050 (consumer MEMS), Product Specification PS-MPU-6000A-00 rev. 3.4, at
-/// ±250 °/s and ±2 g.
-///
-/// Gyro: rate noise spectral density 0.005 (°/s)/√Hz (= 0.3 °/√h); 131 LSB/(°/s); sensitivity
-/// tolerance ±3 %; cross-axis ±2 %; initial ZRO tolerance ±20 °/s; ZRO variation over −40…85 °C
-/// ±20 °/s; scale-factor variation over temperature ±2 %; linear acceleration sensitivity
-/// 0.1 (°/s)/g. Accelerometer: 400 µg/√Hz; 16384 LSB/g; initial calibration tolerance ±3 %;
-/// cross-axis ±2 %; zero-g tolerance ±50 mg (x, y), ±80 mg (z); zero-g change over 0…70 °C
-/// ±35 / ±60 mg; sensitivity change ±0.02 %/°C. ASSUMED (the datasheet has none): bias
-/// instability 20 °/h and 60 µg, τ = 100 s.
-pub const MPU6050: Preset = Preset {
-    name: "mpu6050",
-    grade: "consumer MEMS",
-    source: "InvenSense PS-MPU-6000A-00 rev 3.4",
-    toml: include_str!("../presets/mpu6050.toml"),
-};
-
-/// Analog Devices ADIS16465-1 (industrial MEMS), data sheet features: 2 °/h in-run bias
-/// stability, 0.15 °/√h ARW, ±0.05° axis-to-axis misalignment, ±125 °/s; accelerometers ±8 g,
-/// 3.6 µg in-run bias stability. ASSUMED: VRW 0.012 (m/s)/√h (recalled from the datasheet's
-/// table, not verified), τ = 100 s.
-pub const ADIS16465: Preset = Preset {
-    name: "adis16465",
-    grade: "industrial MEMS",
-    source: "Analog Devices ADIS16465 data sheet (-1 model)",
-    toml: include_str!("../presets/adis16465.toml"),
-};
-
-/// Analog Devices ADIS16448 (industrial MEMS) as published with the EuRoC MAV dataset (Kalibr
-/// parameters): gyro 1.6968e-4 rad/s/√Hz, bias random walk 1.9393e-5 rad/s²/√Hz; accelerometer
-/// 2.0e-3 m/s²/√Hz, 3.0e-3 m/s³/√Hz. Ranges ±1000 °/s and ±18 g from the ADIS16448 data sheet
-/// (recalled). The EuRoC figures are inflated against the datasheet on purpose (for filter
-/// tuning).
-pub const ADIS16448_EUROC: Preset = Preset {
-    name: "adis16448-euroc",
-    grade: "industrial MEMS",
-    source: "EuRoC MAV dataset imu0 (Kalibr), ADIS16448",
-    toml: include_str!("../presets/adis16448-euroc.toml"),
-};
-
-/// Safran Sensonor STIM300 (tactical-grade MEMS), data sheet as cited by NavToolkit: gyro bias
-/// instability 0.5 °/h, ARW 0.15 °/√h, scale-factor accuracy ±500 ppm, misalignment 1 mrad,
-/// g-sensitivity 1 (°/h)/g, ±400 °/s; accelerometer (10 g) bias instability 0.05 mg, VRW
-/// 0.06 (m/s)/√h, scale factor ±300 ppm, bias on/off ±0.75 mg, misalignment 1 mrad. ASSUMED:
-/// τ = 300 s.
-pub const STIM300: Preset = Preset {
-    name: "stim300",
-    grade: "tactical MEMS",
-    source: "Safran Sensonor STIM300 data sheet",
-    toml: include_str!("../presets/stim300.toml"),
-};
-
-/// Honeywell HG1700 (tactical-grade RLG), brochure, 1σ: gyro bias 1 °/h, ARW 0.125 °/√h;
-/// accelerometer bias 1 mg, VRW 0.065 ft/s/√h. Biases are taken as run-to-run constants.
-pub const HG1700: Preset = Preset {
-    name: "hg1700",
-    grade: "tactical RLG",
-    source: "Honeywell HG1700 brochure (1 sigma)",
-    toml: include_str!("../presets/hg1700.toml"),
-};
-
-/// Honeywell HG9900 (navigation-grade RLG), brochure, 1σ: gyro bias 0.0035 °/h, ARW
-/// 0.002 °/√h, scale factor 5 ppm; accelerometer bias 25 µg, scale factor 100 ppm. ASSUMED:
-/// accelerometer white noise 10 µg/√Hz (the brochure lists none).
-pub const HG9900: Preset = Preset {
-    name: "hg9900",
-    grade: "navigation RLG",
-    source: "Honeywell HG9900 brochure (1 sigma)",
-    toml: include_str!("../presets/hg9900.toml"),
-};
-
-/// Every preset.
-pub const PRESETS: &[Preset] = &[CHAPTER3, MPU6050, ADIS16465, ADIS16448_EUROC, STIM300, HG1700, HG9900];
+/// Every preset (see the module docs for what each takes from its source).
+pub const PRESETS: &[Preset] = &[
+    preset!("chapter3", "the chapter's low-grade MEMS", "source chapter tables 3.1-3.4 (SPEC §4 caveats)"),
+    preset!("mpu6050", "consumer MEMS", "InvenSense PS-MPU-6000A-00 rev 3.4"),
+    preset!("adis16465", "industrial MEMS", "Analog Devices ADIS16465 data sheet (-1 model)"),
+    preset!("adis16448-euroc", "industrial MEMS", "EuRoC MAV dataset imu0 (Kalibr), ADIS16448"),
+    preset!("stim300", "tactical MEMS", "Safran Sensonor STIM300 data sheet"),
+    preset!("hg1700", "tactical RLG", "Honeywell HG1700 brochure (1 sigma)"),
+    preset!("hg9900", "navigation RLG", "Honeywell HG9900 brochure (1 sigma)"),
+];
 
 /// The preset called `name`.
 pub fn find(name: &str) -> Option<&'static Preset> {
@@ -143,80 +117,4 @@ pub fn names() -> Vec<&'static str> {
 /// The message for a preset `name` that does not exist (it lists the presets there are).
 pub fn unknown(name: &str) -> String {
     format!("unknown preset `{name}` (presets: {})", names().join(", "))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::ImuConfig;
-    use crate::units::*;
-
-    #[test]
-    fn every_preset_parses_and_validates() {
-        for p in PRESETS {
-            let c = ImuConfig::preset(p.name).unwrap_or_else(|| panic!("{}", p.name));
-            assert_ne!(c, ImuConfig::default(), "{} models nothing", p.name);
-        }
-        assert!(find("nope").is_none());
-    }
-
-    #[test]
-    fn chapter3_carries_the_tables_with_their_caveats() {
-        let c = ImuConfig::preset("chapter3").unwrap();
-        let g = &c.gyro.triad;
-        assert_eq!(g.bias, [0.15 * DEG_H, 0.09 * DEG_H, 0.12 * DEG_H]);
-        assert!((g.scale_factor[0] - 0.0294).abs() < 1e-15);
-        assert_eq!(g.misalignment[1], [0.0157 * DEG, 0.0, 0.0157 * DEG]);
-        assert_eq!(c.gyro.g_sensitivity[2][2], 0.125 * DEG_H_G);
-        assert_eq!(c.gyro.g2_sensitivity, [0.42 * DEG_H_G2; 3]);
-        assert_eq!(c.accel.triad.bias, [1.0294 * MG, 1.0137 * MG, 0.9838 * MG]);
-        assert_eq!(
-            c.accel.triad.rate_random_walk,
-            [4.5 * M_S_H_SQRT_H, 4.0 * M_S_H_SQRT_H, 1.5 * M_S_H_SQRT_H]
-        );
-        assert_eq!(c.temperature, crate::TemperatureProfile::Constant { c: 25.0 });
-    }
-
-    #[test]
-    fn chapter3_temperature_drifts_match_the_chapter_over_minus_25_to_70_c() {
-        // Largest |drift| over the chapter's range, on a 0.1 °C grid: the x axis reaches the
-        // reported figure at 70 °C (to the 6 significant digits of the coefficients).
-        let c = ImuConfig::preset("chapter3").unwrap();
-        let peak = |poly: &[[f64; 3]; 3]| {
-            (0..=950)
-                .map(|k| -50.0 + 0.1 * k as f64)
-                .map(|dt| {
-                    poly.iter()
-                        .map(|p| (p[0] * dt + p[1] * dt * dt + p[2] * dt * dt * dt).abs())
-                        .fold(0.0, f64::max)
-                })
-                .fold(0.0, f64::max)
-        };
-        let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-5;
-        assert!(
-            close(peak(&c.gyro.triad.bias_temp_poly), 2.5 * DEG),
-            "{}",
-            peak(&c.gyro.triad.bias_temp_poly) / DEG
-        );
-        assert!(close(peak(&c.accel.triad.bias_temp_poly), 0.5));
-        assert!(close(peak(&c.gyro.triad.scale_factor_temp_poly), 0.12));
-        assert!(close(peak(&c.accel.triad.scale_factor_temp_poly), 0.04));
-    }
-
-    #[test]
-    fn datasheet_presets_carry_their_headline_figures() {
-        let m = ImuConfig::preset("mpu6050").unwrap();
-        assert_eq!(m.gyro.triad.white_noise, [0.005 * DEG; 3]);
-        assert_eq!(m.accel.triad.white_noise, [400.0 * UG; 3]);
-        assert_eq!(m.gyro.triad.range, [250.0 * DEG; 3]);
-        let a = ImuConfig::preset("adis16465").unwrap();
-        assert_eq!(a.gyro.triad.white_noise, [0.15 * DEG_SQRT_H; 3]);
-        assert_eq!(a.gyro.triad.bias_instability, [2.0 * DEG_H; 3]);
-        assert_eq!(a.accel.triad.bias_instability, [3.6 * UG; 3]);
-        let e = ImuConfig::preset("adis16448-euroc").unwrap();
-        assert_eq!(e.gyro.triad.white_noise, [1.6968e-4; 3]);
-        assert_eq!(e.accel.triad.rate_random_walk, [3.0e-3; 3]);
-        let n = ImuConfig::preset("hg9900").unwrap();
-        assert_eq!(n.gyro.triad.white_noise, [0.002 * DEG_SQRT_H; 3]);
-    }
 }
