@@ -81,88 +81,69 @@ mod tests {
     }
 
     #[test]
-    fn one_rad_is_180_over_pi_deg() {
-        assert!(close(DEG_PER_RAD * DEG, 1.0));
-        assert!(close(DEG_PER_RAD, 57.295_779_513_082_32));
+    fn every_factor_has_the_value_of_its_definition() {
+        let cases = [
+            ("1 rad in °", DEG_PER_RAD * DEG, 1.0),
+            ("1 rad in °", DEG_PER_RAD, 57.295_779_513_082_32),
+            ("°/√h", DEG_SQRT_H, PI / 180.0 / 60.0),
+            // 1 °/√h: after 1 h the angle σ is 1°, i.e. N·√3600 s = 1° → N = 1°/60 per √s.
+            ("°/√h over an hour", DEG_SQRT_H * 3600f64.sqrt(), DEG),
+            // MPU-6050: 0.005 (°/s)/√Hz = 0.3 °/√h.
+            ("(°/s)/√Hz as ARW", 0.005 * DEG_S_SQRT_HZ, 0.3 * DEG_SQRT_H),
+            ("(°/s)/√Hz", DEG_S_SQRT_HZ, 60.0 * DEG_SQRT_H),
+            ("(°/h)/√Hz", DEG_H_SQRT_HZ, DEG_S_SQRT_HZ / 3600.0),
+            // 400 µg/√Hz = 3.92266e-3 (m/s²)/√Hz: standard gravity.
+            ("µg/√Hz", 400.0 * UG_SQRT_HZ, 3.92266e-3),
+            ("mg", MG, 9.80665e-3),
+            ("µg", UG, 9.80665e-6),
+            // 0.06 (m/s)/√h = 1e-3 (m/s²)/√Hz.
+            ("(m/s)/√h", 0.06 * M_S_SQRT_H, 1e-3),
+            // 1 (°/h)/√h = (π/180)/3600 rad/s per 60 √s. Kalibr's rad/s²/√Hz and MATLAB's
+            // (rad/s)·√Hz are both rad·s^−1.5: factor 1 (rad/s² · √s = rad/s · 1/√s).
+            ("(°/h)/√h", DEG_H_SQRT_H, PI / 180.0 / 3600.0 / 60.0),
+            // The chapter's accelerometer RRW 4.5 (m/s/h)/√h.
+            ("(m/s/h)/√h", 4.5 * M_S_H_SQRT_H, 4.5 / 216_000.0),
+            ("°/h", DEG_H, PI / 180.0 / 3600.0),
+            ("°/h over an hour", DEG_H * 3600.0, DEG),
+            ("°/s", DEG_S, PI / 180.0),
+            ("the chapter's accelerometer bias, mg", 1.0294 * MG, 1.0294e-3 * 9.80665),
+            ("°/h²", DEG_H2, PI / 180.0 / 3600.0 / 3600.0),
+            ("(m/s)/h²", 1.5 * M_S_H2, 1.5 / 12_960_000.0),
+            // MPU-6050: 0.1 (°/s)/g.
+            ("(°/s)/g", 0.1 * DEG_S_G * G0, 0.1 * DEG),
+            ("(°/h)/g", DEG_H_G * G0, DEG_H),
+            ("(°/h)/g²", DEG_H_G2 * G0 * G0, DEG_H),
+            ("(°/s)/g²", DEG_S_G2 * G0 * G0, DEG_S),
+            // IEEE Std 952: Q = LSB/√12.
+            ("√12", SQRT_12, 12f64.sqrt()),
+            ("″", ARCSEC, PI / 180.0 / 3600.0),
+        ];
+        for (unit, got, want) in cases {
+            assert!(close(got, want), "{unit}: {got:e}, not {want:e}");
+        }
     }
 
     #[test]
-    fn one_deg_per_root_hour_is_pi_over_180_over_60_rad_per_root_second() {
-        assert!(close(DEG_SQRT_H, PI / 180.0 / 60.0));
-        // 1 °/√h: after 1 h the angle σ is 1°, i.e. N·√3600 s = 1° → N = 1°/60 per √s.
-        assert!(close(DEG_SQRT_H * 3600f64.sqrt(), DEG));
+    fn standard_gravity_and_decimal_factors_are_exact() {
+        let cases = [
+            (G0, 9.80665),
+            (PPM, 1e-6),
+            (PCT, 1e-2),
+            (MRAD, 1e-3),
+            (URAD, 1e-6),
+            (MM_S, 1e-3),
+            (HOUR, 3600.0),
+            (SQRT_HOUR, 60.0),
+            (ARCSEC_PER_DEG, 3600.0),
+        ];
+        for (got, want) in cases {
+            assert_eq!(got, want);
+        }
     }
 
     #[test]
-    fn noise_density_in_deg_s_per_root_hz_is_arw_in_deg_per_root_hour_over_60() {
-        // MPU-6050: 0.005 (°/s)/√Hz = 0.3 °/√h.
-        assert!(close(0.005 * DEG_S_SQRT_HZ, 0.3 * DEG_SQRT_H));
-        assert!(close(DEG_S_SQRT_HZ, 60.0 * DEG_SQRT_H));
-        assert!(close(DEG_H_SQRT_HZ, DEG_S_SQRT_HZ / 3600.0));
-    }
-
-    #[test]
-    fn micro_g_per_root_hz_uses_standard_gravity() {
-        assert_eq!(G0, 9.80665);
-        // 400 µg/√Hz = 3.92266e-3 (m/s²)/√Hz.
-        assert!(close(400.0 * UG_SQRT_HZ, 3.92266e-3));
-        assert!(close(MG, 9.80665e-3));
-        assert!(close(UG, 9.80665e-6));
-    }
-
-    #[test]
-    fn vrw_in_m_s_per_root_hour_is_noise_density_times_60() {
-        // 0.06 (m/s)/√h = 1e-3 (m/s²)/√Hz.
-        assert!(close(0.06 * M_S_SQRT_H, 1e-3));
-    }
-
-    #[test]
-    fn rate_random_walk_units_convert_to_rad_per_s_per_root_s() {
-        // 1 (°/h)/√h = (π/180)/3600 rad/s per 60 √s.
-        assert!(close(DEG_H_SQRT_H, PI / 180.0 / 3600.0 / 60.0));
-        // The chapter's accelerometer RRW 4.5 (m/s/h)/√h.
-        assert!(close(4.5 * M_S_H_SQRT_H, 4.5 / 216_000.0));
-        // Kalibr's rad/s²/√Hz and MATLAB's (rad/s)·√Hz are both rad·s^−1.5: factor 1, nothing to
-        // convert (the dimension check: rad/s² · √s = rad/s · 1/√s).
-    }
-
-    #[test]
-    fn bias_units_convert_to_si() {
-        assert!(close(DEG_H, PI / 180.0 / 3600.0));
-        assert!(close(1.0 * DEG_H * 3600.0, DEG));
-        assert!(close(DEG_S, PI / 180.0));
-        assert!(close(1.0294 * MG, 1.0294e-3 * 9.80665));
-    }
-
-    #[test]
-    fn rate_ramps_convert_to_si() {
-        assert!(close(DEG_H2, PI / 180.0 / 3600.0 / 3600.0));
-        assert!(close(1.5 * M_S_H2, 1.5 / 12_960_000.0));
-    }
-
-    #[test]
-    fn g_sensitivities_divide_by_standard_gravity() {
-        // MPU-6050: 0.1 (°/s)/g.
-        assert!(close(0.1 * DEG_S_G * G0, 0.1 * DEG));
-        assert!(close(DEG_H_G * G0, DEG_H));
-        assert!(close(DEG_H_G2 * G0 * G0, DEG_H));
-        assert!(close(DEG_S_G2 * G0 * G0, DEG_S));
-    }
-
-    #[test]
-    fn dimensionless_factors() {
-        assert_eq!(PPM, 1e-6);
-        assert_eq!(PCT, 1e-2);
-        assert_eq!(MRAD, 1e-3);
-        assert_eq!(URAD, 1e-6);
-        assert_eq!(MM_S, 1e-3);
-    }
-
-    #[test]
-    fn allan_quantization_coefficient_is_lsb_over_root_12() {
-        assert!(close(SQRT_12, 12f64.sqrt()));
-        assert!(close(ARCSEC, PI / 180.0 / 3600.0));
-        // The chapter's Q = 5.4e-4″ is 1.5e-7° (its section 3.11); as an LSB that is 1.87e-3″.
+    fn the_chapters_quantization_q_in_arcsec_is_its_figure_in_degrees() {
+        // Q = 5.4e-4″ is 1.5e-7° (its section 3.11); as an LSB that is 1.87e-3″.
         assert!((5.4e-4 * ARCSEC / (1.5e-7 * DEG) - 1.0).abs() < 1e-14);
     }
 }

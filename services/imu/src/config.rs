@@ -635,56 +635,121 @@ mod tests {
     }
 
     #[test]
-    fn unknown_keys_are_rejected_with_file_line_and_column() {
-        let e = err("[gyro]\narw_deg_sqrt_h = 0.1\nangle_random_walk = 0.2\n");
-        assert_eq!((e.file.as_str(), e.line, e.column), ("imu.toml", 3, 1), "{e}");
-        assert_eq!(e.key, "gyro.angle_random_walk");
-        assert!(e.message.contains("unknown field `angle_random_walk`"), "{e}");
-    }
-
-    #[test]
-    fn negative_sigma_is_rejected_naming_the_key() {
-        let e = err("[accel]\n\nvrw_m_s_sqrt_h = [0.1, -0.2, 0.1]\n");
-        assert_eq!(e.key, "accel.vrw_m_s_sqrt_h");
-        assert_eq!((e.line, e.column), (3, 18));
-        assert!(e.message.contains("≥ 0"), "{e}");
-    }
-
-    #[test]
-    fn nan_and_infinity_are_rejected() {
-        for bad in ["nan", "inf", "-inf"] {
-            let e = err(&format!("[gyro]\nbias_deg_h = {bad}\n"));
-            assert_eq!(e.key, "gyro.bias_deg_h", "{e}");
-            assert!(e.message.starts_with("expected finite numbers"), "{e}");
+    fn errors_name_file_line_column_and_key_and_say_what_was_expected() {
+        let cases = [
+            // Unknown keys, at the key, listing the keys of the table.
+            (
+                "[gyro]\narw_deg_sqrt_h = 0.1\nangle_random_walk = 0.2\n",
+                "imu.toml:3:1: gyro.angle_random_walk: unknown field `angle_random_walk`, expected one of \
+                 `scale_factor_ppm`, `scale_factor_pct`, `scale_factor`, `misalignment_mrad`,",
+            ),
+            (
+                "[[gyro.vibration]]\nfrequency_hz = 1\namplitude_deg_s = 1\nwobble = 2\n",
+                "imu.toml:4:1: gyro.vibration.wobble: unknown field `wobble`, expected one of `frequency_hz`, \
+                 `amplitude_deg_s`, `amplitude_rad_s`, `phase_deg`",
+            ),
+            // Ranges, at the value, with the numbers as written.
+            (
+                "[accel]\n\nvrw_m_s_sqrt_h = [0.1, -0.2, 0.1]\n",
+                "imu.toml:3:18: accel.vrw_m_s_sqrt_h: expected finite numbers ≥ 0, found [0.1, -0.2, 0.1]",
+            ),
+            (
+                "[gyro]\nbias_deg_h = nan\n",
+                "imu.toml:2:14: gyro.bias_deg_h: expected finite numbers, found [NaN, NaN, NaN]",
+            ),
+            (
+                "[gyro]\nbias_deg_h = inf\n",
+                "imu.toml:2:14: gyro.bias_deg_h: expected finite numbers, found [inf, inf, inf]",
+            ),
+            (
+                "[gyro]\nbias_deg_h = -inf\n",
+                "imu.toml:2:14: gyro.bias_deg_h: expected finite numbers, found [-inf, -inf, -inf]",
+            ),
+            // A Gauss–Markov σ needs a τ > 0 on every axis where it is > 0.
+            (
+                "[gyro]\nbias_instability_deg_h = 1\nbias_instability_tau_s = 0\n",
+                "imu.toml:3:26: gyro.bias_instability_tau_s: expected finite numbers > 0, found [0.0, 0.0, 0.0]",
+            ),
+            (
+                "[gyro]\nbias_instability_deg_h = 1\n",
+                "imu.toml:2:26: gyro.bias_instability_deg_h: a Gauss–Markov bias instability needs its correlation \
+                 time: give `bias_instability_tau_s` (> 0) beside it",
+            ),
+            // Two spellings of one quantity, at the second.
+            (
+                "[gyro]\narw_deg_sqrt_h = 0.1\nnoise_density_rad_s_sqrt_hz = 1e-4\n",
+                "imu.toml:3:31: gyro.noise_density_rad_s_sqrt_hz: `arw_deg_sqrt_h` and `noise_density_rad_s_sqrt_hz` \
+                 are two spellings of the white rate noise (angle random walk): give only one",
+            ),
+            (
+                "[accel]\nquantization_lsb_m_s = 1e-4\nresolution_mg = 0.06\n",
+                "imu.toml:3:17: accel.resolution_mg: `quantization_lsb_m_s` and `resolution_mg` are two spellings of \
+                 the quantization: give only one",
+            ),
+            // Shapes.
+            (
+                "[gyro]\narw_deg_sqrt_h = [1, 2]\n",
+                "imu.toml:2:18: gyro.arw_deg_sqrt_h: expected a number (all axes) or [x, y, z]",
+            ),
+            (
+                "# c\n[accel] # the accelerometers\nlever_arm_m = 0.1\n",
+                "imu.toml:3:15: accel.lever_arm_m: expected [a, b, c] or three rows [[a, b, c], [..], [..]]",
+            ),
+            (
+                "[gyro]\nmisalignment_mrad = [1, 2, 3]\n",
+                "imu.toml:2:21: gyro.misalignment_mrad: expected a 3×3 matrix [[0, m_xy, m_xz], [m_yx, 0, m_yz], \
+                 [m_zx, m_zy, 0]]",
+            ),
+            (
+                "[gyro]\nmisalignment_mrad = [[1, 0, 0], [0, 0, 0], [0, 0, 0]]\n",
+                "imu.toml:2:21: gyro.misalignment_mrad: the diagonal of a misalignment matrix must be 0 (scale-factor \
+                 errors have their own keys), found [0.001, 0.0, 0.0]",
+            ),
+            ("gyro = 1\n", "imu.toml:1:8: gyro: invalid type: integer `1`, expected struct GyroSpec"),
+            // Vibration terms.
+            (
+                "[[gyro.vibration]]\nfrequency_hz = \"fast\"\n",
+                "imu.toml:2:16: gyro.vibration.frequency_hz: invalid type: string \"fast\", expected f64",
+            ),
+            ("[[gyro.vibration]]\namplitude_deg_s = 1\n", "imu.toml:1:1: missing field `frequency_hz`"),
+            (
+                "[[accel.vibration]]\nfrequency_hz = 50\n",
+                "imu.toml:1:1: accel.vibration[1].amplitude: a vibration term needs one of amplitude_m_s2, \
+                 amplitude_g, amplitude_mg",
+            ),
+            (
+                "[[accel.vibration]]\nfrequency_hz = 0\namplitude_g = 0.1\n",
+                "imu.toml:2:16: accel.vibration[1].frequency_hz: expected a finite number > 0, found 0",
+            ),
+            // Temperature profiles.
+            (
+                "[temperature]\nkind = \"table\"\npoints = [[0, 20], [60, 30], [60, 35]]\n",
+                "imu.toml:3:30: temperature.points[3]: time must increase strictly from point to point: 60 s \
+                 follows 60 s",
+            ),
+            (
+                "[temperature]\nkind = \"constant\"\nvalue_c = 20\nend_c = 30\n",
+                "imu.toml:4:9: temperature.end_c: does not apply to a `constant` temperature profile (its keys: \
+                 value_c)",
+            ),
+            (
+                "[temperature]\nkind = \"ramp\"\nstart_c = 20\nend_c = 30\n",
+                "imu.toml:2:8: temperature.duration_s: a `ramp` temperature profile needs `duration_s`",
+            ),
+            // Presets.
+            (
+                "preset = \"nope\"\n",
+                "imu.toml:1:10: preset: unknown preset `nope` (presets: chapter3, mpu6050, adis16465,",
+            ),
+        ];
+        for (text, want) in cases {
+            let e = err(text).to_string();
+            assert!(e.starts_with(want), "{text:?}\n gave {e}\nwanted {want}");
         }
     }
 
     #[test]
-    fn tau_must_be_positive_and_present() {
-        let e = err("[gyro]\nbias_instability_deg_h = 1\nbias_instability_tau_s = 0\n");
-        assert_eq!(e.key, "gyro.bias_instability_tau_s");
-        assert_eq!(e.line, 3);
-        let e = err("[gyro]\nbias_instability_deg_h = 1\n");
-        assert_eq!(e.key, "gyro.bias_instability_deg_h");
-        assert!(e.message.contains("bias_instability_tau_s"), "{e}");
-    }
-
-    #[test]
-    fn two_spellings_of_one_quantity_are_rejected() {
-        let e = err("[gyro]\narw_deg_sqrt_h = 0.1\nnoise_density_rad_s_sqrt_hz = 1e-4\n");
-        assert_eq!(e.key, "gyro.noise_density_rad_s_sqrt_hz");
-        assert_eq!(e.line, 3);
-        assert!(e.message.contains("`arw_deg_sqrt_h` and `noise_density_rad_s_sqrt_hz`"), "{e}");
-        let e = err("[accel]\nquantization_lsb_m_s = 1e-4\nresolution_mg = 0.06\n");
-        assert_eq!(e.key, "accel.resolution_mg", "{e}");
-    }
-
-    #[test]
-    fn temperature_tables_must_increase_in_time() {
-        let e = err("[temperature]\nkind = \"table\"\npoints = [[0, 20], [60, 30], [60, 35]]\n");
-        assert_eq!(e.key, "temperature.points[3]", "{e}");
-        assert_eq!((e.line, e.column), (3, 30));
-        assert!(e.message.contains("time must increase"), "{e}");
+    fn temperature_tables_interpolate_and_hold_their_ends() {
         let c =
             ImuConfig::parse("t", "[temperature]\nkind = \"table\"\npoints = [[0, 20], [60, 30]]\n").unwrap();
         assert_eq!(c.temperature.at(-1.0, 0.0), 20.0);
@@ -693,11 +758,7 @@ mod tests {
     }
 
     #[test]
-    fn temperature_keys_must_fit_the_kind() {
-        let e = err("[temperature]\nkind = \"constant\"\nvalue_c = 20\nend_c = 30\n");
-        assert_eq!(e.key, "temperature.end_c");
-        let e = err("[temperature]\nkind = \"ramp\"\nstart_c = 20\nend_c = 30\n");
-        assert!(e.message.contains("needs `duration_s`"), "{e}");
+    fn temperature_ramps_start_late_and_inputs_pass_through() {
         let c = ImuConfig::parse(
             "t",
             "[temperature]\nkind = \"ramp\"\nstart_c = 20\nend_c = 30\nduration_s = 100\nstart_s = 10\n",
@@ -711,28 +772,10 @@ mod tests {
     }
 
     #[test]
-    fn misalignment_needs_a_matrix_with_zero_diagonal() {
-        let e = err("[gyro]\nmisalignment_mrad = [1, 2, 3]\n");
-        assert!(e.message.contains("3×3"), "{e}");
-        let e = err("[gyro]\nmisalignment_mrad = [[1, 0, 0], [0, 0, 0], [0, 0, 0]]\n");
-        assert!(e.message.contains("diagonal"), "{e}");
+    fn misalignment_matrices_are_converted_entry_by_entry() {
         let c =
             ImuConfig::parse("t", "[accel]\nmisalignment_deg = [[0, 1, 0], [0, 0, 0], [0, 0, 0]]\n").unwrap();
         assert_eq!(c.accel.triad.misalignment[0][1], DEG);
-    }
-
-    #[test]
-    fn malformed_shapes_say_what_is_expected_and_name_the_key() {
-        let e = err("[gyro]\narw_deg_sqrt_h = [1, 2]\n");
-        assert_eq!((e.line, e.key.as_str()), (2, "gyro.arw_deg_sqrt_h"), "{e}");
-        assert!(e.message.contains("expected a number (all axes) or [x, y, z]"), "{e}");
-        let e = err("# c\n[accel] # the accelerometers\nlever_arm_m = 0.1\n");
-        assert_eq!(
-            e.to_string(),
-            "imu.toml:3:15: accel.lever_arm_m: expected [a, b, c] or three rows [[a, b, c], [..], [..]]"
-        );
-        let e = err("[[gyro.vibration]]\nfrequency_hz = \"fast\"\n");
-        assert_eq!(e.key, "gyro.vibration.frequency_hz", "{e}");
     }
 
     #[test]
@@ -744,9 +787,6 @@ mod tests {
         assert_eq!(c.gyro.triad.white_noise, [1e-4; 3]);
         assert_eq!(c.gyro.triad.bias_instability, base.gyro.triad.bias_instability);
         assert_eq!(c.accel, base.accel);
-        let e = err("preset = \"nope\"\n");
-        assert_eq!(e.key, "preset");
-        assert!(e.message.contains("unknown preset `nope`"), "{e}");
     }
 
     #[test]
@@ -838,7 +878,7 @@ mod tests {
     }
 
     #[test]
-    fn vibration_terms_are_validated() {
+    fn vibration_terms_are_converted_to_si() {
         let c = ImuConfig::parse(
             "t",
             "[[gyro.vibration]]\nfrequency_hz = 50\namplitude_deg_s = [1, 0, 0]\nphase_deg = 90\n",
@@ -847,9 +887,5 @@ mod tests {
         assert_eq!(c.gyro.triad.vibration.len(), 1);
         assert_eq!(c.gyro.triad.vibration[0].amplitude, [DEG, 0.0, 0.0]);
         assert_eq!(c.gyro.triad.vibration[0].phase_rad, [90.0 * DEG; 3]);
-        let e = err("[[accel.vibration]]\nfrequency_hz = 50\n");
-        assert_eq!(e.key, "accel.vibration[1].amplitude", "{e}");
-        let e = err("[[accel.vibration]]\nfrequency_hz = 0\namplitude_g = 0.1\n");
-        assert_eq!(e.key, "accel.vibration[1].frequency_hz", "{e}");
     }
 }
