@@ -40,8 +40,23 @@
 //! | white noise, random walk, Gauss–Markov (3.9–3.16), exact for the interval average | [`process`] |
 //! | rate ramp, quantization, range, vibration | [`model`] |
 //! | random streams per (seed, triad, axis, term), normal variates | [`rng`] |
-//! | config keys and units, the one conversion table | [`spec`], [`units`] (`docs/imu-units.md`) |
+//! | config keys, their units and ranges, one row per quantity | [`quantities`] |
+//! | the TOML-level config, read by those rows | [`spec`] |
+//! | the unit factors, the conversion table | [`units`] (`docs/imu-units.md`) |
 //! | validation, presets + overrides | [`ImuConfig::from_spec`], [`presets`] |
+//!
+//! # Declaring a quantity, adding a preset
+//!
+//! The config keys are data. A quantity is one row of [`quantities::TRIAD`] (`[gyro]` and
+//! `[accel]`) or [`quantities::VIBRATION_TERM`] (their `[[vibration]]` terms): what errors
+//! call it, the field it fills (which fixes its shape: per axis, 3×3, one number), its range,
+//! and the keys that spell it for the gyro and for the accelerometer, each with its factor to
+//! SI from [`units`]. The parser and the validation read every table through those rows, so a
+//! new spelling is a `(key, factor)` in its row and a line in `docs/imu-units.md` (a test holds
+//! the two to each other); a new field also needs its place in [`TriadConfig`], [`GyroConfig`]
+//! or [`AccelConfig`] and in `Partial::triad` / `ImuPartial::finish` (`config.rs`).
+//! A preset is an IMU TOML file in `services/imu/presets/` and a row of [`PRESETS`]; it is read
+//! like a user's file.
 //!
 //! # Reproducibility
 //!

@@ -1,6 +1,7 @@
 //! What each table of an IMU config can give, as data: one row per quantity, with the field it
-//! fills (which fixes the shape of its value), its range, and every key that spells it with
-//! that key's unit factor to SI. [`spec`](crate::spec) reads a TOML table by these rows and
+//! fills (which fixes the shape of its value), its range, and every key that spells it in the
+//! gyro's and in the accelerometer's table, each with its unit factor to SI (from
+//! [`units`](crate::units)). [`spec`](crate::spec) reads a TOML table by these rows and
 //! [`ImuConfig::from_spec`](crate::ImuConfig::from_spec) checks and converts it by them, one
 //! reader for every table. A new spelling is one `(key, factor)` here, and a line in
 //! `docs/imu-units.md` (a test holds the two together).
