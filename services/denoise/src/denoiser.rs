@@ -1,7 +1,7 @@
 //! Offline wavelet denoising of a whole record: `wavedec` → threshold the details → `waverec`,
 //! trimmed to the input length.
 
-use crate::dwt::{Workspace, decompose, recompose, resolve_level};
+use crate::dwt::{Details, Workspace, decompose, recompose, resolve_level};
 use crate::threshold::{self, Sigma, Threshold};
 use crate::{DenoiseError, Mode, Wavelet};
 
@@ -33,7 +33,7 @@ impl WaveletDenoiser {
     pub fn denoise(&self, x: &[f64]) -> Result<Vec<f64>, DenoiseError> {
         let level = resolve_level(x.len(), &self.wavelet, self.level)?;
         let mut out = Vec::new();
-        self.run(&mut Workspace::default(), x, level, &mut None, &mut out);
+        Workspace::with_local(|ws| self.run(ws, x, level, &mut None, &mut out));
         Ok(out)
     }
 
@@ -45,7 +45,7 @@ impl WaveletDenoiser {
             return Err(DenoiseError::ThresholdCount { given: lambdas.len(), level });
         }
         let mut out = Vec::new();
-        self.run(&mut Workspace::default(), x, level, &mut Some(lambdas.to_vec()), &mut out);
+        Workspace::with_local(|ws| self.run(ws, x, level, &mut Some(lambdas.to_vec()), &mut out));
         Ok(out)
     }
 
@@ -56,9 +56,10 @@ impl WaveletDenoiser {
         if self.threshold == Threshold::Approx {
             return Ok(Vec::new());
         }
-        let mut ws = Workspace::default();
-        decompose(&mut ws, x, &self.wavelet, self.mode, level, true);
-        Ok(threshold::universal_thresholds(&ws.details, x.len(), self.sigma))
+        Ok(Workspace::with_local(|ws| {
+            decompose(ws, x, &self.wavelet, self.mode, level, true);
+            threshold::universal_thresholds(&ws.details, x.len(), self.sigma)
+        }))
     }
 
     /// The core, without level checks (the block stream transforms segments of any length):
@@ -74,12 +75,14 @@ impl WaveletDenoiser {
     ) {
         let with_details = self.threshold != Threshold::Approx;
         decompose(ws, x, &self.wavelet, self.mode, level, with_details);
-        if with_details {
+        let details = if with_details {
             let l = lambdas
                 .get_or_insert_with(|| threshold::universal_thresholds(&ws.details, x.len(), self.sigma));
-            threshold::apply(&mut ws.details, self.threshold, l);
-        }
-        recompose(ws, &self.wavelet, self.mode, with_details, out);
+            Details::Threshold(self.threshold, l)
+        } else {
+            Details::Zero
+        };
+        recompose(ws, &self.wavelet, self.mode, details, out);
         out.truncate(x.len());
     }
 

@@ -19,13 +19,20 @@
 //! # Numerics
 //!
 //! Every output is the same sum of products as pywt's, evaluated in polyphase order
-//! (`Σ_r even tap·even sample + odd tap·odd sample`) so that the inner loops vectorise; results
-//! agree with pywt to a few ulps (the fixture tests check ≤ 1e-9, seen ≈ 1e-15). The same code
-//! runs offline and in the block stream, which is why the two agree bit for bit on the interior.
+//! (`Σ_r even tap·even sample + odd tap·odd sample`); results agree with pywt to a few ulps (the
+//! fixture tests check ≤ 1e-9, seen ≈ 1e-15). The inner loops ([`crate::polyphase`]) compute
+//! several outputs at once and vectorise across them, never inside one sum, so every output has
+//! the same bits in the portable build and in the AVX2 build that runs where the CPU has AVX2.
+//! The same code runs offline and in the block stream, which is why the two agree bit for bit on
+//! the interior.
 
 use serde::Deserialize;
 
-use crate::{DenoiseError, Wavelet};
+use crate::threshold::{self, Threshold};
+use crate::{DenoiseError, Wavelet, polyphase};
+
+#[cfg(test)]
+mod reference;
 
 /// Signal extension at the borders, with PyWavelets' meaning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
@@ -102,13 +109,56 @@ impl Decomposition {
     }
 }
 
+/// Which build of the transforms runs: the AVX2 one where the CPU has it, else the portable
+/// one. Both give the same bits (see [`crate::polyphase`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Isa {
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
+}
+
+impl Isa {
+    /// The best build this CPU runs.
+    pub(crate) fn detect() -> Self {
+        Self {
+            #[cfg(target_arch = "x86_64")]
+            avx2: std::arch::is_x86_feature_detected!("avx2"),
+        }
+    }
+
+    /// The build for the target's baseline, whatever the CPU has: the reference of the tests.
+    #[cfg(test)]
+    pub(crate) fn portable() -> Self {
+        Self {
+            #[cfg(target_arch = "x86_64")]
+            avx2: false,
+        }
+    }
+
+    /// Whether this is the AVX2 build.
+    #[cfg(test)]
+    pub(crate) fn is_avx2(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        return self.avx2;
+        #[cfg(not(target_arch = "x86_64"))]
+        false
+    }
+}
+
+impl Default for Isa {
+    fn default() -> Self {
+        Self::detect()
+    }
+}
+
 /// Scratch buffers of the transforms, reused across calls (the block stream calls them often).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Workspace {
+    pub(crate) isa: Isa,
+    /// Even and odd samples of one chunk of the extended signal (analysis), or the periodic
+    /// extensions of approximation and details (periodization synthesis).
     u: Vec<f64>,
     v: Vec<f64>,
-    even: Vec<f64>,
-    odd: Vec<f64>,
     /// `approx[j]` = `a_{j+1}`, the approximation after level j + 1.
     pub(crate) approx: Vec<Vec<f64>>,
     /// `details[j]` = `d_{j+1}`.
@@ -116,44 +166,22 @@ pub(crate) struct Workspace {
     rec: Vec<f64>,
 }
 
-/// `out[o] = Σ_r (a[r]·u[o+r] + b[r]·v[o+r])`: the polyphase form of a decimated correlation.
-/// Outputs are computed in chunks that stay in L1, tap by tap, so the inner loop vectorises.
-fn polyphase2(out: &mut [f64], u: &[f64], v: &[f64], a: &[f64], b: &[f64]) {
-    const CHUNK: usize = 256;
-    let n = out.len();
-    let mut start = 0;
-    while start < n {
-        let end = (start + CHUNK).min(n);
-        let o = &mut out[start..end];
-        o.fill(0.0);
-        for (r, (&ar, &br)) in a.iter().zip(b).enumerate() {
-            let uu = &u[start + r..end + r];
-            let vv = &v[start + r..end + r];
-            for ((y, &x1), &x2) in o.iter_mut().zip(uu).zip(vv) {
-                *y += ar * x1 + br * x2;
-            }
+impl Workspace {
+    /// Runs `f` with this thread's workspace: the offline transforms reuse their buffers from
+    /// one call to the next instead of allocating (and the OS zeroing) every level's anew.
+    pub(crate) fn with_local<R>(f: impl FnOnce(&mut Workspace) -> R) -> R {
+        thread_local! {
+            static LOCAL: std::cell::RefCell<Workspace> = std::cell::RefCell::new(Workspace::default());
         }
-        start = end;
+        LOCAL.with(|ws| match ws.try_borrow_mut() {
+            Ok(mut ws) => f(&mut ws),
+            Err(_) => f(&mut Workspace::default()),
+        })
     }
 }
 
-/// `out[o] = Σ_r a[r]·u[o+r]`.
-fn polyphase1(out: &mut [f64], u: &[f64], a: &[f64]) {
-    const CHUNK: usize = 256;
-    let n = out.len();
-    let mut start = 0;
-    while start < n {
-        let end = (start + CHUNK).min(n);
-        let o = &mut out[start..end];
-        o.fill(0.0);
-        for (r, &ar) in a.iter().enumerate() {
-            for (y, &x) in o.iter_mut().zip(&u[start + r..end + r]) {
-                *y += ar * x;
-            }
-        }
-        start = end;
-    }
-}
+/// Outputs per analysis chunk: the chunk's even and odd input samples stay in L1.
+const CHUNK: usize = 512;
 
 /// Index into the half-sample symmetric extension (period 2n) of an n-sample signal.
 #[inline]
@@ -170,7 +198,43 @@ fn per_index(k: isize, n: usize, m: usize) -> usize {
     r.min(n - 1)
 }
 
-/// One DWT level into `ca`, `cd`, with `u`, `v` as scratch. `x` must not be empty.
+/// `x_ext[k]`, the border extension of `x` (not empty) at `k`: one reflection or period without
+/// a division, the general rule for signals shorter than the reach of the filter.
+#[inline(always)]
+fn extended(x: &[f64], k: isize, mode: Mode) -> f64 {
+    let n = x.len() as isize;
+    if (0..n).contains(&k) {
+        return x[k as usize];
+    }
+    let i = match mode {
+        Mode::Symmetric => {
+            let r = if k < 0 { -1 - k } else { 2 * n - 1 - k };
+            if (0..n).contains(&r) { r as usize } else { sym_index(k, x.len()) }
+        }
+        Mode::Periodization => {
+            let m = n + n % 2;
+            let r = if k < 0 { k + m } else { k - m };
+            if (0..n).contains(&r) {
+                r as usize
+            } else if n % 2 == 1 && (r == n || k == n) {
+                // The padding sample of an odd length (k = n), or its periodic image.
+                x.len() - 1
+            } else {
+                per_index(k, x.len(), m as usize)
+            }
+        }
+    };
+    x[i]
+}
+
+/// One DWT level into `ca` and, if given, `cd`, with `u`, `v` as scratch. `x` must not be empty.
+///
+/// Output o is `Σ_r (rec[2r]·ext[2o+2r] + rec[2r+1]·ext[2o+2r+1])` over the window
+/// `ext[2o .. 2o+F)`, `ext[p] = x_ext[p − shift]` (window element k pairs with tap
+/// `rec[k] = dec[F−1−k]`). The window's even and odd samples are gathered one chunk of outputs
+/// at a time: straight from `x` where the window lies inside it, through the border extension
+/// only for the few samples beyond each end.
+#[inline(always)]
 fn dwt_step(
     x: &[f64],
     w: &Wavelet,
@@ -178,56 +242,55 @@ fn dwt_step(
     u: &mut Vec<f64>,
     v: &mut Vec<f64>,
     ca: &mut Vec<f64>,
-    cd: Option<&mut Vec<f64>>,
+    mut cd: Option<&mut Vec<f64>>,
 ) {
     let n = x.len();
     let f = w.filter_len();
+    let q = f / 2;
     let nout = dwt_coeff_len(n, f, mode);
-    // Window of output o: ext[2o .. 2o+F), ext[p] = x_ext[p − shift]; polyphase split u = even
-    // samples of ext, v = odd samples. Window element k pairs with tap rec[k] = dec[F−1−k].
-    let half = nout + f / 2 - 1;
-    u.clear();
-    v.clear();
-    u.reserve(half);
-    v.reserve(half);
-    match mode {
-        Mode::Symmetric => {
-            let shift = f as isize - 2;
-            let at = |p: isize| {
-                let k = p - shift;
-                if k >= 0 && (k as usize) < n { x[k as usize] } else { x[sym_index(k, n)] }
-            };
-            for i in 0..half as isize {
-                u.push(at(2 * i));
-                v.push(at(2 * i + 1));
-            }
-        }
-        Mode::Periodization => {
-            let shift = f as isize / 2 - 1;
-            let m = n + n % 2;
-            let at = |p: isize| {
-                let k = p - shift;
-                if k >= 0 && (k as usize) < n { x[k as usize] } else { x[per_index(k, n, m)] }
-            };
-            for i in 0..half as isize {
-                u.push(at(2 * i));
-                v.push(at(2 * i + 1));
-            }
+    let shift = match mode {
+        Mode::Symmetric => f - 2,
+        Mode::Periodization => q - 1,
+    } as isize;
+    for buf in [&mut *u, &mut *v] {
+        if buf.len() < CHUNK + q - 1 {
+            buf.resize(CHUNK + q - 1, 0.0);
         }
     }
     ca.clear();
-    ca.resize(nout, 0.0);
-    let t = w.taps();
-    polyphase2(ca, u, v, &t.lo_even, &t.lo_odd);
-    if let Some(cd) = cd {
+    ca.reserve(nout);
+    if let Some(cd) = cd.as_deref_mut() {
         cd.clear();
-        cd.resize(nout, 0.0);
-        polyphase2(cd, u, v, &t.hi_even, &t.hi_odd);
+        cd.reserve(nout);
+    }
+    let t = w.taps();
+    let lo_taps = (t.lo_even.as_slice(), t.lo_odd.as_slice());
+    let hi_taps = (t.hi_even.as_slice(), t.hi_odd.as_slice());
+    let mut o0 = 0;
+    while o0 < nout {
+        let o1 = (o0 + CHUNK).min(nout);
+        let len = o1 - o0 + q - 1;
+        let (uc, vc) = (&mut u[..len], &mut v[..len]);
+        // uc[i] = x_ext[base + 2i], vc[i] = x_ext[base + 2i + 1]; both inside x for i in [a, b).
+        let base = 2 * o0 as isize - shift;
+        let a = ((-base).max(0) as usize).div_ceil(2).min(len);
+        let b = if n as isize >= base + 2 { ((n as isize - base) / 2) as usize } else { 0 }.clamp(a, len);
+        polyphase::deinterleave(x, (base + 2 * a as isize) as usize, &mut uc[a..b], &mut vc[a..b]);
+        for i in (0..a).chain(b..len) {
+            let k = base + 2 * i as isize;
+            uc[i] = extended(x, k, mode);
+            vc[i] = extended(x, k + 1, mode);
+        }
+        match cd.as_deref_mut() {
+            Some(cd) => polyphase::analysis2(o1 - o0, uc, vc, lo_taps, hi_taps, ca, cd),
+            None => polyphase::analysis1(o1 - o0, uc, vc, lo_taps.0, lo_taps.1, ca),
+        }
+        o0 = o1;
     }
 }
 
 /// One inverse level: from `ca` and (optionally, `None` = zeros) `cd` of equal length into `out`.
-#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn idwt_step(
     ca: &[f64],
     cd: Option<&[f64]>,
@@ -235,31 +298,24 @@ fn idwt_step(
     mode: Mode,
     u: &mut Vec<f64>,
     v: &mut Vec<f64>,
-    even: &mut Vec<f64>,
-    odd: &mut Vec<f64>,
     out: &mut Vec<f64>,
 ) {
     let n = ca.len();
-    let f = w.filter_len();
-    let q = f / 2;
+    let q = w.filter_len() / 2;
     let t = w.taps();
+    out.clear();
     match mode {
         Mode::Symmetric => {
-            // out[2t + p] = Σ_r g[F−1−p−2r]·c[t+r], t < N − F/2 + 1 (pywt's valid reconstruction).
+            // out[2t + p] = Σ_r g[F−2+p−2r]·c[t+r], t < N − F/2 + 1 (pywt's valid reconstruction).
             let len = n + 1 - q;
-            even.clear();
-            even.resize(len, 0.0);
-            odd.clear();
-            odd.resize(len, 0.0);
+            out.reserve(2 * len);
+            let lo = (t.sym_lo[0].as_slice(), t.sym_lo[1].as_slice());
             match cd {
                 Some(cd) => {
-                    polyphase2(even, ca, cd, &t.sym_lo[0], &t.sym_hi[0]);
-                    polyphase2(odd, ca, cd, &t.sym_lo[1], &t.sym_hi[1]);
+                    let hi = (t.sym_hi[0].as_slice(), t.sym_hi[1].as_slice());
+                    polyphase::synthesis2(len, (ca, ca), (cd, cd), lo, hi, out);
                 }
-                None => {
-                    polyphase1(even, ca, &t.sym_lo[0]);
-                    polyphase1(odd, ca, &t.sym_lo[1]);
-                }
+                None => polyphase::synthesis1(len, (ca, ca), lo, out),
             }
         }
         Mode::Periodization => {
@@ -268,35 +324,156 @@ fn idwt_step(
             let pad = q / 2;
             let ext = |c: &[f64], buf: &mut Vec<f64>| {
                 buf.clear();
-                buf.extend(
-                    (0..n + q).map(|p| c[(p as isize - pad as isize).rem_euclid(n as isize) as usize]),
-                );
+                if pad <= n && q - pad <= n {
+                    buf.extend_from_slice(&c[n - pad..]);
+                    buf.extend_from_slice(c);
+                    buf.extend_from_slice(&c[..q - pad]);
+                } else {
+                    buf.extend(
+                        (0..n + q).map(|p| c[(p as isize - pad as isize).rem_euclid(n as isize) as usize]),
+                    );
+                }
             };
             let delta = usize::from(q.is_multiple_of(2));
             ext(ca, u);
-            even.clear();
-            even.resize(n, 0.0);
-            odd.clear();
-            odd.resize(n, 0.0);
+            out.reserve(2 * n);
+            let lo = (t.per_lo[0].as_slice(), t.per_lo[1].as_slice());
             match cd {
                 Some(cd) => {
                     ext(cd, v);
-                    polyphase2(even, u, v, &t.per_lo[0], &t.per_hi[0]);
-                    polyphase2(odd, &u[delta..], &v[delta..], &t.per_lo[1], &t.per_hi[1]);
+                    let hi = (t.per_hi[0].as_slice(), t.per_hi[1].as_slice());
+                    polyphase::synthesis2(n, (u, &u[delta..]), (v, &v[delta..]), lo, hi, out);
                 }
-                None => {
-                    polyphase1(even, u, &t.per_lo[0]);
-                    polyphase1(odd, &u[delta..], &t.per_lo[1]);
-                }
+                None => polyphase::synthesis1(n, (u, &u[delta..]), lo, out),
             }
         }
     }
-    out.clear();
-    out.reserve(2 * even.len());
-    for (a, b) in even.iter().zip(odd.iter()) {
-        out.push(*a);
-        out.push(*b);
+}
+
+/// Multilevel decomposition into `ws.approx` and, if `with_details`, `ws.details` (else they are
+/// left empty: approximation-only never needs them). No level check: callers do it.
+pub(crate) fn decompose(
+    ws: &mut Workspace,
+    x: &[f64],
+    w: &Wavelet,
+    mode: Mode,
+    level: usize,
+    with_details: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if ws.isa.avx2 {
+        // SAFETY: `avx2` is set only where the CPU has AVX2 (`Isa::detect`).
+        return unsafe { decompose_avx2(ws, x, w, mode, level, with_details) };
     }
+    decompose_impl(ws, x, w, mode, level, with_details);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn decompose_avx2(ws: &mut Workspace, x: &[f64], w: &Wavelet, mode: Mode, level: usize, with_details: bool) {
+    decompose_impl(ws, x, w, mode, level, with_details);
+}
+
+#[inline(always)]
+fn decompose_impl(ws: &mut Workspace, x: &[f64], w: &Wavelet, mode: Mode, level: usize, with_details: bool) {
+    ws.approx.resize_with(level, Vec::new);
+    ws.details.resize_with(level, Vec::new);
+    let Workspace { u, v, approx, details, .. } = ws;
+    for j in 0..level {
+        let (done, rest) = approx.split_at_mut(j);
+        let input: &[f64] = if j == 0 { x } else { &done[j - 1] };
+        if !with_details {
+            details[j].clear();
+        }
+        dwt_step(input, w, mode, u, v, &mut rest[0], with_details.then_some(&mut details[j]));
+    }
+}
+
+/// What the reconstruction does with `ws.details`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Details<'a> {
+    /// All zero: reconstruction from the approximation alone (the details are not read).
+    Zero,
+    /// Used as they are.
+    Keep,
+    /// Thresholded in place with `lambdas[j]` for level j + 1, then used.
+    Threshold(Threshold, &'a [f64]),
+}
+
+/// Multilevel reconstruction from `ws.approx[level−1]` and `ws.details` into `out`, with pywt's
+/// `waverec` trimming.
+pub(crate) fn recompose(
+    ws: &mut Workspace,
+    w: &Wavelet,
+    mode: Mode,
+    details: Details<'_>,
+    out: &mut Vec<f64>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if ws.isa.avx2 {
+        // SAFETY: `avx2` is set only where the CPU has AVX2 (`Isa::detect`).
+        return unsafe { recompose_avx2(ws, w, mode, details, out) };
+    }
+    recompose_impl(ws, w, mode, details, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn recompose_avx2(ws: &mut Workspace, w: &Wavelet, mode: Mode, details: Details<'_>, out: &mut Vec<f64>) {
+    recompose_impl(ws, w, mode, details, out);
+}
+
+#[inline(always)]
+fn recompose_impl(ws: &mut Workspace, w: &Wavelet, mode: Mode, details: Details<'_>, out: &mut Vec<f64>) {
+    let level = ws.details.len();
+    let Workspace { u, v, approx, details: d, rec, .. } = ws;
+    if let Details::Threshold(kind, lambdas) = details {
+        for (d, &l) in d.iter_mut().zip(lambdas) {
+            match kind {
+                Threshold::Approx => {}
+                Threshold::Soft => d.iter_mut().for_each(|x| *x = threshold::soft(*x, l)),
+                Threshold::Hard => d.iter_mut().for_each(|x| *x = threshold::hard(*x, l)),
+            }
+        }
+    }
+    let with_details = !matches!(details, Details::Zero);
+    // Level j + 1 is reconstructed into `out` for even j, `rec` for odd j: the last into `out`.
+    for j in (0..level).rev() {
+        let (dst, src) = if j % 2 == 0 { (&mut *out, &*rec) } else { (&mut *rec, &*out) };
+        let input: &[f64] = if j + 1 == level { &approx[j] } else { src };
+        // cD_j has as many coefficients as cA_j; without details, cA_j tells the length. One
+        // coefficient more than that (pywt's trimming rule) is dropped.
+        let len = if with_details { d[j].len() } else { approx[j].len() };
+        debug_assert!(input.len() == len || input.len() == len + 1);
+        let cd = with_details.then_some(d[j].as_slice());
+        idwt_step(&input[..len], cd, w, mode, u, v, dst);
+    }
+}
+
+/// Single-level inverse into `out`, in the build `isa` selects.
+fn inverse(isa: Isa, ca: &[f64], cd: Option<&[f64]>, w: &Wavelet, mode: Mode, out: &mut Vec<f64>) {
+    let (mut u, mut v) = (Vec::new(), Vec::new());
+    #[cfg(target_arch = "x86_64")]
+    if isa.avx2 {
+        // SAFETY: `avx2` is set only where the CPU has AVX2 (`Isa::detect`).
+        return unsafe { inverse_avx2(ca, cd, w, mode, &mut u, &mut v, out) };
+    }
+    let _ = isa;
+    idwt_step(ca, cd, w, mode, &mut u, &mut v, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn inverse_avx2(
+    ca: &[f64],
+    cd: Option<&[f64]>,
+    w: &Wavelet,
+    mode: Mode,
+    u: &mut Vec<f64>,
+    v: &mut Vec<f64>,
+    out: &mut Vec<f64>,
+) {
+    idwt_step(ca, cd, w, mode, u, v, out);
 }
 
 fn check_idwt_lengths(na: usize, nd: Option<usize>, w: &Wavelet, mode: Mode) -> Result<(), DenoiseError> {
@@ -320,18 +497,17 @@ pub fn dwt(x: &[f64], w: &Wavelet, mode: Mode) -> Result<(Vec<f64>, Vec<f64>), D
     if x.is_empty() {
         return Err(DenoiseError::EmptySignal);
     }
-    let (mut u, mut v, mut ca, mut cd) = Default::default();
-    dwt_step(x, w, mode, &mut u, &mut v, &mut ca, Some(&mut cd));
-    Ok((ca, cd))
+    let mut ws = Workspace::default();
+    decompose(&mut ws, x, w, mode, 1, true);
+    Ok((ws.approx.pop().expect("one level"), ws.details.pop().expect("one level")))
 }
 
 /// Single-level inverse DWT (pywt `idwt`); `cd = None` means all-zero details.
 /// Returns `2N − F + 2` samples (symmetric) or `2N` (periodization).
 pub fn idwt(ca: &[f64], cd: Option<&[f64]>, w: &Wavelet, mode: Mode) -> Result<Vec<f64>, DenoiseError> {
     check_idwt_lengths(ca.len(), cd.map(<[f64]>::len), w, mode)?;
-    let mut ws = Workspace::default();
     let mut out = Vec::new();
-    idwt_step(ca, cd, w, mode, &mut ws.u, &mut ws.v, &mut ws.even, &mut ws.odd, &mut out);
+    inverse(Isa::detect(), ca, cd, w, mode, &mut out);
     Ok(out)
 }
 
@@ -348,48 +524,6 @@ pub fn resolve_level(n: usize, w: &Wavelet, level: Option<usize>) -> Result<usiz
         Some(l) => Ok(l),
         None if max == 0 => Err(DenoiseError::LevelTooDeep { level: 1, max, len: n, wavelet: w.name() }),
         None => Ok(max),
-    }
-}
-
-/// Multilevel decomposition into `ws.approx` and, if `with_details`, `ws.details` (else they are
-/// left empty: approximation-only never needs them). No level check: callers do it.
-pub(crate) fn decompose(
-    ws: &mut Workspace,
-    x: &[f64],
-    w: &Wavelet,
-    mode: Mode,
-    level: usize,
-    with_details: bool,
-) {
-    ws.approx.resize_with(level, Vec::new);
-    ws.details.resize_with(level, Vec::new);
-    let Workspace { u, v, approx, details, .. } = ws;
-    for j in 0..level {
-        let (done, rest) = approx.split_at_mut(j);
-        let input: &[f64] = if j == 0 { x } else { &done[j - 1] };
-        if !with_details {
-            details[j].clear();
-        }
-        dwt_step(input, w, mode, u, v, &mut rest[0], with_details.then_some(&mut details[j]));
-    }
-}
-
-/// Multilevel reconstruction from `ws.approx[level−1]` and `ws.details` (used only when
-/// `with_details`), into `out`, with pywt's `waverec` trimming.
-pub(crate) fn recompose(ws: &mut Workspace, w: &Wavelet, mode: Mode, with_details: bool, out: &mut Vec<f64>) {
-    let level = ws.details.len();
-    let Workspace { u, v, even, odd, approx, details, rec, .. } = ws;
-    out.clear();
-    out.extend_from_slice(&approx[level - 1]);
-    for j in (0..level).rev() {
-        // cD_j has as many coefficients as cA_j; without details, cA_j tells the length.
-        let len = if with_details { details[j].len() } else { approx[j].len() };
-        if out.len() == len + 1 {
-            out.pop();
-        }
-        debug_assert_eq!(out.len(), len);
-        idwt_step(out, with_details.then_some(details[j].as_slice()), w, mode, u, v, even, odd, rec);
-        std::mem::swap(out, rec);
     }
 }
 
@@ -430,7 +564,7 @@ pub fn waverec(c: &Decomposition, w: &Wavelet, mode: Mode) -> Result<Vec<f64>, D
         ..Workspace::default()
     };
     let mut out = Vec::new();
-    recompose(&mut ws, w, mode, true, &mut out);
+    recompose(&mut ws, w, mode, Details::Keep, &mut out);
     Ok(out)
 }
 
@@ -446,6 +580,148 @@ mod tests {
                 (k as f64 * 0.05).sin() + ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
             })
             .collect()
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Both builds: the portable one, and the one this CPU selects (AVX2 where it has it).
+    fn builds() -> [Isa; 2] {
+        [Isa::portable(), Isa::detect()]
+    }
+
+    /// Signals that exercise every path: noisy sines, and ones with exact and signed zeros,
+    /// subnormals and large magnitudes (finite: NaN payloads are not part of the contract).
+    fn signals(n: usize, seed: u64) -> [Vec<f64>; 2] {
+        let mut odd = signal(n, seed);
+        for (k, x) in odd.iter_mut().enumerate() {
+            *x = match k % 7 {
+                0 => 0.0,
+                1 => -0.0,
+                2 => *x * 1e-310,
+                3 => *x * 1e200,
+                _ => *x,
+            };
+        }
+        [signal(n, seed), odd]
+    }
+
+    fn lengths(f: usize) -> Vec<usize> {
+        let mut n: Vec<usize> = (1..=3 * f + 2).collect();
+        n.extend([97, 1000, 1023, 1025, 2 * CHUNK + 2 * f + 1, 4 * CHUNK + 3, 9001]);
+        n
+    }
+
+    #[test]
+    fn single_levels_equal_the_reference_transform_to_the_bit_in_both_builds() {
+        // One workspace per build for every case, as the block stream reuses its own.
+        let mut wss = builds().map(|isa| Workspace { isa, ..Workspace::default() });
+        for order in 1..=crate::wavelet::MAX_ORDER {
+            let w = Wavelet::daubechies(order).unwrap();
+            for n in lengths(w.filter_len()) {
+                for x in signals(n, (order * 131 + n) as u64) {
+                    for mode in [Mode::Symmetric, Mode::Periodization] {
+                        let what = format!("{w} {mode} n={n}");
+                        let (ra, rd) = reference::dwt(&x, &w, mode);
+                        for ws in &mut wss {
+                            let isa = ws.isa;
+                            decompose(ws, &x, &w, mode, 1, true);
+                            assert_eq!(bits(&ws.approx[0]), bits(&ra), "{what} cA {isa:?}");
+                            assert_eq!(bits(&ws.details[0]), bits(&rd), "{what} cD {isa:?}");
+                            decompose(ws, &x, &w, mode, 1, false);
+                            assert_eq!(bits(&ws.approx[0]), bits(&ra), "{what} cA only {isa:?}");
+                            if ra.len() < check_min(&w, mode) {
+                                continue;
+                            }
+                            for cd in [Some(rd.as_slice()), None] {
+                                let want = reference::idwt(&ra, cd, &w, mode);
+                                let mut out = vec![1.0; 3];
+                                inverse(isa, &ra, cd, &w, mode, &mut out);
+                                assert_eq!(bits(&out), bits(&want), "{what} idwt {} {isa:?}", cd.is_some());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn check_min(w: &Wavelet, mode: Mode) -> usize {
+        match mode {
+            Mode::Symmetric => w.filter_len() / 2,
+            Mode::Periodization => 1,
+        }
+    }
+
+    #[test]
+    fn denoising_equals_the_reference_recipe_to_the_bit_in_both_builds() {
+        use crate::WaveletDenoiser;
+        use crate::threshold::Sigma;
+        let mut checked = 0;
+        let mut wss = builds().map(|isa| Workspace { isa, ..Workspace::default() });
+        for order in [1usize, 2, 3, 4, 5, 8, 13, 20] {
+            let w = Wavelet::daubechies(order).unwrap();
+            for n in lengths(w.filter_len()) {
+                let max = dwt_max_level(n, w.filter_len());
+                for x in signals(n, (order * 17 + n) as u64) {
+                    for mode in [Mode::Symmetric, Mode::Periodization] {
+                        for level in (1..=max).filter(|l| *l <= 4 || *l == max) {
+                            for (kind, sigma) in [
+                                (Threshold::Approx, Sigma::Finest),
+                                (Threshold::Soft, Sigma::Finest),
+                                (Threshold::Hard, Sigma::Finest),
+                                (Threshold::Soft, Sigma::PerLevel),
+                            ] {
+                                let what = format!("{w} {mode} n={n} level {level} {kind:?} {sigma:?}");
+                                let d = WaveletDenoiser {
+                                    wavelet: w.clone(),
+                                    level: Some(level),
+                                    mode,
+                                    threshold: kind,
+                                    sigma,
+                                };
+                                let want = reference::denoise(&x, &w, mode, level, kind, sigma, None);
+                                for ws in &mut wss {
+                                    let isa = ws.isa;
+                                    let (mut lambdas, mut out) = (None, Vec::new());
+                                    d.run(ws, &x, level, &mut lambdas, &mut out);
+                                    assert_eq!(bits(&out), bits(&want), "{what} {isa:?}");
+                                    if let Some(l) = lambdas {
+                                        let half: Vec<f64> = l.iter().map(|v| v * 0.5).collect();
+                                        let want =
+                                            reference::denoise(&x, &w, mode, level, kind, sigma, Some(&half));
+                                        d.run(ws, &x, level, &mut Some(half), &mut out);
+                                        assert_eq!(bits(&out), bits(&want), "{what} λ/2 {isa:?}");
+                                    }
+                                }
+                                checked += 1;
+                            }
+                        }
+                        // wavedec and waverec, at the deepest level.
+                        if max > 0 {
+                            let (ra, rd) = reference::wavedec(&x, &w, mode, max);
+                            let c = wavedec(&x, &w, mode, Some(max)).unwrap();
+                            assert_eq!(bits(&c.approx), bits(&ra), "{w} {mode} n={n} wavedec");
+                            for (a, b) in c.details.iter().zip(&rd) {
+                                assert_eq!(bits(a), bits(b), "{w} {mode} n={n} wavedec");
+                            }
+                            let lens: Vec<usize> = rd.iter().map(Vec::len).collect();
+                            let want = reference::waverec(&ra, Some(&rd), &lens, &w, mode);
+                            assert_eq!(
+                                bits(&waverec(&c, &w, mode).unwrap()),
+                                bits(&want),
+                                "{w} {mode} n={n} waverec"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+        if !Isa::detect().is_avx2() {
+            eprintln!("this CPU has no AVX2: only the portable build was tested");
+        }
     }
 
     #[test]

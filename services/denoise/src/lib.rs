@@ -48,6 +48,7 @@ mod denoiser;
 pub mod dwt;
 mod filters;
 mod moving_average;
+mod polyphase;
 pub mod stream;
 pub mod threshold;
 mod wavelet;
