@@ -20,7 +20,7 @@
 //!
 //! Every output is the same sum of products as pywt's, evaluated in polyphase order
 //! (`Σ_r even tap·even sample + odd tap·odd sample`); results agree with pywt to a few ulps (the
-//! fixture tests check ≤ 1e-9, seen ≈ 1e-15). The inner loops ([`crate::polyphase`]) compute
+//! fixture tests check ≤ 1e-9, seen ≈ 1e-15). The inner loops (module `polyphase`) compute
 //! several outputs at once and vectorise across them, never inside one sum, so every output has
 //! the same bits in the portable build and in the AVX2 build that runs where the CPU has AVX2.
 //! The same code runs offline and in the block stream, which is why the two agree bit for bit on
