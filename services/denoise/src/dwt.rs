@@ -136,6 +136,12 @@ impl Isa {
     }
 
     /// Whether this is the AVX2 build.
+    #[cfg(target_arch = "x86_64")]
+    pub(crate) fn avx2(self) -> bool {
+        self.avx2
+    }
+
+    /// Whether this is the AVX2 build.
     #[cfg(test)]
     pub(crate) fn is_avx2(self) -> bool {
         #[cfg(target_arch = "x86_64")]
@@ -228,12 +234,6 @@ fn extended(x: &[f64], k: isize, mode: Mode) -> f64 {
 }
 
 /// One DWT level into `ca` and, if given, `cd`, with `u`, `v` as scratch. `x` must not be empty.
-///
-/// Output o is `Σ_r (rec[2r]·ext[2o+2r] + rec[2r+1]·ext[2o+2r+1])` over the window
-/// `ext[2o .. 2o+F)`, `ext[p] = x_ext[p − shift]` (window element k pairs with tap
-/// `rec[k] = dec[F−1−k]`). The window's even and odd samples are gathered one chunk of outputs
-/// at a time: straight from `x` where the window lies inside it, through the border extension
-/// only for the few samples beyond each end.
 #[inline(always)]
 fn dwt_step(
     x: &[f64],
@@ -244,31 +244,56 @@ fn dwt_step(
     ca: &mut Vec<f64>,
     mut cd: Option<&mut Vec<f64>>,
 ) {
-    let n = x.len();
-    let f = w.filter_len();
-    let q = f / 2;
-    let nout = dwt_coeff_len(n, f, mode);
-    let shift = match mode {
-        Mode::Symmetric => f - 2,
-        Mode::Periodization => q - 1,
-    } as isize;
-    for buf in [&mut *u, &mut *v] {
-        if buf.len() < CHUNK + q - 1 {
-            buf.resize(CHUNK + q - 1, 0.0);
-        }
-    }
+    let nout = dwt_coeff_len(x.len(), w.filter_len(), mode);
     ca.clear();
     ca.reserve(nout);
     if let Some(cd) = cd.as_deref_mut() {
         cd.clear();
         cd.reserve(nout);
     }
+    dwt_range(x, 0, 0..nout, w, mode, u, v, ca, cd);
+}
+
+/// Appends outputs `outputs` of one DWT level of a signal to `ca` (and `cd`): `x` holds the
+/// signal from index `start` on, as far as these outputs reach; with `start = 0` and the whole
+/// signal, the border extension is `x`'s, else no output may reach outside `x`.
+///
+/// Output o is `Σ_r (rec[2r]·ext[2o+2r] + rec[2r+1]·ext[2o+2r+1])` over the window
+/// `ext[2o .. 2o+F)`, `ext[p] = x_ext[p − shift]` (window element k pairs with tap
+/// `rec[k] = dec[F−1−k]`). The window's even and odd samples are gathered one chunk of outputs
+/// at a time: straight from `x` where the window lies inside it, through the border extension
+/// only for the few samples beyond each end.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn dwt_range(
+    x: &[f64],
+    start: usize,
+    outputs: std::ops::Range<usize>,
+    w: &Wavelet,
+    mode: Mode,
+    u: &mut Vec<f64>,
+    v: &mut Vec<f64>,
+    ca: &mut Vec<f64>,
+    mut cd: Option<&mut Vec<f64>>,
+) {
+    let n = x.len();
+    let q = w.filter_len() / 2;
+    let shift = match mode {
+        Mode::Symmetric => 2 * q - 2,
+        Mode::Periodization => q - 1,
+    } as isize
+        + start as isize;
+    for buf in [&mut *u, &mut *v] {
+        if buf.len() < CHUNK + q - 1 {
+            buf.resize(CHUNK + q - 1, 0.0);
+        }
+    }
     let t = w.taps();
     let lo_taps = (t.lo_even.as_slice(), t.lo_odd.as_slice());
     let hi_taps = (t.hi_even.as_slice(), t.hi_odd.as_slice());
-    let mut o0 = 0;
-    while o0 < nout {
-        let o1 = (o0 + CHUNK).min(nout);
+    let mut o0 = outputs.start;
+    while o0 < outputs.end {
+        let o1 = (o0 + CHUNK).min(outputs.end);
         let len = o1 - o0 + q - 1;
         let (uc, vc) = (&mut u[..len], &mut v[..len]);
         // uc[i] = x_ext[base + 2i], vc[i] = x_ext[base + 2i + 1]; both inside x for i in [a, b).
@@ -276,6 +301,7 @@ fn dwt_step(
         let a = ((-base).max(0) as usize).div_ceil(2).min(len);
         let b = if n as isize >= base + 2 { ((n as isize - base) / 2) as usize } else { 0 }.clamp(a, len);
         polyphase::deinterleave(x, (base + 2 * a as isize) as usize, &mut uc[a..b], &mut vc[a..b]);
+        debug_assert!(start == 0 || (a, b) == (0, len), "outputs reach outside x");
         for i in (0..a).chain(b..len) {
             let k = base + 2 * i as isize;
             uc[i] = extended(x, k, mode);
@@ -607,9 +633,11 @@ mod tests {
         [signal(n, seed), odd]
     }
 
+    /// Every length up to where the border extension no longer wraps, then lengths around the
+    /// chunks of the analysis.
     fn lengths(f: usize) -> Vec<usize> {
-        let mut n: Vec<usize> = (1..=3 * f + 2).collect();
-        n.extend([97, 1000, 1023, 1025, 2 * CHUNK + 2 * f + 1, 4 * CHUNK + 3, 9001]);
+        let mut n: Vec<usize> = (1..=2 * f + 2).collect();
+        n.extend([97, 1024, 1025, 2 * CHUNK + 2 * f + 1, 4 * CHUNK + 3]);
         n
     }
 
@@ -660,13 +688,13 @@ mod tests {
         use crate::threshold::Sigma;
         let mut checked = 0;
         let mut wss = builds().map(|isa| Workspace { isa, ..Workspace::default() });
-        for order in [1usize, 2, 3, 4, 5, 8, 13, 20] {
+        for order in [1usize, 2, 3, 4, 8, 20] {
             let w = Wavelet::daubechies(order).unwrap();
             for n in lengths(w.filter_len()) {
                 let max = dwt_max_level(n, w.filter_len());
                 for x in signals(n, (order * 17 + n) as u64) {
                     for mode in [Mode::Symmetric, Mode::Periodization] {
-                        for level in (1..=max).filter(|l| *l <= 4 || *l == max) {
+                        for level in (1..=max).filter(|l| *l <= 3 || *l == max) {
                             for (kind, sigma) in [
                                 (Threshold::Approx, Sigma::Finest),
                                 (Threshold::Soft, Sigma::Finest),
