@@ -62,6 +62,12 @@ impl WaveletDenoiser {
         }))
     }
 
+    /// The universal thresholds [`run`](Self::run) sets on `x` at `level` (no level check).
+    pub(crate) fn universal_thresholds_at(&self, ws: &mut Workspace, x: &[f64], level: usize) -> Vec<f64> {
+        decompose(ws, x, &self.wavelet, self.mode, level, true);
+        threshold::universal_thresholds(&ws.details, x.len(), self.sigma)
+    }
+
     /// The core, without level checks (the block stream transforms segments of any length):
     /// denoises `x` at `level` into `out` (trimmed to `x.len()`). Soft and hard thresholds use
     /// `lambdas` if set, else set it to the universal rule's; approximation-only leaves it alone.

@@ -43,6 +43,7 @@
 //!   (the live filter has the phase lag of a Butterworth filter).
 
 mod butterworth;
+mod cascade;
 mod config;
 mod denoiser;
 pub mod dwt;

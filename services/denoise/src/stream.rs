@@ -8,7 +8,7 @@
 //! `m − look_back ..= m + look_ahead` (the "footprint", computed exactly from the filter length,
 //! level and mode by [`footprint`]). So a segment `[s, e)` of the record with `s` a multiple of
 //! `2^L` transforms to exactly the offline output wherever the footprint lies inside it — the
-//! same sums in the same order, hence bit for bit in practice and ≤ 1e-12 by test.
+//! same sums in the same order, hence bit for bit (tested).
 //!
 //! The stream cuts the record into hops of `block` outputs. Hop `k` (outputs `[kB, (k+1)B)`)
 //! is computed from the segment `[align(kB − look_back), (k+1)B + look_ahead)` as soon as its
@@ -20,6 +20,13 @@
 //! the offline result wraps the record's ends onto each other, which no stream can know, and the
 //! two agree away from the ends.
 //!
+//! In `symmetric` mode the hops are computed incrementally (module `cascade`): every
+//! coefficient and every reconstructed sample is computed once, when its inputs are in, instead
+//! of once per overlapping segment. These are the values the segments give (the same sums of
+//! the same values in the same order), so the outputs are the same to the bit, at about a third
+//! of the work for blocks of 64. `periodization` keeps the segments: near the record's start
+//! its values are those of the first segment's own periodic extension.
+//!
 //! Soft and hard thresholds need σ, which offline comes from the whole record. The stream
 //! estimates the universal thresholds once, on its first segment (`n` = that segment's length),
 //! and keeps them: its output equals
@@ -30,9 +37,10 @@ use std::collections::VecDeque;
 use strapsim_protocol::{ImuSample, Stage, StageError};
 
 use crate::butterworth::CausalLowpass;
+use crate::cascade::{Cascade, CascadeDetails};
 use crate::dwt::Workspace;
 use crate::moving_average::MovingAverageStream;
-use crate::{DenoiseConfig, DenoiseError, Method, Mode, WaveletDenoiser};
+use crate::{DenoiseConfig, DenoiseError, Method, Mode, Threshold, WaveletDenoiser};
 
 /// `(look_back, look_ahead)`: output `m` of a level-`level` decomposition and reconstruction with
 /// a filter of length `filter_len` depends on inputs `m − look_back ..= m + look_ahead` (maximum
@@ -78,12 +86,19 @@ pub struct BlockWavelet {
     buf: Vec<f64>,
     buf_start: usize,
     received: usize,
-    /// Outputs `[0, computed)` have been computed.
+    /// Outputs `[0, computed)` are due by now: the hops done.
     computed: usize,
-    ready: VecDeque<f64>,
+    /// Outputs `[0, produced)` have been computed (`produced ≥ computed`).
+    produced: usize,
+    /// Computed outputs not yet returned: `ready[taken..]`.
+    ready: Vec<f64>,
+    taken: usize,
     lambdas: Option<Vec<f64>>,
     ws: Workspace,
     out: Vec<f64>,
+    /// `symmetric` mode: the incremental transform, which computes each value once instead of
+    /// transforming overlapping segments (the same outputs, see module `cascade`).
+    cascade: Option<Box<Cascade>>,
 }
 
 impl BlockWavelet {
@@ -111,14 +126,18 @@ impl BlockWavelet {
             buf_start: 0,
             received: 0,
             computed: 0,
-            ready: VecDeque::new(),
+            produced: 0,
+            ready: Vec::new(),
+            taken: 0,
             lambdas: None,
             ws: Workspace::default(),
             out: Vec::new(),
+            cascade: (den.mode == Mode::Symmetric).then(|| Box::new(Cascade::new(level))),
         })
     }
 
     /// Constant latency: output `m` is returned by the push of input `m + delay_samples()`.
+    #[inline]
     pub fn delay_samples(&self) -> usize {
         self.block + self.look_ahead - 1
     }
@@ -147,43 +166,95 @@ impl BlockWavelet {
         i / self.align() * self.align()
     }
 
-    /// Transforms the segment `[s, end)` and queues outputs `[self.computed, to)`.
+    /// Transforms the segment `[s, end)` and queues outputs `[self.produced, to)`.
     fn compute(&mut self, s: usize, end: usize, to: usize) {
         let seg = &self.buf[s - self.buf_start..end - self.buf_start];
         self.den.run(&mut self.ws, seg, self.level, &mut self.lambdas, &mut self.out);
-        self.ready.extend(&self.out[self.computed - s..to - s]);
+        self.ready.extend(&self.out[self.produced - s..to - s]);
+        self.produced = to;
+    }
+
+    /// The hop due now: outputs `[self.computed, self.computed + block)`.
+    fn hop(&mut self) {
+        let to = self.computed + self.block;
+        let s = self.align_down(self.computed.saturating_sub(self.look_back));
+        let Some(cascade) = self.cascade.as_deref_mut() else {
+            self.compute(s, self.received, to);
+            self.computed = to;
+            return;
+        };
+        let details = match self.den.threshold {
+            Threshold::Approx => CascadeDetails::Zero,
+            kind => {
+                if self.lambdas.is_none() {
+                    // Estimated on the first segment, exactly as the segment form does.
+                    let seg = &self.buf[s - self.buf_start..self.received - self.buf_start];
+                    self.lambdas = Some(self.den.universal_thresholds_at(&mut self.ws, seg, self.level));
+                }
+                CascadeDetails::Threshold(kind, self.lambdas.as_deref().expect("set above"))
+            }
+        };
+        cascade.advance(&self.den.wavelet, &self.buf, self.buf_start, details, &mut self.ready);
+        self.produced = self.produced.max(cascade.produced());
+        if self.produced < to {
+            // Outputs the incremental form cannot reach yet (not seen with any of db1 … db20 at
+            // levels 1 to 7, blocks 1 to 128): the segment form computes them.
+            cascade.skip_to(to);
+            self.compute(s, self.received, to);
+        }
         self.computed = to;
     }
 
     /// Feeds one input; returns the output `delay_samples()` inputs back, once there is one.
+    #[inline]
     pub fn push(&mut self, x: f64) -> Option<f64> {
         self.buf.push(x);
         self.received += 1;
         if self.received == self.computed + self.block + self.look_ahead {
-            let s = self.align_down(self.computed.saturating_sub(self.look_back));
-            self.compute(s, self.received, self.computed + self.block);
-            // Keep what the next segment, or the tail segment of finish(), can start from.
-            let keep = self.align_down(self.computed.saturating_sub(self.look_back + self.look_ahead + 1));
-            if keep > self.buf_start {
-                self.buf.drain(..keep - self.buf_start);
-                self.buf_start = keep;
-            }
+            self.hop_and_forget();
         }
-        if self.received > self.delay_samples() { self.ready.pop_front() } else { None }
+        if self.received > self.delay_samples() {
+            let y = self.ready.get(self.taken).copied();
+            self.taken += usize::from(y.is_some());
+            y
+        } else {
+            None
+        }
+    }
+
+    /// [`hop`](Self::hop), then drops the inputs no later hop and no tail segment reads.
+    #[inline(never)]
+    fn hop_and_forget(&mut self) {
+        self.ready.drain(..self.taken);
+        self.taken = 0;
+        self.hop();
+        // Keep what the next segment, or the tail segment of finish(), can start from.
+        let mut keep = self.align_down(self.computed.saturating_sub(self.look_back + self.look_ahead + 1));
+        if let Some(c) = &self.cascade {
+            keep = keep.min(c.input_needed_from(&self.den.wavelet));
+        }
+        if keep > self.buf_start + self.block.max(DRAIN_INPUTS) {
+            self.buf.drain(..keep - self.buf_start);
+            self.buf_start = keep;
+        }
     }
 
     /// The input has ended: every output not yet returned.
     pub fn finish(&mut self) -> Vec<f64> {
         let n = self.received;
-        if self.computed < n {
+        if self.produced < n {
             // A tail segment ending with the record: its last coefficients see the record's end.
-            let from = self.computed.min(n.saturating_sub(self.look_ahead + 1));
+            let from = self.produced.min(n.saturating_sub(self.look_ahead + 1));
             let s = self.align_down(from.saturating_sub(self.look_back)).max(self.buf_start);
             self.compute(s, n, n);
         }
-        self.ready.drain(..).collect()
+        self.ready.split_off(self.taken.min(self.ready.len()))
     }
 }
+
+/// Inputs no longer needed are dropped from the stream's buffer once there are this many (few
+/// in the tests, so that short records exercise it).
+const DRAIN_INPUTS: usize = if cfg!(test) { 4 } else { 256 };
 
 /// Deepest level the block stream accepts (2^L alignment and footprints stay sane).
 pub const MAX_STREAM_LEVEL: usize = 16;
@@ -326,5 +397,94 @@ impl Stage for DenoiseStage {
 
     fn delay_samples(&self) -> u32 {
         u32::try_from(self.delay).unwrap_or(u32::MAX)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dwt::Isa;
+    use crate::{Sigma, Wavelet};
+
+    fn signal(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        (0..n)
+            .map(|k| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (k as f64 * 0.031).sin() + ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5)
+            })
+            .collect()
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Pushes `x` one sample at a time; returns what `push` returned (with the input count at
+    /// which it came) and what `finish` returned.
+    fn run(s: &mut BlockWavelet, x: &[f64]) -> (Vec<(usize, u64)>, Vec<u64>) {
+        let pushed = x.iter().enumerate().filter_map(|(k, &v)| s.push(v).map(|y| (k, y.to_bits()))).collect();
+        (pushed, bits(&s.finish()))
+    }
+
+    #[test]
+    fn the_incremental_symmetric_stream_equals_the_segment_stream_and_the_offline_transform_to_the_bit() {
+        let mut checked = 0;
+        for order in [1usize, 2, 4, 8, 20] {
+            for level in [1usize, 2, 3, 5] {
+                for (kind, sigma) in [
+                    (Threshold::Approx, Sigma::Finest),
+                    (Threshold::Soft, Sigma::Finest),
+                    (Threshold::Hard, Sigma::PerLevel),
+                ] {
+                    let den = WaveletDenoiser {
+                        wavelet: Wavelet::daubechies(order).unwrap(),
+                        level: Some(level),
+                        mode: Mode::Symmetric,
+                        threshold: kind,
+                        sigma,
+                    };
+                    for block in [1usize, 7, 64] {
+                        let probe = BlockWavelet::new(&den, block).unwrap();
+                        let first = block + probe.footprint().1;
+                        let seg = probe.segment_len();
+                        let min_len = (2 * order - 1) << level;
+                        // Block 1 transforms a whole segment per input in the segment form.
+                        let long = if block == 1 { first + 40 } else { 3 * seg + 17 };
+                        let lengths = [1, min_len, first - 1, first, first + 1, long];
+                        for n in lengths {
+                            let x = signal(n, (order * 1000 + level * 100 + block + n) as u64);
+                            let mut segments = BlockWavelet::new(&den, block).unwrap();
+                            segments.cascade = None;
+                            let want = run(&mut segments, &x);
+                            for isa in [Isa::portable(), Isa::detect()] {
+                                let mut s = BlockWavelet::new(&den, block).unwrap();
+                                s.cascade = Some(Box::new(Cascade::with_isa(level, isa)));
+                                let got = run(&mut s, &x);
+                                let what = format!("db{order} L{level} {kind:?} block {block} n={n} {isa:?}");
+                                assert_eq!(got, want, "{what}");
+                                assert!(
+                                    !s.cascade.as_ref().unwrap().skipped(),
+                                    "{what}: fell back to segments"
+                                );
+                                assert_eq!(s.thresholds(), segments.thresholds(), "{what}");
+                            }
+                            if kind == Threshold::Approx && n >= min_len {
+                                let offline = den.denoise(&x).unwrap();
+                                let mut streamed: Vec<u64> = want.0.iter().map(|p| p.1).collect();
+                                streamed.extend(&want.1);
+                                assert_eq!(
+                                    streamed,
+                                    bits(&offline),
+                                    "db{order} L{level} block {block} n={n}"
+                                );
+                            }
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
     }
 }
