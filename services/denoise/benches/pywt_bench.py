@@ -1,13 +1,20 @@
 #!/usr/bin/env python3
 """PyWavelets anchor for `denoise_throughput.rs`: the same data, db4 level 3 symmetric, one core.
 
-    /tmp/pywt-venv/bin/python services/denoise/benches/pywt_bench.py
+`cargo bench -p strapsim-denoise` runs it in the same run as strapsim (see README.md here); alone:
+
+    python3 services/denoise/benches/pywt_bench.py [--input X.f64] [--reps 10] [--out PREFIX] [--json]
 
 Approximation-only is the usual pywt recipe: wavedec, details replaced by zeros, waverec, trim.
-Soft: the universal threshold from median(|cD1|)/0.6745 applied with pywt.threshold. Best of 10.
-The checksums equal the Rust benchmark's when both compute the same numbers.
+Soft: the universal threshold from median(|cD1|)/0.6745 applied with pywt.threshold. Each figure
+is the best of `--reps` wall-clock runs. The checksums equal the Rust benchmark's when both compute
+the same numbers. `--input` reads the signal (raw little-endian float64, as the Rust benchmark
+writes it) instead of generating it; `--out` writes each recipe's output to PREFIX-<recipe>.f64;
+`--json` ends with one JSON line of the results.
 """
 
+import argparse
+import json
 import time
 
 import numpy as np
@@ -43,21 +50,38 @@ def soft(x):
     return pywt.waverec(c, "db4", mode="symmetric")[: len(x)]
 
 
-def best(f, x, reps=10):
+def best(f, x, reps):
     t_best = float("inf")
     for _ in range(reps):
         t = time.perf_counter()
         y = f(x)
         t_best = min(t_best, time.perf_counter() - t)
-    return t_best, float(np.sum(y))
+    return t_best, y
 
 
 def main():
-    x = data(N)
-    print(f"PyWavelets {pywt.__version__}, numpy {np.__version__}: {N} samples, db4 level 3 symmetric, best of 10")
-    for name, f in [("pywt approx (wavedec, zeros, waverec)", approx), ("pywt soft universal threshold", soft)]:
-        t, s = best(f, x)
-        print(f"{name:<44} {N / t / 1e6:>10.1f} Msamples/s  ({t * 1e3:.2f} ms per {N} samples, checksum {s:.9e})")
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--input", help="the signal as raw little-endian float64 (default: generate it)")
+    p.add_argument("--reps", type=int, default=10, help="runs per figure, the best is kept (10)")
+    p.add_argument("--out", help="write each recipe's output to OUT-<recipe>.f64")
+    p.add_argument("--json", action="store_true", help="end with one JSON line of the results")
+    a = p.parse_args()
+    x = np.fromfile(a.input, dtype="<f8") if a.input else data(N)
+    n = len(x)
+    print(f"PyWavelets {pywt.__version__}, numpy {np.__version__}: {n} samples, db4 level 3 symmetric, best of {a.reps}")
+    results = {"pywavelets": pywt.__version__, "numpy": np.__version__, "samples": n}
+    for key, name, f in [
+        ("approx", "pywt approx (wavedec, zeros, waverec)", approx),
+        ("soft", "pywt soft universal threshold", soft),
+    ]:
+        t, y = best(f, x, a.reps)
+        s = float(np.sum(y))
+        print(f"{name:<44} {n / t / 1e6:>10.1f} Msamples/s  ({t * 1e3:.2f} ms per {n} samples, checksum {s:.9e})")
+        results[key] = {"seconds": t, "checksum": s}
+        if a.out:
+            y.astype("<f8").tofile(f"{a.out}-{key}.f64")
+    if a.json:
+        print(json.dumps(results))
 
 
 if __name__ == "__main__":
