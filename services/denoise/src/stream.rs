@@ -85,14 +85,16 @@ pub struct BlockWavelet {
     /// Inputs from absolute index `buf_start` on.
     buf: Vec<f64>,
     buf_start: usize,
-    received: usize,
     /// Outputs `[0, computed)` are due by now: the hops done.
     computed: usize,
     /// Outputs `[0, produced)` have been computed (`produced ≥ computed`).
     produced: usize,
-    /// Computed outputs not yet returned: `ready[taken..]`.
+    /// Computed outputs from index `ready_start` on (those not yet returned, and the last one
+    /// returned).
     ready: Vec<f64>,
-    taken: usize,
+    ready_start: usize,
+    /// The next hop is due when `buf` holds this many inputs.
+    hop_len: usize,
     lambdas: Option<Vec<f64>>,
     ws: Workspace,
     out: Vec<f64>,
@@ -124,11 +126,11 @@ impl BlockWavelet {
             look_ahead,
             buf: Vec::new(),
             buf_start: 0,
-            received: 0,
             computed: 0,
             produced: 0,
             ready: Vec::new(),
-            taken: 0,
+            ready_start: 0,
+            hop_len: block + look_ahead,
             lambdas: None,
             ws: Workspace::default(),
             out: Vec::new(),
@@ -168,6 +170,7 @@ impl BlockWavelet {
 
     /// Transforms the segment `[s, end)` and queues outputs `[self.produced, to)`.
     fn compute(&mut self, s: usize, end: usize, to: usize) {
+        debug_assert_eq!(self.ready_start + self.ready.len(), self.produced);
         let seg = &self.buf[s - self.buf_start..end - self.buf_start];
         self.den.run(&mut self.ws, seg, self.level, &mut self.lambdas, &mut self.out);
         self.ready.extend(&self.out[self.produced - s..to - s]);
@@ -179,7 +182,7 @@ impl BlockWavelet {
         let to = self.computed + self.block;
         let s = self.align_down(self.computed.saturating_sub(self.look_back));
         let Some(cascade) = self.cascade.as_deref_mut() else {
-            self.compute(s, self.received, to);
+            self.compute(s, self.received(), to);
             self.computed = to;
             return;
         };
@@ -188,7 +191,7 @@ impl BlockWavelet {
             kind => {
                 if self.lambdas.is_none() {
                     // Estimated on the first segment, exactly as the segment form does.
-                    let seg = &self.buf[s - self.buf_start..self.received - self.buf_start];
+                    let seg = &self.buf[s - self.buf_start..];
                     self.lambdas = Some(self.den.universal_thresholds_at(&mut self.ws, seg, self.level));
                 }
                 CascadeDetails::Threshold(kind, self.lambdas.as_deref().expect("set above"))
@@ -200,33 +203,35 @@ impl BlockWavelet {
             // Outputs the incremental form cannot reach yet (not seen with any of db1 … db20 at
             // levels 1 to 7, blocks 1 to 128): the segment form computes them.
             cascade.skip_to(to);
-            self.compute(s, self.received, to);
+            self.compute(s, self.received(), to);
         }
         self.computed = to;
+    }
+
+    /// Inputs so far.
+    fn received(&self) -> usize {
+        self.buf_start + self.buf.len()
     }
 
     /// Feeds one input; returns the output `delay_samples()` inputs back, once there is one.
     #[inline]
     pub fn push(&mut self, x: f64) -> Option<f64> {
         self.buf.push(x);
-        self.received += 1;
-        if self.received == self.computed + self.block + self.look_ahead {
+        if self.buf.len() == self.hop_len {
             self.hop_and_forget();
         }
-        if self.received > self.delay_samples() {
-            let y = self.ready.get(self.taken).copied();
-            self.taken += usize::from(y.is_some());
-            y
-        } else {
-            None
-        }
+        // Output m leaves with input m + delay, the (m + block + look_ahead)-th.
+        let m = (self.buf_start + self.buf.len()).checked_sub(self.block + self.look_ahead)?;
+        self.ready.get(m - self.ready_start).copied()
     }
 
-    /// [`hop`](Self::hop), then drops the inputs no later hop and no tail segment reads.
+    /// [`hop`](Self::hop), then drops the outputs returned and the inputs no later hop and no
+    /// tail segment reads.
     #[inline(never)]
     fn hop_and_forget(&mut self) {
-        self.ready.drain(..self.taken);
-        self.taken = 0;
+        let returned = self.received() - (self.block + self.look_ahead);
+        self.ready.drain(..returned - self.ready_start);
+        self.ready_start = returned;
         self.hop();
         // Keep what the next segment, or the tail segment of finish(), can start from.
         let mut keep = self.align_down(self.computed.saturating_sub(self.look_back + self.look_ahead + 1));
@@ -237,18 +242,20 @@ impl BlockWavelet {
             self.buf.drain(..keep - self.buf_start);
             self.buf_start = keep;
         }
+        self.hop_len = self.computed + self.block + self.look_ahead - self.buf_start;
     }
 
     /// The input has ended: every output not yet returned.
     pub fn finish(&mut self) -> Vec<f64> {
-        let n = self.received;
+        let n = self.received();
         if self.produced < n {
             // A tail segment ending with the record: its last coefficients see the record's end.
             let from = self.produced.min(n.saturating_sub(self.look_ahead + 1));
             let s = self.align_down(from.saturating_sub(self.look_back)).max(self.buf_start);
             self.compute(s, n, n);
         }
-        self.ready.split_off(self.taken.min(self.ready.len()))
+        let next = (n + 1).saturating_sub(self.block + self.look_ahead);
+        self.ready.split_off(next - self.ready_start)
     }
 }
 
@@ -285,6 +292,7 @@ impl ChannelStream {
     }
 
     /// Feeds one input; returns the output of the input `delay_samples()` before, if any.
+    #[inline]
     pub fn push(&mut self, x: f64) -> Option<f64> {
         match &mut self.kind {
             StreamKind::Identity => Some(x),
