@@ -37,16 +37,19 @@ fn data(n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Best of `reps` wall-clock runs of `f`, in seconds, and its (last) output.
+/// Best of `reps` wall-clock runs of `f`, in seconds, and its last output. Each output but the
+/// last is dropped before the next run, as a caller that uses the result and moves on would.
 fn best(reps: usize, mut f: impl FnMut() -> Vec<f64>) -> (f64, Vec<f64>) {
     let mut t_best = f64::INFINITY;
-    let mut y = Vec::new();
-    for _ in 0..reps {
+    for rep in 1..=reps {
         let t = Instant::now();
-        y = black_box(f());
+        let y = black_box(f());
         t_best = t_best.min(t.elapsed().as_secs_f64());
+        if rep == reps {
+            return (t_best, y);
+        }
     }
-    (t_best, y)
+    unreachable!("reps ≥ 1")
 }
 
 fn report(what: &str, samples: usize, t: f64, y: &[f64]) -> f64 {

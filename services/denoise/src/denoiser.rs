@@ -30,6 +30,9 @@ impl WaveletDenoiser {
     }
 
     /// Denoises `x` (any length the level allows); the result has `x.len()` samples.
+    ///
+    /// The transform's scratch buffers are the calling thread's, kept from one call to the next
+    /// (up to about 2.5 values per sample of the longest record so far).
     pub fn denoise(&self, x: &[f64]) -> Result<Vec<f64>, DenoiseError> {
         let level = resolve_level(x.len(), &self.wavelet, self.level)?;
         let mut out = Vec::new();
