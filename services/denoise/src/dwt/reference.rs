@@ -1,5 +1,6 @@
-//! The transforms as first written (whole-signal polyphase split, one output band at a time),
-//! kept as the reference the optimised code is tested against bit for bit.
+//! A plain form of the transforms (the whole signal split into even and odd samples, one output
+//! band and one tap at a time over all outputs): the reference the optimised code is tested
+//! against bit for bit.
 
 use super::{Mode, dwt_coeff_len};
 use crate::Wavelet;
