@@ -43,11 +43,13 @@
 //!   (the live filter has the phase lag of a Butterworth filter).
 
 mod butterworth;
+mod cascade;
 mod config;
 mod denoiser;
 pub mod dwt;
 mod filters;
 mod moving_average;
+mod polyphase;
 pub mod stream;
 pub mod threshold;
 mod wavelet;
