@@ -1,5 +1,11 @@
 //! The wire protocol every strapsim process and custom consumer shares: fixed-size `#[repr(C)]`
-//! samples, their common header, topic and service names, and the CSV layouts.
+//! samples, their common header, topic and service names, and the CSV layouts; and the
+//! interface of a stage ([`stage`]: [`Stage`], [`Source`], their [`Ports`] and drivers), which
+//! the pure stage crates implement and strapsim-bus runs.
+//!
+//! The payload types are declared once, in the `payloads!` list of this file: it makes
+//! [`PayloadKind`], [`AnySample`] and the [`Sample`] impls, and [`with_payload!`] turns a kind
+//! known at run time back into its type.
 //!
 //! # Conventions (SPEC §1)
 //!

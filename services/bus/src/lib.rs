@@ -5,7 +5,7 @@
 //!   publish-subscribe service with safe overflow OFF (nothing is ever overwritten) plus an event
 //!   service of the same name for wake-ups; publishers retry until delivered (lossless
 //!   backpressure), batch their notifications, and flush before they wait.
-//! - The process loops ([`run`]): [`run_source`] (truth, a replay: paced or as fast as
+//! - The process loops: [`run_source`] (truth, a replay: paced or as fast as
 //!   possible), [`run_stage`] (receive, check sequence, merge several inputs, step, publish,
 //!   forward end of stream) and [`run_sink`] (recorder, probe, benchmarks, user sinks), all over
 //!   one wait loop: blocking on a WaitSet (default), busy spinning, or spin-then-block. No other

@@ -2,8 +2,8 @@
 //! dump of the `#[repr(C)]` samples), checking sequence numbers as it goes.
 //!
 //! [`TopicRecorder`] is the pure part (a sample in, a row out), shared by the live recorder
-//! ([`record_live`]) and the launcher's offline twin, which is what makes their files
-//! byte-identical. A recorder started with the run ([`Start::FromFirst`]) treats any gap as an
+//! ([`record_live`], a sink loop of strapsim-bus) and the launcher's offline twin, which is what
+//! makes their files byte-identical; [`recorder`] makes one for any topic ([`AnyRecorder`]). A recorder started with the run ([`Start::FromFirst`]) treats any gap as an
 //! error; one attached to a running chain ([`Start::Attach`]) counts what it missed and reports it.
 
 use std::fs::File;

@@ -1,0 +1,27 @@
+//! The `strapsim` command line as a library: `main.rs` parses, calls [`cli::run`] and reports
+//! errors; the fuzz targets and tests reach the scenario parser through here.
+//!
+//! - `cli`: the commands and their dispatch; `cmd/`: one module per command;
+//! - `args`: the argument groups commands share;
+//! - `stages`: the stage table, every stage of a chain declared once;
+//! - `chain`: a scenario's chain from that table, and its offline twin;
+//! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents;
+//! - `out`: standard output and error that never panic.
+
+#[macro_use]
+mod out;
+mod args;
+mod chain;
+pub mod cli;
+mod cmd;
+mod procs;
+mod report;
+pub mod scenario;
+mod stages;
+
+pub use stages::register_topics;
+
+/// Writes to stderr, never panicking (see `out`).
+pub fn note(message: &str) {
+    note!("{message}");
+}
