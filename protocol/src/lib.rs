@@ -179,6 +179,51 @@ pub trait Sample:
     fn into_any(self) -> AnySample;
     /// The sample inside `any`, if it is of this type.
     fn from_any(any: &AnySample) -> Option<&Self>;
+
+    /// The first floating-point field that is NaN or infinite (its [`describe`] name, e.g.
+    /// `state.vel_ned_m_s`), with its value.
+    fn non_finite_field(&self) -> Option<(&'static str, f64)> {
+        non_finite(Self::KIND, self.as_bytes())
+    }
+}
+
+/// The f64 fields of each payload type: (name, offset, count).
+fn float_fields(kind: PayloadKind) -> &'static [(&'static str, usize, usize)] {
+    use std::sync::OnceLock;
+    static FIELDS: OnceLock<Vec<(PayloadKind, Vec<(&'static str, usize, usize)>)>> = OnceLock::new();
+    let all = FIELDS.get_or_init(|| {
+        describe()
+            .into_iter()
+            .map(|t| {
+                let kind = PayloadKind::ALL
+                    .iter()
+                    .copied()
+                    .find(|k| k.type_name() == t.type_name)
+                    .expect("describe() covers every payload type");
+                let floats = t
+                    .fields
+                    .iter()
+                    .filter(|f| f.kind.starts_with("f64"))
+                    .map(|f| (f.name, f.offset, f.size / 8))
+                    .collect();
+                (kind, floats)
+            })
+            .collect()
+    });
+    all.iter().find(|(k, _)| *k == kind).map_or(&[], |(_, f)| f.as_slice())
+}
+
+fn non_finite(kind: PayloadKind, bytes: &[u8]) -> Option<(&'static str, f64)> {
+    for &(name, offset, count) in float_fields(kind) {
+        for i in 0..count {
+            let at = offset + 8 * i;
+            let v = f64::from_le_bytes(bytes[at..at + 8].try_into().expect("8 bytes"));
+            if !v.is_finite() {
+                return Some((name, v));
+            }
+        }
+    }
+    None
 }
 
 /// Declares the protocol's payload types once: [`PayloadKind`], [`AnySample`] and the
@@ -668,6 +713,19 @@ mod tests {
             assert_eq!(s_to_ns(ns_to_s(ns)), ns);
         }
         assert_eq!(ns_to_s(10_000_000), 0.01);
+    }
+
+    #[test]
+    fn a_non_finite_value_is_named_by_its_field() {
+        let mut s = NavSample::default();
+        assert_eq!(s.non_finite_field(), None);
+        s.state.vel_ned_m_s[1] = f64::NAN;
+        let (name, v) = s.non_finite_field().unwrap();
+        assert_eq!(name, "state.vel_ned_m_s");
+        assert!(v.is_nan());
+        let mut i = ImuSample::default();
+        i.temperature_c = f64::INFINITY;
+        assert_eq!(i.non_finite_field(), Some(("temperature_c", f64::INFINITY)));
     }
 
     #[test]

@@ -49,6 +49,8 @@ pub trait Ports: Copy + core::fmt::Debug + 'static {
     fn from_sample<T: Sample>(port: usize, s: &T) -> Option<Self>;
     /// This sample as a `T`, if it is one.
     fn as_sample<T: Sample>(&self) -> Option<&T>;
+    /// See [`Sample::non_finite_field`].
+    fn port_non_finite(&self) -> Option<(&'static str, f64)>;
     /// This sample, payload-agnostic.
     fn to_any(&self) -> AnySample;
     /// `s` as a sample of `port`, if it has that port's type.
@@ -79,6 +81,9 @@ impl<S: Sample> Ports for S {
     }
     fn as_sample<T: Sample>(&self) -> Option<&T> {
         cast::<S, T>(self)
+    }
+    fn port_non_finite(&self) -> Option<(&'static str, f64)> {
+        Sample::non_finite_field(self)
     }
     fn to_any(&self) -> AnySample {
         self.into_any()
@@ -133,6 +138,12 @@ impl<A: Sample, B: Sample> Ports for Either<A, B> {
         match self {
             Either::First(a) => cast::<A, T>(a),
             Either::Second(b) => cast::<B, T>(b),
+        }
+    }
+    fn port_non_finite(&self) -> Option<(&'static str, f64)> {
+        match self {
+            Either::First(a) => a.non_finite_field(),
+            Either::Second(b) => b.non_finite_field(),
         }
     }
     fn to_any(&self) -> AnySample {
@@ -303,6 +314,14 @@ pub enum DriveError {
         port: usize,
         found: PayloadKind,
     },
+    /// The stage produced a NaN or infinite value on output `port` (the sample was not sent).
+    NonFinite {
+        port: usize,
+        seq: u64,
+        sim_time_ns: i64,
+        field: &'static str,
+        value: f64,
+    },
 }
 
 impl DriveError {
@@ -312,7 +331,7 @@ impl DriveError {
             DriveError::Sequence { port, .. }
             | DriveError::AfterEnd { port, .. }
             | DriveError::WrongPort { port, .. } => Some(port),
-            DriveError::Stage(_) => None,
+            DriveError::Stage(_) | DriveError::NonFinite { .. } => None,
         }
     }
 }
@@ -326,6 +345,11 @@ impl core::fmt::Display for DriveError {
             DriveError::WrongPort { port, found } => {
                 write!(f, "input {port}: a {} sample where another payload type belongs", found.type_name())
             }
+            DriveError::NonFinite { port, seq, sim_time_ns, field, value } => write!(
+                f,
+                "output {port}, sample {seq} at t = {} s: `{field}` is {value}, not a finite number (not sent)",
+                crate::ns_to_s(*sim_time_ns)
+            ),
         }
     }
 }
@@ -340,15 +364,39 @@ impl std::error::Error for DriveError {
     }
 }
 
-/// Numbers the outputs of a stage or source, per output port.
-#[derive(Debug, Clone)]
+/// Numbers the outputs of a stage or source, per output port, and holds back the first one
+/// with a non-finite value.
+#[derive(Debug)]
 struct Numbering {
     next: Vec<u64>,
+    /// The first output that was not finite.
+    bad: Option<DriveError>,
 }
 
 impl Numbering {
     fn new(ports: usize) -> Self {
-        Self { next: vec![0; ports] }
+        Self { next: vec![0; ports], bad: None }
+    }
+
+    /// Numbers `o` and hands it to `emit`, unless it (or an earlier one) is not finite.
+    fn pass<P: Ports>(&mut self, mut o: P, delay: u32, emit: &mut dyn FnMut(P)) {
+        if self.bad.is_some() {
+            return;
+        }
+        self.number(&mut o, delay);
+        match o.port_non_finite() {
+            None => emit(o),
+            Some((field, value)) => {
+                let h = o.port_header();
+                let (seq, sim_time_ns) = (h.seq, h.sim_time_ns);
+                self.bad = Some(DriveError::NonFinite { port: o.port(), seq, sim_time_ns, field, value });
+            }
+        }
+    }
+
+    /// The non-finite output, if there was one.
+    fn check(&mut self) -> Result<(), DriveError> {
+        self.bad.take().map_or(Ok(()), Err)
     }
 
     /// Sets the driver's header fields of an output: sequence number, delay, and clears the
@@ -443,12 +491,8 @@ impl<S: Stage> Driver<S> {
         }
         self.started = true;
         let numbering = &mut self.numbering;
-        self.stage
-            .start(&mut |mut o| {
-                numbering.number(&mut o, 0);
-                emit(o)
-            })
-            .map_err(DriveError::Stage)
+        self.stage.start(&mut |o| numbering.pass(o, 0, emit)).map_err(DriveError::Stage)?;
+        self.numbering.check()
     }
 
     /// Takes one input (data or end of stream) and processes every input the merge rule
@@ -519,19 +563,19 @@ impl<S: Stage> Driver<S> {
         let delay = self.stage.delay_samples();
         let numbering = &mut self.numbering;
         // Outputs carry the delay of everything upstream of their input plus this stage's.
-        let mut number = |mut o: S::Out| {
-            numbering.number(&mut o, h.delay_samples.saturating_add(delay));
-            emit(o)
-        };
+        let upstream = h.delay_samples.saturating_add(delay);
+        let mut number = |o: S::Out| numbering.pass(o, upstream, emit);
         if h.is_end_of_stream() {
             if all_ended {
                 self.stage.finish(&mut number).map_err(DriveError::Stage)?;
+                self.numbering.check()?;
                 self.ended = true;
                 self.numbering.end(h.sim_time_ns, h.origin_mono_ns, emit);
             }
         } else {
             self.consumed += 1;
             self.stage.step(input, &mut number).map_err(DriveError::Stage)?;
+            self.numbering.check()?;
         }
         Ok(())
     }
@@ -575,12 +619,12 @@ impl<S: Source> SourceDriver<S> {
         self.started = true;
         let (numbering, last) = (&mut self.numbering, &mut self.last_time_ns);
         self.source
-            .start(&mut |mut o| {
-                numbering.number(&mut o, 0);
+            .start(&mut |o| {
                 *last = (*last).max(o.port_header().sim_time_ns);
-                emit(o)
+                numbering.pass(o, 0, emit)
             })
-            .map_err(DriveError::Stage)
+            .map_err(DriveError::Stage)?;
+        self.numbering.check()
     }
 
     /// Emits the next step's outputs; after the last step, the end-of-stream marker of every
@@ -593,12 +637,12 @@ impl<S: Source> SourceDriver<S> {
         let (numbering, last) = (&mut self.numbering, &mut self.last_time_ns);
         let more = self
             .source
-            .step(&mut |mut o| {
-                numbering.number(&mut o, 0);
+            .step(&mut |o| {
                 *last = (*last).max(o.port_header().sim_time_ns);
-                emit(o)
+                numbering.pass(o, 0, emit)
             })
             .map_err(DriveError::Stage)?;
+        self.numbering.check()?;
         if !more {
             self.ended = true;
             self.numbering.end(self.last_time_ns, 0, emit);
@@ -678,6 +722,35 @@ mod tests {
         assert_eq!(e, "duplicate sample: got 1 again, expected 2");
         let e = d.push(&imu(0), &mut |_| {}).unwrap_err().to_string();
         assert_eq!(e, "reordered sample: got 0 after 1, expected 2");
+    }
+
+    /// Emits its input's gyro x as a nav velocity: NaN in, NaN out.
+    struct Leaky;
+
+    impl Stage for Leaky {
+        type In = ImuSample;
+        type Out = NavSample;
+        fn step(&mut self, input: &ImuSample, emit: &mut dyn FnMut(NavSample)) -> Result<(), StageError> {
+            let mut n = NavSample { header: input.header, ..Default::default() };
+            n.state.vel_ned_m_s[0] = input.gyro_rad_s[0];
+            emit(n);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_non_finite_output_is_held_back_and_fails_the_stage_naming_it() {
+        let mut d = Driver::new(Leaky);
+        let mut out = Vec::new();
+        d.push(&imu(0), &mut |o| out.push(o)).unwrap();
+        let mut bad = imu(1);
+        bad.gyro_rad_s[0] = f64::NAN;
+        let e = d.push(&bad, &mut |o| out.push(o)).unwrap_err();
+        assert_eq!(out.len(), 1, "the non-finite sample was not emitted");
+        assert_eq!(
+            e.to_string(),
+            "output 0, sample 1 at t = 0.00000001 s: `state.vel_ned_m_s` is NaN, not a finite number (not sent)"
+        );
     }
 
     #[test]

@@ -126,6 +126,10 @@ pub const TAP_END_GRACE: Duration = Duration::from_secs(1);
 #[derive(Debug, Default)]
 pub(crate) struct Receivers {
     by_id: HashMap<u128, Receiver>,
+    /// Subscriber ids in the order they were seen (their drop-board slots).
+    order: Vec<u128>,
+    /// A drop count changed since the board was last written.
+    pub(crate) dropped_changed: bool,
     /// The subscriber that made the last send fail.
     pub(crate) stalled: Option<Stall>,
     /// The end-of-stream marker is being sent.
@@ -135,7 +139,11 @@ pub(crate) struct Receivers {
 impl Receivers {
     /// Adds the subscribers it does not know yet.
     pub(crate) fn update(&mut self, details: &SubscriberDetails) {
-        self.by_id.entry(details.subscriber_id.value()).or_insert_with(|| {
+        let id = details.subscriber_id.value();
+        if !self.by_id.contains_key(&id) {
+            self.order.push(id);
+        }
+        self.by_id.entry(id).or_insert_with(|| {
             let port_name = details.subscriber_name.to_string();
             Receiver {
                 policy: Policy::of(&port_name),
@@ -145,6 +153,11 @@ impl Receivers {
                 warned: false,
             }
         });
+    }
+
+    /// (id, dropped) of every subscriber, in the order they were seen.
+    pub(crate) fn counts(&self) -> Vec<(u128, u64)> {
+        self.order.iter().map(|id| (*id, self.by_id[id].dropped)).collect()
     }
 
     /// Every subscriber seen so far, with what was dropped for it.
@@ -180,6 +193,7 @@ pub(crate) fn handler(
             Policy::Tap if ending && info.elapsed_time < TAP_END_GRACE => BackpressureAction::Retry,
             Policy::Tap => {
                 rx.dropped += 1;
+                r.dropped_changed = true;
                 BackpressureAction::DiscardData
             }
             Policy::Lossless if stalled => {
@@ -218,4 +232,95 @@ pub(crate) fn handler(
             }
         }
     }
+}
+
+/// One slot of a topic's drop board: a subscriber and the samples dropped for it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("strapsim::DropSlot")]
+#[repr(C)]
+pub struct DropSlot {
+    /// `UniqueSubscriberId` value (low, high 64 bits); 0, 0: a free slot.
+    pub subscriber_lo: u64,
+    pub subscriber_hi: u64,
+    pub dropped: u64,
+}
+
+impl DropSlot {
+    pub fn subscriber(&self) -> u128 {
+        u128::from(self.subscriber_lo) | (u128::from(self.subscriber_hi) << 64)
+    }
+}
+
+/// The iceoryx2 service name of `topic`'s drop board in `run`: a blackboard the topic's
+/// publisher writes (one slot per subscriber) and `strapsim topics` reads. Outside the
+/// `strapsim/` prefix, so no consumer mistakes it for a topic.
+pub fn drop_board_name(run: &str, topic: strapsim_protocol::Topic) -> String {
+    format!("strapsim-drops/v{}/{run}/{topic}", strapsim_protocol::PROTOCOL_VERSION)
+}
+
+/// Slots of a drop board: one per subscriber a topic can have.
+pub const DROP_SLOTS: u32 = crate::MAX_SUBSCRIBERS as u32;
+
+/// The publisher's side of a drop board.
+pub(crate) struct DropBoard {
+    _service: iceoryx2::service::port_factory::blackboard::PortFactory<ipc::Service, u32>,
+    _writer: iceoryx2::port::writer::Writer<ipc::Service, u32>,
+    slots: Vec<iceoryx2::port::writer::EntryHandleMut<ipc::Service, u32, DropSlot>>,
+}
+
+impl core::fmt::Debug for DropBoard {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("DropBoard").field("slots", &self.slots.len()).finish_non_exhaustive()
+    }
+}
+
+impl DropBoard {
+    /// Creates the board, or None if it cannot (it only serves `strapsim topics`).
+    pub(crate) fn create(
+        node: &Node<ipc::Service>,
+        run: &str,
+        topic: strapsim_protocol::Topic,
+    ) -> Option<Self> {
+        let name = ServiceName::new(&drop_board_name(run, topic)).ok()?;
+        let mut creator = node.service_builder(&name).blackboard_creator::<u32>();
+        for k in 0..DROP_SLOTS {
+            creator = creator.add::<DropSlot>(k, DropSlot::default());
+        }
+        let service = creator.create().ok()?;
+        let writer = service.writer_builder().create().ok()?;
+        let slots = (0..DROP_SLOTS).map(|k| writer.entry::<DropSlot>(&k).ok()).collect::<Option<Vec<_>>>()?;
+        Some(DropBoard { _service: service, _writer: writer, slots })
+    }
+
+    /// Writes every subscriber's count (in the order of `receivers`, one slot each).
+    pub(crate) fn write(&self, receivers: &[(u128, u64)]) {
+        for (slot, &(id, dropped)) in self.slots.iter().zip(receivers) {
+            slot.update_with_copy(DropSlot {
+                subscriber_lo: id as u64,
+                subscriber_hi: (id >> 64) as u64,
+                dropped,
+            });
+        }
+    }
+}
+
+/// The drop counts of `topic` in `run` by subscriber id, if its publisher keeps a board.
+pub fn read_drop_board(
+    node: &Node<ipc::Service>,
+    run: &str,
+    topic: strapsim_protocol::Topic,
+) -> HashMap<u128, u64> {
+    let mut out = HashMap::new();
+    let Ok(name) = ServiceName::new(&drop_board_name(run, topic)) else { return out };
+    let Ok(service) = node.service_builder(&name).blackboard_opener::<u32>().open() else { return out };
+    let Ok(reader) = service.reader_builder().create() else { return out };
+    for k in 0..DROP_SLOTS {
+        if let Ok(e) = reader.entry::<DropSlot>(&k) {
+            let s = *e.get();
+            if s.subscriber() != 0 {
+                out.insert(s.subscriber(), s.dropped);
+            }
+        }
+    }
+    out
 }

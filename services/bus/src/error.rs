@@ -122,6 +122,15 @@ pub enum BusError {
         stall.waited.as_secs_f64()
     )]
     Stalled { topic: Topic, stall: crate::delivery::Stall },
+    /// Not enough shared memory for the topics.
+    #[error(
+        "{dir} has {:.1} MB free, the samples of {topics} topic(s) need about {:.1} MB of shared memory: \
+         free space there or make it larger (as root: `mount -o remount,size=256M {dir}`; \
+         in a container: `--shm-size=256m`)",
+        *free as f64 / 1e6,
+        *needed as f64 / 1e6
+    )]
+    SharedMemory { dir: &'static str, free: u64, needed: u64, topics: usize },
     /// A loop was given topics that do not fit the stage's ports.
     #[error("{stage}: {message}")]
     Wiring { stage: String, message: String },

@@ -53,7 +53,7 @@ pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subs
 pub use run::{
     Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_sink, run_source, run_stage,
 };
-pub use topics::{TopicInfo, list_topics};
+pub use topics::{SubscriberInfo, TopicInfo, list_topics};
 pub use waiting::{Flow, WaitStrategy};
 
 /// Largest subscriber buffer of every topic (samples).
@@ -173,6 +173,38 @@ pub fn cleanup_dead_nodes() -> usize {
         CallbackProgression::Continue
     });
     n
+}
+
+/// Where iceoryx2 keeps its shared memory (`shm_open` on Linux).
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// Shared memory the publisher of `topic` needs, bytes: its data segment holds a chunk for every
+/// sample its subscribers may buffer ([`MAX_SUBSCRIBERS`] × [`SUBSCRIBER_BUFFER`], plus
+/// loans), measured at about 1.8 MB for an `ImuSample` topic with iceoryx2 0.10; this bound is
+/// 25 % above that.
+pub fn shm_needed(topic: strapsim_protocol::Topic) -> u64 {
+    18_000 * (topic.payload().size() as u64 + 32)
+}
+
+/// Free space of [`SHM_DIR`], bytes.
+pub fn shm_free() -> Option<u64> {
+    let path = std::ffi::CString::new(SHM_DIR).ok()?;
+    // SAFETY: statvfs is plain data; the path is a valid C string.
+    let mut st: libc::statvfs = unsafe { core::mem::zeroed() };
+    // SAFETY: as above.
+    (unsafe { libc::statvfs(path.as_ptr(), &mut st) } == 0).then(|| st.f_bavail as u64 * st.f_frsize as u64)
+}
+
+/// Checks before the first sample that [`SHM_DIR`] can hold the data segments of `topics`: a
+/// tmpfs that runs out while samples flow kills the process with SIGBUS, mid-run.
+pub fn check_shm(topics: &[strapsim_protocol::Topic]) -> Result<(), BusError> {
+    let needed: u64 = topics.iter().map(|&t| shm_needed(t)).sum();
+    match shm_free() {
+        Some(free) if free < needed => {
+            Err(BusError::SharedMemory { dir: SHM_DIR, free, needed, topics: topics.len() })
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Quiets iceoryx2's own logging (unless `IOX2_LOG_LEVEL` says otherwise) and installs the

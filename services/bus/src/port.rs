@@ -12,7 +12,7 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use strapsim_protocol::{AnySample, Sample, Topic, service_name, with_payload};
 
-use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, Receiver, Receivers};
+use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receivers};
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
 use crate::{
     CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
@@ -129,8 +129,10 @@ impl Bus {
             .map_err(|source| PortError::Publisher { topic, source })?;
         let notifier =
             events.notifier_builder().create().map_err(|source| PortError::Notifier { topic, source })?;
+        let drops = DropBoard::create(&self.node, &self.run, topic);
         Ok(Publisher {
             topic,
+            drops,
             run: self.run.clone(),
             factory,
             port,
@@ -216,6 +218,8 @@ pub struct Publisher<T: Sample> {
     port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
     receivers: Arc<Mutex<Receivers>>,
+    /// What `strapsim topics` reads of the drops (None if it could not be made).
+    drops: Option<DropBoard>,
     /// Subscribers at the last update of `receivers`.
     known_subscribers: core::cell::Cell<usize>,
     pending: u32,
@@ -337,8 +341,21 @@ impl<T: Sample> Publisher<T> {
         Ok(())
     }
 
-    /// Wakes the subscribers for what was sent since the last notification.
+    /// Brings the drop board up to date if a count changed.
+    fn publish_drops(&self) {
+        if let Some(board) = &self.drops {
+            let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
+            if r.dropped_changed {
+                r.dropped_changed = false;
+                board.write(&r.counts());
+            }
+        }
+    }
+
+    /// Wakes the subscribers for what was sent since the last notification (and brings the
+    /// drop board up to date).
     pub fn flush(&mut self) -> Result<(), BusError> {
+        self.publish_drops();
         if self.pending > 0 {
             self.notifier.notify().map_err(|source| SendError::Notify { topic: self.topic, source })?;
             self.pending = 0;

@@ -188,7 +188,10 @@ impl<T: Sample, P: Ports> InPort<P> for Subscriber<T> {
 }
 
 fn drive_error(w: &Wiring, source: DriveError) -> BusError {
-    let topic = source.port().and_then(|p| w.inputs.get(p).copied()).or(w.inputs.first().copied());
+    let topic = match &source {
+        DriveError::NonFinite { port, .. } => w.outputs.get(*port).copied(),
+        e => e.port().and_then(|p| w.inputs.get(p).copied()).or(w.inputs.first().copied()),
+    };
     match topic {
         Some(topic) => BusError::Drive { topic, source },
         None => BusError::Wiring { stage: w.name.clone(), message: source.to_string() },
@@ -199,6 +202,7 @@ fn drive_error(w: &Wiring, source: DriveError) -> BusError {
 /// until every input's end of stream has arrived (and been forwarded on every output).
 pub fn run_stage<S: Stage>(bus: &Bus, stage: S, w: &Wiring) -> Result<StageReport, BusError> {
     w.check(S::In::KINDS, S::Out::KINDS)?;
+    crate::check_shm(&w.outputs)?;
     // Publishers first (downstream may wait for them), then subscribe once upstream publishes.
     let mut outputs = Outputs::<S::Out>::create(bus, w)?;
     let port_name = chain_port(&w.name);
@@ -260,6 +264,7 @@ pub fn run_source<S: Source>(
     observe: &mut dyn FnMut(u64, u64),
 ) -> Result<SourceReport, BusError> {
     w.check(&[], S::Out::KINDS)?;
+    crate::check_shm(&w.outputs)?;
     let mut outputs = Outputs::<S::Out>::create(bus, w)?;
     outputs.wait_for_subscribers(w)?;
     let pacer = pacing.map(|p| {

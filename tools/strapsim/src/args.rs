@@ -221,3 +221,35 @@ pub struct LiveArgs {
     #[command(flatten)]
     pub wait: WaitArgs,
 }
+
+/// Refuses to write an output over one of the inputs (`strapsim imu x.csv --out x.csv` would
+/// truncate its input before reading it), before anything is written: the same file by device
+/// and inode when the output exists, else by canonical path.
+pub fn ensure_distinct(
+    inputs: &[(&str, &std::path::Path)],
+    outputs: &[(&str, &std::path::Path)],
+) -> anyhow::Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let id = |p: &std::path::Path| std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()));
+    let canonical = |p: &std::path::Path| -> Option<std::path::PathBuf> {
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    };
+    for (i, (oname, out)) in outputs.iter().enumerate() {
+        let others = inputs.iter().chain(&outputs[..i]);
+        for (iname, input) in others {
+            let same = match (id(out), id(input)) {
+                (Some(a), Some(b)) => a == b,
+                _ => canonical(out).is_some_and(|o| canonical(input).is_some_and(|i| i == o)),
+            };
+            if same {
+                anyhow::bail!(
+                    "{oname} {} is the same file as {iname} {}: refusing to overwrite it (nothing was written)",
+                    out.display(),
+                    input.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -42,6 +42,9 @@ pub struct AllanArgs {
 }
 
 pub fn run(args: &AllanArgs) -> Result<()> {
+    if let Some(plot) = &args.plot {
+        crate::args::ensure_distinct(&[("the record", args.file.as_path())], &[("--plot", plot)])?;
+    }
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let opts = ReadOptions { columns: args.columns.clone(), rate_hz: args.rate, threads, chunk_bytes: 0 };
     let record = input::read(&args.file, &opts)?;

@@ -258,6 +258,12 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
         )?);
     }
     let Some(input) = &args.input else { bail!("offline denoise needs an IMU CSV (or --live)") };
+    if let Some(out) = &args.out {
+        let mut inputs = vec![("the input", input.as_path())];
+        inputs.extend(args.reference.as_deref().map(|r| ("--reference", r)));
+        inputs.extend(args.config.as_deref().map(|c| ("--config", c)));
+        crate::args::ensure_distinct(&inputs, &[("--out", out)])?;
+    }
     let settings = settings(args)?;
     let raw: Vec<ImuSample> = read_all(input)?;
     let rate_hz = sample_rate_hz(&raw, input)?;

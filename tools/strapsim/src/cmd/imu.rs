@@ -66,6 +66,11 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     let (Some(ideal), Some(out)) = (&a.ideal, &a.out) else {
         bail!("offline imu needs IDEAL.csv and --out (or --live)")
     };
+    let mut inputs = vec![("the ideal IMU", ideal.as_path())];
+    if let Some(c) = &a.config {
+        inputs.push(("--config", c.as_path()));
+    }
+    crate::args::ensure_distinct(&inputs, &[("--out", out)])?;
     let (cfg, source) = match (&a.config, &a.preset) {
         (Some(path), _) => {
             let text =

@@ -89,6 +89,7 @@ pub fn run(a: &InsArgs) -> Result<()> {
     let (Some(imu_path), Some(init_path), Some(out)) = (&a.imu, &a.init_from, &a.out) else {
         bail!("offline ins needs IMU.csv, --init-from and --out (or --live)")
     };
+    crate::args::ensure_distinct(&[("the IMU", imu_path), ("--init-from", init_path)], &[("--out", out)])?;
     let (scheme, convention): (Scheme, SampleConvention) = (a.scheme.into(), a.sample_convention.into());
     let mut reader = CsvReader::<_, ImuSample>::open(imu_path)?.peekable();
     let first = match reader.next() {

@@ -132,6 +132,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         let ended = if r.interrupted { Ended::Interrupted } else { Ended::Complete };
         (r.steps, r.recorded, vec![procs::own_usage("offline")], ended)
     } else {
+        strapsim_bus::check_shm(&chain.topics)?;
         let spec = ChainSpec {
             run: &run,
             scenario_path: &scenario_path,

@@ -71,6 +71,11 @@ pub fn run(a: &TruthArgs) -> Result<()> {
     let (Some(truth_out), Some(imu_out)) = (&a.truth_out, &a.imu_out) else {
         bail!("offline truth needs --truth-out and --imu-out (or --live)")
     };
+    let scenario_file = std::path::Path::new(&a.scenario);
+    crate::args::ensure_distinct(
+        &[("the scenario", scenario_file)],
+        &[("--truth-out", truth_out), ("--imu-out", imu_out)],
+    )?;
     let s = Scenario::load_with(&a.scenario, &a.overrides)?;
     let mut g = s.generator()?;
     let mut tw = CsvWriter::create::<StateRow>(truth_out)?;
