@@ -187,10 +187,13 @@ pub trait Sample:
     }
 }
 
-/// The f64 fields of each payload type: (name, offset, count).
-fn float_fields(kind: PayloadKind) -> &'static [(&'static str, usize, usize)] {
+/// An f64 field of a payload: (name, offset, number of f64s).
+type FloatField = (&'static str, usize, usize);
+
+/// The f64 fields of each payload type.
+fn float_fields(kind: PayloadKind) -> &'static [FloatField] {
     use std::sync::OnceLock;
-    static FIELDS: OnceLock<Vec<(PayloadKind, Vec<(&'static str, usize, usize)>)>> = OnceLock::new();
+    static FIELDS: OnceLock<Vec<(PayloadKind, Vec<FloatField>)>> = OnceLock::new();
     let all = FIELDS.get_or_init(|| {
         describe()
             .into_iter()
@@ -723,8 +726,7 @@ mod tests {
         let (name, v) = s.non_finite_field().unwrap();
         assert_eq!(name, "state.vel_ned_m_s");
         assert!(v.is_nan());
-        let mut i = ImuSample::default();
-        i.temperature_c = f64::INFINITY;
+        let i = ImuSample { temperature_c: f64::INFINITY, ..Default::default() };
         assert_eq!(i.non_finite_field(), Some(("temperature_c", f64::INFINITY)));
     }
 
