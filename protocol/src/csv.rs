@@ -67,6 +67,9 @@ pub enum CsvError {
     /// The file holds no data rows.
     #[error("{path}: no data rows after the header")]
     Empty { path: String },
+    /// A row to write holds a NaN or infinite value.
+    #[error("{path}: row seq {seq}: {column} is {value}, not a finite number (the row was not written)")]
+    NonFinite { path: String, seq: String, column: &'static str, value: String },
 }
 
 /// A record with a protocol CSV layout.
@@ -198,9 +201,23 @@ impl<W: Write> CsvWriter<W> {
         Ok(Self { out, path: name, line: Vec::with_capacity(256) })
     }
 
+    /// Writes one row; a NaN or infinite value is an error naming the row and the column (the
+    /// row is not written).
     pub fn write<T: CsvRecord>(&mut self, record: &T) -> Result<(), CsvError> {
         self.line.clear();
         record.write_row(&mut self.line);
+        // Finite numbers are digits, '.', 'e', '-': "NaN" and "inf" are the only letters.
+        if self.line.iter().any(|&b| b == b'N' || b == b'i') {
+            let text = String::from_utf8_lossy(&self.line);
+            let cells: Vec<&str> = text.split(',').collect();
+            let k = cells.iter().position(|c| c.contains(['N', 'i'])).unwrap_or(0);
+            return Err(CsvError::NonFinite {
+                path: self.path.clone(),
+                seq: cells[0].to_owned(),
+                column: T::COLUMNS.get(k).copied().unwrap_or("?"),
+                value: cells.get(k).map_or(String::new(), |c| (*c).to_owned()),
+            });
+        }
         self.line.push(b'\n');
         self.out.write_all(&self.line).map_err(|source| CsvError::Io { path: self.path.clone(), source })
     }

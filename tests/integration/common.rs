@@ -1,7 +1,8 @@
 //! Helpers shared by the integration tests.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// The binary under test.
 pub fn strapsim() -> Command {
@@ -91,4 +92,83 @@ pub fn succeeds(o: &Output) -> String {
     let err = text(&o.stderr);
     assert!(o.status.success(), "failed: {err}");
     err
+}
+
+pub fn run_name(test: &str) -> String {
+    format!("t-{test}-{}", std::process::id())
+}
+
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// PIDs and command lines of the children of `pid`.
+pub fn children(pid: u32) -> Vec<(u32, String)> {
+    let out =
+        Command::new("ps").args(["-o", "pid=,args=", "--ppid", &pid.to_string()]).output().expect("ps runs");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let l = l.trim();
+            let (p, args) = l.split_once(' ')?;
+            Some((p.parse().ok()?, args.to_owned()))
+        })
+        .collect()
+}
+
+/// Waits for `child` to exit, at most `limit` (generous: a hang guard, not a timing check).
+pub fn wait_with_limit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().expect("wait works") {
+            return s;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("process {} did not finish within {limit:?}", child.id());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Starts `straight` at 1 kHz for `duration_s`, recording nav as raw into `out`, and returns
+/// once nav samples are being written (the chain flows).
+pub fn start_flowing_run(name: &str, out: &str, duration_s: u32, stderr: Stdio) -> Child {
+    let d = duration_s.to_string();
+    let args = ["run", "straight", "--rate", "1000", "--duration", &d, "--record", "nav", "--format", "raw"];
+    let launcher = strapsim()
+        .args(args)
+        .args(["--name", name, "--out", out])
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap();
+    let nav = Path::new(out).join("nav.raw");
+    let start = Instant::now();
+    while std::fs::metadata(&nav).map_or(0, |m| m.len()) < 100_000 {
+        assert!(start.elapsed() < Duration::from_secs(60), "the chain never started");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    launcher
+}
+
+/// No strapsim topic of `run` is left on the machine.
+pub fn assert_no_topics_left(run: &str) {
+    let list = run_ok(&["topics"]);
+    assert!(!list.contains(run), "topics of {run} are left over:\n{list}");
+}
+
+pub fn run_kill(pid: u32, signal: &str) {
+    let st = Command::new("kill").args([signal, &pid.to_string()]).status().unwrap();
+    assert!(st.success());
+}
+
+pub fn read_stderr(child: &mut Child) -> String {
+    use std::io::Read;
+    let mut s = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut s);
+    }
+    s
 }

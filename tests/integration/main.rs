@@ -2,9 +2,11 @@
 //! chain, real iceoryx2 shared memory. One module per area.
 
 mod allan;
+mod bad_input;
 mod common;
 mod consumers;
 mod denoise;
+mod faults;
 mod imu;
 mod live;
 mod offline;

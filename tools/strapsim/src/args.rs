@@ -146,8 +146,11 @@ pub struct PaceArgs {
 impl PaceArgs {
     /// The speed, if paced; an error for a speed that is not a finite number > 0.
     pub fn speed(&self) -> anyhow::Result<Option<f64>> {
-        if !(self.speed.is_finite() && self.speed > 0.0) {
-            anyhow::bail!("--speed: expected a speed > 0, found {}", self.speed);
+        if !(self.speed.is_finite() && (1e-3..=1e3).contains(&self.speed)) {
+            anyhow::bail!(
+                "--speed: expected a speed in [0.001, 1000] × real time, found {}",
+                num(self.speed)
+            );
         }
         Ok(self.realtime.then_some(self.speed))
     }
@@ -252,4 +255,14 @@ pub fn ensure_distinct(
         }
     }
     Ok(())
+}
+
+/// A number as a user wrote it: `1e300`, `1e-9`, `0.5`, `250` (Rust's `{}` would print every
+/// digit of 1e300).
+pub fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }

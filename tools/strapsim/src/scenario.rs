@@ -130,14 +130,14 @@ impl Scenario {
     /// Applies the command line's rate and duration overrides.
     pub fn apply(&mut self, o: &Overrides) -> Result<()> {
         if let Some(r) = o.rate {
-            if !(r.is_finite() && r > 0.0 && r <= 1e6) {
-                bail!("--rate: expected a rate in (0, 1e6] Hz, found {r}");
+            if !(r.is_finite() && (1.0..=1e6).contains(&r)) {
+                bail!("--rate: expected a rate in [1, 1e6] Hz, found {}", crate::args::num(r));
             }
             self.trajectory.imu_rate_hz = r;
         }
         if let Some(d) = o.duration {
-            if !(d.is_finite() && d > 0.0) {
-                bail!("--duration: expected a duration > 0 s, found {d}");
+            if !(d.is_finite() && d > 0.0 && d <= 1e7) {
+                bail!("--duration: expected a duration in (0, 1e7] s, found {}", crate::args::num(d));
             }
             self.duration_s = Some(d);
         }

@@ -1,0 +1,285 @@
+//! Delivery policy and lifecycle: what a consumer that stops reading, a stopped or killed
+//! process, and a signal do to a run. Behaviour only: how fast things happen is measured by
+//! `strapsim bench faults`, the limits here are hang guards.
+
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::common::{
+    TempDir, assert_no_topics_left, children, read_stderr, run_kill, run_name, run_ok, strapsim, summary,
+    wait_with_limit,
+};
+
+/// Starts `strapsim ARGS` with stdout discarded and stderr piped.
+fn spawn(args: &[&str]) -> Child {
+    strapsim().args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().expect("strapsim starts")
+}
+
+/// Waits until `strapsim topics` shows a subscriber with port `port` on `topic` of `run`.
+fn wait_for_subscriber(run: &str, topic: &str, port: &str) {
+    let start = Instant::now();
+    loop {
+        let list = run_ok(&["topics"]);
+        let mut in_topic = false;
+        for line in list.lines() {
+            if !line.starts_with(' ') {
+                let mut cols = line.split_whitespace();
+                in_topic = cols.next() == Some(run) && cols.next() == Some(topic);
+            } else if in_topic && line.split_whitespace().next() == Some(port) {
+                return;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no subscriber {port} on {topic} of {run}:\n{list}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn assert_same_files(a: &str, b: &str, files: &[&str]) {
+    for f in files {
+        let x = std::fs::read(Path::new(a).join(f)).unwrap();
+        let y = std::fs::read(Path::new(b).join(f)).unwrap();
+        assert!(x.len() > 1000, "{f} is nearly empty");
+        assert!(x == y, "{f} differs between {a} and {b}");
+    }
+}
+
+const DEMO_FILES: [&str; 5] = ["truth.csv", "imu_ideal.csv", "imu_raw.csv", "imu_clean.csv", "nav.csv"];
+
+/// The demo flight for 120 s at 40× real time (3 s of wall time), live and as its offline twin.
+fn paced_demo(dir: &TempDir, name: &str) -> (Child, String) {
+    let out = dir.arg("live");
+    let args = ["run", "demo", "--duration", "120", "--realtime", "--speed", "40", "--stall-timeout", "1"];
+    let child = strapsim()
+        .args(args)
+        .args(["--name", name, "--out", &out])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    (child, out)
+}
+
+fn offline_demo(dir: &TempDir) -> String {
+    let twin = dir.arg("offline");
+    run_ok(&["run", "demo", "--duration", "120", "--offline", "--out", &twin]);
+    twin
+}
+
+#[test]
+fn a_tap_that_stops_reading_loses_samples_alone_and_the_chain_output_is_unchanged() {
+    let dir = TempDir::new("tap");
+    let name = run_name("tap");
+    let (mut launcher, live) = paced_demo(&dir, &name);
+    let mut tap = spawn(&["record", "--run", &name, "--topic", "imu/ideal", "--out", &dir.arg("tap")]);
+    wait_for_subscriber(&name, "imu/ideal", "record");
+    // The tap stops reading for a second: its buffer (1024 samples) fills in 0.26 s at 4 kHz.
+    run_kill(tap.id(), "-STOP");
+    std::thread::sleep(Duration::from_secs(1));
+    run_kill(tap.id(), "-CONT");
+    assert!(
+        wait_with_limit(&mut launcher, Duration::from_secs(120)).success(),
+        "{}",
+        read_stderr(&mut launcher)
+    );
+    let tap_status = wait_with_limit(&mut tap, Duration::from_secs(60));
+    let tap_err = read_stderr(&mut tap);
+    assert!(tap_status.success(), "{tap_err}");
+    // Its own reader sees the loss as a gap, counted.
+    assert!(tap_err.contains("MISSED"), "{tap_err}");
+    assert_same_files(&live, &offline_demo(&dir), &DEMO_FILES);
+}
+
+#[test]
+fn a_lossless_consumer_that_stops_reading_fails_the_run_naming_it() {
+    let dir = TempDir::new("stall");
+    let name = run_name("stall");
+    let out = dir.arg("run");
+    let args =
+        ["run", "straight", "--rate", "1000", "--duration", "100000", "--record", "nav", "--format", "raw"];
+    let mut launcher = strapsim()
+        .args(args)
+        .args(["--stall-timeout", "1", "--name", &name, "--out", &out])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut consumer =
+        spawn(&["record", "--run", &name, "--topic", "nav", "--out", &dir.arg("c"), "--lossless"]);
+    wait_for_subscriber(&name, "nav", "lossless/record");
+    run_kill(consumer.id(), "-STOP");
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(60));
+    let stderr = read_stderr(&mut launcher);
+    run_kill(consumer.id(), "-KILL");
+    let _ = consumer.wait();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    let pid = consumer.id().to_string();
+    for part in ["stage `ins`", "topic nav", "subscriber `lossless/record`", "pid ", &pid, "stall limit"] {
+        assert!(stderr.contains(part), "`{part}` missing from:\n{stderr}");
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let s = summary(Path::new(&out));
+    assert_eq!(s["complete"], false);
+    assert!(s["reason"].as_str().unwrap().contains("lossless/record"), "{s}");
+}
+
+#[test]
+fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
+    let dir = TempDir::new("sigstop");
+    let name = run_name("sigstop");
+    let (mut launcher, live) = paced_demo(&dir, &name);
+    let start = Instant::now();
+    while children(launcher.id()).len() < 5 {
+        assert!(start.elapsed() < Duration::from_secs(30), "the chain did not start");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Each process in turn, in chain order; the denoiser longer than the stall limit (1 s), so
+    // that its publisher reports the wait and goes on waiting.
+    for (stage, pause_ms) in [("truth", 300), ("imu", 300), ("denoise", 1500), ("ins", 300), ("record", 300)]
+    {
+        let Some((pid, _)) =
+            children(launcher.id()).into_iter().find(|(_, a)| a.contains(&format!(" {stage} ")))
+        else {
+            panic!("no {stage} process");
+        };
+        run_kill(pid, "-STOP");
+        std::thread::sleep(Duration::from_millis(pause_ms));
+        run_kill(pid, "-CONT");
+    }
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(120));
+    assert!(status.success(), "{}", read_stderr(&mut launcher));
+    let imu_log = std::fs::read_to_string(Path::new(&live).join("logs/imu.log")).unwrap();
+    assert!(imu_log.contains("waiting for chain member subscriber `chain/denoise`"), "{imu_log}");
+    assert_same_files(&live, &offline_demo(&dir), &DEMO_FILES);
+}
+
+/// Waits until none of `pids` exists any more.
+fn assert_all_exit(pids: &[u32], what: &str) {
+    let start = Instant::now();
+    while pids.iter().any(|p| Path::new(&format!("/proc/{p}")).exists()) {
+        // Zombies of the killed launcher's children are reaped by init; a zombie has exited.
+        let alive: Vec<_> = pids
+            .iter()
+            .filter(|p| {
+                std::fs::read_to_string(format!("/proc/{p}/stat"))
+                    .is_ok_and(|s| s.rsplit_once(')').is_some_and(|(_, r)| !r.trim_start().starts_with('Z')))
+            })
+            .collect();
+        if alive.is_empty() {
+            return;
+        }
+        assert!(start.elapsed() < Duration::from_secs(20), "{what}: processes {alive:?} still run");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn the_stages_die_with_their_launcher_and_the_name_can_be_used_again() {
+    let dir = TempDir::new("kill-launcher");
+    for (signal, after_ms) in [("-KILL", 300), ("-KILL", 1000), ("-KILL", 2000), ("-HUP", 1000)] {
+        let name = run_name(&format!("launcher{after_ms}{signal}"));
+        let out = dir.arg(&format!("run{after_ms}{signal}"));
+        let args =
+            ["run", "demo", "--rate", "1000", "--duration", "100000", "--record", "nav", "--format", "raw"];
+        let mut launcher = spawn(&[&args[..], &["--name", &name, "--out", &out]].concat());
+        std::thread::sleep(Duration::from_millis(after_ms));
+        let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
+        run_kill(launcher.id(), signal);
+        let _ = launcher.wait();
+        assert_all_exit(&stages, &format!("{signal} after {after_ms} ms"));
+        // The same name again: a short run that completes.
+        run_ok(&[
+            "run",
+            "straight",
+            "--duration",
+            "5",
+            "--name",
+            &name,
+            "--out",
+            &dir.arg(&format!("again{after_ms}{signal}")),
+        ]);
+        assert_no_topics_left(&name);
+    }
+}
+
+/// Every line of a CSV file ends with a newline and has the header's number of columns.
+fn assert_complete_rows(path: &Path) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(text.ends_with('\n'), "{} ends in a partial row", path.display());
+    let mut lines = text.lines();
+    let columns = lines.next().expect("a header").split(',').count();
+    let mut n = 0;
+    for l in lines {
+        assert_eq!(l.split(',').count(), columns, "{}: partial row `{l}`", path.display());
+        n += 1;
+    }
+    assert!(n > 0, "{} has no rows", path.display());
+}
+
+/// Sends SIGINT to `child` once `ready` holds, and returns its exit status.
+fn interrupt(child: &mut Child, ready: impl Fn() -> bool) -> std::process::ExitStatus {
+    let start = Instant::now();
+    while !ready() {
+        assert!(start.elapsed() < Duration::from_secs(60), "never got ready");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    run_kill(child.id(), "-INT");
+    wait_with_limit(child, Duration::from_secs(20))
+}
+
+fn has_rows(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| m.len() > 100_000)
+}
+
+#[test]
+fn sigint_stops_every_mode_with_status_130_and_complete_rows() {
+    let dir = TempDir::new("sigint-modes");
+    for mode in ["live", "realtime", "offline"] {
+        let name = run_name(&format!("int-{mode}"));
+        let out = dir.arg(mode);
+        let mut args =
+            vec!["run", "demo", "--rate", "1000", "--duration", "100000", "--name", &name, "--out", &out];
+        match mode {
+            "realtime" => args.extend(["--realtime", "--speed", "2"]),
+            "offline" => args.push("--offline"),
+            _ => {}
+        }
+        let mut launcher = spawn(&args);
+        let nav = Path::new(&out).join("nav.csv");
+        let status = interrupt(&mut launcher, || has_rows(&nav));
+        let stderr = read_stderr(&mut launcher);
+        assert_eq!(status.code(), Some(130), "{mode}: {stderr}");
+        assert!(stderr.contains("interrupted by SIGINT"), "{mode}: {stderr}");
+        for f in DEMO_FILES {
+            assert_complete_rows(&Path::new(&out).join(f));
+        }
+        let s = summary(Path::new(&out));
+        assert_eq!(s["complete"], false, "{mode}");
+        assert_eq!(s["reason"], "interrupted by SIGINT", "{mode}");
+        assert_no_topics_left(&name);
+    }
+    // A standalone real-time truth, and a recorder attached to a run.
+    let name = run_name("int-truth");
+    let mut truth = spawn(&[
+        "truth",
+        "demo",
+        "--live",
+        "--run",
+        &name,
+        "--expect",
+        "imu/ideal=0,truth=0",
+        "--realtime",
+        "--rate",
+        "1000",
+    ]);
+    let mut rec = spawn(&["record", "--run", &name, "--topic", "imu/ideal,truth", "--out", &dir.arg("rec")]);
+    let recorded = dir.path("rec").join("imu_ideal.csv");
+    let status = interrupt(&mut rec, || std::fs::metadata(&recorded).is_ok_and(|m| m.len() > 10_000));
+    assert_eq!(status.code(), Some(130), "record: {}", read_stderr(&mut rec));
+    assert_complete_rows(&recorded);
+    let status = interrupt(&mut truth, || true);
+    assert_eq!(status.code(), Some(130), "truth: {}", read_stderr(&mut truth));
+}
