@@ -13,6 +13,7 @@
 //! only) or DiscardDataAndFail.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -96,6 +97,8 @@ pub struct Receiver {
     pub policy: Policy,
     /// Samples dropped for this subscriber (taps only).
     pub dropped: u64,
+    /// The publisher's send count at this subscriber's last drop.
+    last_drop: u64,
     /// Whether the current stall has been reported.
     warned: bool,
 }
@@ -132,8 +135,15 @@ pub(crate) struct Receivers {
     pub(crate) dropped_changed: bool,
     /// The subscriber that made the last send fail.
     pub(crate) stalled: Option<Stall>,
-    /// The end-of-stream marker is being sent.
-    pub(crate) ending: bool,
+}
+
+/// What the publisher tells its handler about the sample being sent, without a lock.
+#[derive(Debug, Default)]
+pub(crate) struct Sending {
+    /// Samples sent, the one being sent included.
+    pub(crate) count: AtomicU64,
+    /// The sample being sent is the end-of-stream marker.
+    pub(crate) end: AtomicBool,
 }
 
 impl Receivers {
@@ -150,6 +160,7 @@ impl Receivers {
                 port_name,
                 node_id: details.node_id.value(),
                 dropped: 0,
+                last_drop: 0,
                 warned: false,
             }
         });
@@ -172,14 +183,16 @@ impl Receivers {
 pub(crate) fn handler(
     topic: &'static str,
     receivers: Arc<Mutex<Receivers>>,
+    sending: Arc<Sending>,
     stall_timeout: Duration,
 ) -> impl Fn(&BackpressureInfo) -> BackpressureAction + Send + 'static {
     move |info: &BackpressureInfo| {
         if stop_requested() {
             return BackpressureAction::DiscardDataAndFail;
         }
+        let ending = sending.end.load(Ordering::Relaxed);
+        let sends = sending.count.load(Ordering::Relaxed);
         let mut r = receivers.lock().unwrap_or_else(|e| e.into_inner());
-        let ending = r.ending;
         let Some(rx) = r.by_id.get_mut(&info.receiver_port_id) else {
             // Not in the table yet: a consumer that attached after the last update, so not a
             // member of the chain (they all exist before the first sample).
@@ -190,9 +203,14 @@ pub(crate) fn handler(
             rx.warned = false;
         }
         match rx.policy {
-            Policy::Tap if ending && info.elapsed_time < TAP_END_GRACE => BackpressureAction::Retry,
+            // A tap that kept up until the end gets the marker; one that was dropping samples
+            // anyway (stopped, or too slow) does not hold the publisher up for it.
+            Policy::Tap if ending && rx.last_drop + 1 < sends && info.elapsed_time < TAP_END_GRACE => {
+                BackpressureAction::Retry
+            }
             Policy::Tap => {
                 rx.dropped += 1;
+                rx.last_drop = sends;
                 r.dropped_changed = true;
                 BackpressureAction::DiscardData
             }

@@ -1,6 +1,7 @@
 //! One process's node and the typed ports of a run's topics, plus [`Inlet`]: a subscriber of
 //! any payload type behind one object-safe interface, for loops over topics of several types.
 
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -12,7 +13,7 @@ use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use strapsim_protocol::{AnySample, Sample, Topic, service_name, with_payload};
 
-use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receivers};
+use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receivers, Sending};
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
 use crate::{
     CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
@@ -117,14 +118,13 @@ impl Bus {
         let factory = self.pubsub::<T>(topic)?;
         let events = self.events(topic)?;
         let receivers = Arc::new(Mutex::new(Receivers::default()));
+        let sending = Arc::new(Sending::default());
+        let handler =
+            delivery::handler(topic.as_str(), receivers.clone(), sending.clone(), self.stall_timeout);
         let port = factory
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(delivery::handler(
-                topic.as_str(),
-                receivers.clone(),
-                self.stall_timeout,
-            ))
+            .set_backpressure_handler(handler)
             .create()
             .map_err(|source| PortError::Publisher { topic, source })?;
         let notifier =
@@ -138,6 +138,7 @@ impl Bus {
             port,
             notifier,
             receivers,
+            sending,
             known_subscribers: usize::MAX.into(),
             pending: 0,
             batch: notify_batch.max(1),
@@ -218,6 +219,7 @@ pub struct Publisher<T: Sample> {
     port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
     receivers: Arc<Mutex<Receivers>>,
+    sending: Arc<Sending>,
     /// What `strapsim topics` reads of the drops (None if it could not be made).
     drops: Option<DropBoard>,
     /// Subscribers at the last update of `receivers`.
@@ -314,11 +316,10 @@ impl<T: Sample> Publisher<T> {
     pub fn send(&mut self, mut sample: T) -> Result<(), BusError> {
         let topic = self.topic;
         self.update_receivers();
-        let end = Sample::header(&sample).is_end_of_stream();
-        if end {
-            // Taps get the end of their stream too, unless they stopped reading.
-            self.receivers.lock().unwrap_or_else(|e| e.into_inner()).ending = true;
-        }
+        // What the handler needs to know of this sample: taps get the end of their stream too,
+        // unless they fell behind.
+        self.sending.count.store(self.sent + 1, Ordering::Relaxed);
+        self.sending.end.store(Sample::header(&sample).is_end_of_stream(), Ordering::Relaxed);
         sample.header_mut().publish_mono_ns = mono_ns();
         let slot = self.port.loan_uninit().map_err(|source| SendError::Loan { topic, source })?;
         let slot = slot.write_payload(sample);

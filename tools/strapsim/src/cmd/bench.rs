@@ -26,6 +26,9 @@ use crate::report::RunSummary;
 pub enum BenchCommand {
     /// Live chain throughput (truth → ins → recorder) next to the bare iceoryx2 hop.
     Chain(ChainArgs),
+    /// What consumers and signals cost a run: a tap that never reads, a lossless consumer that
+    /// stops, a stopped stage, a killed launcher, Ctrl-C in every mode.
+    Faults(FaultsArgs),
     /// (internal) the subscriber process of the hop benchmark.
     #[command(hide = true)]
     HopSub {
@@ -57,6 +60,7 @@ pub struct ChainArgs {
 pub fn run(c: &BenchCommand) -> Result<()> {
     match c {
         BenchCommand::Chain(a) => chain(a),
+        BenchCommand::Faults(a) => faults(a),
         BenchCommand::HopSub { run } => hop_subscriber(run),
         BenchCommand::HopPub { run, rate, samples } => hop_publisher(run, *rate, *samples),
     }
@@ -197,4 +201,243 @@ fn chain(a: &ChainArgs) -> Result<()> {
 
 fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+#[derive(Debug, Args)]
+pub struct FaultsArgs {
+    /// Runs of each comparison (the medians are printed).
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    /// Scratch folder for the runs.
+    #[arg(long, default_value = "runs")]
+    pub dir: PathBuf,
+    /// How long a stage is stopped (SIGSTOP) in the stopped-stage case, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub stop_s: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn launch(args: &[String]) -> Result<std::process::Child> {
+    Ok(Command::new(std::env::current_exe()?)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()?)
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: signalling a child of ours (or one it started).
+    unsafe { libc::kill(pid as libc::pid_t, sig) };
+}
+
+fn children_of(pid: u32) -> Vec<u32> {
+    std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .filter_map(|p| p.parse().ok())
+        .collect()
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .is_ok_and(|s| s.rsplit_once(')').is_some_and(|(_, r)| !r.trim_start().starts_with('Z')))
+}
+
+/// Waits for a subscriber named `port` on `topic` of `run`.
+fn wait_for_port(run: &str, topic: Topic, port: &str) -> Result<()> {
+    let start = Instant::now();
+    loop {
+        let found = strapsim_bus::list_topics()?.iter().any(|t| {
+            t.run == run && t.topic == topic && t.subscriber_details.iter().any(|s| s.port_name == port)
+        });
+        if found {
+            return Ok(());
+        }
+        if start.elapsed() > Duration::from_secs(60) {
+            bail!("no subscriber {port} on {topic} of run {run}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn run_args(name: &str, dir: &std::path::Path, extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = ["run", "demo", "--name", name, "--out"].iter().map(|s| s.to_string()).collect();
+    v.push(dir.display().to_string());
+    v.extend(extra.iter().map(|s| s.to_string()));
+    v
+}
+
+fn faults(a: &FaultsArgs) -> Result<()> {
+    strapsim_bus::init();
+    let id = std::process::id();
+    outln!("strapsim bench faults: {} rounds per comparison, this machine ({} cores)", a.rounds, cores());
+    // 1. A tap on imu/ideal that never reads, against no tap: demo for 6000 s (600 000 samples).
+    let (mut plain, mut tapped, mut lost) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..a.rounds {
+        for with_tap in [false, true] {
+            let name = format!("bench-tap-{id}-{k}-{with_tap}");
+            let out = a.dir.join(&name);
+            let mut child = launch(&run_args(
+                &name,
+                &out,
+                &["--duration", "6000", "--record", "nav", "--format", "raw"],
+            ))?;
+            let tap = if with_tap {
+                let bus = Bus::new(&name, "bench-tap")?;
+                Some((bus.inlet(Topic::IMU_IDEAL, "tap", false)?, bus))
+            } else {
+                None
+            };
+            let status = child.wait()?;
+            if !status.success() {
+                bail!("the run failed (see {})", out.join("logs").display());
+            }
+            let wall = RunSummary::read(&out)?.wall_s;
+            if let Some((inlet, _bus)) = tap {
+                // What it has: the samples its buffer held when it filled; the rest was lost.
+                let mut seq = SeqCheck::from_any();
+                inlet.drain_any(&mut |s| {
+                    let _ = seq.check_lenient(s.header().seq);
+                    false
+                })?;
+                lost.push((600_000 - seq.missed_before_attach - seq.received) as f64);
+                tapped.push(wall);
+            } else {
+                plain.push(wall);
+            }
+            let _ = std::fs::remove_dir_all(&out);
+        }
+    }
+    let (p, t) = (median(plain), median(tapped));
+    outln!(
+        "  tap on imu/ideal that never reads: demo 6000 s, wall {t:.2} s vs {p:.2} s without it ({:+.1} %); its reader lost {:.0} samples after its buffer filled",
+        (t / p - 1.0) * 100.0,
+        median(lost)
+    );
+    // 2. A lossless consumer that stops reading: from its stop to the failed run.
+    let mut fail = Vec::new();
+    for k in 0..a.rounds {
+        let name = format!("bench-stall-{id}-{k}");
+        let out = a.dir.join(&name);
+        let mut child = launch(&run_args(
+            &name,
+            &out,
+            &[
+                "--rate",
+                "1000",
+                "--duration",
+                "100000",
+                "--record",
+                "nav",
+                "--format",
+                "raw",
+                "--stall-timeout",
+                "5",
+            ],
+        ))?;
+        let mut consumer = launch(
+            &["record", "--run", &name, "--topic", "nav", "--lossless", "--out"]
+                .iter()
+                .map(|s| s.to_string())
+                .chain([out.join("c").display().to_string()])
+                .collect::<Vec<_>>(),
+        )?;
+        wait_for_port(&name, Topic::NAV, "lossless/record")?;
+        signal(consumer.id(), libc::SIGSTOP);
+        let stopped = Instant::now();
+        let status = child.wait()?;
+        fail.push(stopped.elapsed().as_secs_f64());
+        signal(consumer.id(), libc::SIGKILL);
+        let _ = consumer.wait();
+        if status.success() {
+            bail!("the run with a stopped lossless consumer did not fail");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    outln!(
+        "  lossless consumer stopped (stall limit 5 s): the run failed {:.2} s after the stop (limit + {:.2} s)",
+        median(fail.clone()),
+        median(fail) - 5.0
+    );
+    // 3. A stage stopped for a while: the run goes on afterwards, outputs unchanged (tested).
+    let mut stops = Vec::new();
+    for k in 0..a.rounds.min(2) {
+        let name = format!("bench-sigstop-{id}-{k}");
+        let out = a.dir.join(&name);
+        let mut child =
+            launch(&run_args(&name, &out, &["--duration", "600", "--realtime", "--speed", "20"]))?;
+        std::thread::sleep(Duration::from_secs(2));
+        let pids = children_of(child.id());
+        let Some(&ins) = pids.get(pids.len().saturating_sub(2)) else { bail!("no stage to stop") };
+        signal(ins, libc::SIGSTOP);
+        std::thread::sleep(Duration::from_secs_f64(a.stop_s));
+        signal(ins, libc::SIGCONT);
+        let started = Instant::now();
+        let status = child.wait()?;
+        if !status.success() {
+            bail!("the run did not survive a stopped stage (see {})", out.join("logs").display());
+        }
+        stops.push(started.elapsed().as_secs_f64());
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    outln!(
+        "  a stage stopped for {} s then continued: the run completed, {:.2} s after SIGCONT",
+        a.stop_s,
+        median(stops)
+    );
+    // 4. The launcher killed: every stage gone after.
+    for (sig, label) in [(libc::SIGKILL, "SIGKILL"), (libc::SIGHUP, "SIGHUP")] {
+        let mut gone = Vec::new();
+        for k in 0..a.rounds {
+            let name = format!("bench-kill-{id}-{k}-{label}");
+            let out = a.dir.join(&name);
+            let mut child = launch(&run_args(&name, &out, &["--rate", "1000", "--duration", "100000"]))?;
+            std::thread::sleep(Duration::from_millis(300 + 700 * k as u64));
+            let stages = children_of(child.id());
+            signal(child.id(), sig);
+            let t = Instant::now();
+            let _ = child.wait();
+            while stages.iter().any(|&p| alive(p)) && t.elapsed() < Duration::from_secs(30) {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            gone.push(t.elapsed().as_secs_f64());
+            let _ = std::fs::remove_dir_all(&out);
+        }
+        outln!(
+            "  launcher {label} 0.3/1/2 s into a run: its stages were gone {:.3} s later (median; max {:.3} s)",
+            median(gone.clone()),
+            gone.iter().copied().fold(0.0, f64::max)
+        );
+    }
+    // 5. Ctrl-C: from SIGINT to the exit, per mode.
+    for (mode, extra) in [("live", vec![]), ("realtime", vec!["--realtime"]), ("offline", vec!["--offline"])]
+    {
+        let mut exits = Vec::new();
+        for k in 0..a.rounds {
+            let name = format!("bench-int-{id}-{k}-{mode}");
+            let out = a.dir.join(&name);
+            let mut args = vec!["--rate", "1000", "--duration", "100000"];
+            args.extend(extra.iter().copied());
+            let mut child = launch(&run_args(&name, &out, &args))?;
+            std::thread::sleep(Duration::from_millis(1500));
+            signal(child.id(), libc::SIGINT);
+            let t = Instant::now();
+            let status = child.wait()?;
+            exits.push(t.elapsed().as_secs_f64());
+            if status.code() != Some(130) {
+                bail!("{mode}: exit status {status} after SIGINT, expected 130");
+            }
+            let _ = std::fs::remove_dir_all(&out);
+        }
+        outln!(
+            "  SIGINT to run ({mode}): exited with 130 after {:.3} s (median; max {:.3} s)",
+            median(exits.clone()),
+            exits.iter().copied().fold(0.0, f64::max)
+        );
+    }
+    Ok(())
 }
