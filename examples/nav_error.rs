@@ -6,7 +6,8 @@
 //!     cargo run --release --example nav_error -- flight1
 //!
 //! It is a tap: when it falls behind, samples are dropped for it alone (the chain never waits
-//! for it), and it reports each loss as a gap in the sequence numbers.
+//! for it), and it reports each loss as a gap in the sequence numbers. With `--lossless` its
+//! subscribers are named `lossless/nav_error`, and the chain waits for it (up to its stall limit).
 
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -18,14 +19,22 @@ use strapsim_nav::earth::{Radii, radii};
 use strapsim_protocol::{NavSample, NavState, Sample, Topic, TruthSample, service_name};
 
 fn main() -> Result<(), Box<dyn core::error::Error>> {
-    let run = std::env::args().nth(1).ok_or("usage: nav_error RUN")?;
+    let run = std::env::args().nth(1).ok_or("usage: nav_error RUN [--lossless]")?;
+    let port = PortName::new(if std::env::args().any(|a| a == "--lossless") {
+        "lossless/nav_error"
+    } else {
+        "nav_error"
+    })?;
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>()?;
     println!("waiting for run {run}");
-    let truth =
-        open::<TruthSample>(&node, &run, Topic::TRUTH)?.subscriber_builder().buffer_size(1024).create()?;
+    let truth = open::<TruthSample>(&node, &run, Topic::TRUTH)?
+        .subscriber_builder()
+        .name(&port)
+        .buffer_size(1024)
+        .create()?;
     let nav_service = open::<NavSample>(&node, &run, Topic::NAV)?;
-    let nav = nav_service.subscriber_builder().buffer_size(1024).create()?;
+    let nav = nav_service.subscriber_builder().name(&port).buffer_size(1024).create()?;
     // Truth by time; nav samples to report whose truth has not arrived yet.
     let (mut truth_at, mut waiting) = (BTreeMap::new(), BTreeMap::new());
     let (mut next_seq, mut n, mut lost, mut gaps) = (None::<u64>, 0u64, 0u64, 0u64);
@@ -65,7 +74,9 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
             truth_at = truth_at.split_off(&(h.sim_time_ns + 1));
         }
         if nav_service.dynamic_config().number_of_publishers() == 0 && !nav.has_samples()? {
-            return Err("the run's ins left without an end of stream".into());
+            // A tap that fell behind may lose the end-of-stream marker too.
+            println!("nav samples: {n}, lost: {lost} in {gaps} gaps (the end of the stream was lost)");
+            return Ok(());
         }
     }
 }

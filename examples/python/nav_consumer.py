@@ -107,7 +107,7 @@ def check_layout(path):
         print(f"{t['type_name']}: size {t['size']}, {len(theirs)} fields match")
 
 
-def subscribe(node, run, topic, payload):
+def subscribe(node, run, topic, payload, port_name=None):
     """Opens the topic once it has a publisher (a subscriber created before would miss the
     publisher's first samples) and subscribes; `open`, not `open_or_create`: the run creates its
     services. Returns (service, subscriber)."""
@@ -116,7 +116,10 @@ def subscribe(node, run, topic, payload):
         try:
             service = node.service_builder(name).publish_subscribe(payload).open()
             if service.dynamic_config.number_of_publishers > 0:
-                return service, service.subscriber_builder().buffer_size(1024).create()
+                builder = service.subscriber_builder().buffer_size(1024)
+                if port_name:
+                    builder = builder.name(iox2.PortName.new(port_name))
+                return service, builder.create()
         except iox2.PublishSubscribeOpenError:
             pass
         node.wait(iox2.Duration.from_millis(10))
@@ -129,12 +132,15 @@ def radii(lat):
     return a * (1 - e2) / w ** 1.5, a / math.sqrt(w)
 
 
-def follow(run, every):
+def follow(run, every, lossless):
     iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
     node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
     print(f"waiting for run {run}", flush=True)
-    _, truth_sub = subscribe(node, run, "truth", TruthSample)
-    nav_service, nav_sub = subscribe(node, run, "nav", NavSample)
+    # A port named `lossless/...` asks the run for lossless delivery (the chain waits for this
+    # consumer, up to its stall limit); any other name makes it a tap.
+    port = "lossless/nav_consumer" if lossless else None
+    _, truth_sub = subscribe(node, run, "truth", TruthSample, port)
+    nav_service, nav_sub = subscribe(node, run, "nav", NavSample, port)
     truth_at, waiting, next_seq, n, lost, gaps = {}, {}, None, 0, 0, 0
 
     def report(t_ns, nav_pos, truth):
@@ -180,21 +186,23 @@ def follow(run, every):
             for k in [k for k in truth_at if k <= h.sim_time_ns]:
                 del truth_at[k]
         if nav_service.dynamic_config.number_of_publishers == 0 and not nav_sub.has_samples():
-            print("the run's ins left without an end of stream", file=sys.stderr)
-            return 1
+            # A tap that fell behind may lose the end-of-stream marker too.
+            print(f"nav samples: {n}, lost: {lost} in {gaps} gaps (the end of the stream was lost)")
+            return 0
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run", nargs="?", help="the run to follow (strapsim run --name RUN)")
     p.add_argument("--every", type=int, default=1000, help="print every N-th nav sample")
+    p.add_argument("--lossless", action="store_true", help="ask for lossless delivery (port lossless/nav_consumer)")
     p.add_argument("--check-layout", metavar="FILE", help="compare with `strapsim protocol --describe --json`")
     a = p.parse_args()
     if a.check_layout:
         return check_layout(a.check_layout)
     if not a.run:
         p.error("give a run name (or --check-layout FILE)")
-    return follow(a.run, a.every)
+    return follow(a.run, a.every, a.lossless)
 
 
 if __name__ == "__main__":

@@ -84,6 +84,7 @@ fn assert_followed(stdout: &str) {
         .map(|l| l.split(' ').next().unwrap().parse::<u64>().unwrap())
         .sum();
     assert_eq!(reported, lost, "{stdout}");
+    assert_eq!(lost, 0, "a lossless consumer loses nothing: {stdout}");
     assert_eq!(joined + received + lost, 60_001, "{stdout}");
     assert!(received > 1000, "received only {received} nav samples");
     assert!(stdout.lines().any(|l| l.contains("horizontal error")), "{stdout}");
@@ -94,7 +95,7 @@ fn the_rust_example_follows_a_live_run() {
     let dir = TempDir::new("rust-consumer");
     let run = format!("t-rust-consumer-{}", std::process::id());
     let mut c = Command::new(example("nav_error"));
-    c.arg(&run);
+    c.args([run.as_str(), "--lossless"]);
     assert_followed(&follow_a_run(c, &run, &dir));
 }
 
@@ -104,7 +105,7 @@ fn the_python_consumer_follows_a_live_run() {
     let dir = TempDir::new("python-consumer");
     let run = format!("t-py-consumer-{}", std::process::id());
     let mut c = Command::new(py);
-    c.args([script().as_str(), run.as_str(), "--every", "2000"]);
+    c.args([script().as_str(), run.as_str(), "--every", "2000", "--lossless"]);
     assert_followed(&follow_a_run(c, &run, &dir));
 }
 

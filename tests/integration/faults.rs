@@ -49,10 +49,10 @@ fn assert_same_files(a: &str, b: &str, files: &[&str]) {
 
 const DEMO_FILES: [&str; 5] = ["truth.csv", "imu_ideal.csv", "imu_raw.csv", "imu_clean.csv", "nav.csv"];
 
-/// The demo flight for 120 s at 40× real time (3 s of wall time), live and as its offline twin.
+/// The demo flight for 120 s at 20× real time (6 s of wall time), live and as its offline twin.
 fn paced_demo(dir: &TempDir, name: &str) -> (Child, String) {
     let out = dir.arg("live");
-    let args = ["run", "demo", "--duration", "120", "--realtime", "--speed", "40", "--stall-timeout", "1"];
+    let args = ["run", "demo", "--duration", "120", "--realtime", "--speed", "20", "--stall-timeout", "1"];
     let child = strapsim()
         .args(args)
         .args(["--name", name, "--out", &out])
@@ -76,7 +76,7 @@ fn a_tap_that_stops_reading_loses_samples_alone_and_the_chain_output_is_unchange
     let (mut launcher, live) = paced_demo(&dir, &name);
     let mut tap = spawn(&["record", "--run", &name, "--topic", "imu/ideal", "--out", &dir.arg("tap")]);
     wait_for_subscriber(&name, "imu/ideal", "record");
-    // The tap stops reading for a second: its buffer (1024 samples) fills in 0.26 s at 4 kHz.
+    // The tap stops reading for a second: its buffer (1024 samples) fills in 0.5 s at 2 kHz.
     run_kill(tap.id(), "-STOP");
     std::thread::sleep(Duration::from_secs(1));
     run_kill(tap.id(), "-CONT");
@@ -136,9 +136,10 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
         assert!(start.elapsed() < Duration::from_secs(30), "the chain did not start");
         std::thread::sleep(Duration::from_millis(10));
     }
-    // Each process in turn, in chain order; the denoiser longer than the stall limit (1 s), so
-    // that its publisher reports the wait and goes on waiting.
-    for (stage, pause_ms) in [("truth", 300), ("imu", 300), ("denoise", 1500), ("ins", 300), ("record", 300)]
+    // Each process in turn, in chain order; the denoiser long enough (its input buffer holds
+    // 0.5 s) for imu to wait past the stall limit (1 s), so that imu's publisher reports the wait
+    // and goes on waiting.
+    for (stage, pause_ms) in [("truth", 300), ("imu", 300), ("denoise", 2500), ("ins", 300), ("record", 300)]
     {
         let Some((pid, _)) =
             children(launcher.id()).into_iter().find(|(_, a)| a.contains(&format!(" {stage} ")))

@@ -34,7 +34,10 @@ pub enum NodeError {
 pub enum OpenError {
     #[error("topic {topic}: `{service}` is not a valid iceoryx2 service name")]
     Name { topic: Topic, service: String, source: ServiceNameError },
-    #[error("topic {topic}: cannot open or create the publish-subscribe service `{service}`")]
+    #[error(
+        "topic {topic}: cannot open or create the publish-subscribe service `{service}` (if it exists with \
+         other settings, a consumer created it with open_or_create: consumers must open() a run's services)"
+    )]
     PubSub { topic: Topic, service: String, source: PublishSubscribeOpenOrCreateError },
     #[error("topic {topic}: cannot open or create the event service `{service}`")]
     Event { topic: Topic, service: String, source: EventOpenOrCreateError },
