@@ -28,50 +28,53 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     set_log_level_from_env_or(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>()?;
     println!("waiting for run {run}");
+    // Every iceoryx2 sample is a block of protocol samples (a slice): up to 32 of them as fast as
+    // possible, one in real time. 128 blocks is the largest buffer a run's topics allow.
     let truth = open::<TruthSample>(&node, &run, Topic::TRUTH)?
         .subscriber_builder()
         .name(&port)
-        .buffer_size(1024)
+        .buffer_size(128)
         .create()?;
     let nav_service = open::<NavSample>(&node, &run, Topic::NAV)?;
-    let nav = nav_service.subscriber_builder().name(&port).buffer_size(1024).create()?;
+    let nav = nav_service.subscriber_builder().name(&port).buffer_size(128).create()?;
     // Truth by time; nav samples to report whose truth has not arrived yet.
     let (mut truth_at, mut waiting) = (BTreeMap::new(), BTreeMap::new());
     let (mut next_seq, mut n, mut lost, mut gaps) = (None::<u64>, 0u64, 0u64, 0u64);
     loop {
         node.wait(Duration::from_millis(1))?;
-        while let Some(s) = truth.receive()? {
-            if s.header.is_end_of_stream() {
-                continue;
-            }
-            match waiting.remove(&s.header.sim_time_ns) {
-                Some(nav) => report(s.header.time_s(), &nav, &s.state),
-                None => drop(truth_at.insert(s.header.sim_time_ns, s.state)),
+        while let Some(block) = truth.receive()? {
+            for s in block.payload().iter().filter(|s| !s.header.is_end_of_stream()) {
+                match waiting.remove(&s.header.sim_time_ns) {
+                    Some(nav) => report(s.header.time_s(), &nav, &s.state),
+                    None => drop(truth_at.insert(s.header.sim_time_ns, s.state)),
+                }
             }
         }
-        while let Some(s) = nav.receive()? {
-            let h = s.header;
-            match next_seq {
-                None => println!("joined at seq {}", h.seq),
-                Some(k) if h.seq > k => {
-                    println!("lost {} samples at seq {k}..{}", h.seq - k, h.seq);
-                    (lost, gaps) = (lost + h.seq - k, gaps + 1);
+        while let Some(block) = nav.receive()? {
+            for s in block.payload() {
+                let h = s.header;
+                match next_seq {
+                    None => println!("joined at seq {}", h.seq),
+                    Some(k) if h.seq > k => {
+                        println!("lost {} samples at seq {k}..{}", h.seq - k, h.seq);
+                        (lost, gaps) = (lost + h.seq - k, gaps + 1);
+                    }
+                    _ => {}
                 }
-                _ => {}
-            }
-            next_seq = Some(h.seq + 1);
-            if h.is_end_of_stream() {
-                println!("nav samples: {n}, lost: {lost} in {gaps} gaps");
-                return Ok(());
-            }
-            n += 1;
-            if h.seq % 1000 == 0 {
-                match truth_at.remove(&h.sim_time_ns) {
-                    Some(t) => report(h.time_s(), &s.state, &t),
-                    None => drop(waiting.insert(h.sim_time_ns, s.state)),
+                next_seq = Some(h.seq + 1);
+                if h.is_end_of_stream() {
+                    println!("nav samples: {n}, lost: {lost} in {gaps} gaps");
+                    return Ok(());
                 }
+                n += 1;
+                if h.seq % 1000 == 0 {
+                    match truth_at.remove(&h.sim_time_ns) {
+                        Some(t) => report(h.time_s(), &s.state, &t),
+                        None => drop(waiting.insert(h.sim_time_ns, s.state)),
+                    }
+                }
+                truth_at = truth_at.split_off(&(h.sim_time_ns + 1));
             }
-            truth_at = truth_at.split_off(&(h.sim_time_ns + 1));
         }
         if nav_service.dynamic_config().number_of_publishers() == 0 && !nav.has_samples()? {
             // A tap that fell behind may lose the end-of-stream marker too.
@@ -95,10 +98,10 @@ fn open<T: Sample>(
     node: &Node<ipc::Service>,
     run: &str,
     topic: Topic,
-) -> Result<PortFactory<ipc::Service, T, ()>, Box<dyn core::error::Error>> {
+) -> Result<PortFactory<ipc::Service, [T], ()>, Box<dyn core::error::Error>> {
     let name = ServiceName::new(&service_name(run, topic))?;
     loop {
-        if let Ok(service) = node.service_builder(&name).publish_subscribe::<T>().open()
+        if let Ok(service) = node.service_builder(&name).publish_subscribe::<[T]>().open()
             && service.dynamic_config().number_of_publishers() > 0
         {
             return Ok(service);

@@ -15,6 +15,7 @@ instead.
 """
 
 import argparse
+import collections
 import ctypes
 import json
 import math
@@ -22,7 +23,7 @@ import sys
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 END_OF_STREAM = 1
 
 
@@ -110,19 +111,34 @@ def check_layout(path):
 def subscribe(node, run, topic, payload, port_name=None):
     """Opens the topic once it has a publisher (a subscriber created before would miss the
     publisher's first samples) and subscribes; `open`, not `open_or_create`: the run creates its
-    services. Returns (service, subscriber)."""
+    services. Every iceoryx2 sample is a block of protocol samples (a slice: up to 32 as fast as
+    possible, one in real time); 128 blocks is the largest buffer a run's topics allow. Returns
+    (service, subscriber)."""
     name = iox2.ServiceName.new(f"strapsim/v{PROTOCOL_VERSION}/{run}/{topic}")
     while True:
         try:
-            service = node.service_builder(name).publish_subscribe(payload).open()
+            service = node.service_builder(name).publish_subscribe(iox2.Slice[payload]).open()
             if service.dynamic_config.number_of_publishers > 0:
-                builder = service.subscriber_builder().buffer_size(1024)
+                builder = service.subscriber_builder().buffer_size(128)
                 if port_name:
                     builder = builder.name(iox2.PortName.new(port_name))
                 return service, builder.create()
         except iox2.PublishSubscribeOpenError:
             pass
         node.wait(iox2.Duration.from_millis(10))
+
+
+BLOCK = 32  # samples per block at most
+
+
+def elements(block, cls):
+    """The protocol samples of a received block. The iceoryx2 0.10 Python binding reports a
+    received slice's length in bytes; a block holds at most BLOCK samples and every sample is
+    larger than that, so a length above BLOCK is a byte count."""
+    samples = block.payload()
+    n = samples.number_of_elements
+    count = n if n <= BLOCK else n // ctypes.sizeof(cls)
+    return [samples[i] for i in range(count)]
 
 
 def radii(lat):
@@ -141,7 +157,8 @@ def follow(run, every, lossless):
     port = "lossless/nav_consumer" if lossless else None
     _, truth_sub = subscribe(node, run, "truth", TruthSample, port)
     nav_service, nav_sub = subscribe(node, run, "nav", NavSample, port)
-    truth_at, waiting, next_seq, n, lost, gaps = {}, {}, None, 0, 0, 0
+    truth_at, truth_times, waiting = {}, collections.deque(), {}
+    count = {"next": None, "n": 0, "lost": 0, "gaps": 0}
 
     def report(t_ns, nav_pos, truth):
         r_m, r_n = radii(truth[0])
@@ -150,44 +167,68 @@ def follow(run, every, lossless):
         print(f"t = {t_ns / 1e9:9.3f} s  horizontal error {math.hypot(north, east):.3e} m  "
               f"vertical {nav_pos[2] - truth[2]:.3e} m", flush=True)
 
+    def on_truth(t):
+        if not t.header.flags & END_OF_STREAM:
+            key, pos = t.header.sim_time_ns, (t.state.lat_rad, t.state.lon_rad, t.state.alt_m)
+            if key in waiting:
+                report(key, waiting.pop(key), pos)
+            else:
+                truth_at[key] = pos
+                truth_times.append(key)
+
+    def on_nav(nav):
+        """Checks the sequence and reports every `every`-th sample; True at the end of the stream."""
+        h = nav.header
+        if count["next"] is None:
+            print(f"joined at seq {h.seq}", flush=True)
+        elif h.seq > count["next"]:
+            print(f"lost {h.seq - count['next']} samples at seq {count['next']}..{h.seq}", flush=True)
+            count["lost"] += h.seq - count["next"]
+            count["gaps"] += 1
+        count["next"] = h.seq + 1
+        if h.flags & END_OF_STREAM:
+            return True
+        count["n"] += 1
+        if h.seq % every == 0:
+            pos = (nav.state.lat_rad, nav.state.lon_rad, nav.state.alt_m)
+            truth = truth_at.pop(h.sim_time_ns, None)
+            if truth is not None:
+                report(h.sim_time_ns, pos, truth)
+            else:
+                waiting[h.sim_time_ns] = pos  # its truth sample is still on its way
+        while truth_times and truth_times[0] <= h.sim_time_ns:
+            truth_at.pop(truth_times.popleft(), None)
+        return False
+
+    def totals():
+        return f"nav samples: {count['n']}, lost: {count['lost']} in {count['gaps']} gaps"
+
     while True:
-        node.wait(iox2.Duration.from_millis(1))
-        while (s := truth_sub.receive()) is not None:
-            t = s.payload().contents
-            if not t.header.flags & END_OF_STREAM:
-                key, pos = t.header.sim_time_ns, (t.state.lat_rad, t.state.lon_rad, t.state.alt_m)
-                if key in waiting:
-                    report(key, waiting.pop(key), pos)
-                else:
-                    truth_at[key] = pos
-            s.delete()
-        while (s := nav_sub.receive()) is not None:
-            nav = s.payload().contents
-            h = nav.header
-            if next_seq is None:
-                print(f"joined at seq {h.seq}", flush=True)
-            elif h.seq > next_seq:
-                print(f"lost {h.seq - next_seq} samples at seq {next_seq}..{h.seq}", flush=True)
-                lost, gaps = lost + h.seq - next_seq, gaps + 1
-            next_seq = h.seq + 1
-            if h.flags & END_OF_STREAM:
-                s.delete()
-                print(f"nav samples: {n}, lost: {lost} in {gaps} gaps")
+        # A few blocks of each topic in turn: as fast as possible a topic never runs dry, and
+        # draining one until empty would starve the other.
+        got = 0
+        for _ in range(16):
+            if (block := truth_sub.receive()) is None:
+                break
+            for t in elements(block, TruthSample):
+                on_truth(t)
+            block.delete()
+            got += 1
+        for _ in range(16):
+            if (block := nav_sub.receive()) is None:
+                break
+            ended = any(on_nav(n) for n in elements(block, NavSample))
+            block.delete()
+            got += 1
+            if ended:
+                print(totals())
                 return 0
-            n += 1
-            if h.seq % every == 0:
-                pos = (nav.state.lat_rad, nav.state.lon_rad, nav.state.alt_m)
-                truth = truth_at.pop(h.sim_time_ns, None)
-                if truth is not None:
-                    report(h.sim_time_ns, pos, truth)
-                else:
-                    waiting[h.sim_time_ns] = pos  # its truth sample is still on its way
-            s.delete()
-            for k in [k for k in truth_at if k <= h.sim_time_ns]:
-                del truth_at[k]
+        if got:
+            continue
+        node.wait(iox2.Duration.from_millis(1))
         if nav_service.dynamic_config.number_of_publishers == 0 and not nav_sub.has_samples():
             # A tap that fell behind may lose the end-of-stream marker too.
-            print(f"nav samples: {n}, lost: {lost} in {gaps} gaps (the end of the stream was lost)")
+            print(totals() + " (the end of the stream was lost)")
             return 0
 
 

@@ -44,7 +44,7 @@ pub use stage::{
 
 /// Version of the wire layout. It is part of every service name, so processes of two
 /// incompatible versions never open each other's services.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Bits of [`SampleHeader::flags`].
 pub mod flags {
@@ -520,7 +520,7 @@ pub fn service_prefix() -> String {
     format!("strapsim/v{PROTOCOL_VERSION}/")
 }
 
-/// The iceoryx2 service name of `topic` in run `run`: `strapsim/v1/<run>/<topic>`.
+/// The iceoryx2 service name of `topic` in run `run`: `strapsim/v2/<run>/<topic>`.
 pub fn service_name(run: &str, topic: Topic) -> String {
     format!("strapsim/v{PROTOCOL_VERSION}/{run}/{}", topic.as_str())
 }
@@ -659,17 +659,17 @@ mod tests {
     fn service_names_round_trip_and_carry_the_version() {
         for t in Topic::WELL_KNOWN {
             let name = service_name("run-1", t);
-            assert!(name.starts_with("strapsim/v1/run-1/"));
+            assert!(name.starts_with("strapsim/v2/run-1/"));
             assert_eq!(parse_service_name(&name), Some(("run-1", t)));
             assert_eq!(Topic::parse(t.as_str()), Some(t));
             assert_eq!(Topic::parse(t.file_stem()), Some(t));
         }
-        assert_eq!(parse_service_name("strapsim/v0/run/nav"), None);
-        assert_eq!(parse_service_name("strapsim/v1//nav"), None);
+        assert_eq!(parse_service_name("strapsim/v1/run/nav"), None);
+        assert_eq!(parse_service_name("strapsim/v2//nav"), None);
         let raw = Topic::parse("nav/raw").expect("an instance topic of nav");
         assert_eq!((raw.as_str(), raw.file_stem(), raw.payload()), ("nav/raw", "nav_raw", PayloadKind::Nav));
         assert_eq!(Topic::parse("nav_raw"), Some(raw));
-        assert_eq!(parse_service_name("strapsim/v1/r/nav/raw"), Some(("r", raw)));
+        assert_eq!(parse_service_name("strapsim/v2/r/nav/raw"), Some(("r", raw)));
         assert_eq!(Topic::parse("imu/raw/b").map(Topic::payload), Some(PayloadKind::Imu));
         assert_eq!(Topic::parse("nav/"), None);
         assert_eq!(Topic::parse("nav/Raw"), None);

@@ -97,7 +97,7 @@ pub struct Receiver {
     pub policy: Policy,
     /// Samples dropped for this subscriber (taps only).
     pub dropped: u64,
-    /// The publisher's send count at this subscriber's last drop.
+    /// The publisher's sample count at this subscriber's last drop.
     last_drop: u64,
     /// Whether the current stall has been reported.
     warned: bool,
@@ -140,8 +140,10 @@ pub(crate) struct Receivers {
 /// What the publisher tells its handler about the sample being sent, without a lock.
 #[derive(Debug, Default)]
 pub(crate) struct Sending {
-    /// Samples sent, the one being sent included.
+    /// Samples sent, those of the block being sent included.
     pub(crate) count: AtomicU64,
+    /// Samples in the block being sent.
+    pub(crate) len: AtomicU64,
     /// The sample being sent is the end-of-stream marker.
     pub(crate) end: AtomicBool,
 }
@@ -192,6 +194,7 @@ pub(crate) fn handler(
         }
         let ending = sending.end.load(Ordering::Relaxed);
         let sends = sending.count.load(Ordering::Relaxed);
+        let len = sending.len.load(Ordering::Relaxed);
         let mut r = receivers.lock().unwrap_or_else(|e| e.into_inner());
         let Some(rx) = r.by_id.get_mut(&info.receiver_port_id) else {
             // Not in the table yet: a consumer that attached after the last update, so not a
@@ -205,11 +208,11 @@ pub(crate) fn handler(
         match rx.policy {
             // A tap that kept up until the end gets the marker; one that was dropping samples
             // anyway (stopped, or too slow) does not hold the publisher up for it.
-            Policy::Tap if ending && rx.last_drop + 1 < sends && info.elapsed_time < TAP_END_GRACE => {
+            Policy::Tap if ending && rx.last_drop + len < sends && info.elapsed_time < TAP_END_GRACE => {
                 BackpressureAction::Retry
             }
             Policy::Tap => {
-                rx.dropped += 1;
+                rx.dropped += len;
                 rx.last_drop = sends;
                 r.dropped_changed = true;
                 BackpressureAction::DiscardData

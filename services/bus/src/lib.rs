@@ -1,6 +1,6 @@
 //! strapsim-bus: the only crate that talks to iceoryx2.
 //!
-//! - [`Bus`]: one iceoryx2 node per process, scoped to a run (`strapsim/v1/<run>/<topic>`).
+//! - [`Bus`]: one iceoryx2 node per process, scoped to a run (`strapsim/v2/<run>/<topic>`).
 //! - [`Publisher`] / [`Subscriber`]: typed ports for the protocol's samples. Every topic is a
 //!   publish-subscribe service with safe overflow OFF (nothing is ever overwritten) plus an event
 //!   service of the same name for wake-ups; publishers retry until delivered (lossless
@@ -56,8 +56,13 @@ pub use run::{
 pub use topics::{SubscriberInfo, TopicInfo, list_topics};
 pub use waiting::{Flow, WaitStrategy};
 
-/// Largest subscriber buffer of every topic (samples).
-pub const SUBSCRIBER_BUFFER: usize = 1024;
+/// Samples per block at most: as fast as possible, a publisher sends its samples in blocks of up
+/// to this many (one iceoryx2 sample, a slice of protocol samples, with one loan, one delivery
+/// and one notification per block or batch of blocks); in real time, in blocks of one.
+pub const BLOCK: usize = 32;
+/// Subscriber buffer of every topic, in blocks (4096 samples as fast as possible, 128 in real
+/// time).
+pub const SUBSCRIBER_BUFFER: usize = 128;
 /// Subscribers a topic supports: the chain's consumers plus attached tools.
 pub const MAX_SUBSCRIBERS: usize = 12;
 /// Publishers a topic supports (one, plus one replacing it).
@@ -178,12 +183,12 @@ pub fn cleanup_dead_nodes() -> usize {
 /// Where iceoryx2 keeps its shared memory (`shm_open` on Linux).
 pub const SHM_DIR: &str = "/dev/shm";
 
-/// Shared memory the publisher of `topic` needs, bytes: its data segment holds a chunk for every
-/// sample its subscribers may buffer ([`MAX_SUBSCRIBERS`] × [`SUBSCRIBER_BUFFER`], plus
-/// loans), measured at about 1.8 MB for an `ImuSample` topic with iceoryx2 0.10; this bound is
-/// 25 % above that.
+/// Shared memory the publisher of `topic` needs, bytes: its data segment holds a chunk (a block of
+/// [`BLOCK`] samples) for every block its subscribers may buffer ([`MAX_SUBSCRIBERS`] ×
+/// [`SUBSCRIBER_BUFFER`], plus loans); this bound is 25 % above that.
 pub fn shm_needed(topic: strapsim_protocol::Topic) -> u64 {
-    18_000 * (topic.payload().size() as u64 + 32)
+    let chunks = (MAX_SUBSCRIBERS * SUBSCRIBER_BUFFER + 256) as u64;
+    chunks * (BLOCK as u64 * topic.payload().size() as u64 + 64) * 5 / 4
 }
 
 /// Free space of [`SHM_DIR`], bytes.

@@ -16,7 +16,7 @@ use strapsim_protocol::{AnySample, Sample, Topic, service_name, with_payload};
 use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receivers, Sending};
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
 use crate::{
-    CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
+    BLOCK, CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
 };
 
 /// The node name of `role` in run `run`: `strapsim/<run>/<role>`.
@@ -88,11 +88,11 @@ impl Bus {
         ServiceName::new(&service).map_err(|source| OpenError::Name { topic, service, source })
     }
 
-    fn pubsub<T: Sample>(&self, topic: Topic) -> Result<PubSubFactory<ipc::Service, T, ()>, OpenError> {
+    fn pubsub<T: Sample>(&self, topic: Topic) -> Result<PubSubFactory<ipc::Service, [T], ()>, OpenError> {
         let name = self.service_name(topic)?;
         self.node
             .service_builder(&name)
-            .publish_subscribe::<T>()
+            .publish_subscribe::<[T]>()
             .enable_safe_overflow(false)
             .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
             .max_subscribers(MAX_SUBSCRIBERS)
@@ -113,7 +113,8 @@ impl Bus {
             .map_err(|source| OpenError::Event { topic, service: name.to_string(), source })
     }
 
-    /// A lossless publisher on `topic`, notifying every `notify_batch` samples.
+    /// A publisher on `topic`, notifying every `notify_batch` samples; it sends blocks of up to
+    /// `notify_batch` (at most [`BLOCK`]) samples, so `notify_batch` 1 sends every sample at once.
     pub fn publisher<T: Sample>(&self, topic: Topic, notify_batch: u32) -> Result<Publisher<T>, BusError> {
         let factory = self.pubsub::<T>(topic)?;
         let events = self.events(topic)?;
@@ -123,6 +124,7 @@ impl Bus {
             delivery::handler(topic.as_str(), receivers.clone(), sending.clone(), self.stall_timeout);
         let port = factory
             .publisher_builder()
+            .initial_max_slice_len(BLOCK)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .set_backpressure_handler(handler)
             .create()
@@ -140,6 +142,8 @@ impl Bus {
             receivers,
             sending,
             known_subscribers: usize::MAX.into(),
+            block: Vec::with_capacity(BLOCK),
+            block_len: (notify_batch.max(1) as usize).min(BLOCK),
             pending: 0,
             batch: notify_batch.max(1),
             sent: 0,
@@ -210,13 +214,17 @@ impl Bus {
     }
 }
 
-/// A typed publisher with batched notifications, lossless or lossy per subscriber as
-/// [`crate::delivery`] says.
+/// A typed publisher that sends blocks of samples with batched notifications, lossless or lossy
+/// per subscriber as [`crate::delivery`] says.
 pub struct Publisher<T: Sample> {
     topic: Topic,
     run: String,
-    factory: PubSubFactory<ipc::Service, T, ()>,
-    port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    factory: PubSubFactory<ipc::Service, [T], ()>,
+    port: iceoryx2::port::publisher::Publisher<ipc::Service, [T], ()>,
+    /// Samples waiting for the next block.
+    block: Vec<T>,
+    /// Samples per block.
+    block_len: usize,
     notifier: Notifier<ipc::Service>,
     receivers: Arc<Mutex<Receivers>>,
     sending: Arc<Sending>,
@@ -311,18 +319,38 @@ impl<T: Sample> Publisher<T> {
         Ok(())
     }
 
-    /// Sends `sample` (stamping its publish time) into shared memory; blocks while a
-    /// subscriber's buffer is full.
-    pub fn send(&mut self, mut sample: T) -> Result<(), BusError> {
+    /// Queues `sample` for the next block, and sends the block once it is full: into shared
+    /// memory, stamping every sample's publish time; blocks while a chain subscriber's buffer is
+    /// full.
+    pub fn send(&mut self, sample: T) -> Result<(), BusError> {
+        self.block.push(sample);
+        if self.block.len() >= self.block_len || Sample::header(&sample).is_end_of_stream() {
+            self.send_block()?;
+        }
+        Ok(())
+    }
+
+    /// Sends the queued samples as one block.
+    fn send_block(&mut self) -> Result<(), BusError> {
+        let n = self.block.len();
+        if n == 0 {
+            return Ok(());
+        }
         let topic = self.topic;
         self.update_receivers();
-        // What the handler needs to know of this sample: taps get the end of their stream too,
+        // What the handler needs to know of this block: taps get the end of their stream too,
         // unless they fell behind.
-        self.sending.count.store(self.sent + 1, Ordering::Relaxed);
-        self.sending.end.store(Sample::header(&sample).is_end_of_stream(), Ordering::Relaxed);
-        sample.header_mut().publish_mono_ns = mono_ns();
-        let slot = self.port.loan_uninit().map_err(|source| SendError::Loan { topic, source })?;
-        let slot = slot.write_payload(sample);
+        let last = self.block[n - 1];
+        self.sending.count.store(self.sent + n as u64, Ordering::Relaxed);
+        self.sending.len.store(n as u64, Ordering::Relaxed);
+        self.sending.end.store(Sample::header(&last).is_end_of_stream(), Ordering::Relaxed);
+        let now = mono_ns();
+        for s in &mut self.block {
+            s.header_mut().publish_mono_ns = now;
+        }
+        let slot = self.port.loan_slice_uninit(n).map_err(|source| SendError::Loan { topic, source })?;
+        let slot = slot.write_from_slice(&self.block);
+        self.block.clear();
         match slot.send() {
             Ok(_) => {}
             Err(_) if stop_requested() => return Err(BusError::Stopped),
@@ -334,11 +362,17 @@ impl<T: Sample> Publisher<T> {
                 });
             }
         }
-        self.sent += 1;
-        self.pending += 1;
+        self.sent += n as u64;
+        self.pending += n as u32;
         if self.pending >= self.batch {
-            self.flush()?;
+            self.notify()?;
         }
+        Ok(())
+    }
+
+    fn notify(&mut self) -> Result<(), BusError> {
+        self.notifier.notify().map_err(|source| SendError::Notify { topic: self.topic, source })?;
+        self.pending = 0;
         Ok(())
     }
 
@@ -353,13 +387,13 @@ impl<T: Sample> Publisher<T> {
         }
     }
 
-    /// Wakes the subscribers for what was sent since the last notification (and brings the
-    /// drop board up to date).
+    /// Sends the queued samples and wakes the subscribers for what was sent since the last
+    /// notification (and brings the drop board up to date).
     pub fn flush(&mut self) -> Result<(), BusError> {
+        self.send_block()?;
         self.publish_drops();
         if self.pending > 0 {
-            self.notifier.notify().map_err(|source| SendError::Notify { topic: self.topic, source })?;
-            self.pending = 0;
+            self.notify()?;
         }
         Ok(())
     }
@@ -371,11 +405,11 @@ impl<T: Sample> Publisher<T> {
     }
 }
 
-/// A typed subscriber with its wake-up listener.
+/// A typed subscriber (of blocks of samples) with its wake-up listener.
 pub struct Subscriber<T: Sample> {
     topic: Topic,
-    factory: PubSubFactory<ipc::Service, T, ()>,
-    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    factory: PubSubFactory<ipc::Service, [T], ()>,
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, [T], ()>,
     listener: Option<Listener>,
     last_seq: core::cell::Cell<Option<u64>>,
     ended: core::cell::Cell<bool>,
@@ -387,8 +421,8 @@ impl<T: Sample> core::fmt::Debug for Subscriber<T> {
     }
 }
 
-/// A received sample, still in shared memory (dereferences to the payload).
-pub type Received<T> = IoxSample<ipc::Service, T, ()>;
+/// A received block of samples, still in shared memory (its payload is a `[T]`).
+pub type Received<T> = IoxSample<ipc::Service, [T], ()>;
 
 impl<T: Sample> Subscriber<T> {
     pub fn topic(&self) -> Topic {
@@ -399,12 +433,12 @@ impl<T: Sample> Subscriber<T> {
         self.factory.dynamic_config().number_of_publishers()
     }
 
-    /// The next sample, if one is there. Zero copy: the sample stays in shared memory until the
-    /// returned handle is dropped.
+    /// The next block of samples, if one is there. Zero copy: the block stays in shared memory
+    /// until the returned handle is dropped.
     pub fn receive(&self) -> Result<Option<Received<T>>, BusError> {
         let s = self.port.receive().map_err(|source| ReceiveError::Receive { topic: self.topic, source })?;
-        if let Some(s) = &s {
-            let h = Sample::header(&**s);
+        if let Some(last) = s.as_ref().and_then(|b| b.payload().last()) {
+            let h = Sample::header(last);
             self.last_seq.set(Some(h.seq));
             if h.is_end_of_stream() {
                 self.ended.set(true);
@@ -419,7 +453,8 @@ impl<T: Sample> Subscriber<T> {
     }
 
     /// Receives every available sample into `f` (which returns true to stop early, e.g. at the
-    /// end of the stream). Returns (samples received, stopped early).
+    /// end of the stream: the rest of that block is not looked at). Returns (samples received,
+    /// stopped early).
     ///
     /// The wake-up reset is repeated until it finds no notification: in iceoryx2 0.10 a
     /// notification that races the listener's reset can be consumed while leaving the event in
@@ -433,10 +468,12 @@ impl<T: Sample> Subscriber<T> {
         let mut n = 0;
         loop {
             let notified = self.clear_wakeups();
-            while let Some(sample) = self.receive()? {
-                n += 1;
-                if f(&sample)? {
-                    return Ok((n, true));
+            while let Some(block) = self.receive()? {
+                for sample in block.payload() {
+                    n += 1;
+                    if f(sample)? {
+                        return Ok((n, true));
+                    }
                 }
             }
             if notified == 0 {

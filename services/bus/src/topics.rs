@@ -72,7 +72,7 @@ pub fn list_topics() -> Result<Vec<TopicInfo>, BusError> {
 type Sub = (u128, String, u128);
 
 fn counts<T: Sample>(node: &Node<ipc::Service>, name: &ServiceName) -> Option<(usize, usize, Vec<Sub>)> {
-    let s = node.service_builder(name).publish_subscribe::<T>().open().ok()?;
+    let s = node.service_builder(name).publish_subscribe::<[T]>().open().ok()?;
     let d = s.dynamic_config();
     let mut subs = Vec::new();
     d.list_subscribers(|x| {

@@ -214,7 +214,7 @@ pub struct LiveArgs {
     /// Run as a live process over shared memory instead of offline over files.
     #[arg(long)]
     pub live: bool,
-    /// The run to join (with --live): topics are `strapsim/v1/<RUN>/<topic>`.
+    /// The run to join (with --live): topics are `strapsim/v2/<RUN>/<topic>`.
     #[arg(long, value_name = "RUN")]
     pub run: Option<String>,
     /// Chain subscribers to wait for before the first sample, e.g. `nav=1` or

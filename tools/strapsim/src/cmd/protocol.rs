@@ -18,7 +18,7 @@ pub struct ProtocolArgs {
 #[derive(Debug, Serialize)]
 struct Description {
     protocol_version: u32,
-    /// `strapsim/v1/{run}/{topic}`: the iceoryx2 service of a topic (publish-subscribe, and an
+    /// `strapsim/v2/{run}/{topic}`: the iceoryx2 service of a topic (publish-subscribe, and an
     /// event service of the same name for wake-ups).
     service_name_pattern: String,
     /// Every topic a chain can have, with its payload type and the stage that publishes it.

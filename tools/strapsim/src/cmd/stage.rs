@@ -28,7 +28,7 @@ pub struct StageArgs {
     /// The scenario whose chain the stage belongs to (built-in name or TOML file).
     #[arg(long)]
     pub scenario: String,
-    /// The run to join: topics are `strapsim/v1/<RUN>/<topic>`.
+    /// The run to join: topics are `strapsim/v2/<RUN>/<topic>`.
     #[arg(long, value_name = "RUN")]
     pub run: String,
     /// Chain subscribers to wait for before the first sample, e.g. `nav=1` or
