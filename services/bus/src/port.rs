@@ -461,13 +461,20 @@ impl<T: Sample> Subscriber<T> {
     /// its "notified" state, after which no further wake-up is sent until the next reset. One
     /// more reset after every drain clears that state; the liveness tick of the wait loop
     /// drains too, as a last resort.
-    pub fn drain<E: From<BusError>>(
+    pub fn drain<E: From<BusError>>(&self, f: impl FnMut(&T) -> Result<bool, E>) -> Result<(u64, bool), E> {
+        self.drain_with(true, f)
+    }
+
+    /// [`Subscriber::drain`] without the wake-up reset when `reset` is false: what a spinning
+    /// consumer does between blocking waits (no system call).
+    pub fn drain_with<E: From<BusError>>(
         &self,
+        reset: bool,
         mut f: impl FnMut(&T) -> Result<bool, E>,
     ) -> Result<(u64, bool), E> {
         let mut n = 0;
         loop {
-            let notified = self.clear_wakeups();
+            let notified = if reset { self.clear_wakeups() } else { 0 };
             while let Some(block) = self.receive()? {
                 for sample in block.payload() {
                     n += 1;
@@ -516,7 +523,8 @@ pub trait Inlet {
     fn listener(&self) -> Option<&Listener>;
     /// Receives every available sample into `f` as an [`AnySample`] (a copy out of shared
     /// memory); `f` returns true to stop early. Returns (samples received, stopped early).
-    fn drain_any(&self, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError>;
+    /// `reset`: see [`Subscriber::drain_with`].
+    fn drain_any(&self, reset: bool, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError>;
     /// See [`Subscriber::check_upstream`].
     fn check_upstream(&self) -> Result<(), BusError>;
     /// Whether the end-of-stream marker has been received.
@@ -532,8 +540,8 @@ impl<T: Sample> Inlet for Subscriber<T> {
         Subscriber::listener(self)
     }
 
-    fn drain_any(&self, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError> {
-        self.drain(|s| Ok::<_, BusError>(f(&s.into_any())))
+    fn drain_any(&self, reset: bool, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError> {
+        self.drain_with(reset, |s| Ok::<_, BusError>(f(&s.into_any())))
     }
 
     fn check_upstream(&self) -> Result<(), BusError> {

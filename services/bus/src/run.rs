@@ -157,6 +157,7 @@ trait InPort<P: Ports> {
     fn drain_into(
         &self,
         port: usize,
+        reset: bool,
         f: &mut dyn FnMut(&P) -> Result<bool, BusError>,
     ) -> Result<(u64, bool), BusError>;
     fn listener(&self) -> Option<&Listener>;
@@ -168,9 +169,10 @@ impl<T: Sample, P: Ports> InPort<P> for Subscriber<T> {
     fn drain_into(
         &self,
         port: usize,
+        reset: bool,
         f: &mut dyn FnMut(&P) -> Result<bool, BusError>,
     ) -> Result<(u64, bool), BusError> {
-        self.drain(|s| {
+        self.drain_with(reset, |s| {
             let p =
                 P::from_sample(port, s).expect("each input port has its payload type (checked by Wiring)");
             f(&p)
@@ -226,8 +228,9 @@ pub fn run_stage<S: Stage>(bus: &Bus, stage: S, w: &Wiring) -> Result<StageRepor
             return Ok(Flow::Continue);
         }
         let mut received = 0;
+        let reset = wake == Wake::Data;
         for (port, input) in inputs.iter().enumerate() {
-            let (n, _) = input.drain_into(port, &mut |sample| {
+            let (n, _) = input.drain_into(port, reset, &mut |sample| {
                 let done = driver.push(sample, &mut |o| outputs.send(&o)).map_err(|e| drive_error(w, e))?;
                 outputs.result()?;
                 Ok(done)
@@ -365,21 +368,23 @@ pub fn run_sink<E: From<BusError>>(
             return Ok(Flow::Continue);
         }
         let mut received = 0;
+        let reset = wake == Wake::Data;
         for (k, inlet) in inlets.iter().enumerate() {
             if inlet.has_ended() {
                 continue;
             }
-            let (n, _) = inlet.drain_any(&mut |sample| match on(SinkEvent::Sample { inlet: k, sample }) {
-                Ok(Flow::Stop) => {
-                    stop = true;
-                    true
-                }
-                Ok(_) => false,
-                Err(e) => {
-                    error = Some(e);
-                    true
-                }
-            })?;
+            let (n, _) =
+                inlet.drain_any(reset, &mut |sample| match on(SinkEvent::Sample { inlet: k, sample }) {
+                    Ok(Flow::Stop) => {
+                        stop = true;
+                        true
+                    }
+                    Ok(_) => false,
+                    Err(e) => {
+                        error = Some(e);
+                        true
+                    }
+                })?;
             received += n;
             if stop || error.is_some() {
                 return Ok(Flow::Stop);

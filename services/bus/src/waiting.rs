@@ -23,8 +23,12 @@ pub enum WaitStrategy {
 /// Why the wake callback of [`wait_loop`] is called.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Wake {
-    /// Inputs may have data: drain them.
+    /// Inputs may have data: drain them, and reset their wake-ups (an event was, or is about to
+    /// be, waited on).
     Data,
+    /// A poll while spinning: drain the inputs without touching their wake-up listeners, so a
+    /// spinning consumer makes no system call while it polls.
+    Poll,
     /// The liveness tick: check upstreams, clean dead nodes.
     Tick,
 }
@@ -99,7 +103,7 @@ pub(crate) fn wait_loop(
         {
             // Spin: poll without sleeping; still tick and watch for signals.
             for _ in 0..1024 {
-                match wake(Wake::Data)? {
+                match wake(Wake::Poll)? {
                     Flow::Stop => return Ok(()),
                     Flow::Progress => {}
                     Flow::Continue => core::hint::spin_loop(),
@@ -110,6 +114,11 @@ pub(crate) fn wait_loop(
                 if wake(Wake::Tick)? == Flow::Stop {
                     return Ok(());
                 }
+            }
+            // About to block: reset the wake-ups (a drain that finds nothing new costs nothing
+            // more) so that the next notification wakes the waitset.
+            if last_progress.get().elapsed() >= budget && wake(Wake::Data)? == Flow::Stop {
+                return Ok(());
             }
             continue;
         }

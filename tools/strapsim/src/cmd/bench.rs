@@ -300,7 +300,7 @@ fn faults(a: &FaultsArgs) -> Result<()> {
             if let Some((inlet, _bus)) = tap {
                 // What it has: the samples its buffer held when it filled; the rest was lost.
                 let mut seq = SeqCheck::from_any();
-                inlet.drain_any(&mut |s| {
+                inlet.drain_any(true, &mut |s| {
                     let _ = seq.check_lenient(s.header().seq);
                     false
                 })?;
