@@ -116,6 +116,18 @@ impl Bus {
     /// A publisher on `topic`, notifying every `notify_batch` samples; it sends blocks of up to
     /// `notify_batch` (at most [`BLOCK`]) samples, so `notify_batch` 1 sends every sample at once.
     pub fn publisher<T: Sample>(&self, topic: Topic, notify_batch: u32) -> Result<Publisher<T>, BusError> {
+        self.publisher_with_blocks(topic, notify_batch, notify_batch as usize)
+    }
+
+    /// A publisher as [`Bus::publisher`] that sends blocks of `block_len` samples (at most
+    /// [`BLOCK`]): 1 sends one sample per loan, as a plain iceoryx2 publisher does (the
+    /// benchmarks' anchor).
+    pub fn publisher_with_blocks<T: Sample>(
+        &self,
+        topic: Topic,
+        notify_batch: u32,
+        block_len: usize,
+    ) -> Result<Publisher<T>, BusError> {
         let factory = self.pubsub::<T>(topic)?;
         let events = self.events(topic)?;
         let receivers = Arc::new(Mutex::new(Receivers::default()));
@@ -143,7 +155,7 @@ impl Bus {
             sending,
             known_subscribers: usize::MAX.into(),
             block: Vec::with_capacity(BLOCK),
-            block_len: (notify_batch.max(1) as usize).min(BLOCK),
+            block_len: block_len.clamp(1, BLOCK),
             pending: 0,
             batch: notify_batch.max(1),
             sent: 0,

@@ -93,7 +93,9 @@ fn hop_subscriber(run: &str) -> Result<()> {
     Ok(())
 }
 
-fn hop(samples: u64) -> Result<(f64, f64)> {
+/// The hop of `samples` ImuSamples from this process to a subscriber process, in blocks of
+/// `block` samples (1: one sample per loan, the plain iceoryx2 hop). Returns (samples/s, s).
+fn hop(samples: u64, block: usize) -> Result<(f64, f64)> {
     let run = format!("bench-hop-{}", std::process::id());
     let exe = std::env::current_exe()?;
     let child = Command::new(exe)
@@ -102,7 +104,7 @@ fn hop(samples: u64) -> Result<(f64, f64)> {
         .spawn()
         .context("cannot start the hop subscriber")?;
     let bus = Bus::new(&run, "bench-pub")?;
-    let mut p = bus.publisher::<ImuSample>(Topic::IMU_IDEAL, DEFAULT_NOTIFY_BATCH)?;
+    let mut p = bus.publisher_with_blocks::<ImuSample>(Topic::IMU_IDEAL, DEFAULT_NOTIFY_BATCH, block)?;
     p.wait_for_subscribers(1, None)?;
     let start = Instant::now();
     for k in 0..samples {
@@ -150,10 +152,15 @@ fn chain(a: &ChainArgs) -> Result<()> {
         "strapsim bench chain: {samples} samples, lossless, as fast as possible, this machine ({} cores)",
         cores()
     );
-    let (hop_rate, hop_s) = hop(samples)?;
+    let (hop_rate, hop_s) = hop(samples, 1)?;
     outln!(
-        "  bare iceoryx2 hop (1 publisher → 1 subscriber process): {:.0} samples/s ({hop_s:.2} s)",
+        "  bare iceoryx2 hop, one sample per loan (1 publisher → 1 subscriber process): {:.0} samples/s ({hop_s:.2} s)",
         hop_rate
+    );
+    let (block_rate, block_s) = hop(samples, strapsim_bus::BLOCK)?;
+    outln!(
+        "  the same hop in blocks of {} samples (what the chain sends): {block_rate:.0} samples/s ({block_s:.2} s)",
+        strapsim_bus::BLOCK
     );
     let out = a.dir.join("bench-chain");
     let duration = samples as f64 / 1000.0;
@@ -181,7 +188,7 @@ fn chain(a: &ChainArgs) -> Result<()> {
     let s = RunSummary::read(&out)?;
     let rate = s.throughput_samples_per_s;
     outln!(
-        "  chain truth → ins → recorder (3 processes): {rate:.0} samples/s ({:.2} s wall incl. start-up), {:.2} of the hop",
+        "  chain truth → ins → recorder (3 processes): {rate:.0} samples/s ({:.2} s wall incl. start-up), {:.2} of the one-sample hop",
         s.wall_s,
         rate / hop_rate
     );
