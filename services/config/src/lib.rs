@@ -8,7 +8,10 @@
 //! [`units`] holds the unit factors (standard gravity, degrees, hours, datasheet units) that
 //! every crate converts with.
 
+use core::cell::OnceCell;
+
 use serde::de::DeserializeOwned;
+use toml::de::DeTable;
 
 mod section;
 pub mod units;
@@ -31,23 +34,54 @@ pub struct ConfigError {
 }
 
 /// A TOML source text, for turning byte spans into lines and columns.
-#[derive(Debug, Clone, Copy)]
+///
+/// The text is parsed once, on first use, however many times it is read ([`Source::parse`],
+/// [`Source::section`], [`Source::top_level_keys`]): the TOML parser runs at some 30 MB/s, so
+/// that a scenario of 200 000 segments would pay a quarter of a second per reading.
+#[derive(Clone)]
 pub struct Source<'a> {
     pub file: &'a str,
     pub text: &'a str,
+    /// Byte offset of the start of every line, built on the first [`Source::line_col`]: a
+    /// document with one position per table (200 000 segments) would otherwise be scanned from
+    /// its start once per table.
+    line_starts: OnceCell<Vec<usize>>,
+    /// The parsed document, with the spans of every key and value.
+    doc: OnceCell<Result<Value<DeTable<'a>>, ConfigError>>,
+}
+
+impl core::fmt::Debug for Source<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Source").field("file", &self.file).field("bytes", &self.text.len()).finish()
+    }
 }
 
 impl<'a> Source<'a> {
     pub fn new(file: &'a str, text: &'a str) -> Self {
-        Self { file, text }
+        Self { file, text, line_starts: OnceCell::new(), doc: OnceCell::new() }
     }
 
-    /// 1-based (line, column) of byte offset `pos`.
+    /// The parsed document (parsed on the first call).
+    fn document(&self) -> Result<&Value<DeTable<'a>>, ConfigError> {
+        self.doc
+            .get_or_init(|| DeTable::parse(self.text).map_err(|e| self.toml_error(&e)))
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
+    /// 1-based (line, column) of byte offset `pos`; the column counts characters.
     pub fn line_col(&self, pos: usize) -> (usize, usize) {
-        let pos = pos.min(self.text.len());
-        let before = &self.text[..pos];
-        let line = before.bytes().filter(|&b| b == b'\n').count() + 1;
-        let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        let mut pos = pos.min(self.text.len());
+        while !self.text.is_char_boundary(pos) {
+            pos -= 1;
+        }
+        let starts = self.line_starts.get_or_init(|| {
+            let breaks = self.text.bytes().enumerate().filter(|&(_, b)| b == b'\n').map(|(i, _)| i + 1);
+            core::iter::once(0).chain(breaks).collect()
+        });
+        // The last line start at or before `pos` (the first is 0, so there is one).
+        let line = starts.partition_point(|&s| s <= pos);
+        let col = self.text[starts[line - 1]..pos].chars().count() + 1;
         (line, col)
     }
 
@@ -69,12 +103,26 @@ impl<'a> Source<'a> {
 
     /// Parses the whole text as `T`.
     pub fn parse<T: DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        toml::from_str(self.text).map_err(|e| self.toml_error(&e))
+        let doc = self.document()?.clone();
+        T::deserialize(toml::de::Deserializer::from(doc)).map_err(|e| self.toml_error(&e))
+    }
+
+    /// [`Source::parse`] for the last reading of a document: the parsed document is handed to
+    /// `T` instead of copied (a later reading parses the text again).
+    pub fn parse_last<T: DeserializeOwned>(&mut self) -> Result<T, ConfigError> {
+        self.document()?;
+        let doc = self.doc.take().expect("parsed above").expect("parsed without error above");
+        T::deserialize(toml::de::Deserializer::from(doc)).map_err(|e| self.toml_error(&e))
     }
 
     /// A TOML parser error as a config error at its position, naming its key.
     fn toml_error(&self, e: &toml::de::Error) -> ConfigError {
-        let (line, column) = e.span().map_or((0, 0), |s| self.line_col(s.start));
+        self.toml_error_or(e, None)
+    }
+
+    /// [`Source::toml_error`], at `fallback` when the error has no position of its own.
+    fn toml_error_or(&self, e: &toml::de::Error, fallback: Option<usize>) -> ConfigError {
+        let (line, column) = e.span().map(|s| s.start).or(fallback).map_or((0, 0), |pos| self.line_col(pos));
         let err = ConfigError {
             file: self.file.to_owned(),
             line,
@@ -223,6 +271,34 @@ mod tests {
         let d: Demo = src.parse().unwrap();
         assert!(src.positive(&d.rate_hz, "rate_hz").is_err());
         assert_eq!(src.non_negative(&Value::new(0..0, 0.0), "k"), Ok(0.0));
+    }
+
+    #[test]
+    fn lines_and_columns_count_characters_from_the_start_of_the_line() {
+        let src = Source::new("s.toml", "a = 1\n\nname = \"é€x\"\nb = 2");
+        let x = src.text.find('x').unwrap();
+        assert_eq!(src.line_col(0), (1, 1));
+        assert_eq!(src.line_col(6), (2, 1));
+        assert_eq!(src.line_col(x), (3, 11));
+        // Inside a character: the character's own column; past the end: the end.
+        assert_eq!(src.line_col(x - 1), (3, 10));
+        assert_eq!(src.line_col(usize::MAX), (4, 6));
+        assert_eq!(Source::new("e", "").line_col(3), (1, 1));
+    }
+
+    #[test]
+    fn a_document_is_read_the_same_way_however_often() {
+        let src = Source::new("s.toml", "rate_hz = 2\n[[item]]\nx = 1\n");
+        let a: Demo = src.parse().unwrap();
+        let b: Demo = src.parse().unwrap();
+        assert_eq!((*a.rate_hz.get_ref(), a.rate_hz.span()), (*b.rate_hz.get_ref(), b.rate_hz.span()));
+        let mut src = src;
+        let c: Demo = src.parse_last().unwrap();
+        assert_eq!(c.item.len(), 1);
+        // After the last reading the text is parsed again.
+        assert_eq!(src.top_level_keys().unwrap().len(), 2);
+        let bad = Source::new("s.toml", "rate_hz = \n");
+        assert_eq!(bad.parse::<Demo>().unwrap_err(), bad.parse::<Demo>().unwrap_err());
     }
 
     #[test]

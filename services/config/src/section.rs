@@ -2,57 +2,31 @@
 //! reads its own table (`[imu]`, `[denoise]`) with its own type, and the document's top-level
 //! keys are checked against the tables someone reads.
 
-use core::marker::PhantomData;
-
-use serde::de::{DeserializeOwned, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, Visitor};
+use serde::de::DeserializeOwned;
+use toml::de::ValueDeserializer;
 
 use crate::{ConfigError, Source};
-
-/// Deserializes the value of one top-level key, skipping the others.
-struct OneKey<'k, T> {
-    key: &'k str,
-    _t: PhantomData<T>,
-}
-
-impl<'de, T: DeserializeOwned> DeserializeSeed<'de> for OneKey<'_, T> {
-    type Value = Option<T>;
-    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Option<T>, D::Error> {
-        d.deserialize_map(self)
-    }
-}
-
-impl<'de, T: DeserializeOwned> Visitor<'de> for OneKey<'_, T> {
-    type Value = Option<T>;
-    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str("a TOML document")
-    }
-    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Option<T>, A::Error> {
-        let mut out = None;
-        while let Some(k) = map.next_key::<String>()? {
-            if k == self.key {
-                out = Some(map.next_value::<T>()?);
-            } else {
-                map.next_value::<IgnoredAny>()?;
-            }
-        }
-        Ok(out)
-    }
-}
 
 impl Source<'_> {
     /// The top-level key `key` of the document as `T` (None if absent). Errors name the file,
     /// line and column as [`Source::parse`]'s do.
     pub fn section<T: DeserializeOwned>(&self, key: &str) -> Result<Option<T>, ConfigError> {
-        let seed = OneKey::<T> { key, _t: PhantomData };
-        toml::Deserializer::parse(self.text)
-            .and_then(|d| seed.deserialize(d))
-            .map_err(|e| self.toml_error(&e))
+        let doc = self.document()?;
+        let Some((_, value)) = doc.get_ref().iter().find(|(k, _)| k.get_ref() == key) else {
+            return Ok(None);
+        };
+        let start = value.span().start;
+        // As the reader of a whole document does, an error without a place is at the value.
+        T::deserialize(ValueDeserializer::from(value.clone()))
+            .map(Some)
+            .map_err(|e| self.toml_error_or(&e, Some(start)))
     }
 
     /// The document's top-level keys with the byte offset where each is written.
     pub fn top_level_keys(&self) -> Result<Vec<(String, usize)>, ConfigError> {
-        let doc: std::collections::BTreeMap<String, toml::Spanned<IgnoredAny>> = self.parse()?;
-        let mut keys: Vec<(String, usize)> = doc.into_iter().map(|(k, v)| (k, v.span().start)).collect();
+        let doc = self.document()?;
+        let mut keys: Vec<(String, usize)> =
+            doc.get_ref().iter().map(|(k, v)| (k.get_ref().to_string(), v.span().start)).collect();
         keys.sort_by_key(|(_, pos)| *pos);
         Ok(keys)
     }

@@ -350,12 +350,12 @@ impl ImuPartial {
 }
 
 /// The one reader of quantity tables: the source and the key prefix (`"imu.gyro."`).
-struct Ctx<'a> {
-    src: &'a Source<'a>,
+struct Ctx<'a, 's> {
+    src: &'a Source<'s>,
     prefix: String,
 }
 
-impl<'a> Ctx<'a> {
+impl Ctx<'_, '_> {
     fn key(&self, k: &str) -> String {
         format!("{}{k}", self.prefix)
     }

@@ -145,8 +145,20 @@ pub struct Trajectory {
     pub imu_rate_hz: f64,
     pub initial: Initial,
     pub segments: Vec<Motion>,
-    /// Where each segment was defined (`file:line`), for errors found while generating.
-    pub segment_origin: Vec<String>,
+    /// The file the trajectory was read from, for errors found while generating.
+    pub file: String,
+    /// The line each segment was defined on, in `file`.
+    pub segment_lines: Vec<usize>,
+}
+
+impl Trajectory {
+    /// Where segment `i` (0-based) was defined, `file:line`.
+    pub fn segment_origin(&self, i: usize) -> String {
+        match self.segment_lines.get(i) {
+            Some(line) => format!("{}:{line}", self.file),
+            None => self.file.clone(),
+        }
+    }
 }
 
 /// A document holding only a motion definition (`imu_rate_hz`, `[initial]`, `[[segment]]`):
@@ -219,13 +231,18 @@ impl Trajectory {
             ),
         };
         let mut out = Vec::with_capacity(segments.len());
-        let mut origin = Vec::with_capacity(segments.len());
+        let mut lines = Vec::with_capacity(segments.len());
         for (i, seg) in segments.iter().enumerate() {
             out.push(validate_segment(src, i, seg)?);
-            let (line, _) = src.line_col(seg.span().start);
-            origin.push(format!("{}:{line}", src.file));
+            lines.push(src.line_col(seg.span().start).0);
         }
-        Ok(Trajectory { imu_rate_hz: rate, initial: init, segments: out, segment_origin: origin })
+        Ok(Trajectory {
+            imu_rate_hz: rate,
+            initial: init,
+            segments: out,
+            file: src.file.to_owned(),
+            segment_lines: lines,
+        })
     }
 }
 

@@ -65,7 +65,7 @@ pub fn plan(traj: &Trajectory) -> Result<Vec<PlannedSegment>, TruthError> {
 
 fn segment_error(traj: &Trajectory, i: usize, start_s: f64, message: String) -> TruthError {
     TruthError {
-        origin: traj.segment_origin.get(i).cloned().unwrap_or_else(|| "scenario".into()),
+        origin: traj.segment_origin(i),
         index: i + 1,
         kind: traj.segments[i].kind().as_str(),
         start_s,

@@ -79,11 +79,17 @@ impl Scenario {
 
     /// Parses scenario text; `origin` names it in errors.
     pub fn parse(origin: &str, text: &str) -> Result<Scenario, ConfigError> {
-        let src = Source::new(origin, text);
+        let mut src = Source::new(origin, text);
         let mut known: Vec<&str> = CORE_KEYS.to_vec();
         known.extend(crate::stages::config_tables());
         src.only_top_level(&known)?;
-        let spec: CoreSpec = src.parse()?;
+        let tables = src
+            .top_level_keys()?
+            .into_iter()
+            .map(|(k, _)| k)
+            .filter(|k| !CORE_KEYS.contains(&k.as_str()))
+            .collect();
+        let spec: CoreSpec = src.parse_last()?;
         let trajectory = Trajectory::from_spec(&src, &spec.imu_rate_hz, &spec.initial, &spec.segment)?;
         let duration_s = spec.duration_s.as_ref().map(|d| src.positive(d, "duration_s")).transpose()?;
         if spec.segment.is_empty() && duration_s.is_none() {
@@ -93,12 +99,6 @@ impl Scenario {
                 "a scenario needs at least one [[segment]] or a duration_s",
             ));
         }
-        let tables = src
-            .top_level_keys()?
-            .into_iter()
-            .map(|(k, _)| k)
-            .filter(|k| !CORE_KEYS.contains(&k.as_str()))
-            .collect();
         let fallback = origin.rsplit('/').next().unwrap_or(origin).trim_end_matches(".toml");
         Ok(Scenario {
             name: spec.name.unwrap_or_else(|| fallback.trim_start_matches("builtin:").to_owned()),
@@ -175,6 +175,32 @@ mod tests {
             assert!(end > 60.0, "{name} lasts {end} s");
             crate::chain::Chain::of(&s).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         }
+    }
+
+    #[test]
+    fn a_scenario_of_200_000_segments_parses_and_is_planned() {
+        const N: usize = 200_000;
+        let head = "imu_rate_hz = 100\n[initial]\nlat_deg = 1\nlon_deg = 2\nalt_m = 3\nspeed_m_s = 50\n";
+        let mut text = String::from(head);
+        for i in 0..N {
+            text.push_str(if i % 2 == 0 {
+                "[[segment]]\nkind = \"cruise\"\nduration_s = 1\n"
+            } else {
+                "[[segment]]\nkind = \"turn\"\nheading_change_deg = 90\nbank_deg = 30\n"
+            });
+        }
+        let s = Scenario::parse("long.toml", &text).unwrap();
+        assert_eq!(s.trajectory.segments.len(), N);
+        // Segment i starts on line 7 + 3.5 i (cruises have 3 lines, turns 4).
+        assert_eq!(s.trajectory.segment_origin(N - 1), format!("long.toml:{}", 7 + 7 * (N / 2 - 1) + 3));
+        let plan = strapsim_truth::plan(&s.trajectory).unwrap();
+        assert_eq!(plan.len(), N);
+        assert_eq!(plan[N - 1].kind, "turn");
+        // An error in the last segment names its line and column.
+        let bad = format!("{text}[[segment]]\nkind = \"cruise\"\nduration_s = -1\n");
+        let err = Scenario::parse("long.toml", &bad).unwrap_err();
+        assert_eq!((err.line, err.column), (7 + 7 * N / 2 + 2, 14), "{err}");
+        assert_eq!(err.key, format!("segment[{}].duration_s", N + 1));
     }
 
     #[test]
