@@ -93,6 +93,26 @@ fn bad_scenarios_are_rejected_with_file_line_and_key() {
             "s.toml:10:12: segment[1].bank_deg: does not apply to a `cruise` segment",
         ),
         ("unknown kind", GOOD.replace("\"cruise\"", "\"cruse\""), "unknown variant `cruse`"),
+        (
+            "absurd segment duration",
+            GOOD.replace("duration_s = 1.0", "duration_s = 1e300"),
+            "s.toml:9:14: segment[1].duration_s: expected a duration in (0, 1e7] s, found 1e300",
+        ),
+        (
+            "absurd scenario duration",
+            GOOD.replace("imu_rate_hz = 100.0", "imu_rate_hz = 100.0\nduration_s = 1e300"),
+            "s.toml:2:14: duration_s: expected a duration in (0, 1e7] s, found 1e300",
+        ),
+        (
+            "absurd rate",
+            GOOD.replace("imu_rate_hz = 100.0", "imu_rate_hz = 1e-9"),
+            "s.toml:1:15: imu_rate_hz: expected a rate in [1, 1e6] Hz, found 1e-9",
+        ),
+        (
+            "absurd speed",
+            GOOD.replace("speed_m_s = 50.0", "speed_m_s = 1e308"),
+            "s.toml:6:13: initial.speed_m_s: expected a speed in [0, 10000] m/s, found 1e308",
+        ),
     ];
     for (what, text, want) in cases {
         let path = dir.write("s.toml", &text);

@@ -9,12 +9,16 @@
 //! every crate converts with.
 
 use core::cell::OnceCell;
+use core::fmt;
 
 use serde::de::DeserializeOwned;
 use toml::de::DeTable;
 
+mod range;
 mod section;
 pub mod units;
+
+pub use range::{Range, num};
 
 /// A config value with the byte range it came from.
 pub type Value<T> = toml::Spanned<T>;
@@ -163,7 +167,7 @@ impl<'a> Source<'a> {
     pub fn check(
         &self,
         v: &Value<f64>,
-        key: &str,
+        key: impl fmt::Display,
         expected: &str,
         ok: impl Fn(f64) -> bool,
     ) -> Result<f64, ConfigError> {
@@ -171,34 +175,82 @@ impl<'a> Source<'a> {
         if x.is_finite() && ok(x) {
             Ok(x)
         } else {
-            Err(self.error(v, key, format!("expected {expected}, found {x}")))
+            Err(self.error(v, key.to_string(), format!("expected {expected}, found {}", num(x))))
         }
     }
 
     /// A finite number > 0.
-    pub fn positive(&self, v: &Value<f64>, key: &str) -> Result<f64, ConfigError> {
+    pub fn positive(&self, v: &Value<f64>, key: impl fmt::Display) -> Result<f64, ConfigError> {
         self.check(v, key, "a finite number > 0", |x| x > 0.0)
     }
 
     /// A finite number ≥ 0.
-    pub fn non_negative(&self, v: &Value<f64>, key: &str) -> Result<f64, ConfigError> {
+    pub fn non_negative(&self, v: &Value<f64>, key: impl fmt::Display) -> Result<f64, ConfigError> {
         self.check(v, key, "a finite number ≥ 0", |x| x >= 0.0)
     }
 
     /// Any finite number.
-    pub fn finite(&self, v: &Value<f64>, key: &str) -> Result<f64, ConfigError> {
+    pub fn finite(&self, v: &Value<f64>, key: impl fmt::Display) -> Result<f64, ConfigError> {
         self.check(v, key, "a finite number", |_| true)
     }
 
+    /// A number in `range`, else `expected {what} in {range} {unit}, found …` (`what`: `a
+    /// duration`; `unit` as the key names it, or empty).
+    pub fn in_range(
+        &self,
+        v: &Value<f64>,
+        key: impl fmt::Display,
+        what: &str,
+        range: Range,
+        unit: &str,
+    ) -> Result<f64, ConfigError> {
+        let x = *v.get_ref();
+        if range.contains(x) {
+            Ok(x)
+        } else {
+            Err(self.error(
+                v,
+                key.to_string(),
+                format!("expected {what} in {range}{}, found {}", unit_suffix(unit), num(x)),
+            ))
+        }
+    }
+
     /// Every element finite.
-    pub fn finite3(&self, v: &Value<[f64; 3]>, key: &str) -> Result<[f64; 3], ConfigError> {
+    pub fn finite3(&self, v: &Value<[f64; 3]>, key: impl fmt::Display) -> Result<[f64; 3], ConfigError> {
         let a = *v.get_ref();
         if a.iter().all(|x| x.is_finite()) {
             Ok(a)
         } else {
-            Err(self.error(v, key, format!("expected three finite numbers, found {a:?}")))
+            Err(self.error(v, key.to_string(), format!("expected three finite numbers, found {a:?}")))
         }
     }
+
+    /// Every element in `range`, as [`Source::in_range`] says it.
+    pub fn in_range3(
+        &self,
+        v: &Value<[f64; 3]>,
+        key: impl fmt::Display,
+        what: &str,
+        range: Range,
+        unit: &str,
+    ) -> Result<[f64; 3], ConfigError> {
+        let a = *v.get_ref();
+        if a.iter().all(|&x| range.contains(x)) {
+            Ok(a)
+        } else {
+            let found: Vec<String> = a.iter().map(|&x| num(x)).collect();
+            Err(self.error(
+                v,
+                key.to_string(),
+                format!("expected {what} in {range}{} each, found [{}]", unit_suffix(unit), found.join(", ")),
+            ))
+        }
+    }
+}
+
+fn unit_suffix(unit: &str) -> String {
+    if unit.is_empty() { String::new() } else { format!(" {unit}") }
 }
 
 /// Where an optional value is written (the start of its span), `None` when it is not given.

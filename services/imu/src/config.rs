@@ -533,7 +533,7 @@ fn temperature(
         let v = v.as_ref().ok_or_else(|| {
             src.error(&s.kind, key(name), format!("a `{}` temperature profile needs `{name}`", kind.as_str()))
         })?;
-        src.finite(v, &key(name))
+        src.finite(v, key(name))
     };
     let profile = match kind {
         TemperatureKind::Constant => TemperatureProfile::Constant { c: need(&s.value_c, "value_c")? },
@@ -548,7 +548,7 @@ fn temperature(
                 ));
             }
             TemperatureProfile::Ramp {
-                start_s: s.start_s.as_ref().map_or(Ok(0.0), |v| src.finite(v, &key("start_s")))?,
+                start_s: s.start_s.as_ref().map_or(Ok(0.0), |v| src.finite(v, key("start_s")))?,
                 duration_s,
                 start_c: need(&s.start_c, "start_c")?,
                 end_c: need(&s.end_c, "end_c")?,

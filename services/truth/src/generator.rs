@@ -20,7 +20,9 @@ use strapsim_nav::frame::{Attitude, Dcm, Euler, Rotation};
 use strapsim_nav::{Body, Ned, State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
 
-use crate::config::Trajectory;
+use strapsim_config::num;
+
+use crate::config::{MAX_DURATION_S, MAX_SPEED_M_S, Trajectory};
 use crate::profile::{Command, Kinematics, Law, compile, predict_end};
 
 /// The temperature stamped on ideal IMU samples: the reference T0 of the error models (°C).
@@ -58,6 +60,22 @@ pub fn plan(traj: &Trajectory) -> Result<Vec<PlannedSegment>, TruthError> {
         let (_, d) = compile(m, &k).map_err(|e| segment_error(traj, i, t, e.0))?;
         out.push(PlannedSegment { kind: m.kind().as_str(), start_s: t, duration_s: d });
         k = predict_end(m, &k, d);
+        if k.speed_m_s > MAX_SPEED_M_S {
+            let message = format!(
+                "the speed would reach {} m/s by the end of the segment; speeds are at most {} m/s",
+                num(k.speed_m_s),
+                num(MAX_SPEED_M_S)
+            );
+            return Err(segment_error(traj, i, t, message));
+        }
+        if t + d > MAX_DURATION_S {
+            let message = format!(
+                "the scenario would end at t = {} s or later, after the longest scenario ({} s)",
+                num(t + d),
+                num(MAX_DURATION_S)
+            );
+            return Err(segment_error(traj, i, t, message));
+        }
         t += d;
     }
     Ok(out)

@@ -3,7 +3,9 @@
 
 use strapsim_nav::frame::{Body, Euler, Vec3};
 
-use crate::config::{MAX_BANK_DEG, Motion, SpeedChange};
+use strapsim_config::num;
+
+use crate::config::{MAX_BANK_DEG, MAX_DURATION_S, MAX_SPEED_M_S, Motion, SpeedChange};
 
 /// Quintic smootherstep s(x) = x³(10 − 15x + 6x²) on [0, 1]: s, s′ and s″ vanish at both ends
 /// except s = 1 at x = 1, so a profile built from it has continuous rate and acceleration.
@@ -244,6 +246,13 @@ pub fn compile(m: &Motion, k: &Kinematics) -> Result<(Law, f64), ProfileError> {
                     k.speed_x_m_s
                 )));
             }
+            if v1 > MAX_SPEED_M_S {
+                return Err(ProfileError(format!(
+                    "the speed would end at {v1:.3} m/s (it starts at {:.3} m/s); speeds are at most {} m/s",
+                    k.speed_x_m_s,
+                    num(MAX_SPEED_M_S)
+                )));
+            }
             let law = Law::Euler {
                 roll: Channel::default(),
                 pitch: Channel::default(),
@@ -282,6 +291,17 @@ pub fn compile(m: &Motion, k: &Kinematics) -> Result<(Law, f64), ProfileError> {
                 )));
             }
             let (t1, t2, t3) = (roll_time_s, roll_time_s + hold, 2.0 * roll_time_s + hold);
+            if !(0.0..=MAX_DURATION_S).contains(&t3) {
+                return Err(ProfileError(format!(
+                    "turning {:.2}° at {:.1}° bank and {:.3} m/s would take {} s, longer than the longest segment \
+                     ({} s); raise bank_deg",
+                    heading_change_rad.to_degrees().abs(),
+                    bank_rad.to_degrees(),
+                    k.speed_m_s,
+                    num(t3),
+                    num(MAX_DURATION_S)
+                )));
+            }
             let roll = Channel(vec![
                 Piece { t0: 0.0, t1, from: 0.0, to: bank },
                 Piece { t0: t1, t1: t2, from: bank, to: bank },
@@ -319,6 +339,15 @@ pub fn compile(m: &Motion, k: &Kinematics) -> Result<(Law, f64), ProfileError> {
                 )));
             }
             let (t1, t2, t3) = (pitch_time_s, pitch_time_s + hold, 2.0 * pitch_time_s + hold);
+            if !(0.0..=MAX_DURATION_S).contains(&t3) {
+                return Err(ProfileError(format!(
+                    "climbing {altitude_change_m} m at {:.1}° pitch and {v:.3} m/s would take {} s, longer than the \
+                     longest segment ({} s); raise pitch_deg",
+                    pc.to_degrees().abs(),
+                    num(t3),
+                    num(MAX_DURATION_S)
+                )));
+            }
             let pitch = Channel(vec![
                 Piece { t0: 0.0, t1, from: p0, to: pc },
                 Piece { t0: t1, t1: t2, from: pc, to: pc },

@@ -279,6 +279,44 @@ fn segments_that_cannot_be_flown_are_reported_with_their_origin() {
 }
 
 #[test]
+fn segments_that_would_last_too_long_or_fly_too_fast_are_reported() {
+    let head = "imu_rate_hz = 100.0\n[initial]\nlat_deg = 1.0\nlon_deg = 2.0\nalt_m = 3.0\nspeed_m_s = 100\n";
+    let cases = [
+        (
+            "[[segment]]\nkind = \"turn\"\nheading_change_deg = 3600\nbank_deg = 1e-9\n",
+            "test.toml:7: segment 1 (turn) starting at t = 0.000 s: turning 3600.00° at 0.0° bank and 100.000 m/s \
+             would take",
+        ),
+        (
+            "[[segment]]\nkind = \"climb\"\naltitude_change_m = 1e6\npitch_deg = 1e-9\n",
+            "test.toml:7: segment 1 (climb) starting at t = 0.000 s: climbing 1000000 m at 0.0° pitch and 100.000 m/s \
+             would take",
+        ),
+        (
+            "[[segment]]\nkind = \"accelerate\"\nduration_s = 1\nspeed_change_m_s = 9950\n",
+            "test.toml:7: segment 1 (accelerate) starting at t = 0.000 s: the speed would end at 10050.000 m/s (it \
+             starts at 100.000 m/s); speeds are at most 10000 m/s",
+        ),
+        (
+            "[[segment]]\nkind = \"body\"\nduration_s = 1e4\naccel_m_s2 = [1, 0, 0]\n",
+            "test.toml:7: segment 1 (body) starting at t = 0.000 s: the speed would reach 10099 m/s by the end of the \
+             segment; speeds are at most 10000 m/s",
+        ),
+        (
+            "[[segment]]\nkind = \"cruise\"\nduration_s = 6e6\n[[segment]]\nkind = \"cruise\"\nduration_s = 6e6\n",
+            "test.toml:10: segment 2 (cruise) starting at t = 6000000.000 s: the scenario would end at t = 1.2e7 s or \
+             later, after the longest scenario (1e7 s)",
+        ),
+    ];
+    for (segments, want) in cases {
+        let t = trajectory(&format!("{head}{segments}"));
+        let err = strapsim_truth::plan(&t).unwrap_err().to_string();
+        assert!(err.starts_with(want), "{segments}\n gave {err}\nwanted {want}");
+        assert_eq!(TruthGenerator::new(&t).unwrap_err().to_string(), err);
+    }
+}
+
+#[test]
 fn duration_override_cruises_on_after_the_last_segment() {
     let t = trajectory(TURN);
     let mut g = TruthGenerator::new(&t).unwrap().with_duration(200.0);

@@ -91,7 +91,13 @@ impl Scenario {
             .collect();
         let spec: CoreSpec = src.parse_last()?;
         let trajectory = Trajectory::from_spec(&src, &spec.imu_rate_hz, &spec.initial, &spec.segment)?;
-        let duration_s = spec.duration_s.as_ref().map(|d| src.positive(d, "duration_s")).transpose()?;
+        let duration_s = match &spec.duration_s {
+            Some(d) => {
+                src.positive(d, "duration_s")?;
+                Some(src.in_range(d, "duration_s", "a duration", strapsim_truth::config::DURATION_S, "s")?)
+            }
+            None => None,
+        };
         if spec.segment.is_empty() && duration_s.is_none() {
             return Err(src.error_at(
                 0,

@@ -35,6 +35,13 @@ SEGMENT KINDS (profiles are smooth: continuous angular rate and acceleration):
     body            duration_s, body_rates_deg_s = [p, q, r] (w.r.t. NED), accel_m_s2 = [x, y, z]
                     (body axes), ramp_s (default min(1, duration/4))
 
+RANGES (a value outside its range is an error that names it, its line and the range):
+    imu_rate_hz [1, 1e6] Hz; duration_s and every segment's (0, 1e7] s, the whole scenario at most
+    1e7 s; speeds [0, 10000] m/s, speed_change_m_s [-10000, 10000]; heading, roll and their
+    changes [-3600, 3600] deg; bank_deg (0, 80], climb pitch_deg (0, 60], initial pitch [-89, 89];
+    lat_deg [-89, 89], lon_deg [-180, 180], alt_m [-1000, 100000], altitude_change_m [-1e6, 1e6];
+    body_rates_deg_s [-3600, 3600], accel_m_s2 [-10000, 10000]; roll/pitch/ramp times (0, 10000] s.
+
 OUTPUT: truth rows are the state AT time_s (row 0 = initial state); IMU rows hold the average
 rate and specific force over (time_s - dt, time_s], body axes forward-right-down.";
 
