@@ -119,6 +119,14 @@ fn bad_configs_fail_naming_file_line_column_and_key() {
             "`arw_deg_sqrt_h` and `noise_density_deg_s_sqrt_hz` are two spellings",
         ),
         (
+            "[gyro]\nbias_deg_h = 1e300\n",
+            "imu.toml:2:14: gyro.bias_deg_h: expected numbers in [-3.6e6, 3.6e6], found [1e300, 1e300, 1e300]",
+        ),
+        (
+            "[[accel.vibration]]\nfrequency_hz = 1e300\namplitude_g = 1\n",
+            "imu.toml:2:16: accel.vibration[1].frequency_hz: expected a number in (0, 1e6], found 1e300",
+        ),
+        (
             "preset = \"mpu9250\"\n",
             "imu.toml:1:10: preset: unknown preset `mpu9250` (presets: chapter3, mpu6050",
         ),

@@ -60,9 +60,13 @@ impl fmt::Display for Range {
 /// exponent form where that is shorter and the plain one has seven characters or more (`1e300`,
 /// not 301 digits; `1e7` for ten million; `1e-9`).
 pub fn num(x: f64) -> String {
-    let plain = format!("{x}");
-    let exp = format!("{x:e}");
-    if x.is_finite() && plain.len() >= 7 && exp.len() < plain.len() { exp } else { plain }
+    // Judged on the magnitude, so that a range reads the same at both ends.
+    let (plain, exp) = (format!("{}", x.abs()), format!("{:e}", x.abs()));
+    if x.is_finite() && plain.len() >= 7 && exp.len() < plain.len() {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 #[cfg(test)]
@@ -77,6 +81,7 @@ mod tests {
             (-1e4, "-10000"),
             (1e6, "1e6"),
             (-1e6, "-1e6"),
+            (-100000.0, "-100000"),
             (4000.0, "4000"),
             (0.0001, "0.0001"),
             (12345678.0, "12345678"),

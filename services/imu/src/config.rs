@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 
-use strapsim_config::{ConfigError, Source, Value, start};
+use strapsim_config::{ConfigError, Range, Source, Value, num, start};
 
 use crate::presets;
 use crate::quantities::{Check, Conv, Field, Form, Matrix, PerAxis, Quantity};
@@ -377,10 +377,10 @@ impl Ctx<'_, '_> {
             let at = self.loc(entry.start(), k);
             match entry {
                 Entry::PerAxis(f, v) => {
-                    p.axes.insert(*f, Given { value: self.axes(k, conv, v, q.check)?, at });
+                    p.axes.insert(*f, Given { value: self.axes(k, conv, v, q, t)?, at });
                 }
                 Entry::Quantization(v) => {
-                    let lsb = self.axes(k, conv, v, q.check)?;
+                    let lsb = self.axes(k, conv, v, q, t)?;
                     let value = if lsb == [0.0; 3] {
                         Quantization::Off
                     } else if let Conv::RateLsb(_) = conv {
@@ -391,13 +391,26 @@ impl Ctx<'_, '_> {
                     p.quantization = Some(Given { value, at });
                 }
                 Entry::Matrix(m, form, v) => {
-                    p.matrices.insert(*m, Given { value: self.matrix(k, conv, v, *form, &at)?, at });
+                    let range = q.range(t.triad, conv);
+                    p.matrices.insert(*m, Given { value: self.matrix(k, conv, v, *form, range, &at)?, at });
                 }
                 Entry::Frequency(v) => {
                     let x = *v.get_ref();
                     if !q.check.ok(x) {
                         let expected = q.check.expected(true);
-                        return Err(self.err(at_start(v), k, format!("expected {expected}, found {x}")));
+                        return Err(self.err(
+                            at_start(v),
+                            k,
+                            format!("expected {expected}, found {}", num(x)),
+                        ));
+                    }
+                    let range = q.range(t.triad, conv);
+                    if !range.contains(x) {
+                        return Err(self.err(
+                            at_start(v),
+                            k,
+                            format!("expected a number in {range}, found {}", num(x)),
+                        ));
                     }
                     p.frequency_hz = Some(conv.apply(x));
                 }
@@ -431,18 +444,35 @@ impl Ctx<'_, '_> {
         Ok(found)
     }
 
-    /// Every number as written satisfies `check`.
-    fn check_all(&self, pos: usize, k: &str, xs: &[f64], check: Check) -> Result<(), ConfigError> {
-        if xs.iter().all(|&x| check.ok(x)) {
-            Ok(())
-        } else {
-            Err(self.err(pos, k, format!("expected {}, found {xs:?}", check.expected(false))))
+    /// Every number as written satisfies `check`, then lies in `range` (the key's range in its
+    /// unit, [`Quantity::range`]).
+    fn check_all(
+        &self,
+        pos: usize,
+        k: &str,
+        xs: &[f64],
+        check: Check,
+        range: Range,
+    ) -> Result<(), ConfigError> {
+        if !xs.iter().all(|&x| check.ok(x)) {
+            return Err(self.err(pos, k, format!("expected {}, found {xs:?}", check.expected(false))));
         }
+        if !xs.iter().all(|&x| range.contains(x)) {
+            return Err(self.err(pos, k, format!("expected numbers in {range}, found {xs:?}")));
+        }
+        Ok(())
     }
 
-    fn axes(&self, k: &str, conv: Conv, v: &Value<Axes>, check: Check) -> Result<[f64; 3], ConfigError> {
+    fn axes(
+        &self,
+        k: &str,
+        conv: Conv,
+        v: &Value<Axes>,
+        q: &Quantity,
+        t: &Table,
+    ) -> Result<[f64; 3], ConfigError> {
         let raw = v.get_ref().0;
-        self.check_all(at_start(v), k, &raw, check)?;
+        self.check_all(at_start(v), k, &raw, q.check, q.range(t.triad, conv))?;
         Ok(raw.map(|x| conv.apply(x)))
     }
 
@@ -452,9 +482,10 @@ impl Ctx<'_, '_> {
         conv: Conv,
         v: &Value<Rows3>,
         form: Form,
+        range: Range,
         at: &Loc,
     ) -> Result<[[f64; 3]; 3], ConfigError> {
-        self.check_all(at_start(v), k, &v.get_ref().values(), Check::Finite)?;
+        self.check_all(at_start(v), k, &v.get_ref().values(), Check::Finite, range)?;
         let m = match (*v.get_ref(), form) {
             (Rows3::Rows(m), _) => m,
             (Rows3::One(a), Form::Diagonal) => [[a[0], 0.0, 0.0], [0.0, a[1], 0.0], [0.0, 0.0, a[2]]],
@@ -507,6 +538,13 @@ fn at_start<T>(v: &Value<T>) -> usize {
     v.span().start
 }
 
+/// Sensor temperatures, °C: from absolute zero to well past any sensor's survival.
+pub const TEMPERATURE_C: Range = Range::closed(-273.15, 1000.0);
+/// Times of a temperature profile, s (as long as the longest scenario, either side of t = 0).
+pub const TIME_S: Range = Range::symmetric(1e7);
+/// Ramp durations, s.
+pub const DURATION_S: Range = Range::above(0.0, 1e7);
+
 fn temperature(
     src: &Source<'_>,
     s: &TemperatureSpec,
@@ -529,29 +567,34 @@ fn temperature(
         TemperatureKind::Input => &[],
     };
     src.only_keys(&given, allowed, key, &format!("a `{}` temperature profile", kind.as_str()))?;
-    let need = |v: &Option<Value<f64>>, name: &str| -> Result<f64, ConfigError> {
+    let need = |v: &Option<Value<f64>>, name: &str| -> Result<Value<f64>, ConfigError> {
         let v = v.as_ref().ok_or_else(|| {
             src.error(&s.kind, key(name), format!("a `{}` temperature profile needs `{name}`", kind.as_str()))
         })?;
-        src.finite(v, key(name))
+        src.finite(v, key(name))?;
+        Ok(v.clone())
+    };
+    let celsius = |v: &Option<Value<f64>>, name: &str| -> Result<f64, ConfigError> {
+        src.in_range(&need(v, name)?, key(name), "a temperature", TEMPERATURE_C, "°C")
     };
     let profile = match kind {
-        TemperatureKind::Constant => TemperatureProfile::Constant { c: need(&s.value_c, "value_c")? },
+        TemperatureKind::Constant => TemperatureProfile::Constant { c: celsius(&s.value_c, "value_c")? },
         TemperatureKind::Ramp => {
-            let duration_s = need(&s.duration_s, "duration_s")?;
-            if duration_s <= 0.0 {
-                let v = s.duration_s.as_ref().expect("checked above");
-                return Err(src.error(
-                    v,
-                    key("duration_s"),
-                    format!("expected a finite number > 0, found {duration_s}"),
-                ));
-            }
+            let d = need(&s.duration_s, "duration_s")?;
+            src.positive(&d, key("duration_s"))?;
+            let duration_s = src.in_range(&d, key("duration_s"), "a duration", DURATION_S, "s")?;
+            let start_s = match &s.start_s {
+                Some(v) => {
+                    src.finite(v, key("start_s"))?;
+                    src.in_range(v, key("start_s"), "a time", TIME_S, "s")?
+                }
+                None => 0.0,
+            };
             TemperatureProfile::Ramp {
-                start_s: s.start_s.as_ref().map_or(Ok(0.0), |v| src.finite(v, key("start_s")))?,
+                start_s,
                 duration_s,
-                start_c: need(&s.start_c, "start_c")?,
-                end_c: need(&s.end_c, "end_c")?,
+                start_c: celsius(&s.start_c, "start_c")?,
+                end_c: celsius(&s.end_c, "end_c")?,
             }
         }
         TemperatureKind::Table => {
@@ -574,6 +617,18 @@ fn temperature(
                         p,
                         k,
                         format!("expected finite [time_s, temp_c], found [{ts}, {c}]"),
+                    ));
+                }
+                if !(TIME_S.contains(ts) && TEMPERATURE_C.contains(c)) {
+                    return Err(src.error(
+                        p,
+                        k,
+                        format!(
+                            "expected [time_s, temp_c] with a time in {TIME_S} s and a temperature in {TEMPERATURE_C} °C, \
+                             found [{}, {}]",
+                            num(ts),
+                            num(c)
+                        ),
                     ));
                 }
                 if let Some(&(prev, _)) = out.last()
@@ -736,6 +791,44 @@ mod tests {
                 "[temperature]\nkind = \"ramp\"\nstart_c = 20\nend_c = 30\n",
                 "imu.toml:2:8: temperature.duration_s: a `ramp` temperature profile needs `duration_s`",
             ),
+            // Magnitudes, in the unit of the key.
+            (
+                "[gyro]\nbias_deg_h = 1e300\n",
+                "imu.toml:2:14: gyro.bias_deg_h: expected numbers in [-3.6e6, 3.6e6], found [1e300, 1e300, 1e300]",
+            ),
+            (
+                "[accel]\nrange_g = [8, 8, 1e5]\n",
+                "imu.toml:2:11: accel.range_g: expected numbers in (0, 10000], found [8.0, 8.0, 100000.0]",
+            ),
+            (
+                "[gyro]\nscale_factor = 3\n",
+                "imu.toml:2:16: gyro.scale_factor: expected numbers in [0, 2], found [3.0, 3.0, 3.0]",
+            ),
+            (
+                "[gyro]\nmisalignment_mrad = [[0, 1e300, 0], [0, 0, 0], [0, 0, 0]]\n",
+                "imu.toml:2:21: gyro.misalignment_mrad: expected numbers in [-1000, 1000], found [0.0, 1e300, 0.0,",
+            ),
+            (
+                "[[gyro.vibration]]\nfrequency_hz = 1e300\namplitude_deg_s = 1\n",
+                "imu.toml:2:16: gyro.vibration[1].frequency_hz: expected a number in (0, 1e6], found 1e300",
+            ),
+            (
+                "[temperature]\nkind = \"constant\"\nvalue_c = 1e300\n",
+                "imu.toml:3:11: temperature.value_c: expected a temperature in [-273.15, 1000] °C, found 1e300",
+            ),
+            (
+                "[temperature]\nkind = \"ramp\"\nstart_c = 20\nend_c = 30\nduration_s = 1e300\n",
+                "imu.toml:5:14: temperature.duration_s: expected a duration in (0, 1e7] s, found 1e300",
+            ),
+            (
+                "[temperature]\nkind = \"ramp\"\nstart_c = 20\nend_c = 30\nduration_s = -1\n",
+                "imu.toml:5:14: temperature.duration_s: expected a finite number > 0, found -1",
+            ),
+            (
+                "[temperature]\nkind = \"table\"\npoints = [[0, 20], [1e300, 30]]\n",
+                "imu.toml:3:20: temperature.points[2]: expected [time_s, temp_c] with a time in [-1e7, 1e7] s and a \
+                 temperature in [-273.15, 1000] °C, found [1e300, 30]",
+            ),
             // Presets.
             (
                 "preset = \"nope\"\n",
@@ -745,6 +838,89 @@ mod tests {
         for (text, want) in cases {
             let e = err(text).to_string();
             assert!(e.starts_with(want), "{text:?}\n gave {e}\nwanted {want}");
+        }
+    }
+
+    /// A table holding `key = x` in the shape of `q`'s field, with what the key needs beside it.
+    fn table_with(q: &Quantity, triad: &str, key: &str, x: f64) -> String {
+        let x = if x.is_nan() { "nan".to_owned() } else { format!("{x:e}") };
+        let value = match q.field {
+            Field::Matrix(_, Form::OffDiagonal) => format!("[[0, {x}, 0], [0, 0, 0], [0, 0, 0]]"),
+            Field::Matrix(..) => format!("[{x}, 0, 0]"),
+            _ => x,
+        };
+        match q.field {
+            Field::Frequency | Field::PerAxis(PerAxis::Amplitude | PerAxis::Phase) => {
+                let mut t = format!("[[{triad}.vibration]]\n");
+                if key != "frequency_hz" {
+                    t.push_str("frequency_hz = 1\n");
+                }
+                if !key.starts_with("amplitude") {
+                    t.push_str(if triad == "gyro" {
+                        "amplitude_rad_s = 1\n"
+                    } else {
+                        "amplitude_m_s2 = 1\n"
+                    });
+                }
+                t + &format!("{key} = {value}\n")
+            }
+            Field::PerAxis(PerAxis::BiasInstability) => {
+                format!("[{triad}]\n{key} = {value}\nbias_instability_tau_s = 1\n")
+            }
+            _ => format!("[{triad}]\n{key} = {value}\n"),
+        }
+    }
+
+    #[test]
+    fn every_key_accepts_the_ends_of_its_range_and_rejects_what_lies_beyond() {
+        use crate::quantities::{TRIAD, Triad, VIBRATION_TERM};
+        let mut keys = 0;
+        for q in TRIAD.iter().chain(VIBRATION_TERM).filter(|q| q.field != Field::Vibration) {
+            for (triad, name) in [(Triad::Gyro, "gyro"), (Triad::Accel, "accel")] {
+                for &(key, conv) in q.keys(triad) {
+                    keys += 1;
+                    let r = q.range(triad, conv);
+                    let parse = |x: f64| ImuConfig::parse("t", &table_with(q, name, key, x));
+                    assert!(r.hi.is_finite() && r.hi > r.lo, "{key}: {r}");
+                    parse(r.hi).unwrap_or_else(|e| panic!("{key} = {} (the end of {r}): {e}", r.hi));
+                    if !r.lo_open {
+                        parse(r.lo).unwrap_or_else(|e| panic!("{key} = {} (the end of {r}): {e}", r.lo));
+                    }
+                    for bad in [1e300, -1e300, r.hi * 1.01 + 1e-300, f64::INFINITY, f64::NAN] {
+                        let e = parse(bad).expect_err(&format!("{key} = {bad} is outside {r}"));
+                        assert!(e.message.starts_with("expected"), "{key} = {bad}: {e}");
+                    }
+                }
+            }
+        }
+        assert!(keys > 80, "only {keys} keys");
+    }
+
+    #[test]
+    fn ranges_read_as_datasheet_figures_in_each_unit() {
+        use crate::quantities::{TRIAD, Triad};
+        let range = |triad: Triad, key: &str| {
+            let (q, conv) = TRIAD
+                .iter()
+                .find_map(|q| q.keys(triad).iter().find(|k| k.0 == key).map(|k| (q, k.1)))
+                .unwrap();
+            q.range(triad, conv).to_string()
+        };
+        let cases = [
+            (Triad::Gyro, "bias_deg_h", "[-3.6e6, 3.6e6]"),
+            (Triad::Gyro, "bias_deg_s", "[-1000, 1000]"),
+            (Triad::Gyro, "bias_rad_s", "[-17.4, 17.4]"),
+            (Triad::Accel, "bias_mg", "[-100000, 100000]"),
+            (Triad::Gyro, "scale_factor", "[0, 2]"),
+            (Triad::Gyro, "scale_factor_ppm", "[-1e6, 1e6]"),
+            (Triad::Gyro, "arw_deg_sqrt_h", "[0, 600]"),
+            (Triad::Accel, "vrw_m_s_sqrt_h", "[0, 588]"),
+            (Triad::Gyro, "bias_instability_tau_s", "(0, 1e9]"),
+            (Triad::Gyro, "range_deg_s", "(0, 100000]"),
+            (Triad::Accel, "range_m_s2", "(0, 98000]"),
+        ];
+        for (triad, key, want) in cases {
+            assert_eq!(range(triad, key), want, "{key}");
         }
     }
 

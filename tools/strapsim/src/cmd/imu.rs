@@ -18,7 +18,8 @@ use crate::cmd::stage::StageArgs;
 The IMU config is TOML with units in its key names (docs/imu-units.md has the conversion
 table): a [temperature] profile, [gyro] and [accel] tables, optionally `preset = \"NAME\"` to
 start from a preset that the other keys override. `strapsim presets NAME` prints a preset as a
-file to start from.
+file to start from. Every number has a range (docs/imu-units.md, Ranges); a number outside
+it is an error naming the range in the unit of its key.
 
 The sample rate is taken from the first two rows' time_s (or --rate); every row must follow at
 that period. Output rows keep the input's seq and time_s; temperature_c is the profile's.")]
