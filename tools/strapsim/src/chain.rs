@@ -1,8 +1,10 @@
 //! The chain of a scenario: which rows of the stage table run, the topics between them, and the
 //! offline twin that runs the same stages in one process.
 //!
-//!     truth ─truth──────────────────────────────────────────────▶
-//!       └──imu/ideal──▶ [imu] ──imu/raw──▶ [denoise] ──imu/clean──▶ ins ──nav──▶
+//! ```text
+//! truth ─truth──────────────────────────────────────────────▶
+//!   └──imu/ideal──▶ [imu] ──imu/raw──▶ [denoise] ──imu/clean──▶ ins ──nav──▶
+//! ```
 //!
 //! A stage whose row says [`Table::Enables`] runs when the scenario has its table; each input
 //! port reads the first topic of its row's list that an earlier stage publishes.
