@@ -8,8 +8,10 @@
 //!
 //! An IMU row at `time_s` holds the average rate and specific force over `(time_s − dt, time_s]`;
 //! a truth/nav row is the state at `time_s` (SPEC §1). Readers accept every float syntax Rust's
-//! parser accepts (`-0.000000000`, `4.4e-115`), reject NaN and infinities, require `time_s` to
-//! increase strictly, and report a bad row as `file:line: column: what was wrong`.
+//! parser accepts (`-0.000000000`, `4.4e-115`), reject NaN and infinities, require `time_s` and
+//! `seq` to increase strictly from row to row (`seq` may skip numbers: a tap that lost samples
+//! records a gap; a repeated, decreasing or restarted `seq` is two records mixed up), and report
+//! a bad row as `file:line: column: what was wrong`.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Read, Write};
@@ -212,7 +214,10 @@ impl<W: Write> CsvWriter<W> {
     }
 }
 
-/// Reads records of layout `T`, checking header, cells and time order. An iterator of results;
+/// The largest |time_s| a reader accepts, s: its time in ns must fit an i64 (292 years).
+pub const MAX_TIME_S: f64 = 9.2e9;
+
+/// Reads records of layout `T`, checking header, cells, time order and sequence order. An iterator of results;
 /// it stops after the first error.
 #[derive(Debug)]
 pub struct CsvReader<R: Read, T: CsvRecord> {
@@ -221,6 +226,7 @@ pub struct CsvReader<R: Read, T: CsvRecord> {
     record: csv::ByteRecord,
     values: Vec<f64>,
     last_time_ns: Option<i64>,
+    last_seq: Option<u64>,
     rows: u64,
     done: bool,
     _t: core::marker::PhantomData<T>,
@@ -253,6 +259,7 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
             record,
             values: Vec::with_capacity(T::COLUMNS.len()),
             last_time_ns: None,
+            last_seq: None,
             rows: 0,
             done: false,
             _t: core::marker::PhantomData,
@@ -298,7 +305,25 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
             let v = parse_finite(text).map_err(|m| self.field_err(line, column, m))?;
             self.values.push(v);
         }
+        // A repeated seq is named as such whatever its time: the likeliest cause is a row written
+        // twice, which the time check would only call a time that does not increase.
+        if self.last_seq == Some(seq) {
+            return Err(self.field_err(
+                line,
+                "seq",
+                format!(
+                    "seq must increase from row to row: {seq} repeats the previous row's (a duplicated row?)"
+                ),
+            ));
+        }
         let time_s = self.values[0];
+        if time_s.abs() > MAX_TIME_S {
+            return Err(self.field_err(
+                line,
+                "time_s",
+                format!("expected a time within ±{MAX_TIME_S:e} s (an i64 of ns), found {time_s:e}"),
+            ));
+        }
         let ns = s_to_ns(time_s);
         if let Some(last) = self.last_time_ns
             && ns <= last
@@ -309,7 +334,20 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
                 format!("time must increase from row to row: {time_s} s follows {} s", ns_to_s(last)),
             ));
         }
+        if let Some(last) = self.last_seq
+            && seq < last
+        {
+            let message = if seq == 0 {
+                format!(
+                    "seq must increase from row to row: it restarts at 0 after {last} (two records joined?)"
+                )
+            } else {
+                format!("seq must increase from row to row: {seq} follows {last}")
+            };
+            return Err(self.field_err(line, "seq", message));
+        }
         self.last_time_ns = Some(ns);
+        self.last_seq = Some(seq);
         self.rows += 1;
         Ok(Some(T::from_cells(seq, ns, &self.values[1..])))
     }
@@ -436,6 +474,50 @@ mod tests {
         let text = format!("{STATE_HEADER}\n0,1,0,0,0,0,0,0,0,0,0\n1,1,0,0,0,0,0,0,0,0,0\n");
         let err = read_str::<StateRow>(&text).unwrap_err().to_string();
         assert!(err.starts_with("t.csv:3: time_s: time must increase"), "{err}");
+    }
+
+    #[test]
+    fn reader_rejects_a_seq_that_repeats_goes_back_or_restarts() {
+        let row = |seq: u64, t: f64| format!("{seq},{t},0,0,0,0,0,0,0,0,0\n");
+        let cases = [
+            (
+                [row(0, 0.0), row(1, 0.1), row(1, 0.2)],
+                "t.csv:4: seq: seq must increase from row to row: 1 repeats the previous row's (a duplicated row?)",
+            ),
+            (
+                // A row written twice: its seq is named, not only its time.
+                [row(0, 0.0), row(1, 0.1), row(1, 0.1)],
+                "t.csv:4: seq: seq must increase from row to row: 1 repeats the previous row's (a duplicated row?)",
+            ),
+            (
+                [row(5, 0.0), row(9, 0.1), row(7, 0.2)],
+                "t.csv:4: seq: seq must increase from row to row: 7 follows 9",
+            ),
+            (
+                [row(0, 0.0), row(1, 0.1), row(0, 0.2)],
+                "t.csv:4: seq: seq must increase from row to row: it restarts at 0 after 1 (two records joined?)",
+            ),
+            (
+                [row(0, 0.0), row(0, 0.1), row(1, 0.2)],
+                "t.csv:3: seq: seq must increase from row to row: 0 repeats the previous row's (a duplicated row?)",
+            ),
+        ];
+        for (rows, want) in cases {
+            let text = format!("{STATE_HEADER}\n{}", rows.concat());
+            assert_eq!(read_str::<StateRow>(&text).unwrap_err().to_string(), want, "{text}");
+        }
+        // Gaps are allowed (a tap that lost samples).
+        let text = format!("{STATE_HEADER}\n{}{}{}", row(0, 0.0), row(1, 0.1), row(1000, 0.2));
+        assert_eq!(read_str::<StateRow>(&text).unwrap().len(), 3);
+    }
+
+    #[test]
+    fn reader_rejects_a_time_no_nanosecond_count_can_hold() {
+        let text = format!("{IMU_HEADER}\n0,1e300,0,0,0,0,0,0,25\n");
+        let err = read_str::<ImuSample>(&text).unwrap_err().to_string();
+        assert_eq!(err, "t.csv:2: time_s: expected a time within ±9.2e9 s (an i64 of ns), found 1e300");
+        let text = format!("{IMU_HEADER}\n0,-9.2e9,0,0,0,0,0,0,25\n1,9.2e9,0,0,0,0,0,0,25\n");
+        assert_eq!(read_str::<ImuSample>(&text).unwrap().len(), 2);
     }
 
     #[test]

@@ -155,6 +155,21 @@ fn bad_csv_input_is_rejected_with_file_line_and_column() {
             Box::new(|l| set_cell(&mut l[2], 8, "NaN")),
             ":3: temperature_c: expected a finite number, found `NaN`",
         ),
+        (
+            "duplicated seq",
+            Box::new(|l| set_cell(&mut l[5], 0, "3")),
+            ":6: seq: seq must increase from row to row: 3 repeats the previous row's (a duplicated row?)",
+        ),
+        (
+            "seq restarted",
+            Box::new(|l| set_cell(&mut l[6], 0, "0")),
+            ":7: seq: seq must increase from row to row: it restarts at 0 after 4 (two records joined?)",
+        ),
+        (
+            "seq backwards",
+            Box::new(|l| set_cell(&mut l[6], 0, "2")),
+            ":7: seq: seq must increase from row to row: 2 follows 4",
+        ),
     ];
     for (what, edit, want) in cases {
         lines.clone_from(&good.lines().map(String::from).collect());
