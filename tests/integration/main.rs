@@ -5,6 +5,7 @@ mod allan;
 mod common;
 mod consumers;
 mod denoise;
+mod fuzz_regressions;
 mod imu;
 mod live;
 mod offline;

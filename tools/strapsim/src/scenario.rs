@@ -150,6 +150,12 @@ impl Scenario {
         Ok(())
     }
 
+    /// Builds every stage of the scenario's chain from its table once, as `run` does before it
+    /// starts a process: a bad `[imu]` or `[denoise]` table is an error here.
+    pub fn check_stages(&self) -> Result<()> {
+        crate::chain::Chain::of(self).map(drop)
+    }
+
     /// The truth generator of the scenario (with its duration).
     pub fn generator(&self) -> Result<TruthGenerator> {
         let g = TruthGenerator::new(&self.trajectory)?;
