@@ -7,6 +7,7 @@ mod common;
 mod consumers;
 mod denoise;
 mod faults;
+mod fuzz_regressions;
 mod imu;
 mod live;
 mod offline;

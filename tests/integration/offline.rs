@@ -93,6 +93,26 @@ fn bad_scenarios_are_rejected_with_file_line_and_key() {
             "s.toml:10:12: segment[1].bank_deg: does not apply to a `cruise` segment",
         ),
         ("unknown kind", GOOD.replace("\"cruise\"", "\"cruse\""), "unknown variant `cruse`"),
+        (
+            "absurd segment duration",
+            GOOD.replace("duration_s = 1.0", "duration_s = 1e300"),
+            "s.toml:9:14: segment[1].duration_s: expected a duration in (0, 1e7] s, found 1e300",
+        ),
+        (
+            "absurd scenario duration",
+            GOOD.replace("imu_rate_hz = 100.0", "imu_rate_hz = 100.0\nduration_s = 1e300"),
+            "s.toml:2:14: duration_s: expected a duration in (0, 1e7] s, found 1e300",
+        ),
+        (
+            "absurd rate",
+            GOOD.replace("imu_rate_hz = 100.0", "imu_rate_hz = 1e-9"),
+            "s.toml:1:15: imu_rate_hz: expected a rate in [1, 1e6] Hz, found 1e-9",
+        ),
+        (
+            "absurd speed",
+            GOOD.replace("speed_m_s = 50.0", "speed_m_s = 1e308"),
+            "s.toml:6:13: initial.speed_m_s: expected a speed in [0, 10000] m/s, found 1e308",
+        ),
     ];
     for (what, text, want) in cases {
         let path = dir.write("s.toml", &text);
@@ -134,6 +154,21 @@ fn bad_csv_input_is_rejected_with_file_line_and_column() {
             "nan cell",
             Box::new(|l| set_cell(&mut l[2], 8, "NaN")),
             ":3: temperature_c: expected a finite number, found `NaN`",
+        ),
+        (
+            "duplicated seq",
+            Box::new(|l| set_cell(&mut l[5], 0, "3")),
+            ":6: seq: seq must increase from row to row: 3 repeats the previous row's (a duplicated row?)",
+        ),
+        (
+            "seq restarted",
+            Box::new(|l| set_cell(&mut l[6], 0, "0")),
+            ":7: seq: seq must increase from row to row: it restarts at 0 after 4 (two records joined?)",
+        ),
+        (
+            "seq backwards",
+            Box::new(|l| set_cell(&mut l[6], 0, "2")),
+            ":7: seq: seq must increase from row to row: 2 follows 4",
         ),
     ];
     for (what, edit, want) in cases {
