@@ -5,6 +5,7 @@
 //! |---|---|
 //! | IMU | [`IMU_HEADER`] |
 //! | truth, nav | [`STATE_HEADER`] |
+//! | gnss, imu errors, filter state | [`aided`]: [`GNSS_HEADER`], [`IMU_ERRORS_HEADER`], [`EKF_STATE_HEADER`] |
 //!
 //! An IMU row at `time_s` holds the average rate and specific force over `(time_s − dt, time_s]`;
 //! a truth/nav row is the state at `time_s` (SPEC §1). Readers accept every float syntax Rust's
@@ -16,6 +17,9 @@ use std::io::{self, BufWriter, Read, Write};
 use std::path::Path;
 
 use crate::{ImuSample, SampleHeader, ns_to_s, s_to_ns};
+
+pub mod aided;
+pub use aided::{EKF_STATE_HEADER, GNSS_HEADER, IMU_ERRORS_HEADER};
 
 /// Header of an IMU file.
 pub const IMU_HEADER: &str =

@@ -38,6 +38,7 @@ pub mod csv;
 pub mod raw;
 pub mod stage;
 
+pub use aided::{EkfStateSample, GnssSample, ImuErrorsSample, fix};
 pub use stage::{
     DriveError, Driver, Either, Ports, SeqCheck, SeqError, Source, SourceDriver, Stage, StageError,
 };
@@ -286,6 +287,9 @@ payloads! {
     Imu => ImuSample, "strapsim::ImuSample";
     Truth => TruthSample, "strapsim::TruthSample";
     Nav => NavSample, "strapsim::NavSample";
+    ImuErrors => ImuErrorsSample, "strapsim::ImuErrorsSample";
+    Gnss => GnssSample, "strapsim::GnssSample";
+    EkfState => EkfStateSample, "strapsim::EkfStateSample";
 }
 
 /// Runs `$body` with the type alias `$t` set to the payload type of `$kind` (a [`PayloadKind`]):
@@ -310,6 +314,18 @@ macro_rules! with_payload {
             }
             $crate::PayloadKind::Nav => {
                 type $t = $crate::NavSample;
+                $body
+            }
+            $crate::PayloadKind::ImuErrors => {
+                type $t = $crate::ImuErrorsSample;
+                $body
+            }
+            $crate::PayloadKind::Gnss => {
+                type $t = $crate::GnssSample;
+                $body
+            }
+            $crate::PayloadKind::EkfState => {
+                type $t = $crate::EkfStateSample;
                 $body
             }
         }
@@ -340,6 +356,16 @@ impl Topic {
     pub const IMU_CLEAN: Topic = Topic { name: "imu/clean", stem: "imu_clean", payload: PayloadKind::Imu };
     /// [`NavSample`]s from `ins`.
     pub const NAV: Topic = Topic { name: "nav", stem: "nav", payload: PayloadKind::Nav };
+    /// [`ImuErrorsSample`]s from `imu`: the true sensor errors of each `imu/raw` sample.
+    pub const IMU_ERRORS: Topic =
+        Topic { name: "imu/errors", stem: "imu_errors", payload: PayloadKind::ImuErrors };
+    /// [`GnssSample`]s from `gnss`: one per receiver epoch.
+    pub const GNSS: Topic = Topic { name: "gnss", stem: "gnss", payload: PayloadKind::Gnss };
+    /// [`NavSample`]s from `ekf`: the aided navigation solution.
+    pub const NAV_AIDED: Topic = Topic { name: "nav/aided", stem: "nav_aided", payload: PayloadKind::Nav };
+    /// [`EkfStateSample`]s from `ekf`: one per `gnss` sample processed.
+    pub const EKF_STATE: Topic =
+        Topic { name: "ekf/state", stem: "ekf_state", payload: PayloadKind::EkfState };
 
     /// A topic declared in code: a stage's output that is not a well-known topic (`stem` is the
     /// file-name form, `name` with `/` as `_`). [`Topic::register`] makes [`Topic::parse`] find it.
@@ -356,8 +382,17 @@ impl Topic {
     }
 
     /// The well-known topics, in chain order.
-    pub const WELL_KNOWN: [Topic; 5] =
-        [Topic::TRUTH, Topic::IMU_IDEAL, Topic::IMU_RAW, Topic::IMU_CLEAN, Topic::NAV];
+    pub const WELL_KNOWN: [Topic; 9] = [
+        Topic::TRUTH,
+        Topic::IMU_IDEAL,
+        Topic::IMU_RAW,
+        Topic::IMU_ERRORS,
+        Topic::IMU_CLEAN,
+        Topic::NAV,
+        Topic::GNSS,
+        Topic::NAV_AIDED,
+        Topic::EKF_STATE,
+    ];
 
     /// The topic's name inside a run: `truth`, `imu/ideal`, `imu/raw`, `imu/clean`, `nav`, ...
     pub fn as_str(self) -> &'static str {
@@ -520,15 +555,17 @@ macro_rules! field {
         FieldLayout {
             name: $label,
             offset: core::mem::offset_of!($ty, $name),
-            size: size_of_field(|v: &$ty| &v.$name),
+            size: $crate::size_of_field(|v: &$ty| &v.$name),
             kind: $kind,
         }
     };
 }
 
-const fn size_of_field<T, F>(_: fn(&T) -> &F) -> usize {
+pub(crate) const fn size_of_field<T, F>(_: fn(&T) -> &F) -> usize {
     size_of::<F>()
 }
+
+mod aided;
 
 fn with_base(base: usize, mut fields: Vec<FieldLayout>) -> Vec<FieldLayout> {
     for f in &mut fields {
@@ -575,7 +612,20 @@ pub fn describe() -> Vec<TypeLayout> {
     truth.extend(with_base(core::mem::offset_of!(TruthSample, state), state_fields()));
     let mut nav = with_base(core::mem::offset_of!(NavSample, header), header_fields());
     nav.extend(with_base(core::mem::offset_of!(NavSample, state), state_fields()));
-    vec![layout::<ImuSample>(imu), layout::<TruthSample>(truth), layout::<NavSample>(nav)]
+    let mut errors = with_base(core::mem::offset_of!(ImuErrorsSample, header), header_fields());
+    errors.extend(aided::imu_errors_fields());
+    let mut gnss = with_base(core::mem::offset_of!(GnssSample, header), header_fields());
+    gnss.extend(aided::gnss_fields());
+    let mut ekf = with_base(core::mem::offset_of!(EkfStateSample, header), header_fields());
+    ekf.extend(aided::ekf_state_fields());
+    vec![
+        layout::<ImuSample>(imu),
+        layout::<TruthSample>(truth),
+        layout::<NavSample>(nav),
+        layout::<ImuErrorsSample>(errors),
+        layout::<GnssSample>(gnss),
+        layout::<EkfStateSample>(ekf),
+    ]
 }
 
 #[cfg(test)]
@@ -589,6 +639,9 @@ mod tests {
             assert_eq!(<ImuSample as ZeroCopySend>::type_name(), ImuSample::TYPE_NAME);
             assert_eq!(<TruthSample as ZeroCopySend>::type_name(), TruthSample::TYPE_NAME);
             assert_eq!(<NavSample as ZeroCopySend>::type_name(), NavSample::TYPE_NAME);
+            assert_eq!(<ImuErrorsSample as ZeroCopySend>::type_name(), ImuErrorsSample::TYPE_NAME);
+            assert_eq!(<GnssSample as ZeroCopySend>::type_name(), GnssSample::TYPE_NAME);
+            assert_eq!(<EkfStateSample as ZeroCopySend>::type_name(), EkfStateSample::TYPE_NAME);
         }
     }
 
@@ -630,10 +683,18 @@ mod tests {
 
     #[test]
     fn topics_sort_in_chain_order_with_instances_after_their_base() {
-        let mut t = [Topic::NAV, Topic::parse("nav/raw").unwrap(), Topic::IMU_CLEAN, Topic::TRUTH];
+        let mut t = [
+            Topic::EKF_STATE,
+            Topic::NAV_AIDED,
+            Topic::NAV,
+            Topic::parse("nav/raw").unwrap(),
+            Topic::IMU_CLEAN,
+            Topic::IMU_ERRORS,
+            Topic::TRUTH,
+        ];
         t.sort();
         let names: Vec<&str> = t.iter().map(|t| t.as_str()).collect();
-        assert_eq!(names, ["truth", "imu/clean", "nav", "nav/raw"]);
+        assert_eq!(names, ["truth", "imu/errors", "imu/clean", "nav", "nav/raw", "nav/aided", "ekf/state"]);
     }
 
     #[test]

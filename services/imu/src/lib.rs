@@ -1,9 +1,11 @@
 //! strapsim-imu: IMU error injection, the sensor model of SPEC §4 (chapter eq. 3.2–3.16) for
 //! both triads, reproducible from one seed.
 //!
-//! [`ImuErrorModel::step`] turns an ideal interval-average sample (SPEC §1) into a measured one;
-//! [`ImuStage`] is the same model as a [`strapsim_protocol::Stage`] (imu/ideal → imu/raw, 1:1),
-//! with the temperature taken from the configured profile. Pure: no clocks, no I/O; the same code
+//! [`ImuErrorModel::step`] turns an ideal interval-average sample (SPEC §1) into a measured one,
+//! [`ImuErrorModel::step_with_errors`] also returns the error terms it applied (the
+//! `imu/errors` sample a filter is scored against, [`strapsim_protocol::ImuErrorsSample`]);
+//! [`ImuStage`] is the same model as a [`strapsim_protocol::Stage`] (imu/ideal → imu/raw and
+//! imu/errors, 1:1), with the temperature taken from the configured profile. Pure: no clocks, no I/O; the same code
 //! runs offline (`strapsim imu`) and live.
 //!
 //! ```
@@ -26,7 +28,8 @@
 //!   No `[imu]` table: [`ImuConfig::default()`] (an ideal IMU). Parser errors (wrong shape)
 //!   name their key too: `strapsim_config::Source::parse` takes it from the file text.
 //! - Live stage: [`ImuStage::new`]`(&cfg, scenario.seed, scenario.imu_rate_hz)` is a
-//!   `Stage<In = ImuSample, Out = ImuSample>` (imu/ideal → imu/raw, 1:1, no delay); it sets
+//!   `Stage<In = ImuSample, Out = Either<ImuSample, ImuErrorsSample>>` (imu/ideal → imu/raw
+//!   and imu/errors, 1:1, no delay); it sets
 //!   [`strapsim_protocol::flags::SATURATED`] on clipped samples, and
 //!   [`ImuStage::saturation`] gives the counts for the run's report.
 //!

@@ -39,7 +39,7 @@
 //!   the −1 slope of the Allan deviation.
 //!   An output can exceed a clipped range by at most one LSB of rate.
 
-use strapsim_protocol::{ImuSample, Stage, StageError, flags};
+use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, Stage, StageError, flags};
 
 use crate::config::{ImuConfig, Quantization, REFERENCE_TEMPERATURE_C, TemperatureProfile, TriadConfig};
 use crate::process::{GaussMarkov, RandomWalk};
@@ -209,6 +209,8 @@ struct TriadModel {
     last_temp: f64,
     /// The terms at `last_temp` (at any temperature without temperature terms).
     terms: Terms,
+    /// The fixed bias plus the run-to-run constant drawn for this run.
+    bias_constant: [f64; 3],
     axes: [Axis; 3],
     /// The random streams of the enabled stochastic terms; each draws one standard normal per
     /// sample, all together.
@@ -299,6 +301,7 @@ impl TriadModel {
             has_temp,
             last_temp: f64::NAN,
             terms: Terms { bias, diag: sf },
+            bias_constant: bias,
             axes,
             streams: StreamBank::new(&streams),
             vib: cfg.vibration.iter().map(|v| Sinusoid::new(v, dt)).collect(),
@@ -334,9 +337,22 @@ impl TriadModel {
     }
 
     /// Adds biases, in-run noise and vibration to the deterministic part `v`, clips and
-    /// quantizes, in place. Returns a bit per clipped axis.
+    /// quantizes, in place. Returns a bit per clipped axis. With `RECORD`, the terms it applied
+    /// go to `rec` (`input` is the true value, for the systematic error); the arithmetic on `v`
+    /// is the same either way.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn finish(&mut self, k: &Terms, v: &mut [f64; 3], t_ns: i64, t_mid: f64, dt: f64, z: &Ziggurat) -> u32 {
+    fn finish<const RECORD: bool>(
+        &mut self,
+        k: &Terms,
+        v: &mut [f64; 3],
+        t_ns: i64,
+        t_mid: f64,
+        dt: f64,
+        z: &Ziggurat,
+        input: &[f64; 3],
+        rec: &mut TriadErrors,
+    ) -> u32 {
         let mut vib = [0.0; 3];
         for s in &mut self.vib {
             s.advance(t_ns, t_mid);
@@ -352,13 +368,28 @@ impl TriadModel {
         for (i, v) in v.iter_mut().enumerate() {
             let a = &mut self.axes[i];
             let mut x = *v + k.bias[i];
+            let mut gm_i = 0.0;
+            let mut rw_i = 0.0;
             if let Some((gm, j)) = &mut a.gm {
-                x += gm.step(w[*j]);
+                gm_i = gm.step(w[*j]);
+                x += gm_i;
             }
             if let Some((rw, j)) = &mut a.rw {
-                x += rw.step(w[*j]);
+                rw_i = rw.step(w[*j]);
+                x += rw_i;
             }
-            x += a.ramp * t_mid;
+            let ramp_i = a.ramp * t_mid;
+            x += ramp_i;
+            if RECORD {
+                rec.constant[i] = self.bias_constant[i];
+                rec.temperature[i] = k.bias[i] - self.bias_constant[i];
+                rec.gauss_markov[i] = gm_i;
+                rec.random_walk[i] = rw_i;
+                rec.ramp[i] = ramp_i;
+                rec.bias[i] = k.bias[i] + gm_i + rw_i + ramp_i;
+                rec.scale_factor[i] = k.diag[i] - 1.0;
+                rec.error[i] = x - input[i];
+            }
             if let Some((sigma, j)) = &a.white {
                 x += *sigma * w[*j];
             }
@@ -374,6 +405,20 @@ impl TriadModel {
         }
         clipped
     }
+}
+
+/// The error terms of one triad for one sample, as the model applied them (see
+/// [`ImuErrorsSample`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct TriadErrors {
+    bias: [f64; 3],
+    constant: [f64; 3],
+    temperature: [f64; 3],
+    gauss_markov: [f64; 3],
+    random_walk: [f64; 3],
+    ramp: [f64; 3],
+    scale_factor: [f64; 3],
+    error: [f64; 3],
 }
 
 /// Estimates the interval-average angular acceleration from the ideal gyro samples.
@@ -549,6 +594,75 @@ impl ImuErrorModel {
     /// reference the AVX2 build is tested against.
     #[inline(always)]
     pub fn step_portable(&mut self, ideal: &ImuSample, temperature_c: f64) -> ImuSample {
+        let (mut g, mut a) = (TriadErrors::default(), TriadErrors::default());
+        self.step_impl::<false>(ideal, temperature_c, &mut g, &mut a)
+    }
+
+    /// [`step`](Self::step), and the error terms it applied (same `seq` and time as the
+    /// measured sample, which is the same to the bit as [`step`](Self::step)'s).
+    #[inline]
+    pub fn step_with_errors(
+        &mut self,
+        ideal: &ImuSample,
+        temperature_c: f64,
+    ) -> (ImuSample, ImuErrorsSample) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2 (see `new`).
+            return unsafe { self.step_with_errors_avx2(ideal, temperature_c) };
+        }
+        self.step_with_errors_portable(ideal, temperature_c)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,popcnt,lzcnt")]
+    fn step_with_errors_avx2(
+        &mut self,
+        ideal: &ImuSample,
+        temperature_c: f64,
+    ) -> (ImuSample, ImuErrorsSample) {
+        self.step_with_errors_portable(ideal, temperature_c)
+    }
+
+    #[inline(always)]
+    fn step_with_errors_portable(
+        &mut self,
+        ideal: &ImuSample,
+        temperature_c: f64,
+    ) -> (ImuSample, ImuErrorsSample) {
+        let (mut g, mut a) = (TriadErrors::default(), TriadErrors::default());
+        let out = self.step_impl::<true>(ideal, temperature_c, &mut g, &mut a);
+        let errors = ImuErrorsSample {
+            header: strapsim_protocol::SampleHeader { flags: 0, ..ideal.header },
+            gyro_bias_rad_s: g.bias,
+            gyro_bias_constant_rad_s: g.constant,
+            gyro_bias_temperature_rad_s: g.temperature,
+            gyro_bias_gauss_markov_rad_s: g.gauss_markov,
+            gyro_bias_random_walk_rad_s: g.random_walk,
+            gyro_bias_ramp_rad_s: g.ramp,
+            gyro_scale_factor: g.scale_factor,
+            gyro_error_rad_s: g.error,
+            accel_bias_m_s2: a.bias,
+            accel_bias_constant_m_s2: a.constant,
+            accel_bias_temperature_m_s2: a.temperature,
+            accel_bias_gauss_markov_m_s2: a.gauss_markov,
+            accel_bias_random_walk_m_s2: a.random_walk,
+            accel_bias_ramp_m_s2: a.ramp,
+            accel_scale_factor: a.scale_factor,
+            accel_error_m_s2: a.error,
+            temperature_c,
+        };
+        (out, errors)
+    }
+
+    #[inline(always)]
+    fn step_impl<const RECORD: bool>(
+        &mut self,
+        ideal: &ImuSample,
+        temperature_c: f64,
+        gyro_errors: &mut TriadErrors,
+        accel_errors: &mut TriadErrors,
+    ) -> ImuSample {
         let dt = self.dt;
         let t_ns = ideal.header.sim_time_ns;
         let t_mid = ideal.header.time_s() - 0.5 * dt;
@@ -604,8 +718,8 @@ impl ImuErrorModel {
         };
 
         let z = Ziggurat::get();
-        let gc = self.gyro.finish(&gk, &mut g, t_ns, t_mid, dt, z);
-        let ac = self.accel.finish(&ak, &mut a, t_ns, t_mid, dt, z);
+        let gc = self.gyro.finish::<RECORD>(&gk, &mut g, t_ns, t_mid, dt, z, w, gyro_errors);
+        let ac = self.accel.finish::<RECORD>(&ak, &mut a, t_ns, t_mid, dt, z, f, accel_errors);
         let mut header = ideal.header;
         self.counts.samples += 1;
         if gc | ac != 0 {
@@ -625,11 +739,20 @@ impl ImuErrorModel {
         let t = self.temperature_at(ideal);
         self.step(ideal, t)
     }
+
+    /// [`step_with_errors`](Self::step_with_errors) at the temperature of the profile.
+    #[inline]
+    pub fn process_with_errors(&mut self, ideal: &ImuSample) -> (ImuSample, ImuErrorsSample) {
+        let t = self.temperature_at(ideal);
+        self.step_with_errors(ideal, t)
+    }
 }
 
-/// The `imu` stage (topic imu/ideal → imu/raw): one measured sample per ideal sample, at the
-/// temperature of the profile. Checks that samples arrive at the model's rate (within 1 ns), as
-/// the noise terms' discrete forms assume.
+/// The `imu` stage (topic imu/ideal → imu/raw on port 0, imu/errors on port 1): per ideal
+/// sample, the measured sample at the temperature of the profile and then the error terms the
+/// model applied to it (same `seq` and time; the SATURATED flag only on the measured one).
+/// Checks that samples arrive at the model's rate (within 1 ns), as the noise terms' discrete
+/// forms assume.
 #[derive(Debug, Clone)]
 pub struct ImuStage {
     model: ImuErrorModel,
@@ -651,9 +774,9 @@ impl ImuStage {
 
 impl Stage for ImuStage {
     type In = ImuSample;
-    type Out = ImuSample;
+    type Out = Either<ImuSample, ImuErrorsSample>;
 
-    fn step(&mut self, input: &ImuSample, emit: &mut dyn FnMut(ImuSample)) -> Result<(), StageError> {
+    fn step(&mut self, input: &ImuSample, emit: &mut dyn FnMut(Self::Out)) -> Result<(), StageError> {
         let t = input.header.sim_time_ns;
         if let Some(last) = self.last_ns {
             let step = (t - last) as f64;
@@ -670,7 +793,9 @@ impl Stage for ImuStage {
             }
         }
         self.last_ns = Some(t);
-        emit(self.model.process(input));
+        let (raw, errors) = self.model.process_with_errors(input);
+        emit(Either::First(raw));
+        emit(Either::Second(errors));
         Ok(())
     }
 }

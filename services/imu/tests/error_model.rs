@@ -15,7 +15,7 @@ use strapsim_imu::units::*;
 use strapsim_imu::{
     ImuConfig, ImuErrorModel, ImuStage, ModelError, Quantization, TemperatureProfile, TriadConfig, Vibration,
 };
-use strapsim_protocol::{ImuSample, SampleHeader, Stage, flags};
+use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, SampleHeader, Stage, flags};
 
 const K: f64 = 5.0;
 
@@ -458,7 +458,17 @@ fn the_stage_takes_the_temperature_from_the_profile_and_copies_the_header() {
         s.header.origin_mono_ns = 1000 + k;
         st.step(&s, &mut |o| out.push(o)).unwrap();
     }
+    assert_eq!(out.len(), 40);
+    let errors: Vec<ImuErrorsSample> =
+        out.iter().filter_map(|o| if let Either::Second(e) = o { Some(*e) } else { None }).collect();
+    let out: Vec<ImuSample> =
+        out.iter().filter_map(|o| if let Either::First(s) = o { Some(*s) } else { None }).collect();
     assert_eq!(out.len(), 20);
+    for (e, o) in errors.iter().zip(&out) {
+        assert_eq!(e.header, o.header);
+        assert_eq!(e.temperature_c, o.temperature_c);
+        assert_eq!(e.gyro_bias_temperature_rad_s[0], o.gyro_rad_s[0]);
+    }
     for (k, o) in out.iter().enumerate() {
         let t = (k as f64 + 1.0) * 0.1;
         let temp = 20.0 + 10.0 * (t / 10.0).min(1.0);
@@ -677,4 +687,58 @@ fn the_dispatched_build_gives_the_bits_of_the_portable_one() {
     }
     assert_eq!(fast.saturation(), portable.saturation());
     assert!(fast.saturation().saturated_samples > 0);
+}
+
+#[test]
+fn recording_the_errors_leaves_the_measured_samples_bit_identical() {
+    let c = full_config();
+    let mut plain = ImuErrorModel::new(&c, 11, 100.0).unwrap();
+    let mut recorded = ImuErrorModel::new(&c, 11, 100.0).unwrap();
+    for k in 0..5000 {
+        let (w, f) = moving(k);
+        let ideal = sample(k as u64, 10_000_000, w, f);
+        let a = plain.process(&ideal);
+        let (b, e) = recorded.process_with_errors(&ideal);
+        assert_eq!(a.header, b.header);
+        for (x, y) in a.gyro_rad_s.iter().chain(&a.accel_m_s2).zip(b.gyro_rad_s.iter().chain(&b.accel_m_s2)) {
+            assert_eq!(x.to_bits(), y.to_bits(), "sample {k}");
+        }
+        assert_eq!((e.header.seq, e.header.sim_time_ns), (b.header.seq, b.header.sim_time_ns));
+        for i in 0..3 {
+            let parts = e.gyro_bias_constant_rad_s[i]
+                + e.gyro_bias_temperature_rad_s[i]
+                + e.gyro_bias_gauss_markov_rad_s[i]
+                + e.gyro_bias_random_walk_rad_s[i]
+                + e.gyro_bias_ramp_rad_s[i];
+            assert!((parts - e.gyro_bias_rad_s[i]).abs() <= 1e-15 * e.gyro_bias_rad_s[i].abs().max(1e-9));
+            assert!(e.accel_bias_ramp_m_s2[i] != 0.0 && e.accel_bias_random_walk_m_s2[i] != 0.0);
+        }
+        // The systematic error is the measured value without the white noise, vibration and
+        // quantization: within their size of measured − true.
+        for i in 0..3 {
+            let meas = b.gyro_rad_s[i] - w[i];
+            assert!((meas - e.gyro_error_rad_s[i]).abs() < 0.1, "{meas} vs {}", e.gyro_error_rad_s[i]);
+        }
+    }
+}
+
+#[test]
+fn without_scale_factor_misalignment_or_g_sensitivity_the_systematic_error_is_the_bias() {
+    let mut c = ImuConfig::default();
+    for t in [&mut c.gyro.triad, &mut c.accel.triad] {
+        t.bias = [1e-4, -2e-4, 3e-4];
+        t.bias_instability = [1e-5; 3];
+        t.bias_instability_tau_s = [50.0; 3];
+        t.rate_random_walk = [1e-6; 3];
+    }
+    let mut m = ImuErrorModel::new(&c, 3, 100.0).unwrap();
+    for k in 0..1000 {
+        let (w, f) = moving(k);
+        let (_, e) = m.process_with_errors(&sample(k as u64, 10_000_000, w, f));
+        for i in 0..3 {
+            assert!((e.gyro_error_rad_s[i] - e.gyro_bias_rad_s[i]).abs() < 1e-16, "{k} {i}");
+            assert!((e.accel_error_m_s2[i] - e.accel_bias_m_s2[i]).abs() < 1e-14, "{k} {i}");
+            assert_eq!(e.gyro_bias_constant_rad_s[i], c.gyro.triad.bias[i]);
+        }
+    }
 }

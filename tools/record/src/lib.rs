@@ -14,8 +14,8 @@ use strapsim_bus::{Bus, BusError, Flow, Inlet, SinkEvent, SinkOptions, WaitStrat
 use strapsim_protocol::csv::{CsvError, CsvWriter, StateRow};
 use strapsim_protocol::raw::{RawError, RawWriter};
 use strapsim_protocol::{
-    AnySample, ImuSample, NavSample, PayloadKind, Sample, SeqCheck, SeqError, Topic, TruthSample,
-    with_payload,
+    AnySample, EkfStateSample, GnssSample, ImuErrorsSample, ImuSample, NavSample, PayloadKind, Sample,
+    SeqCheck, SeqError, Topic, TruthSample, with_payload,
 };
 
 /// File format of a recording.
@@ -66,14 +66,20 @@ pub trait Recordable: Sample {
     fn create_csv(path: &Path) -> Result<CsvWriter<BufWriter<File>>, CsvError>;
 }
 
-impl Recordable for ImuSample {
-    fn write_csv(&self, w: &mut CsvWriter<BufWriter<File>>) -> Result<(), CsvError> {
-        w.write(self)
-    }
-    fn create_csv(path: &Path) -> Result<CsvWriter<BufWriter<File>>, CsvError> {
-        CsvWriter::create::<ImuSample>(path)
-    }
+/// Payloads whose CSV row is the sample itself (it implements the layout).
+macro_rules! csv_recordable {
+    ($($t:ty),+) => {$(
+        impl Recordable for $t {
+            fn write_csv(&self, w: &mut CsvWriter<BufWriter<File>>) -> Result<(), CsvError> {
+                w.write(self)
+            }
+            fn create_csv(path: &Path) -> Result<CsvWriter<BufWriter<File>>, CsvError> {
+                CsvWriter::create::<$t>(path)
+            }
+        }
+    )+};
 }
+csv_recordable!(ImuSample, ImuErrorsSample, GnssSample, EkfStateSample);
 
 macro_rules! state_recordable {
     ($t:ty) => {

@@ -92,11 +92,12 @@ impl Chain {
     }
 
     /// The IMU path: every stage with one IMU input on the way from `imu/ideal` to the first
-    /// navigation output, in order (`imu`, `denoise`, `ins`), as the latency probe measures it.
+    /// navigation output, in order (`imu`, `denoise`, `ins`), as the latency probe measures it;
+    /// each stage's first output is the path's next topic (`imu` also publishes `imu/errors`).
     pub fn imu_path(&self) -> Vec<&Member> {
         let mut path = Vec::new();
         let mut topic = Topic::IMU_IDEAL;
-        while let Some(m) = self.members.iter().find(|m| m.inputs == [topic] && m.outputs.len() == 1) {
+        while let Some(m) = self.members.iter().find(|m| m.inputs == [topic] && !m.outputs.is_empty()) {
             path.push(m);
             topic = m.outputs[0];
             if topic.payload() != strapsim_protocol::PayloadKind::Imu {

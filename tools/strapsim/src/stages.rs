@@ -63,7 +63,7 @@ pub const STAGES: &[StageDef] = &[
         about: "IMU error model (SPEC §4)",
         table: Table::Enables("imu"),
         inputs: &[&[Topic::IMU_IDEAL]],
-        outputs: &[Topic::IMU_RAW],
+        outputs: &[Topic::IMU_RAW, Topic::IMU_ERRORS],
         build: build_imu,
     },
     StageDef {

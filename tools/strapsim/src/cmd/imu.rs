@@ -8,7 +8,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use strapsim_imu::units::{DEG, DEG_H, DEG_SQRT_H, G0, M_S_SQRT_H, UG};
 use strapsim_imu::{ImuConfig, ImuStage, PRESETS, TriadConfig, presets};
 use strapsim_protocol::csv::{CsvReader, CsvWriter};
-use strapsim_protocol::{ImuSample, Stage, ns_to_s};
+use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, Stage, ns_to_s};
 
 use crate::args::{LiveArgs, Overrides};
 use crate::cmd::stage::StageArgs;
@@ -41,6 +41,9 @@ pub struct ImuArgs {
     /// Raw IMU CSV to write.
     #[arg(long, required_unless_present = "live")]
     pub out: Option<PathBuf>,
+    /// Also write the error terms of every sample (the `imu/errors` layout) here.
+    #[arg(long)]
+    pub errors_out: Option<PathBuf>,
     /// The scenario whose `[imu]` table and seed the live stage uses (imu/ideal → imu/raw).
     #[arg(long, required_if_eq("live", "true"))]
     pub scenario: Option<String>,
@@ -98,16 +101,24 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     let rows = std::iter::once(Ok(first)).chain(second.map(Ok)).chain(reader);
     let mut stage = ImuStage::new(&cfg, a.seed, rate)?;
     let mut w = CsvWriter::create::<ImuSample>(out)?;
-    // The outputs of one step (one for this 1:1 stage), written once the step is done.
-    let mut outs = Vec::with_capacity(1);
+    let mut errors = a.errors_out.as_deref().map(CsvWriter::create::<ImuErrorsSample>).transpose()?;
+    // The outputs of one step (the sample and its errors), written once the step is done.
+    let mut outs = Vec::with_capacity(2);
     for (line, sample) in (2u64..).zip(rows) {
         let sample = sample?;
         stage.step(&sample, &mut |o| outs.push(o)).map_err(|e| anyhow!("{path}:{line}: {e}"))?;
         for o in outs.drain(..) {
-            w.write(&o)?;
+            match (o, &mut errors) {
+                (Either::First(raw), _) => w.write(&raw)?,
+                (Either::Second(e), Some(ew)) => ew.write(&e)?,
+                (Either::Second(_), None) => {}
+            }
         }
     }
     w.finish()?;
+    if let Some(ew) = errors {
+        ew.finish()?;
+    }
     let sat = stage.saturation();
     note!(
         "strapsim imu: {} samples at {rate} Hz ({} s), {source}, seed {} -> {}; {sat}",
