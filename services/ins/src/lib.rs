@@ -131,6 +131,29 @@ impl Ins {
         &self.state
     }
 
+    /// Simulation time of the current state, ns.
+    pub fn time_ns(&self) -> i64 {
+        self.t_ns
+    }
+
+    /// Closed-loop correction by an aiding filter (SPEC §9): removes the estimated errors
+    /// (estimate − truth) from the state. `delta_r_n` is the position error in metres along
+    /// N, E, D (converted with the radii at the current position), `delta_v_n` the velocity
+    /// error, `psi_n` the attitude error of `Ĉ_nb = (I + [ψ×]) C_nb`, undone as
+    /// `Ĉ_nb ← exp(−[ψ×]) Ĉ_nb` (re-normalised). The mechanization's history (the previous
+    /// increments) is kept: the correction is a jump of the state, not of the motion.
+    pub fn correct(&mut self, delta_r_n: Vec3<Ned>, delta_v_n: Vec3<Ned>, psi_n: Vec3<Ned>) {
+        let p = &mut self.state.pos;
+        let e = EarthFrame::at(p.lat_rad, p.alt_m);
+        let c = &mut self.pos_comp;
+        kahan_add(&mut p.lat_rad, &mut c[0], -delta_r_n.x() / (e.r_m + p.alt_m));
+        kahan_add(&mut p.lon_rad, &mut c[1], -delta_r_n.y() / ((e.r_n + p.alt_m) * e.cos_lat));
+        kahan_add(&mut p.alt_m, &mut c[2], delta_r_n.z());
+        self.state.vel_n -= delta_v_n;
+        self.state.att = self.state.att.then_rotate_target(psi_n);
+        self.rates_now = EarthFrame::at(p.lat_rad, p.alt_m).position_rates(self.state.vel_n);
+    }
+
     /// Consumes one IMU sample and returns the state at the end of its interval.
     pub fn step(&mut self, imu: &ImuSample) -> Result<NavSample, InsError> {
         let t = imu.header.sim_time_ns;

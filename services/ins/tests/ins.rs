@@ -168,3 +168,40 @@ fn samples_that_do_not_advance_in_time_are_rejected() {
     let err = held.step(&late).unwrap_err();
     assert!(matches!(err, InsError::NotContiguous { .. }), "{err}");
 }
+
+#[test]
+fn a_correction_removes_the_errors_it_is_given() {
+    use strapsim_nav::{Attitude, Euler, Ned, Vec3};
+    let truth = strapsim_protocol::NavState {
+        lat_rad: 0.7,
+        lon_rad: 1.2,
+        alt_m: 500.0,
+        vel_ned_m_s: [50.0, -5.0, 1.0],
+        q_nb: Attitude::from_euler(Euler::from_degrees(5.0, -2.0, 30.0)).to_wxyz(),
+    };
+    let config = strapsim_ins::InsConfig {
+        scheme: strapsim_ins::Scheme::Default,
+        convention: strapsim_ins::SampleConvention::Interval,
+        sample_period_ns: 10_000_000,
+    };
+    // An INS started 3 m north, 1 m low, 0.2 m/s fast east and 1 mrad off about down.
+    let e = strapsim_nav::EarthFrame::at(truth.lat_rad, truth.alt_m);
+    let psi = Vec3::<Ned>::new(0.0, 0.0, 1e-3);
+    let att = Attitude::from_wxyz(truth.q_nb).then_rotate_target(-psi);
+    let wrong = strapsim_protocol::NavState {
+        lat_rad: truth.lat_rad + 3.0 / (e.r_m + truth.alt_m),
+        alt_m: truth.alt_m - 1.0,
+        vel_ned_m_s: [50.0, -4.8, 1.0],
+        q_nb: att.to_wxyz(),
+        ..truth
+    };
+    let mut ins = strapsim_ins::Ins::new(&wrong, 0, config);
+    ins.correct(Vec3::new(3.0, 0.0, 1.0), Vec3::new(0.0, 0.2, 0.0), psi);
+    let s = ins.state();
+    // The radii at the wrong height (1 m off) change the conversion by 3 m · 1 m / R: 0.5 µm.
+    assert!((s.pos.lat_rad - truth.lat_rad).abs() * e.r_m < 1e-6);
+    assert!((s.pos.alt_m - truth.alt_m).abs() < 1e-12);
+    assert!((s.vel_n - Vec3::from_array(truth.vel_ned_m_s)).norm() < 1e-12);
+    assert!(s.att.angle_to(&Attitude::from_wxyz(truth.q_nb)) < 1e-12);
+    assert_eq!(ins.time_ns(), 0);
+}
