@@ -123,6 +123,16 @@ impl Schedule {
         self.per_epoch
     }
 
+    /// Whether a sample is published at `t_ns`.
+    pub fn publishes_at(&self, t_ns: i64) -> bool {
+        let j = (t_ns as f64 * self.truth_rate_hz / 1e9).round();
+        if j < 0.0 {
+            return false;
+        }
+        let j = j as u64;
+        self.grid(j) == t_ns && j >= self.latency_samples && (j - self.latency_samples) % self.per_epoch == 0
+    }
+
     /// The publish time of the sample after the one published at `published_ns`.
     pub fn next_after(&self, published_ns: i64) -> i64 {
         let j = (published_ns as f64 * self.truth_rate_hz / 1e9).round().max(0.0) as u64;
@@ -351,6 +361,7 @@ mod tests {
         assert_eq!((s.valid_ns(3), s.publish_ns(3)), (3_000_000_000, 3_110_000_000));
         assert_eq!(s.next_after(3_110_000_000), 4_110_000_000);
         assert_eq!(s.next_after(s.publish_ns(0)), s.publish_ns(1));
+        assert!(s.publishes_at(3_110_000_000) && !s.publishes_at(3_100_000_000) && !s.publishes_at(0));
         assert!(Schedule::new(3.0, 0.0, 100.0).is_err());
         assert!(Schedule::new(3.0, 0.0, 300.0).is_ok());
         let e = Schedule::new(7.0, 0.0, 100.0).unwrap_err().to_string();

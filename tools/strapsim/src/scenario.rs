@@ -20,12 +20,13 @@ use crate::args::Overrides;
 pub const DEFAULT: &str = "demo";
 
 /// Built-in scenarios: (name, TOML text).
-pub const BUILTIN: [(&str, &str); 5] = [
+pub const BUILTIN: [(&str, &str); 6] = [
     ("demo", include_str!("../../../scenarios/demo.toml")),
     ("straight", include_str!("../../../scenarios/straight.toml")),
     ("heading-altitude", include_str!("../../../scenarios/heading-altitude.toml")),
     ("turn180", include_str!("../../../scenarios/turn180.toml")),
     ("turn180-pitch-up", include_str!("../../../scenarios/turn180-pitch-up.toml")),
+    ("aided", include_str!("../../../scenarios/aided.toml")),
 ];
 
 /// The scenario's own keys; the stages' tables are read by the stages.

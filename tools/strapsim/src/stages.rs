@@ -13,9 +13,11 @@ use anyhow::{Context, Result};
 use strapsim_analysis::latency::Pacing as PacingStats;
 use strapsim_bus::{Bus, Pacing, Wiring, run_source, run_stage};
 use strapsim_denoise::DenoiseConfig;
+use strapsim_ekf::{Ekf, EkfConfig, EkfSpec, EkfStage, ReceiverModel, SensorModel};
+use strapsim_gnss::{GnssConfig, GnssSpec, Receiver, Schedule};
 use strapsim_imu::{ImuConfig, ImuSpec, ImuStage};
 use strapsim_ins::{Ins, InsConfig, SampleConvention, Scheme};
-use strapsim_protocol::{AnySample, Driver, Ports, Source, SourceDriver, Stage, Topic};
+use strapsim_protocol::{AnySample, Driver, NavState, Ports, Source, SourceDriver, Stage, Topic};
 
 use crate::report::PacingReport;
 use crate::scenario::Scenario;
@@ -81,6 +83,22 @@ pub const STAGES: &[StageDef] = &[
         inputs: &[&[Topic::IMU_CLEAN, Topic::IMU_RAW, Topic::IMU_IDEAL]],
         outputs: &[Topic::NAV],
         build: build_ins,
+    },
+    StageDef {
+        name: "gnss",
+        about: "GNSS / vision receiver fixes (SPEC §9)",
+        table: Table::Enables("gnss"),
+        inputs: &[&[Topic::TRUTH]],
+        outputs: &[Topic::GNSS],
+        build: build_gnss,
+    },
+    StageDef {
+        name: "ekf",
+        about: "loosely coupled GNSS/INS error-state EKF (SPEC §9)",
+        table: Table::Enables("ekf"),
+        inputs: &[&[Topic::IMU_CLEAN, Topic::IMU_RAW, Topic::IMU_IDEAL], &[Topic::GNSS]],
+        outputs: &[Topic::NAV_AIDED, Topic::EKF_STATE],
+        build: build_ekf,
     },
     StageDef {
         name: "fixture",
@@ -183,6 +201,41 @@ fn build_ins(s: &Scenario) -> Result<Built> {
         sample_period_ns: g.period_ns(),
     };
     Ok(Built::stage(Ins::new(&init.state, init.header.sim_time_ns, config)))
+}
+
+/// The scenario's `[gnss]` receiver model.
+pub fn gnss_config(s: &Scenario) -> Result<GnssConfig> {
+    let spec: GnssSpec = s.section("gnss")?.unwrap_or_default();
+    Ok(GnssConfig::from_spec(&s.source(), &spec, "gnss")?)
+}
+
+fn build_gnss(s: &Scenario) -> Result<Built> {
+    let cfg = gnss_config(s)?;
+    let receiver = Receiver::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
+        .with_context(|| format!("[gnss] of scenario {}", s.name))?;
+    Ok(Built::stage(receiver))
+}
+
+/// The scenario's `[ekf]` filter, started at its initial truth state, with its receiver's
+/// schedule (the `[gnss]` table) when `scheduled`.
+pub fn ekf_filter(s: &Scenario, init: &NavState, t0_ns: i64, period_ns: i64) -> Result<Ekf> {
+    let spec: EkfSpec = s.section("ekf")?.unwrap_or_default();
+    let cfg = EkfConfig::from_spec(&s.source(), &spec, "ekf")?;
+    let imu_spec: ImuSpec = s.section("imu")?.unwrap_or_default();
+    let imu = ImuConfig::from_spec(&s.source(), &imu_spec, "imu")?;
+    let gnss = gnss_config(s)?;
+    let model = SensorModel::from_imu(&imu, &cfg);
+    Ok(Ekf::new(init, t0_ns, period_ns, &cfg, model, &ReceiverModel::from_gnss(&gnss), s.seed))
+}
+
+fn build_ekf(s: &Scenario) -> Result<Built> {
+    let g = s.generator()?;
+    let init = g.initial();
+    let ekf = ekf_filter(s, &init.state, init.header.sim_time_ns, g.period_ns())?;
+    let gnss = gnss_config(s)?;
+    let schedule = Schedule::new(gnss.rate_hz, gnss.latency_s, s.trajectory.imu_rate_hz)
+        .with_context(|| format!("[gnss] of scenario {}", s.name))?;
+    Ok(Built::stage(EkfStage::new(ekf, Some(schedule))))
 }
 
 /// A stage built from a scenario, ready to run live or in the offline twin.
