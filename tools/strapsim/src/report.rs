@@ -86,6 +86,27 @@ pub fn comparison_text(c: &Comparison, nav: &str, truth: &str) -> String {
     out
 }
 
+/// The free INS's and the aided solution's errors side by side: RMSE and max |error| of every
+/// quantity, with the ratio aided / free of the RMSE.
+pub fn side_by_side_text(free: &Comparison, aided: &Comparison) -> String {
+    let mut out = format!(
+        "{:<14} {:>12} {:>12} {:>12} {:>12} {:>10}\n",
+        "error", "free_rmse", "aided_rmse", "free_max", "aided_max", "aided/free"
+    );
+    for (q, f) in &free.metrics {
+        let Some(a) = aided.get(q) else { continue };
+        out += &format!(
+            "{q:<14} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.4e} {:>10.2e}\n",
+            f.rmse,
+            a.rmse,
+            f.max_abs,
+            a.max_abs,
+            a.rmse / f.rmse
+        );
+    }
+    out
+}
+
 /// `strapsim.pacing/1`: how a real-time source kept its schedule (`pacing.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PacingReport {
@@ -159,6 +180,9 @@ pub struct RunSummary {
     pub stages: Vec<StageRow>,
     pub recorded: Vec<RecordedRow>,
     pub ins_errors: Option<CompareReport>,
+    /// The aided solution (`nav/aided`) against truth, when the chain has a filter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub aided_errors: Option<CompareReport>,
     pub pacing: Option<PacingReport>,
 }
 

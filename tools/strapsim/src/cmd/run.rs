@@ -297,6 +297,14 @@ fn write_summary(
     } else {
         None
     };
+    let aided = match (&comparison, has(Topic::NAV_AIDED)) {
+        (Some(_), true) => match state_rows(dir, Topic::NAV_AIDED, format)? {
+            Some(rows) => state_rows(dir, Topic::TRUTH, format)?.map(|truth| compare(&rows, &truth)),
+            None => None,
+        },
+        _ => None,
+    };
+    let aided_path = topic_path(dir, Topic::NAV_AIDED, format);
     let nav_path = topic_path(dir, Topic::NAV, format);
     let truth_path = topic_path(dir, Topic::TRUTH, format);
     let summary = RunSummary {
@@ -321,6 +329,7 @@ fn write_summary(
             })
             .collect(),
         ins_errors: comparison.as_ref().map(|c| CompareReport::new(c, &nav_path, &truth_path)),
+        aided_errors: aided.as_ref().map(|c| CompareReport::new(c, &aided_path, &truth_path)),
         pacing,
     };
     crate::report::write_json(&dir.join("summary.json"), &summary)?;
@@ -367,6 +376,14 @@ fn write_summary(
     if let Some(c) = &comparison {
         text += "\nINS errors vs truth:\n";
         text += &comparison_text(c, &nav_path.display().to_string(), &truth_path.display().to_string());
+    }
+    if let (Some(free), Some(a)) = (&comparison, &aided) {
+        text += &format!(
+            "\nfree INS ({}) and aided ({}) errors vs truth:\n",
+            nav_path.display(),
+            aided_path.display()
+        );
+        text += &crate::report::side_by_side_text(free, a);
     }
     if let Some(r) = &summary.reason {
         text += &format!("\nINCOMPLETE: {r}\n");
