@@ -30,6 +30,10 @@ pub enum Command {
     Truth(cmd::truth::TruthArgs),
     /// Integrate IMU samples with the strapdown INS (an IMU CSV offline, or a topic --live).
     Ins(cmd::ins::InsArgs),
+    /// GNSS / vision receiver fixes from a truth CSV (SPEC §9), or the gnss stage --live.
+    Gnss(cmd::gnss::GnssArgs),
+    /// The loosely coupled GNSS/INS filter over an IMU CSV and a GNSS CSV, or the ekf stage --live.
+    Ekf(cmd::ekf::EkfArgs),
     /// Record topics of a live run to files (attach at any time).
     Record(cmd::record::RecordArgs),
     /// List the live runs and topics on this machine.
@@ -59,6 +63,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Stage(a) => cmd::stage::run(&a),
         Command::Truth(a) => cmd::truth::run(&a),
         Command::Ins(a) => cmd::ins::run(&a),
+        Command::Gnss(a) => cmd::gnss::run(&a),
+        Command::Ekf(a) => cmd::ekf::run(&a),
         Command::Record(a) => cmd::record::run(&a),
         Command::Topics => cmd::topics::run(),
         Command::Bench(c) => cmd::bench::run(&c),

@@ -4,6 +4,8 @@ pub mod allan;
 pub mod bench;
 pub mod compare;
 pub mod denoise;
+pub mod ekf;
+pub mod gnss;
 pub mod imu;
 pub mod ins;
 pub mod latency;
