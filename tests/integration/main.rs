@@ -1,6 +1,7 @@
 //! Integration tests of the `strapsim` binary: real processes, real files and, for the live
 //! chain, real iceoryx2 shared memory. One module per area.
 
+mod aided;
 mod allan;
 mod common;
 mod consumers;

@@ -50,6 +50,8 @@ def main():
     p.add_argument("--accel-instability-ug", type=float, default=3.6)
     p.add_argument("--tau-s", type=float, default=100.0)
     p.add_argument("--time-step", type=float, default=0.1, help="pyins covariance step, s")
+    p.add_argument("--bias-noise-scale", type=float, default=1.0,
+                   help="multiplies the bias walk densities (strapsim's [ekf] bias_noise_scale)")
     a = p.parse_args()
     run = a.run.rstrip("/")
 
@@ -88,7 +90,7 @@ def main():
         vel.R = np.diag(vsig ** 2)
         obs.append(vel)
 
-    walk = lambda sigma: math.sqrt(2 * sigma ** 2 / a.tau_s)
+    walk = lambda sigma: math.sqrt(a.bias_noise_scale * 2 * sigma ** 2 / a.tau_s)
     gyro_bias = a.gyro_bias_deg_h * DEG / 3600
     accel_instab = a.accel_instability_ug * 1e-6 * 9.80665
     gyro_model = inertial_sensor.EstimationModel(

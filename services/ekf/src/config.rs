@@ -14,7 +14,7 @@
 //! velocity_updates = true        # use the fixes' velocity when they carry one
 //! gnss_error_states = true       # model the receiver's Gauss–Markov error as 3 states (when it has one)
 //! lever_arm_m = [1.0, 0.0, -0.8] # antenna from the IMU, body axes [default: the [gnss] table's]
-//! process_noise_scale = 1.0      # multiplies every process-noise density of the mapping
+//! bias_noise_scale = 1.0         # multiplies the bias states' process-noise densities of the mapping
 //! gyro_bias_sigma_deg_h = 2.0    # initial gyro bias 1σ [default: from the IMU config]
 //! accel_bias_sigma_ug = 300.0    # initial accelerometer bias 1σ [default: from the IMU config]
 //! ```
@@ -41,7 +41,7 @@ pub struct EkfSpec {
     pub velocity_updates: Option<Value<bool>>,
     pub gnss_error_states: Option<Value<bool>>,
     pub lever_arm_m: Option<Value<[f64; 3]>>,
-    pub process_noise_scale: Option<Value<f64>>,
+    pub bias_noise_scale: Option<Value<f64>>,
     pub gyro_bias_sigma_deg_h: Option<Value<f64>>,
     pub accel_bias_sigma_ug: Option<Value<f64>>,
 }
@@ -61,7 +61,7 @@ pub struct EkfConfig {
     pub gnss_error_states: bool,
     /// `None`: the receiver's.
     pub lever_arm_m: Option<[f64; 3]>,
-    pub process_noise_scale: f64,
+    pub bias_noise_scale: f64,
     /// `None`: from the IMU config.
     pub gyro_bias_sigma_rad_s: Option<f64>,
     pub accel_bias_sigma_m_s2: Option<f64>,
@@ -81,7 +81,7 @@ impl Default for EkfConfig {
             velocity_updates: true,
             gnss_error_states: true,
             lever_arm_m: None,
-            process_noise_scale: 1.0,
+            bias_noise_scale: 1.0,
             gyro_bias_sigma_rad_s: None,
             accel_bias_sigma_m_s2: None,
         }
@@ -136,8 +136,8 @@ impl EkfConfig {
         if let Some(l) = &spec.lever_arm_m {
             c.lever_arm_m = Some(src.finite3(l, &key("lever_arm_m"))?);
         }
-        if let Some(v) = &spec.process_noise_scale {
-            c.process_noise_scale = src.positive(v, &key("process_noise_scale"))?;
+        if let Some(v) = &spec.bias_noise_scale {
+            c.bias_noise_scale = src.positive(v, &key("bias_noise_scale"))?;
         }
         if let Some(v) = &spec.gyro_bias_sigma_deg_h {
             c.gyro_bias_sigma_rad_s = Some(src.non_negative(v, &key("gyro_bias_sigma_deg_h"))? * DEG_H);
@@ -209,14 +209,14 @@ impl SensorModel {
             gyro_const,
             cfg.gyro_bias_sigma_rad_s,
             GYRO_BIAS_FLOOR,
-            cfg.process_noise_scale,
+            cfg.bias_noise_scale,
         );
         let accel = triad(
             &imu.accel.triad,
             accel_const,
             cfg.accel_bias_sigma_m_s2,
             ACCEL_BIAS_FLOOR,
-            cfg.process_noise_scale,
+            cfg.bias_noise_scale,
         );
         SensorModel { gyro, accel }
     }
@@ -241,7 +241,7 @@ fn triad(
         let k = t.rate_random_walk[i];
         let c = constant(i);
         let sc = (c.iter().map(|x| x * x).sum::<f64>()).sqrt();
-        m.white_psd[i] = scale * t.white_noise[i].powi(2);
+        m.white_psd[i] = t.white_noise[i].powi(2);
         let gm_q = if sb > 0.0 { 2.0 * sb * sb / tau } else { 0.0 };
         m.bias_psd[i] = scale * (gm_q + k * k);
         let gauss_markov = sb > 0.0 && k == 0.0 && sc <= CONSTANT_FRACTION * sb;

@@ -63,8 +63,12 @@
 //! while its gyro bias stays a Gauss–Markov state of σ_B = 2 °/h, τ = 100 s. The filter's
 //! bias estimates are therefore to be compared with the systematic error of `imu/errors`
 //! (`gyro_error_rad_s`, `accel_error_m_s2`), which is the bias when there is no scale factor,
-//! misalignment or g-sensitivity. `[ekf] process_noise_scale` multiplies every density,
-//! `gyro_bias_sigma_deg_h` and `accel_bias_sigma_ug` replace the initial σ. Quantization noise
+//! misalignment or g-sensitivity. Those errors also make the bias-equivalent error follow the
+//! input (misalignment × a roll rate, × a change of specific force), which a Gauss–Markov or
+//! random-walk state of the datasheet's σ_B cannot follow: `[ekf] bias_noise_scale`
+//! multiplies the bias densities for that (the `aided` scenario takes 10, the value its
+//! 20-seed Monte Carlo finds consistent). `gyro_bias_sigma_deg_h` and `accel_bias_sigma_ug`
+//! replace the initial σ. Quantization noise
 //! is not in Q (it is far below the white noise of every preset but `chapter3`'s).
 //!
 //! Denoised IMU input (`imu/clean`) keeps the low-frequency noise density, the part that
