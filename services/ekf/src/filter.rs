@@ -61,6 +61,16 @@ struct Snapshot {
     omega_nb_b: Vec3<Body>,
 }
 
+/// A closed-loop correction, kept to correct the history lazily: the snapshots before it are
+/// read through it ([`Ekf::state_at`]).
+#[derive(Debug, Clone, Copy)]
+struct Correction {
+    t_ns: i64,
+    dr: Vec3<Ned>,
+    dv: Vec3<Ned>,
+    psi: Vec3<Ned>,
+}
+
 /// What the IMU samples since the last covariance propagation add up to.
 #[derive(Debug, Clone, Copy, Default)]
 struct Accumulated {
@@ -90,12 +100,17 @@ pub struct Ekf {
     lever_arm: Vec3<Body>,
     acc: Accumulated,
     history: VecDeque<Snapshot>,
+    /// The corrections made since the oldest snapshot.
+    corrections: VecDeque<Correction>,
     omega_nb_b: Vec3<Body>,
     /// ω_ie + ω_en at the last covariance propagation.
     w_in_n: Vec3<Ned>,
     /// Scratch matrices.
     phi: Box<Mat>,
     tmp: Box<Mat>,
+    q: Box<Mat>,
+    pq: Box<Mat>,
+    p_new: Box<Mat>,
 }
 
 /// The receiver as the filter models it.
@@ -130,28 +145,26 @@ fn block(m: &mut Mat, r: usize, c: usize, b: &[[f64; 3]; 3], scale: f64) {
     }
 }
 
-/// `out = a · b · aᵀ` (top-left n × n, `b` symmetric), skipping the zeros of `a`; `tmp` is
-/// scratch. The result is symmetric by construction.
-fn sandwich(a: &Mat, b: &Mat, n: usize, tmp: &mut Mat, out: &mut Mat) {
-    for i in 0..n {
-        tmp[i][..n].fill(0.0);
-        for k in 0..n {
+/// `out = a · b · aᵀ` (`b` symmetric), skipping the zero entries of `a` in the first product;
+/// `tmp` is scratch. Rows and columns past the active dimension are zero in `a` and `b` and stay
+/// zero. The result is symmetric by construction.
+fn sandwich(a: &Mat, b: &Mat, tmp: &mut Mat, out: &mut Mat) {
+    for i in 0..N {
+        tmp[i] = [0.0; N];
+        for k in 0..N {
             let x = a[i][k];
             if x != 0.0 {
-                for j in 0..n {
+                for j in 0..N {
                     tmp[i][j] += x * b[k][j];
                 }
             }
         }
     }
-    for i in 0..n {
-        for j in i..n {
+    for i in 0..N {
+        for j in i..N {
             let mut s = 0.0;
-            for k in 0..n {
-                let x = a[j][k];
-                if x != 0.0 {
-                    s += tmp[i][k] * x;
-                }
+            for k in 0..N {
+                s += tmp[i][k] * a[j][k];
             }
             out[i][j] = s;
             out[j][i] = s;
@@ -226,10 +239,14 @@ impl Ekf {
             lever_arm: Vec3::from_array(lever),
             acc: Accumulated::default(),
             history: VecDeque::from([snap]),
+            corrections: VecDeque::new(),
             omega_nb_b: Vec3::zero(),
             w_in_n,
             phi: Box::new([[0.0; N]; N]),
             tmp: Box::new([[0.0; N]; N]),
+            q: Box::new([[0.0; N]; N]),
+            pq: Box::new([[0.0; N]; N]),
+            p_new: Box::new([[0.0; N]; N]),
         }
     }
 
@@ -287,6 +304,10 @@ impl Ekf {
         let keep_ns = (self.cfg.max_latency_s * 1e9) as i64;
         while self.history.len() > 2 && self.history.front().is_some_and(|h| h.t_ns < t - keep_ns) {
             self.history.pop_front();
+        }
+        let oldest = self.history.front().map_or(t, |h| h.t_ns);
+        while self.corrections.front().is_some_and(|c| c.t_ns <= oldest) {
+            self.corrections.pop_front();
         }
         if self.acc.t_s >= self.cfg.covariance_interval_s * (1.0 - 1e-9) {
             self.propagate();
@@ -371,14 +392,15 @@ impl Ekf {
             phi[i][i] += 1.0;
         }
         // Q (continuous densities) in n.
-        let mut q: Box<Mat> = Box::new([[0.0; N]; N]);
+        let q = &mut *self.q;
+        *q = [[0.0; N]; N];
         let rot = |psd: [f64; 3]| -> [[f64; 3]; 3] {
             core::array::from_fn(|i| {
                 core::array::from_fn(|j| (0..3).map(|k| c[i][k] * psd[k] * c[j][k]).sum())
             })
         };
-        block(&mut q, VEL, VEL, &rot(self.model.accel.white_psd), 1.0);
-        block(&mut q, ATT, ATT, &rot(self.model.gyro.white_psd), 1.0);
+        block(q, VEL, VEL, &rot(self.model.accel.white_psd), 1.0);
+        block(q, ATT, ATT, &rot(self.model.gyro.white_psd), 1.0);
         for i in 0..3 {
             q[BG + i][BG + i] = self.model.gyro.bias_psd[i];
             q[BA + i][BA + i] = self.model.accel.bias_psd[i];
@@ -387,16 +409,14 @@ impl Ekf {
             }
         }
         // P ← Φ P Φᵀ + ½(Φ Q Φᵀ + Q) T.
-        let mut pq: Box<Mat> = Box::new([[0.0; N]; N]);
-        sandwich(&self.phi, &q, n, &mut self.tmp, &mut pq);
-        let mut p_new: Box<Mat> = Box::new([[0.0; N]; N]);
-        sandwich(&self.phi, &self.p, n, &mut self.tmp, &mut p_new);
+        sandwich(&self.phi, &self.q, &mut self.tmp, &mut self.pq);
+        sandwich(&self.phi, &self.p, &mut self.tmp, &mut self.p_new);
         for i in 0..n {
             for j in 0..n {
-                p_new[i][j] += 0.5 * (pq[i][j] + q[i][j]) * t;
+                self.p_new[i][j] += 0.5 * (self.pq[i][j] + self.q[i][j]) * t;
             }
         }
-        self.p = p_new;
+        core::mem::swap(&mut self.p, &mut self.p_new);
         // The estimates of Gauss–Markov states decay with their model.
         for i in 0..3 {
             let tg = self.model.gyro.bias_tau_s[i];
@@ -429,7 +449,18 @@ impl Ekf {
                     history_s: self.cfg.max_latency_s,
                 });
             }
-            self.history[i - 1]
+            let mut h = self.history[i - 1];
+            // The corrections made after this snapshot apply to it (to first order, the error
+            // states are the same over the window: δr(t_h) = δr − δv (t_c − t_h)).
+            for c in self.corrections.iter().filter(|c| c.t_ns > h.t_ns) {
+                let e = EarthFrame::at(h.state.pos.lat_rad, h.state.pos.alt_m);
+                let d = c.dr - c.dv * ns_to_s(c.t_ns - h.t_ns);
+                let p = &mut h.state.pos;
+                (p.lat_rad, p.lon_rad, p.alt_m) = offset(p.lat_rad, p.lon_rad, p.alt_m, &e, -d);
+                h.state.vel_n -= c.dv;
+                h.state.att = h.state.att.then_rotate_target(c.psi);
+            }
+            h
         };
         if base.t_ns == t_ns {
             return Ok(base);
@@ -604,17 +635,16 @@ impl Ekf {
                 a_m[i][j] = if i == j { 1.0 } else { 0.0 } - kh;
             }
         }
-        let mut p_new: Box<Mat> = Box::new([[0.0; N]; N]);
-        sandwich(&a_m, &self.p, n, &mut self.tmp, &mut p_new);
+        sandwich(&a_m, &self.p, &mut self.tmp, &mut self.p_new);
         for i in 0..n {
             for j in i..n {
                 let krk: f64 = (0..rows).map(|q| k[i][q] * r[q] * k[j][q]).sum();
-                let v = p_new[i][j] + krk;
-                p_new[i][j] = v;
-                p_new[j][i] = v;
+                let v = self.p_new[i][j] + krk;
+                self.p_new[i][j] = v;
+                self.p_new[j][i] = v;
             }
         }
-        self.p = p_new;
+        core::mem::swap(&mut self.p, &mut self.p_new);
         self.feed_back(&dx);
         Ok(())
     }
@@ -626,16 +656,7 @@ impl Ekf {
         let dv = Vec3::<Ned>::new(dx[VEL], dx[VEL + 1], dx[VEL + 2]);
         let psi = Vec3::<Ned>::new(dx[ATT], dx[ATT + 1], dx[ATT + 2]);
         self.ins.correct(dr, dv, psi);
-        let now = self.ins.time_ns();
-        for h in self.history.iter_mut() {
-            let back = ns_to_s(now - h.t_ns);
-            let e = EarthFrame::at(h.state.pos.lat_rad, h.state.pos.alt_m);
-            let d = dr - dv * back;
-            let p = &mut h.state.pos;
-            (p.lat_rad, p.lon_rad, p.alt_m) = offset(p.lat_rad, p.lon_rad, p.alt_m, &e, -d);
-            h.state.vel_n -= dv;
-            h.state.att = h.state.att.then_rotate_target(psi);
-        }
+        self.corrections.push_back(Correction { t_ns: self.ins.time_ns(), dr, dv, psi });
         for i in 0..3 {
             self.b_g[i] += dx[BG + i];
             self.b_a[i] += dx[BA + i];
