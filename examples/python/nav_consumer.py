@@ -99,7 +99,9 @@ def check_layout(path):
         sys.exit(f"protocol version {described['protocol_version']}, this consumer speaks {PROTOCOL_VERSION}")
     mine = {c.type_name(): c for c in (ImuSample, TruthSample, NavSample)}
     for t in described["types"]:
-        cls = mine[t["type_name"]]
+        cls = mine.get(t["type_name"])
+        if cls is None:
+            continue  # a payload this consumer does not read (filter_score.py mirrors the aided ones)
         theirs = [(f["name"], f["offset"], f["size"], f["kind"]) for f in t["fields"]]
         if ctypes.sizeof(cls) != t["size"] or ctypes.alignment(cls) != t["align"] or flat_layout(cls) != theirs:
             sys.exit(f"{t['type_name']}: ctypes layout {flat_layout(cls)} (size {ctypes.sizeof(cls)}) "

@@ -32,6 +32,10 @@ fn script() -> String {
     concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/nav_consumer.py").to_owned()
 }
 
+fn scorer() -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/filter_score.py").to_owned()
+}
+
 /// Starts `consumer`, waits until it says it is waiting for the run, starts the run; returns
 /// the consumer's stdout.
 fn follow_a_run(mut consumer: Command, run: &str, dir: &TempDir) -> String {
@@ -119,6 +123,66 @@ fn the_python_structures_match_the_protocol_layout() {
     for t in ["strapsim::ImuSample", "strapsim::TruthSample", "strapsim::NavSample"] {
         assert!(stdout.contains(&format!("{t}: size")), "{stdout}");
     }
+    let out = Command::new(python().unwrap())
+        .args([scorer().as_str(), "--check-layout", layout.as_str()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    for t in ["strapsim::ImuErrorsSample", "strapsim::GnssSample", "strapsim::EkfStateSample"] {
+        assert!(stdout.contains(&format!("{t}: size")), "{stdout}");
+    }
+}
+
+#[test]
+fn the_python_filter_scorer_scores_a_running_filter_against_imu_errors() {
+    let Some(py) = python() else { return };
+    let dir = TempDir::new("python-scorer");
+    let run = format!("t-py-scorer-{}", std::process::id());
+    let mut child = Command::new(py)
+        .args([scorer().as_str(), run.as_str(), "--every", "20"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("scorer starts");
+    let mut stdout = BufReader::new(child.stdout.take().expect("piped stdout"));
+    let mut first = String::new();
+    stdout.read_line(&mut first).expect("scorer prints");
+    assert!(first.starts_with("waiting for run"), "{first}");
+    // 120 s of the aided flight at 20× real time: 12 000 imu/errors samples, 120 filter states.
+    run_ok(&[
+        "run",
+        "aided",
+        "--duration",
+        "120",
+        "--realtime",
+        "--speed",
+        "20",
+        "--record",
+        "truth",
+        "--name",
+        &run,
+        "--out",
+        &dir.arg("run"),
+    ]);
+    let mut rest = String::new();
+    stdout.read_to_string(&mut rest).expect("scorer output");
+    let status = child.wait().expect("scorer finishes");
+    assert!(status.success(), "scorer failed: {first}{rest}");
+    let scored: u64 = rest
+        .lines()
+        .find_map(|l| l.strip_prefix("scored "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no summary: {rest}"));
+    assert!(scored >= 60, "scored only {scored} of 120 filter states: {rest}");
+    let shares: Vec<f64> = rest
+        .lines()
+        .filter(|l| l.contains("bias within 3 sigma: "))
+        .map(|l| l.rsplit(' ').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(shares.len(), 6, "{rest}");
+    assert!(shares.iter().all(|s| *s >= 90.0), "{rest}");
 }
 
 #[test]
@@ -126,6 +190,16 @@ fn protocol_describe_lists_every_payload_with_its_type_name() {
     let v: serde_json::Value = serde_json::from_str(&run_ok(&["protocol", "--describe", "--json"])).unwrap();
     let names: Vec<&str> =
         v["types"].as_array().unwrap().iter().map(|t| t["type_name"].as_str().unwrap()).collect();
-    assert_eq!(names, ["strapsim::ImuSample", "strapsim::TruthSample", "strapsim::NavSample"]);
+    assert_eq!(
+        names,
+        [
+            "strapsim::ImuSample",
+            "strapsim::TruthSample",
+            "strapsim::NavSample",
+            "strapsim::ImuErrorsSample",
+            "strapsim::GnssSample",
+            "strapsim::EkfStateSample"
+        ]
+    );
     assert_eq!(v["types"][1]["size"], 120);
 }
