@@ -2,6 +2,10 @@
 //! strapsim-ins mechanization, covariance propagation, position/velocity updates, closed-loop
 //! feedback. See the crate docs for the equations.
 
+// Matrix code indexes rows and columns by their state numbers: index loops read as the
+// equations do.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::VecDeque;
 
 use strapsim_gnss::receiver::offset;
@@ -709,7 +713,7 @@ fn cholesky(s: &[[f64; 6]; 6], n: usize) -> Option<[[f64; 6]; 6]> {
                 x -= l[i][k] * l[j][k];
             }
             if i == j {
-                if !(x > 0.0) {
+                if x.is_nan() || x <= 0.0 {
                     return None;
                 }
                 l[i][i] = x.sqrt();

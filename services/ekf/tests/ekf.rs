@@ -1,6 +1,9 @@
 //! The filter against closed forms: exact fixes on an ideal IMU, the observability of a static
 //! vehicle, a day at 100 Hz, and the stage's merge of its two inputs.
 
+// Covariance checks index rows and columns by state number.
+#![allow(clippy::needless_range_loop)]
+
 use strapsim_config::Source;
 use strapsim_ekf::{ATT, BA, BG, Ekf, EkfConfig, EkfStage, POS, ReceiverModel, SensorModel, VEL};
 use strapsim_gnss::{GnssConfig, Receiver, Schedule};
@@ -262,7 +265,7 @@ fn cholesky_ok(p: &strapsim_ekf::Mat, n: usize) -> bool {
                 x -= l[i][k] * l[j][k];
             }
             if i == j {
-                if !(x > 0.0) {
+                if x.is_nan() || x <= 0.0 {
                     return false;
                 }
                 l[i][i] = x.sqrt();

@@ -260,7 +260,7 @@ impl GnssConfig {
         if let Some(t) = &spec.markov_tau_s {
             self.markov_tau_s = src.positive(t, &key("markov_tau_s"))?;
         }
-        if (self.markov_sigma_h_m > 0.0 || self.markov_sigma_v_m > 0.0) && !(self.markov_tau_s > 0.0) {
+        if (self.markov_sigma_h_m > 0.0 || self.markov_sigma_v_m > 0.0) && self.markov_tau_s <= 0.0 {
             let at = spec.markov_sigma_h_m.as_ref().or(spec.markov_sigma_v_m.as_ref());
             let pos = at.map_or(0, |v| v.span().start);
             return Err(src.error_at(

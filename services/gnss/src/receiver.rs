@@ -130,7 +130,9 @@ impl Schedule {
             return false;
         }
         let j = j as u64;
-        self.grid(j) == t_ns && j >= self.latency_samples && (j - self.latency_samples) % self.per_epoch == 0
+        self.grid(j) == t_ns
+            && j >= self.latency_samples
+            && (j - self.latency_samples).is_multiple_of(self.per_epoch)
     }
 
     /// The publish time of the sample after the one published at `published_ns`.

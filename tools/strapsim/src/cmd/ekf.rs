@@ -124,7 +124,6 @@ pub fn run(a: &EkfArgs) -> Result<()> {
         driver.push(&e, &mut |o| outs.push(o)).context("the end of the inputs")?;
     }
     write(&mut outs)?;
-    drop(write);
     nav_w.finish()?;
     if let Some(w) = state_w {
         w.finish()?;
