@@ -3,6 +3,10 @@
 //! interface of a stage ([`stage`]: [`Stage`], [`Source`], their [`Ports`] and drivers), which
 //! the pure stage crates implement and strapsim-bus runs.
 //!
+//! The payloads: [`ImuSample`] (imu/ideal, imu/raw, imu/clean), [`TruthSample`] (truth),
+//! [`NavSample`] (nav, nav/aided), and those of aided navigation in [`aided`]:
+//! [`ImuErrorsSample`] (imu/errors), [`GnssSample`] (gnss), [`EkfStateSample`] (ekf/state).
+//!
 //! The payload types are declared once, in the `payloads!` list of this file: it makes
 //! [`PayloadKind`], [`AnySample`] and the [`Sample`] impls, and [`with_payload!`] turns a kind
 //! known at run time back into its type.
@@ -565,7 +569,7 @@ pub(crate) const fn size_of_field<T, F>(_: fn(&T) -> &F) -> usize {
     size_of::<F>()
 }
 
-mod aided;
+pub mod aided;
 
 fn with_base(base: usize, mut fields: Vec<FieldLayout>) -> Vec<FieldLayout> {
     for f in &mut fields {

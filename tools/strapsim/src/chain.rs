@@ -1,8 +1,12 @@
 //! The chain of a scenario: which rows of the stage table run, the topics between them, and the
 //! offline twin that runs the same stages in one process.
 //!
-//!     truth ─truth──────────────────────────────────────────────▶
-//!       └──imu/ideal──▶ [imu] ──imu/raw──▶ [denoise] ──imu/clean──▶ ins ──nav──▶
+//! ```text
+//! truth ─truth──────────────────────────────────────────────▶
+//!   └──imu/ideal──▶ [imu] ──imu/raw──▶ [denoise] ──imu/clean──▶ ins ──nav──▶
+//!         [imu] ──imu/errors──▶      truth ──▶ [gnss] ──gnss──▶ [ekf] ◀──imu/clean
+//!                                                [ekf] ──nav/aided, ekf/state──▶
+//! ```
 //!
 //! A stage whose row says [`Table::Enables`] runs when the scenario has its table; each input
 //! port reads the first topic of its row's list that an earlier stage publishes.
