@@ -4,6 +4,8 @@
 //! ```text
 //! truth ─truth──────────────────────────────────────────────▶
 //!   └──imu/ideal──▶ [imu] ──imu/raw──▶ [denoise] ──imu/clean──▶ ins ──nav──▶
+//!         [imu] ──imu/errors──▶      truth ──▶ [gnss] ──gnss──▶ [ekf] ◀──imu/clean
+//!                                                [ekf] ──nav/aided, ekf/state──▶
 //! ```
 //!
 //! A stage whose row says [`Table::Enables`] runs when the scenario has its table; each input
@@ -94,11 +96,12 @@ impl Chain {
     }
 
     /// The IMU path: every stage with one IMU input on the way from `imu/ideal` to the first
-    /// navigation output, in order (`imu`, `denoise`, `ins`), as the latency probe measures it.
+    /// navigation output, in order (`imu`, `denoise`, `ins`), as the latency probe measures it;
+    /// each stage's first output is the path's next topic (`imu` also publishes `imu/errors`).
     pub fn imu_path(&self) -> Vec<&Member> {
         let mut path = Vec::new();
         let mut topic = Topic::IMU_IDEAL;
-        while let Some(m) = self.members.iter().find(|m| m.inputs == [topic] && m.outputs.len() == 1) {
+        while let Some(m) = self.members.iter().find(|m| m.inputs == [topic] && !m.outputs.is_empty()) {
             path.push(m);
             topic = m.outputs[0];
             if topic.payload() != strapsim_protocol::PayloadKind::Imu {
