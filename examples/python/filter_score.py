@@ -24,7 +24,8 @@ import sys
 
 import iceoryx2 as iox2
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
+BLOCK = 32  # samples per block at most
 END_OF_STREAM = 1
 V3 = ctypes.c_double * 3
 
@@ -145,12 +146,21 @@ def subscribe(node, run, topic, payload):
     name = iox2.ServiceName.new(f"strapsim/v{PROTOCOL_VERSION}/{run}/{topic}")
     while True:
         try:
-            service = node.service_builder(name).publish_subscribe(payload).open()
+            service = node.service_builder(name).publish_subscribe(iox2.Slice[payload]).open()
             if service.dynamic_config.number_of_publishers > 0:
-                return service, service.subscriber_builder().buffer_size(1024).create()
+                return service, service.subscriber_builder().buffer_size(128).create()
         except iox2.PublishSubscribeOpenError:
             pass
         node.wait(iox2.Duration.from_millis(10))
+
+
+def elements(block, cls):
+    """The protocol samples of a received block (see nav_consumer.py: the iceoryx2 0.10 Python
+    binding reports a received slice's length in bytes)."""
+    samples = block.payload()
+    n = samples.number_of_elements
+    count = n if n <= BLOCK else n // ctypes.sizeof(cls)
+    return [samples[i] for i in range(count)]
 
 
 class Gaps:
@@ -180,39 +190,39 @@ def score(run, state_topic, against, every):
     while True:
         node.wait(iox2.Duration.from_millis(1))
         while (s := errors_sub.receive()) is not None:
-            e = s.payload().contents
-            gaps["imu/errors"].see(e.header.seq)
-            if not e.header.flags & END_OF_STREAM:
-                errors[e.header.sim_time_ns] = (list(getattr(e, g_field)), list(getattr(e, a_field)))
+            for e in elements(s, ImuErrorsSample):
+                gaps["imu/errors"].see(e.header.seq)
+                if not e.header.flags & END_OF_STREAM:
+                    errors[e.header.sim_time_ns] = (list(getattr(e, g_field)), list(getattr(e, a_field)))
             s.delete()
         while (s := state_sub.receive()) is not None:
-            st = s.payload().contents
-            h = st.header
-            gaps[state_topic].see(h.seq)
-            if h.flags & END_OF_STREAM:
-                s.delete()
-                print(f"scored {scored} filter states against imu/errors ({unmatched} without their errors sample); "
-                      f"lost: imu/errors {gaps['imu/errors'].lost}, {state_topic} {gaps[state_topic].lost}")
-                for i, name in enumerate(axes):
-                    share = 100.0 * inside[i] / scored if scored else 0.0
-                    print(f"{name} bias within 3 sigma: {share:.1f} %")
-                return 0 if scored else 1
-            truth = errors.get(h.sim_time_ns)
-            if truth is None:
-                unmatched += 1
-            else:
-                est = list(st.gyro_bias_rad_s) + list(st.accel_bias_m_s2)
-                sig = list(st.gyro_bias_sigma_rad_s) + list(st.accel_bias_sigma_m_s2)
-                tru = truth[0] + truth[1]
-                z = [(est[i] - tru[i]) / sig[i] if sig[i] > 0 else float("inf") for i in range(6)]
-                for i in range(6):
-                    inside[i] += abs(z[i]) <= 3.0
-                scored += 1
-                if scored % every == 0:
-                    print(f"t = {h.sim_time_ns / 1e9:8.2f} s  bias error / sigma: "
-                          + " ".join(f"{v:+.2f}" for v in z), flush=True)
-            for k in [k for k in errors if k <= h.sim_time_ns]:
-                del errors[k]
+            for st in elements(s, EkfStateSample):
+                h = st.header
+                gaps[state_topic].see(h.seq)
+                if h.flags & END_OF_STREAM:
+                    s.delete()
+                    print(f"scored {scored} filter states against imu/errors ({unmatched} without their errors sample); "
+                          f"lost: imu/errors {gaps['imu/errors'].lost}, {state_topic} {gaps[state_topic].lost}")
+                    for i, name in enumerate(axes):
+                        share = 100.0 * inside[i] / scored if scored else 0.0
+                        print(f"{name} bias within 3 sigma: {share:.1f} %")
+                    return 0 if scored else 1
+                truth = errors.get(h.sim_time_ns)
+                if truth is None:
+                    unmatched += 1
+                else:
+                    est = list(st.gyro_bias_rad_s) + list(st.accel_bias_m_s2)
+                    sig = list(st.gyro_bias_sigma_rad_s) + list(st.accel_bias_sigma_m_s2)
+                    tru = truth[0] + truth[1]
+                    z = [(est[i] - tru[i]) / sig[i] if sig[i] > 0 else float("inf") for i in range(6)]
+                    for i in range(6):
+                        inside[i] += abs(z[i]) <= 3.0
+                    scored += 1
+                    if scored % every == 0:
+                        print(f"t = {h.sim_time_ns / 1e9:8.2f} s  bias error / sigma: "
+                              + " ".join(f"{v:+.2f}" for v in z), flush=True)
+                for k in [k for k in errors if k <= h.sim_time_ns]:
+                    del errors[k]
             s.delete()
         if state_service.dynamic_config.number_of_publishers == 0 and not state_sub.has_samples():
             print(f"the run's {state_topic} publisher left without an end of stream", file=sys.stderr)

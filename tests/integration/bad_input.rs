@@ -171,7 +171,7 @@ fn unknown_stages_and_topics_are_named_with_the_choices() {
     let o = run_bt(&["run", "demo", "--record", "gyro"]);
     assert_eq!(o.status.code(), Some(2), "clap's usage error");
     assert!(
-        text(&o.stderr).contains("unknown topic `gyro` (truth, imu/ideal, imu/raw, imu/clean, nav)"),
+        text(&o.stderr).contains("unknown topic `gyro` (truth, imu/ideal, imu/raw, imu/errors, imu/clean, nav, gnss, nav/aided, ekf/state)"),
         "{}",
         text(&o.stderr)
     );
@@ -201,7 +201,7 @@ fn a_dev_shm_too_small_is_named_with_what_the_run_needs_before_any_sample() {
     };
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("/dev/shm has 1.0 MB free, the samples of 5 topic(s) need about"), "{err}");
+    assert!(err.contains("/dev/shm has 1.0 MB free, the samples of 6 topic(s) need about"), "{err}");
     assert!(err.contains("mount -o remount,size=256M /dev/shm"), "{err}");
     assert!(!err.contains("panicked") && !err.contains("SIGBUS"), "{err}");
 }

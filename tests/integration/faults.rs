@@ -141,10 +141,15 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
     // and goes on waiting.
     for (stage, pause_ms) in [("truth", 300), ("imu", 300), ("denoise", 2500), ("ins", 300), ("record", 300)]
     {
-        let Some((pid, _)) =
-            children(launcher.id()).into_iter().find(|(_, a)| a.contains(&format!(" {stage} ")))
-        else {
-            panic!("no {stage} process");
+        // A child just forked shows the launcher's command line until it has exec'd: look for
+        // the stage by its own until it appears.
+        let pid = loop {
+            let found = children(launcher.id()).into_iter().find(|(_, a)| a.contains(&format!(" {stage} ")));
+            if let Some((pid, _)) = found {
+                break pid;
+            }
+            assert!(start.elapsed() < Duration::from_secs(30), "no {stage} process");
+            std::thread::sleep(Duration::from_millis(10));
         };
         run_kill(pid, "-STOP");
         std::thread::sleep(Duration::from_millis(pause_ms));

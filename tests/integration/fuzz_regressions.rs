@@ -8,7 +8,7 @@ use std::path::Path;
 mod exercise;
 
 /// Runs `f` on every file of `dir` (none if it does not exist); returns how many.
-fn replay(dir: &Path, f: fn(&[u8])) -> usize {
+fn replay(dir: &Path, f: Exercise) -> usize {
     let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
     let mut files: Vec<_> = entries.map(|e| e.expect("readable dir").path()).collect();
     files.sort();
@@ -21,7 +21,10 @@ fn replay(dir: &Path, f: fn(&[u8])) -> usize {
     files.len()
 }
 
-const TARGETS: [(&str, fn(&[u8])); 4] = [
+/// What a fuzz target does with one input.
+type Exercise = fn(&[u8]);
+
+const TARGETS: [(&str, Exercise); 4] = [
     ("scenario", exercise::scenario),
     ("imu_config", exercise::imu_config),
     ("csv", exercise::csv),

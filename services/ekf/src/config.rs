@@ -97,7 +97,7 @@ impl EkfConfig {
         let nonneg =
             |v: &Option<Value<f64>>, k: &str, out: &mut f64, factor: f64| -> Result<(), ConfigError> {
                 if let Some(v) = v {
-                    *out = src.non_negative(v, &key(k))? * factor;
+                    *out = src.non_negative(v, key(k))? * factor;
                 }
                 Ok(())
             };
@@ -111,7 +111,7 @@ impl EkfConfig {
             (&spec.init_sigma_yaw_deg, "init_sigma_yaw_deg"),
         ] {
             if let Some(v) = v {
-                src.check(v, &key(k), "an angle in [0, 30] deg (the filter is linearised)", |x| x <= 30.0)?;
+                src.check(v, key(k), "an angle in [0, 30] deg (the filter is linearised)", |x| x <= 30.0)?;
             }
         }
         if let Some(v) = &spec.init_errors {
@@ -119,13 +119,13 @@ impl EkfConfig {
         }
         if let Some(v) = &spec.covariance_interval_s {
             c.covariance_interval_s =
-                src.check(v, &key("covariance_interval_s"), "an interval in (0, 1] s", |x| {
+                src.check(v, key("covariance_interval_s"), "an interval in (0, 1] s", |x| {
                     x > 0.0 && x <= 1.0
                 })?;
         }
         if let Some(v) = &spec.max_latency_s {
             c.max_latency_s =
-                src.check(v, &key("max_latency_s"), "a time in [0, 10] s", |x| (0.0..=10.0).contains(&x))?;
+                src.check(v, key("max_latency_s"), "a time in [0, 10] s", |x| (0.0..=10.0).contains(&x))?;
         }
         if let Some(v) = &spec.velocity_updates {
             c.velocity_updates = *v.get_ref();
@@ -134,16 +134,16 @@ impl EkfConfig {
             c.gnss_error_states = *v.get_ref();
         }
         if let Some(l) = &spec.lever_arm_m {
-            c.lever_arm_m = Some(src.finite3(l, &key("lever_arm_m"))?);
+            c.lever_arm_m = Some(src.finite3(l, key("lever_arm_m"))?);
         }
         if let Some(v) = &spec.bias_noise_scale {
-            c.bias_noise_scale = src.positive(v, &key("bias_noise_scale"))?;
+            c.bias_noise_scale = src.positive(v, key("bias_noise_scale"))?;
         }
         if let Some(v) = &spec.gyro_bias_sigma_deg_h {
-            c.gyro_bias_sigma_rad_s = Some(src.non_negative(v, &key("gyro_bias_sigma_deg_h"))? * DEG_H);
+            c.gyro_bias_sigma_rad_s = Some(src.non_negative(v, key("gyro_bias_sigma_deg_h"))? * DEG_H);
         }
         if let Some(v) = &spec.accel_bias_sigma_ug {
-            c.accel_bias_sigma_m_s2 = Some(src.non_negative(v, &key("accel_bias_sigma_ug"))? * UG);
+            c.accel_bias_sigma_m_s2 = Some(src.non_negative(v, key("accel_bias_sigma_ug"))? * UG);
         }
         Ok(c)
     }

@@ -235,7 +235,7 @@ impl GnssConfig {
         let key = |k: &str| format!("{prefix}{k}");
         let nonneg = |v: &Option<Value<f64>>, k: &str, out: &mut f64| -> Result<(), ConfigError> {
             if let Some(v) = v {
-                *out = src.non_negative(v, &key(k))?;
+                *out = src.non_negative(v, key(k))?;
             }
             Ok(())
         };
@@ -244,7 +244,7 @@ impl GnssConfig {
         }
         if let Some(r) = &spec.rate_hz {
             self.rate_hz =
-                src.check(r, &key("rate_hz"), "a rate in (0, 100] Hz", |x| x > 0.0 && x <= 100.0)?;
+                src.check(r, key("rate_hz"), "a rate in (0, 100] Hz", |x| x > 0.0 && x <= 100.0)?;
         }
         if let Some(n) = &spec.satellites {
             let v = *n.get_ref();
@@ -258,7 +258,7 @@ impl GnssConfig {
         nonneg(&spec.markov_sigma_h_m, "markov_sigma_h_m", &mut self.markov_sigma_h_m)?;
         nonneg(&spec.markov_sigma_v_m, "markov_sigma_v_m", &mut self.markov_sigma_v_m)?;
         if let Some(t) = &spec.markov_tau_s {
-            self.markov_tau_s = src.positive(t, &key("markov_tau_s"))?;
+            self.markov_tau_s = src.positive(t, key("markov_tau_s"))?;
         }
         if (self.markov_sigma_h_m > 0.0 || self.markov_sigma_v_m > 0.0) && self.markov_tau_s <= 0.0 {
             let at = spec.markov_sigma_h_m.as_ref().or(spec.markov_sigma_v_m.as_ref());
@@ -275,18 +275,18 @@ impl GnssConfig {
         nonneg(&spec.vel_sigma_h_m_s, "vel_sigma_h_m_s", &mut self.vel_sigma_h_m_s)?;
         nonneg(&spec.vel_sigma_v_m_s, "vel_sigma_v_m_s", &mut self.vel_sigma_v_m_s)?;
         if let Some(l) = &spec.lever_arm_m {
-            self.lever_arm_m = src.finite3(l, &key("lever_arm_m"))?;
+            self.lever_arm_m = src.finite3(l, key("lever_arm_m"))?;
             if self.lever_arm_m.iter().any(|x| x.abs() > 100.0) {
                 return Err(src.error(l, key("lever_arm_m"), "expected components within ±100 m"));
             }
         }
         if let Some(l) = &spec.latency_s {
             self.latency_s =
-                src.check(l, &key("latency_s"), "a latency in [0, 10] s", |x| (0.0..=10.0).contains(&x))?;
+                src.check(l, key("latency_s"), "a latency in [0, 10] s", |x| (0.0..=10.0).contains(&x))?;
         }
         if let Some(p) = &spec.dropout_probability {
             self.dropout_probability =
-                src.check(p, &key("dropout_probability"), "a probability in [0, 1]", |x| {
+                src.check(p, key("dropout_probability"), "a probability in [0, 1]", |x| {
                     (0.0..=1.0).contains(&x)
                 })?;
         }
@@ -294,8 +294,8 @@ impl GnssConfig {
             self.outages.clear();
             for (i, o) in outages.iter().enumerate() {
                 let k = |f: &str| format!("{prefix}outage[{i}].{f}");
-                let start_s = src.non_negative(&o.start_s, &k("start_s"))?;
-                let duration_s = src.positive(&o.duration_s, &k("duration_s"))?;
+                let start_s = src.non_negative(&o.start_s, k("start_s"))?;
+                let duration_s = src.positive(&o.duration_s, k("duration_s"))?;
                 self.outages.push(Outage { start_s, duration_s });
             }
         }
