@@ -174,7 +174,7 @@ fn allan_rejects_an_unknown_tau_set_and_column() {
     assert!(failure(&o, &file).contains("--columns: `gyro_w` is not a sensor column"), "{}", text(&o.stderr));
 }
 
-/// Item 3 of the Allan issue: the IMU error model's output for a known preset, fed to the
+/// The IMU error model's output for a known preset, fed to the
 /// analysis, gives back the preset's white noise and random walk coefficients within the
 /// statistical tolerance of the record: 3 × eq. 3.28's relative error 1/√(2(N/m − 1)) at the
 /// middle (geometric mean τ) of the region the reading used, where a line fitted over the

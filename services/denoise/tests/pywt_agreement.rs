@@ -7,7 +7,7 @@ use strapsim_denoise::{
     wavedec, waverec,
 };
 
-/// Issue 6's acceptance bound.
+/// The largest difference allowed from PyWavelets' coefficients and reconstructions.
 const TOL: f64 = 1e-9;
 
 fn fixture() -> Value {

@@ -1,4 +1,4 @@
-//! Scale benchmark of `strapsim allan` (issue 5, item 4): a 24 h IMU record at 100 Hz
+//! Scale benchmark of `strapsim allan`: a 24 h IMU record at 100 Hz
 //! (8.64 M rows × 6 sensor columns), end to end in process: CSV parse, octave ADEV of six
 //! columns, IEEE 952 readings, NNLS fit, SVG plot, JSON. Prints what it measured; asserts
 //! nothing.
