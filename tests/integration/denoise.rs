@@ -174,3 +174,38 @@ fn config_file_errors_name_line_column_and_key() {
     let err = succeeds(&o);
     assert!(err.contains("moving-average window 7"), "{err}");
 }
+
+/// The row of `table` whose denoiser name starts with `name`: its numeric cells.
+fn delay_row(table: &str, name: &str) -> Vec<f64> {
+    let line =
+        table.lines().find(|l| l.starts_with(name)).unwrap_or_else(|| panic!("no row `{name}` in\n{table}"));
+    line[name.len()..].split_whitespace().filter_map(|c| c.parse().ok()).collect()
+}
+
+#[test]
+fn the_delay_table_gives_each_live_denoiser_its_delay_lag_and_noise_reduction() {
+    let dir = scratch("delay-table");
+    let (ideal, raw) = write_pair(&dir, 3000);
+    let o = strapsim(&["denoise", p(&raw), "--reference", p(&ideal), "--delay-table"]);
+    succeeds(&o);
+    let table = text(&o.stdout);
+    // Columns: delay, delay_ms, lag, gyro_db, accel_db, gyro_db@lag, accel_db@lag.
+    let none = delay_row(&table, "none");
+    assert_eq!(none, vec![0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "{table}");
+    // db4 at level 3: the filter's support (8 − 1)(2³ − 1) = 49 samples at block 1; a block of
+    // 64 outputs adds what a block waits for; the output is the same at every block.
+    let block1 = delay_row(&table, "wavelet db4 L3 approx, block 1 ");
+    let block64 = delay_row(&table, "wavelet db4 L3 approx, block 64");
+    assert_eq!(block1[0], 49.0, "{table}");
+    assert_eq!(block1[1], 490.0, "{table}");
+    assert!(block64[0] > block1[0], "{table}");
+    assert_eq!(block1[3..], block64[3..], "{table}");
+    assert!(block1[3] > 3.0 && block1[4] > 3.0, "the wavelet reduces the noise: {table}");
+    // A causal low-pass holds nothing back but lags: aligned, it reduces the noise.
+    let butter = delay_row(&table, "causal Butterworth order 4, 6.25 Hz");
+    assert_eq!(butter[0], 0.0, "{table}");
+    assert!(butter[2] >= 1.0, "a phase lag of a few samples: {table}");
+    assert!(butter[5] > butter[3], "aligning removes the lag's error: {table}");
+    // A centred moving average of 2h + 1 samples waits for h.
+    assert_eq!(delay_row(&table, "moving average, 9 samples")[0], 4.0, "{table}");
+}

@@ -33,7 +33,7 @@ pub struct DenoiseArgs {
     #[arg(required_unless_present = "live")]
     pub input: Option<PathBuf>,
     /// Denoised IMU CSV to write.
-    #[arg(long, required_unless_present_any = ["snr_table", "live"])]
+    #[arg(long, required_unless_present_any = ["snr_table", "delay_table", "live"])]
     pub out: Option<PathBuf>,
     /// TOML file whose [denoise] table gives the settings; flags override them.
     #[arg(long)]
@@ -78,6 +78,10 @@ pub struct DenoiseArgs {
     /// Print table 3.5's layout (SNR of the first 1000 … 5000 samples), wavelet vs low-pass.
     #[arg(long, requires = "reference")]
     pub snr_table: bool,
+    /// Print the delay / noise-reduction table of the live denoisers (wavelet blocks down to 1,
+    /// causal Butterworth, moving average) against --reference, to choose one for HIL.
+    #[arg(long, requires = "reference")]
+    pub delay_table: bool,
     /// The scenario whose `[denoise]` table the live stage uses (→ imu/clean).
     #[arg(long, required_if_eq("live", "true"))]
     pub scenario: Option<String>,
@@ -290,6 +294,10 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
                 outln!("{name:<14} {:>10} {:>10} {:>14}", db(before), db(after), gain(after, before));
             }
         }
+    }
+    if args.delay_table {
+        let reference = reference.as_deref().expect("clap requires --reference");
+        crate::cmd::denoise_delay::delay_table(rate_hz, &raw, reference)?;
     }
     if args.snr_table {
         let reference = reference.as_deref().expect("clap requires --reference");

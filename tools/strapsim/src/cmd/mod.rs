@@ -4,6 +4,7 @@ pub mod allan;
 pub mod bench;
 pub mod compare;
 pub mod denoise;
+pub mod denoise_delay;
 pub mod ekf;
 pub mod gnss;
 pub mod imu;
