@@ -1,11 +1,11 @@
-//! What a tap that never reads costs a publisher: ns per `send` to one lossless subscriber that
-//! keeps up, with and without a second subscriber (a tap) whose buffer stays full, every sample
+//! What a tap that never reads costs a publisher: ns per `send` (blocks of [`BLOCK`] samples) to
+//! one lossless subscriber that keeps up, with and without a second subscriber (a tap) whose buffer stays full, every sample
 //! of it dropped by the backpressure handler. One process, one thread: the lossless subscriber
 //! is drained after every send. Prints medians of 5 rounds.
 
 use std::time::Instant;
 
-use strapsim_bus::{Bus, BusError, chain_port};
+use strapsim_bus::{BLOCK, Bus, BusError, SUBSCRIBER_BUFFER, chain_port};
 use strapsim_protocol::{ImuSample, SampleHeader, Topic};
 
 fn round(with_tap: bool, n: u64, k: usize) -> f64 {
@@ -24,7 +24,8 @@ fn round(with_tap: bool, n: u64, k: usize) -> f64 {
     }
     let ns = start.elapsed().as_nanos() as f64 / n as f64;
     let dropped: u64 = p.receivers().iter().map(|r| r.dropped).sum();
-    assert_eq!(dropped, if with_tap { n - 1024 } else { 0 });
+    // The tap's buffer holds its first SUBSCRIBER_BUFFER blocks; every later block is dropped.
+    assert_eq!(dropped, if with_tap { n - (SUBSCRIBER_BUFFER * BLOCK) as u64 } else { 0 });
     ns
 }
 
@@ -42,7 +43,8 @@ fn main() {
     }
     let (p, t) = (median(plain), median(tapped));
     println!(
-        "send + drain, {n} ImuSamples: {p:.0} ns/sample without a tap, {t:.0} ns/sample with a full tap ({:+.0} ns per dropped sample)",
-        t - p
+        "send + drain, {n} ImuSamples: {p:.0} ns/sample without a tap, {t:.0} ns/sample with a full tap ({:+.0} ns per dropped sample, {:+.0} ns per dropped block of {BLOCK})",
+        t - p,
+        (t - p) * BLOCK as f64
     );
 }
