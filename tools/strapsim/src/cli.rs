@@ -34,6 +34,8 @@ pub enum Command {
     Gnss(cmd::gnss::GnssArgs),
     /// The loosely coupled GNSS/INS filter over an IMU CSV and a GNSS CSV, or the ekf stage --live.
     Ekf(cmd::ekf::EkfArgs),
+    /// Write the run report of a run folder (report.html, report.md, report/*.svg).
+    Report(cmd::report::ReportArgs),
     /// Record topics of a live run to files (attach at any time).
     Record(cmd::record::RecordArgs),
     /// List the live runs and topics on this machine.
@@ -65,6 +67,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Ins(a) => cmd::ins::run(&a),
         Command::Gnss(a) => cmd::gnss::run(&a),
         Command::Ekf(a) => cmd::ekf::run(&a),
+        Command::Report(a) => cmd::report::run(&a),
         Command::Record(a) => cmd::record::run(&a),
         Command::Topics => cmd::topics::run(),
         Command::Bench(c) => cmd::bench::run(&c),

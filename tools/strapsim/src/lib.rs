@@ -6,6 +6,7 @@
 //! - `stages`: the stage table, every stage of a chain declared once;
 //! - `chain`: a scenario's chain from that table, and its offline twin;
 //! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents;
+//! - `figures`: the run report (plots and tables of a run folder);
 //! - `out`: standard output and error that never panic.
 
 #[macro_use]
@@ -14,6 +15,7 @@ mod args;
 mod chain;
 pub mod cli;
 mod cmd;
+mod figures;
 mod procs;
 mod report;
 pub mod scenario;

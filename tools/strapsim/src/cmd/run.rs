@@ -179,7 +179,16 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             note!("strapsim run: {}", interruption());
             Ok(ExitCode::from(strapsim_bus::stop_signal().map_or(1, strapsim_bus::signal_exit_code)))
         }
-        (Ended::Complete, true) => Ok(ExitCode::SUCCESS),
+        (Ended::Complete, true) => {
+            let w = crate::figures::write(&dir).with_context(|| {
+                format!(
+                    "writing the run report (the recorded files are complete; `strapsim report {}` retries)",
+                    dir.display()
+                )
+            })?;
+            note!("strapsim run: report {} ({} figures)", w.html.display(), w.svgs.len());
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
