@@ -19,19 +19,28 @@ use strapsim_protocol::{AnySample, Topic};
 use strapsim_record::{AnyRecorder, Format, Start, TopicSummary, recorder};
 
 use crate::scenario::Scenario;
-use crate::stages::{Emitted, Offline, STAGES, StageDef, Table};
+use crate::stages::{Built, Emitted, Offline, STAGES, StageDef, Table};
 
 /// One stage of a chain, wired.
 #[derive(Debug, Clone)]
 pub struct Member {
     pub def: &'static StageDef,
+    /// The process name: the row's name, or `<row>.<instance>` (`ins.raw`).
+    pub name: &'static str,
+    /// The instance name of a named instance of the row.
+    pub instance: Option<&'static str>,
     pub inputs: Vec<Topic>,
     pub outputs: Vec<Topic>,
 }
 
 impl Member {
     pub fn name(&self) -> &'static str {
-        self.def.name
+        self.name
+    }
+
+    /// Builds the member's pure stage from the scenario.
+    pub fn build(&self, scenario: &Scenario) -> Result<Built> {
+        (self.def.build)(scenario, self.instance)
     }
 
     pub fn is_source(&self) -> bool {
@@ -73,9 +82,32 @@ impl Chain {
                 };
                 inputs.push(t);
             }
-            (def.build)(scenario)?;
+            (def.build)(scenario, None)?;
             topics.extend(def.outputs);
-            members.push(Member { def, inputs, outputs: def.outputs.to_vec() });
+            members.push(Member { def, name: def.name, instance: None, inputs, outputs: def.outputs.to_vec() });
+            for inst in (def.instances)(scenario)? {
+                let name = leak(format!("{}.{}", def.name, inst.name));
+                if !topics.contains(&inst.input) {
+                    bail!(
+                        "stage {name}: its input topic {} is not published by the chain (it has {})",
+                        inst.input,
+                        Chain::join(&topics)
+                    );
+                }
+                let mut outputs = Vec::with_capacity(def.outputs.len());
+                for t in def.outputs {
+                    let topic = Topic::parse(&format!("{t}/{}", inst.name))
+                        .with_context(|| format!("stage {name}: no instance topic {t}/{}", inst.name))?;
+                    if topics.contains(&topic) {
+                        bail!("stage {name}: its output {topic} is published by another stage of the chain");
+                    }
+                    outputs.push(topic);
+                }
+                (def.build)(scenario, Some(&inst.name))?;
+                topics.extend(&outputs);
+                let instance = Some(&name[def.name.len() + 1..]);
+                members.push(Member { def, name, instance, inputs: vec![inst.input], outputs });
+            }
         }
         topics.sort();
         Ok(Chain { members, topics })
@@ -116,6 +148,11 @@ impl Chain {
     }
 }
 
+/// A name that lives as long as the process (a chain is built a few times per process).
+fn leak(s: String) -> &'static str {
+    Box::leak(s.into_boxed_str())
+}
+
 /// What the offline twin did.
 #[derive(Debug)]
 pub struct OfflineRun {
@@ -142,7 +179,7 @@ pub fn run_offline(
     }
     let mut nodes = Vec::with_capacity(chain.members.len());
     for m in &chain.members {
-        let built = (m.def.build)(scenario)?;
+        let built = m.build(scenario)?;
         if let Some(note) = &built.note {
             note!("{note}");
         }

@@ -46,8 +46,24 @@ pub struct StageDef {
     pub inputs: &'static [&'static [Topic]],
     /// Each output port's topic.
     pub outputs: &'static [Topic],
-    /// Builds the pure stage from the scenario (rate and duration overrides applied).
-    pub build: fn(&Scenario) -> Result<Built>,
+    /// Builds the pure stage from the scenario (rate and duration overrides applied); the
+    /// instance name for a named instance of the stage.
+    pub build: fn(&Scenario, Option<&str>) -> Result<Built>,
+    /// The named instances of the stage the scenario asks for besides the stage itself.
+    pub instances: fn(&Scenario) -> Result<Vec<Instance>>,
+}
+
+/// A named instance of a stage: a second process of the same row, on its own input, that
+/// publishes the instance topics `<output>/<name>` (`nav/raw`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Instance {
+    pub name: String,
+    /// Its one input port's topic.
+    pub input: Topic,
+}
+
+fn no_instances(_: &Scenario) -> Result<Vec<Instance>> {
+    Ok(Vec::new())
 }
 
 /// Every stage, in chain order: a stage's inputs come from the rows above it.
@@ -59,6 +75,7 @@ pub const STAGES: &[StageDef] = &[
         inputs: &[],
         outputs: &[Topic::TRUTH, Topic::IMU_IDEAL],
         build: build_truth,
+        instances: no_instances,
     },
     StageDef {
         name: "imu",
@@ -67,6 +84,7 @@ pub const STAGES: &[StageDef] = &[
         inputs: &[&[Topic::IMU_IDEAL]],
         outputs: &[Topic::IMU_RAW, Topic::IMU_ERRORS],
         build: build_imu,
+        instances: no_instances,
     },
     StageDef {
         name: "denoise",
@@ -75,14 +93,16 @@ pub const STAGES: &[StageDef] = &[
         inputs: &[&[Topic::IMU_RAW, Topic::IMU_IDEAL]],
         outputs: &[Topic::IMU_CLEAN],
         build: build_denoise,
+        instances: no_instances,
     },
     StageDef {
         name: "ins",
-        about: "strapdown INS (SPEC §6)",
+        about: "strapdown INS (SPEC §6); each [ins.NAME] adds an instance ins.NAME -> nav/NAME",
         table: Table::Optional("ins"),
         inputs: &[&[Topic::IMU_CLEAN, Topic::IMU_RAW, Topic::IMU_IDEAL]],
         outputs: &[Topic::NAV],
         build: build_ins,
+        instances: ins_instances,
     },
     StageDef {
         name: "gnss",
@@ -91,6 +111,7 @@ pub const STAGES: &[StageDef] = &[
         inputs: &[&[Topic::TRUTH]],
         outputs: &[Topic::GNSS],
         build: build_gnss,
+        instances: no_instances,
     },
     StageDef {
         name: "ekf",
@@ -99,6 +120,7 @@ pub const STAGES: &[StageDef] = &[
         inputs: &[&[Topic::IMU_CLEAN, Topic::IMU_RAW, Topic::IMU_IDEAL], &[Topic::GNSS]],
         outputs: &[Topic::NAV_AIDED, Topic::EKF_STATE],
         build: build_ekf,
+        instances: no_instances,
     },
     StageDef {
         name: "fixture",
@@ -106,10 +128,11 @@ pub const STAGES: &[StageDef] = &[
         table: Table::Enables("fixture"),
         inputs: &[&[Topic::IMU_IDEAL]],
         outputs: &[strapsim_fixture::TOPIC],
-        build: |s| {
+        build: |s, _| {
             let spec: strapsim_fixture::FixtureSpec = s.section("fixture")?.context("no [fixture] table")?;
             Ok(Built::stage(strapsim_fixture::Gain(spec.gain)))
         },
+        instances: no_instances,
     },
 ];
 
@@ -163,11 +186,11 @@ pub fn config_tables() -> impl Iterator<Item = &'static str> {
     })
 }
 
-fn build_truth(s: &Scenario) -> Result<Built> {
+fn build_truth(s: &Scenario, _: Option<&str>) -> Result<Built> {
     Ok(Built::source(s.generator()?))
 }
 
-fn build_imu(s: &Scenario) -> Result<Built> {
+fn build_imu(s: &Scenario, _: Option<&str>) -> Result<Built> {
     let spec: ImuSpec = s.section("imu")?.unwrap_or_default();
     let cfg = ImuConfig::from_spec(&s.source(), &spec, "imu")?;
     let stage = ImuStage::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
@@ -175,7 +198,7 @@ fn build_imu(s: &Scenario) -> Result<Built> {
     Ok(Built::stage(stage))
 }
 
-fn build_denoise(s: &Scenario) -> Result<Built> {
+fn build_denoise(s: &Scenario, _: Option<&str>) -> Result<Built> {
     let spec = s.section("denoise")?.expect("the denoise stage runs when the table exists");
     let config = DenoiseConfig::from_spec(&s.source(), &spec, s.trajectory.imu_rate_hz)
         .with_context(|| format!("[denoise] of scenario {} at {} Hz", s.name, s.trajectory.imu_rate_hz))?;
@@ -184,19 +207,95 @@ fn build_denoise(s: &Scenario) -> Result<Built> {
     Ok(Built::stage(stage).with_note(note))
 }
 
-/// The `[ins]` table.
+/// The `[ins]` table's own keys.
 #[derive(Debug, Default, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct InsSpec {
     scheme: Option<Scheme>,
 }
 
-fn build_ins(s: &Scenario) -> Result<Built> {
-    let spec: InsSpec = s.section("ins")?.unwrap_or_default();
+/// A table `[ins.NAME]`: a second INS on another IMU topic, publishing `nav/NAME`.
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InsInstanceSpec {
+    /// The IMU topic it integrates [default: `imu/NAME`].
+    input: Option<String>,
+    /// [default: the `[ins]` scheme].
+    scheme: Option<Scheme>,
+}
+
+/// The `[ins]` table: its keys, and its sub-tables `[ins.NAME]` in file order.
+fn ins_table(s: &Scenario) -> Result<(InsSpec, Vec<(String, InsInstanceSpec)>)> {
+    let Some(table) = s.section::<toml::Table>("ins")? else { return Ok((InsSpec::default(), Vec::new())) };
+    let at = |name: &str, msg: String| {
+        let pos = s.text.find(&format!("[ins.{name}]")).or_else(|| s.text.find("[ins")).unwrap_or(0);
+        let key = if name.is_empty() { "ins".to_owned() } else { format!("ins.{name}") };
+        s.source().error_at(pos, key, msg)
+    };
+    let mut own = toml::Table::new();
+    let mut instances = Vec::new();
+    for (k, v) in table {
+        let toml::Value::Table(t) = v else {
+            own.insert(k, v);
+            continue;
+        };
+        let err = |msg: String| at(&k, msg);
+        let valid = Topic::parse(&format!("nav/{k}")).is_some_and(|t| !Topic::WELL_KNOWN.contains(&t));
+        if !valid {
+            Err(err(format!(
+                "`{k}` is not an instance name: expected 1-32 characters of [a-z0-9-] that do not \
+                 name a well-known topic (nav/{k})"
+            )))?;
+        }
+        let spec: InsInstanceSpec =
+            toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| err(e.message().to_owned()))?;
+        instances.push((k, spec));
+    }
+    // The order of the file, not of the map.
+    instances.sort_by_key(|(k, _)| s.text.find(&format!("[ins.{k}]")).unwrap_or(usize::MAX));
+    let spec: InsSpec = toml::Value::Table(own)
+        .try_into()
+        .map_err(|e: toml::de::Error| at("", e.message().to_owned()))?;
+    Ok((spec, instances))
+}
+
+fn ins_instances(s: &Scenario) -> Result<Vec<Instance>> {
+    let (_, instances) = ins_table(s)?;
+    let src = s.source();
+    instances
+        .into_iter()
+        .map(|(name, spec)| {
+            let input = spec.input.clone().unwrap_or_else(|| format!("imu/{name}"));
+            let topic = Topic::parse(&input).filter(|t| t.payload() == strapsim_protocol::PayloadKind::Imu);
+            let Some(topic) = topic else {
+                let pos = s.text.find(&format!("[ins.{name}]")).unwrap_or(0);
+                Err(src.error_at(
+                    pos,
+                    format!("ins.{name}.input"),
+                    format!("`{input}` is not an IMU topic (expected e.g. imu/raw, imu/clean, imu/ideal)"),
+                ))?
+            };
+            Ok(Instance { name, input: topic })
+        })
+        .collect()
+}
+
+fn build_ins(s: &Scenario, instance: Option<&str>) -> Result<Built> {
+    let (spec, instances) = ins_table(s)?;
+    let scheme = match instance {
+        None => spec.scheme,
+        Some(name) => {
+            let (_, i) = instances
+                .iter()
+                .find(|(n, _)| n == name)
+                .with_context(|| format!("scenario {} has no [ins.{name}] table", s.name))?;
+            i.scheme.or(spec.scheme)
+        }
+    };
     let g = s.generator()?;
     let init = g.initial();
     let config = InsConfig {
-        scheme: spec.scheme.unwrap_or_default(),
+        scheme: scheme.unwrap_or_default(),
         convention: SampleConvention::Interval,
         sample_period_ns: g.period_ns(),
     };
@@ -209,7 +308,7 @@ pub fn gnss_config(s: &Scenario) -> Result<GnssConfig> {
     Ok(GnssConfig::from_spec(&s.source(), &spec, "gnss")?)
 }
 
-fn build_gnss(s: &Scenario) -> Result<Built> {
+fn build_gnss(s: &Scenario, _: Option<&str>) -> Result<Built> {
     let cfg = gnss_config(s)?;
     let receiver = Receiver::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
         .with_context(|| format!("[gnss] of scenario {}", s.name))?;
@@ -228,7 +327,7 @@ pub fn ekf_filter(s: &Scenario, init: &NavState, t0_ns: i64, period_ns: i64) -> 
     Ok(Ekf::new(init, t0_ns, period_ns, &cfg, model, &ReceiverModel::from_gnss(&gnss), s.seed))
 }
 
-fn build_ekf(s: &Scenario) -> Result<Built> {
+fn build_ekf(s: &Scenario, _: Option<&str>) -> Result<Built> {
     let g = s.generator()?;
     let init = g.initial();
     let ekf = ekf_filter(s, &init.state, init.header.sim_time_ns, g.period_ns())?;

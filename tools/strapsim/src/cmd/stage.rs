@@ -99,7 +99,7 @@ pub fn run(a: &StageArgs) -> Result<()> {
     let scenario = Scenario::load_with(&a.scenario, &a.overrides)?;
     let chain = Chain::of(&scenario)?;
     let Some(member) = chain.member(&a.name) else {
-        match crate::stages::find(&a.name) {
+        match crate::stages::find(a.name.split('.').next().unwrap_or_default()) {
             None => bail!("no stage `{}` (the stages: {})", a.name, crate::stages::names().join(", ")),
             Some(def) => bail!(
                 "scenario {} has no `{}` stage{} (its chain: {})",
@@ -138,7 +138,7 @@ pub fn run(a: &StageArgs) -> Result<()> {
         Some(_) => bail!("--realtime paces a source; `{}` is a stage with inputs", member.name()),
         None => None,
     };
-    let built = (member.def.build)(&scenario)?;
+    let built = member.build(&scenario)?;
     if let Some(note) = &built.note {
         note!("{note}");
     }
