@@ -57,9 +57,21 @@ fn a_run_ends_in_a_self_contained_report_with_data_in_every_plot() {
         assert!(md.contains(&format!("](report/{name}.svg)")), "report.md does not link {name}.svg");
     }
     assert!(!out.join("report/allan.svg").exists(), "a manoeuvring flight gets no Allan plot");
-    assert!(!html.contains("<img") && !html.contains("src=") && !html.contains("<link"), "external references");
+    assert!(
+        !html.contains("<img") && !html.contains("src=") && !html.contains("<link"),
+        "external references"
+    );
     // Numbers beside the pictures: the table 3.6 layout and the run table.
-    for s in ["Latitude (deg)", "Longitude (deg)", "Altitude (m)", "MSE", "RMSE", "STD", "preset adis16465", "2026"] {
+    for s in [
+        "Latitude (deg)",
+        "Longitude (deg)",
+        "Altitude (m)",
+        "MSE",
+        "RMSE",
+        "STD",
+        "preset adis16465",
+        "2026",
+    ] {
         assert!(html.contains(s) && md.contains(s), "the report lacks `{s}`");
     }
     // `strapsim report` rewrites the same report and changes no other file.
@@ -102,7 +114,8 @@ fn a_static_run_long_enough_gets_the_allan_plot_of_its_raw_imu() {
 fn with_raw_ins(dir: &TempDir, extra: &str) -> String {
     let demo = run_ok(&["truth", "--help"]);
     assert!(demo.contains("[ins.NAME]"), "truth --help documents [ins.NAME]");
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/demo.toml")).unwrap();
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/demo.toml")).unwrap();
     dir.write("demo-raw.toml", &format!("{text}\n{extra}"))
 }
 
@@ -112,25 +125,35 @@ fn a_second_ins_on_imu_raw_runs_live_and_offline_with_identical_output() {
     let scenario = with_raw_ins(&dir, "[ins.raw]\ninput = \"imu/raw\"\n");
     let (live, offline, plain) = (dir.path("live"), dir.path("offline"), dir.path("plain"));
     let d = ["--duration", "30"];
-    run_ok(&[&["run", &scenario, "--name", &run_name("instance"), "--out", live.to_str().unwrap()][..], &d].concat());
+    run_ok(
+        &[&["run", &scenario, "--name", &run_name("instance"), "--out", live.to_str().unwrap()][..], &d]
+            .concat(),
+    );
     run_ok(&[&["run", &scenario, "--offline", "--out", offline.to_str().unwrap()][..], &d].concat());
     run_ok(&[&["run", "demo", "--offline", "--out", plain.to_str().unwrap()][..], &d].concat());
     for f in ["truth.csv", "imu_raw.csv", "imu_clean.csv", "nav.csv", "nav_raw.csv"] {
         let a = std::fs::read(live.join(f)).unwrap();
         assert!(a.len() > 1000, "{f} is nearly empty");
-        assert!(a == std::fs::read(offline.join(f)).unwrap(), "{f} differs between the live and the offline run");
+        assert!(
+            a == std::fs::read(offline.join(f)).unwrap(),
+            "{f} differs between the live and the offline run"
+        );
     }
     // The instance changes nothing else: nav.csv is the plain demo's.
     assert!(std::fs::read(live.join("nav.csv")).unwrap() == std::fs::read(plain.join("nav.csv")).unwrap());
     assert!(std::fs::read(live.join("nav.csv")).unwrap() != std::fs::read(live.join("nav_raw.csv")).unwrap());
     // Its own process, named after the table.
     let summary: serde_json::Value = serde_json::from_str(&read(&live, "summary.json")).unwrap();
-    let names: Vec<&str> = summary["stages"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    let names: Vec<&str> =
+        summary["stages"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
     assert!(names.contains(&"ins.raw") && names.contains(&"ins"), "{names:?}");
     assert!(live.join("logs/ins.raw.log").exists());
     // The report shows both side by side: table 3.6 with and without denoising.
     let md = read(&live, "report.md");
-    assert!(md.contains("nav (ins on imu/clean): RMSE") && md.contains("nav/raw (ins.raw on imu/raw): RMSE"), "{md}");
+    assert!(
+        md.contains("nav (ins on imu/clean): RMSE") && md.contains("nav/raw (ins.raw on imu/raw): RMSE"),
+        "{md}"
+    );
     assert!(polylines(&read(&live, "report/position_error.svg"), 10) >= 6);
 }
 

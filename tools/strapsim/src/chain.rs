@@ -84,7 +84,13 @@ impl Chain {
             }
             (def.build)(scenario, None)?;
             topics.extend(def.outputs);
-            members.push(Member { def, name: def.name, instance: None, inputs, outputs: def.outputs.to_vec() });
+            members.push(Member {
+                def,
+                name: def.name,
+                instance: None,
+                inputs,
+                outputs: def.outputs.to_vec(),
+            });
             for inst in (def.instances)(scenario)? {
                 let name = leak(format!("{}.{}", def.name, inst.name));
                 if !topics.contains(&inst.input) {

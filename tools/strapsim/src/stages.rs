@@ -253,9 +253,8 @@ fn ins_table(s: &Scenario) -> Result<(InsSpec, Vec<(String, InsInstanceSpec)>)> 
     }
     // The order of the file, not of the map.
     instances.sort_by_key(|(k, _)| s.text.find(&format!("[ins.{k}]")).unwrap_or(usize::MAX));
-    let spec: InsSpec = toml::Value::Table(own)
-        .try_into()
-        .map_err(|e: toml::de::Error| at("", e.message().to_owned()))?;
+    let spec: InsSpec =
+        toml::Value::Table(own).try_into().map_err(|e: toml::de::Error| at("", e.message().to_owned()))?;
     Ok((spec, instances))
 }
 

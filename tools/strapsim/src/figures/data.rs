@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use strapsim_analysis::metrics::{Comparison, compare, row_errors};
-use strapsim_protocol::csv::{StateRow, read_all};
+use strapsim_protocol::csv::StateRow;
 use strapsim_protocol::{ImuSample, NavSample, PayloadKind, Topic, TruthSample};
 
 use crate::chain::Chain;
@@ -45,6 +45,10 @@ pub struct RunData {
     /// `imu/ideal`, `imu/raw`, `imu/clean` and instance topics of IMU payload, in topic order.
     pub imus: Vec<(Topic, Vec<ImuSample>)>,
     pub files: Vec<Recorded>,
+    /// Every `stride`-th row of each file was read (1: every row; see [`MAX_ROWS`]).
+    pub stride: u64,
+    /// The most data rows of a recorded file.
+    pub max_rows: u64,
 }
 
 /// The recorded topic files of `dir` (one per topic; CSV preferred over raw).
@@ -73,15 +77,87 @@ fn is_raw(path: &Path) -> bool {
     path.extension().is_some_and(|x| x == "raw")
 }
 
-fn state_rows(r: &Recorded) -> Result<Vec<StateRow>> {
+/// The most rows of one file a report reads: longer recordings are read every k-th row (the
+/// same k for every file of the run), so that memory stays bounded (some 100 B per row).
+pub const MAX_ROWS: u64 = 500_000;
+
+/// Data rows of a recorded file: counted (CSV) or from its size (raw).
+fn count_rows(r: &Recorded) -> Result<u64> {
+    use std::io::BufRead;
+    let p = &r.path;
+    if is_raw(p) {
+        let len = std::fs::metadata(p).with_context(|| format!("cannot read {}", p.display()))?.len();
+        return Ok(
+            len.saturating_sub(strapsim_protocol::raw::HEADER_LEN as u64) / r.topic.payload().size() as u64
+        );
+    }
+    let f = std::fs::File::open(p).with_context(|| format!("cannot open {}", p.display()))?;
+    let mut rd = std::io::BufReader::with_capacity(1 << 16, f);
+    let mut lines = 0u64;
+    loop {
+        let buf = rd.fill_buf()?;
+        if buf.is_empty() {
+            break;
+        }
+        lines += buf.iter().filter(|&&b| b == b'\n').count() as u64;
+        let n = buf.len();
+        rd.consume(n);
+    }
+    Ok(lines.saturating_sub(1))
+}
+
+/// Every `stride`-th record of a raw file (streamed: the file is not loaded whole).
+fn raw_strided<T: strapsim_protocol::Sample>(path: &Path, stride: u64) -> Result<Vec<T>> {
+    use std::io::Read;
+    let name = path.display().to_string();
+    let mut f = std::io::BufReader::with_capacity(
+        1 << 16,
+        std::fs::File::open(path).with_context(|| format!("cannot open {name}"))?,
+    );
+    let mut head = vec![0u8; strapsim_protocol::raw::HEADER_LEN];
+    f.read_exact(&mut head).with_context(|| format!("{name}: shorter than a raw-file header"))?;
+    // Checks the header (magic, version, record type).
+    strapsim_protocol::raw::decode::<T>(&head, &name)?;
+    let mut rec = vec![0u8; size_of::<T>()];
+    let mut out = Vec::new();
+    let mut k = 0u64;
+    loop {
+        match f.read_exact(&mut rec) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(e) => return Err(e).with_context(|| format!("reading {name}")),
+        }
+        if k % stride == 0 {
+            let mut one = head.clone();
+            one.extend_from_slice(&rec);
+            out.extend(strapsim_protocol::raw::decode::<T>(&one, &name)?);
+        }
+        k += 1;
+    }
+    Ok(out)
+}
+
+/// Every `stride`-th row of a CSV file.
+fn csv_strided<T: strapsim_protocol::csv::CsvRecord>(path: &Path, stride: u64) -> Result<Vec<T>> {
+    let mut out = Vec::new();
+    for (k, row) in strapsim_protocol::csv::CsvReader::<_, T>::open(path)?.enumerate() {
+        let row = row?;
+        if k as u64 % stride == 0 {
+            out.push(row);
+        }
+    }
+    Ok(out)
+}
+
+fn state_rows(r: &Recorded, stride: u64) -> Result<Vec<StateRow>> {
     let p = &r.path;
     let rows = match (is_raw(p), r.topic.payload()) {
-        (false, _) => read_all::<StateRow>(p)?,
-        (true, PayloadKind::Truth) => strapsim_protocol::raw::read_all::<TruthSample>(p)?
+        (false, _) => csv_strided::<StateRow>(p, stride)?,
+        (true, PayloadKind::Truth) => raw_strided::<TruthSample>(p, stride)?
             .iter()
             .map(|s| strapsim_nav::row_from_wire(s.header.seq, s.header.sim_time_ns, &s.state))
             .collect(),
-        (true, _) => strapsim_protocol::raw::read_all::<NavSample>(p)?
+        (true, _) => raw_strided::<NavSample>(p, stride)?
             .iter()
             .map(|s| strapsim_nav::row_from_wire(s.header.seq, s.header.sim_time_ns, &s.state))
             .collect(),
@@ -89,8 +165,8 @@ fn state_rows(r: &Recorded) -> Result<Vec<StateRow>> {
     Ok(rows)
 }
 
-fn imu_rows(r: &Recorded) -> Result<Vec<ImuSample>> {
-    Ok(if is_raw(&r.path) { strapsim_protocol::raw::read_all(&r.path)? } else { read_all(&r.path)? })
+fn imu_rows(r: &Recorded, stride: u64) -> Result<Vec<ImuSample>> {
+    if is_raw(&r.path) { raw_strided(&r.path, stride) } else { csv_strided(&r.path, stride) }
 }
 
 /// The errors of `est` against `truth` at the rows of equal time.
@@ -138,7 +214,15 @@ pub fn load(dir: &Path) -> Result<RunData> {
     };
     let chain = scenario.as_ref().and_then(|s| Chain::of(s).ok());
     let files = recorded_files(dir)?;
-    let read = |r: &Recorded| state_rows(r).with_context(|| format!("reading {}", r.path.display()));
+    let mut max_rows = 0;
+    for r in files
+        .iter()
+        .filter(|r| matches!(r.topic.payload(), PayloadKind::Truth | PayloadKind::Nav | PayloadKind::Imu))
+    {
+        max_rows = max_rows.max(count_rows(r)?);
+    }
+    let stride = max_rows.div_ceil(MAX_ROWS).max(1);
+    let read = |r: &Recorded| state_rows(r, stride).with_context(|| format!("reading {}", r.path.display()));
     let truth = match files.iter().find(|r| r.topic == Topic::TRUTH) {
         Some(r) => Some(read(r)?),
         None => None,
@@ -160,9 +244,20 @@ pub fn load(dir: &Path) -> Result<RunData> {
     }
     let mut imus = Vec::new();
     for r in files.iter().filter(|r| r.topic.payload() == PayloadKind::Imu) {
-        imus.push((r.topic, imu_rows(r).with_context(|| format!("reading {}", r.path.display()))?));
+        imus.push((r.topic, imu_rows(r, stride).with_context(|| format!("reading {}", r.path.display()))?));
     }
-    Ok(RunData { dir: dir.to_owned(), summary, scenario, scenario_toml, truth, navs, imus, files })
+    Ok(RunData {
+        dir: dir.to_owned(),
+        summary,
+        scenario,
+        scenario_toml,
+        truth,
+        navs,
+        imus,
+        files,
+        stride,
+        max_rows,
+    })
 }
 
 impl RunData {

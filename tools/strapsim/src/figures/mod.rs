@@ -195,6 +195,15 @@ fn run_table(data: &RunData) -> Table {
             );
         }
     }
+    if data.stride > 1 {
+        row(
+            "rows read",
+            format!(
+                "one row in {} of up to {} rows per file: the plots and tables of this report use those rows (summary.json has the metrics over every row)",
+                data.stride, data.max_rows
+            ),
+        );
+    }
     let files: Vec<String> = data
         .files
         .iter()
