@@ -127,7 +127,7 @@ fn raw_strided<T: strapsim_protocol::Sample>(path: &Path, stride: u64) -> Result
             Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
             Err(e) => return Err(e).with_context(|| format!("reading {name}")),
         }
-        if k % stride == 0 {
+        if k.is_multiple_of(stride) {
             let mut one = head.clone();
             one.extend_from_slice(&rec);
             out.extend(strapsim_protocol::raw::decode::<T>(&one, &name)?);
@@ -142,7 +142,7 @@ fn csv_strided<T: strapsim_protocol::csv::CsvRecord>(path: &Path, stride: u64) -
     let mut out = Vec::new();
     for (k, row) in strapsim_protocol::csv::CsvReader::<_, T>::open(path)?.enumerate() {
         let row = row?;
-        if k as u64 % stride == 0 {
+        if (k as u64).is_multiple_of(stride) {
             out.push(row);
         }
     }

@@ -223,7 +223,7 @@ pub fn thin(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
     }
     let k = n.div_ceil(max_points - 1);
     let mut out: Vec<_> = points.iter().step_by(k).copied().collect();
-    if (n - 1) % k != 0 {
+    if !(n - 1).is_multiple_of(k) {
         out.push(points[n - 1]);
     }
     out
