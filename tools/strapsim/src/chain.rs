@@ -9,7 +9,9 @@
 //! ```
 //!
 //! A stage whose row says [`Table::Enables`] runs when the scenario has its table; each input
-//! port reads the first topic of its row's list that an earlier stage publishes.
+//! port reads the first topic of its row's list that an earlier stage publishes. A row's named
+//! instances (`[ins.raw]`) follow it: the process `<row>.<name>` on the instance's input,
+//! publishing the instance topics `<output>/<name>` (`nav/raw`).
 
 use std::collections::VecDeque;
 use std::path::Path;
