@@ -175,4 +175,7 @@ fn bad_instance_tables_are_rejected_with_their_line_and_key() {
     }
     let err = run_err(&["report", &dir.arg("no-such-run")]);
     assert!(err.contains("not a run folder"), "{err}");
+    std::fs::create_dir_all(dir.path("empty")).unwrap();
+    let err = run_err(&["report", &dir.arg("empty")]);
+    assert!(err.contains("not a run folder (no summary.json"), "{err}");
 }

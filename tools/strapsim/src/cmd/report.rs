@@ -24,6 +24,13 @@ pub fn run(a: &ReportArgs) -> Result<()> {
     if !a.dir.is_dir() {
         bail!("{}: not a run folder (no such directory)", a.dir.display());
     }
+    let has = |f: &str| a.dir.join(f).exists();
+    if !has("summary.json") && !has("scenario.toml") && crate::figures::recorded_files(&a.dir)?.is_empty() {
+        bail!(
+            "{}: not a run folder (no summary.json, scenario.toml or recorded topic file such as nav.csv)",
+            a.dir.display()
+        );
+    }
     let w = crate::figures::write(&a.dir)?;
     note!(
         "strapsim report: wrote {} and {} ({} figures in {})",

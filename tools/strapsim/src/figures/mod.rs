@@ -25,7 +25,7 @@ use strapsim_analysis::metrics::{Comparison, ErrorStats, QUANTITIES};
 use strapsim_nav::earth::radii;
 use strapsim_protocol::{ImuSample, Topic};
 
-pub use data::{RunData, load};
+pub use data::{RunData, load, recorded_files};
 use doc::{Figure, Table};
 use plot::{PALETTE, Panel, RAW, Series, TRUTH, decimate, figure, thin};
 
