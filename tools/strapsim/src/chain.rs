@@ -19,7 +19,7 @@ use strapsim_protocol::{AnySample, Topic};
 use strapsim_record::{AnyRecorder, Format, Start, TopicSummary, recorder};
 
 use crate::scenario::Scenario;
-use crate::stages::{Emitted, Offline, STAGES, StageDef, Table};
+use crate::stages::{Emitted, Offline, REPLAY, STAGES, StageDef, Table};
 
 /// One stage of a chain, wired.
 #[derive(Debug, Clone)]
@@ -46,6 +46,8 @@ pub struct Chain {
     pub members: Vec<Member>,
     /// Every topic the chain publishes, sorted (chain order).
     pub topics: Vec<Topic>,
+    /// Stages a replay left out: their inputs come only from what it replaces.
+    pub left_out: Vec<&'static str>,
 }
 
 impl Chain {
@@ -54,7 +56,14 @@ impl Chain {
     pub fn of(scenario: &Scenario) -> Result<Chain> {
         let mut members: Vec<Member> = Vec::new();
         let mut topics: Vec<Topic> = Vec::new();
-        for def in STAGES {
+        let mut left_out = Vec::new();
+        let replayed = crate::stages::replay_spec(scenario)?.map(|(_, t)| t);
+        if let Some(t) = replayed {
+            (REPLAY.build)(scenario)?;
+            topics.push(t);
+            members.push(Member { def: &REPLAY, inputs: Vec::new(), outputs: vec![t] });
+        }
+        'rows: for def in STAGES {
             let present = match def.table {
                 Table::None | Table::Optional(_) => true,
                 Table::Enables(t) => scenario.has(t),
@@ -62,9 +71,19 @@ impl Chain {
             if !present {
                 continue;
             }
+            // A replay replaces the sources and the stages that publish its topic.
+            if let Some(t) = replayed
+                && (def.inputs.is_empty() || def.outputs.contains(&t))
+            {
+                continue;
+            }
             let mut inputs = Vec::with_capacity(def.inputs.len());
             for choices in def.inputs {
                 let Some(&t) = choices.iter().find(|t| topics.contains(t)) else {
+                    if replayed.is_some() {
+                        left_out.push(def.name);
+                        continue 'rows;
+                    }
                     bail!(
                         "stage {}: none of its input topics ({}) is published by the chain",
                         def.name,
@@ -78,7 +97,7 @@ impl Chain {
             members.push(Member { def, inputs, outputs: def.outputs.to_vec() });
         }
         topics.sort();
-        Ok(Chain { members, topics })
+        Ok(Chain { members, topics, left_out })
     }
 
     pub fn member(&self, name: &str) -> Option<&Member> {

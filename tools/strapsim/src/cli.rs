@@ -36,6 +36,8 @@ pub enum Command {
     Ekf(cmd::ekf::EkfArgs),
     /// Record topics of a live run to files (attach at any time).
     Record(cmd::record::RecordArgs),
+    /// Publish a recorded or real IMU log (protocol CSV, raw, EuRoC) as a live source of a run.
+    Replay(cmd::replay::ReplayArgs),
     /// List the live runs and topics on this machine.
     Topics,
     /// Benchmarks that print what they measured.
@@ -66,6 +68,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Gnss(a) => cmd::gnss::run(&a),
         Command::Ekf(a) => cmd::ekf::run(&a),
         Command::Record(a) => cmd::record::run(&a),
+        Command::Replay(a) => cmd::replay::run(&a),
         Command::Topics => cmd::topics::run(),
         Command::Bench(c) => cmd::bench::run(&c),
         Command::Denoise(a) => cmd::denoise::run(&a),

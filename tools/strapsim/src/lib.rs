@@ -15,6 +15,7 @@ mod chain;
 pub mod cli;
 mod cmd;
 mod procs;
+mod replay;
 mod report;
 pub mod scenario;
 mod stages;

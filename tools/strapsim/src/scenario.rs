@@ -166,6 +166,20 @@ impl Scenario {
         })
     }
 
+    /// The scenario with a `[replay]` table appended (its text too: the run folder's
+    /// `scenario.toml` says what ran), the rate and duration kept.
+    pub fn with_replay(&self, spec: &crate::replay::ReplaySpec) -> Result<Scenario> {
+        if self.has("replay") {
+            bail!("--replay: scenario {} has a [replay] table already", self.name);
+        }
+        let table = toml::to_string(spec).context("cannot write the [replay] table")?;
+        let text = format!("{}\n\n[replay]\n{table}", self.text.trim_end());
+        let mut s = Scenario::parse(&self.origin, &text)?;
+        s.trajectory.imu_rate_hz = self.trajectory.imu_rate_hz;
+        s.duration_s = self.duration_s;
+        Ok(s)
+    }
+
     /// Loads `arg` and applies `overrides`.
     pub fn load_with(arg: &str, overrides: &Overrides) -> Result<Scenario> {
         let mut s = Scenario::load(arg)?;

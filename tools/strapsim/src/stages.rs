@@ -9,7 +9,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use strapsim_analysis::latency::Pacing as PacingStats;
 use strapsim_bus::{Bus, Pacing, Wiring, run_source, run_stage};
 use strapsim_denoise::DenoiseConfig;
@@ -17,8 +17,9 @@ use strapsim_ekf::{Ekf, EkfConfig, EkfSpec, EkfStage, ReceiverModel, SensorModel
 use strapsim_gnss::{GnssConfig, GnssSpec, Receiver, Schedule};
 use strapsim_imu::{ImuConfig, ImuSpec, ImuStage};
 use strapsim_ins::{Ins, InsConfig, SampleConvention, Scheme};
-use strapsim_protocol::{AnySample, Driver, NavState, Ports, Source, SourceDriver, Stage, Topic};
+use strapsim_protocol::{AnySample, Driver, NavState, Ports, Source, SourceDriver, Stage, Topic, ns_to_s};
 
+use crate::replay::{Replay, ReplaySpec};
 use crate::report::PacingReport;
 use crate::scenario::Scenario;
 
@@ -113,9 +114,28 @@ pub const STAGES: &[StageDef] = &[
     },
 ];
 
+/// The replay of a recorded IMU log (`strapsim run --replay`, or a `[replay]` table): with it,
+/// the chain starts at the log's topic. The truth source and the stages that publish that topic
+/// or read what only they publish are left out (the chain has no truth: no gnss, no ekf). Not a
+/// row of [`STAGES`]: its output topic is the table's `topic`, and the built-in scenarios never
+/// have it.
+pub static REPLAY: StageDef = StageDef {
+    name: "replay",
+    about: "a recorded IMU log (protocol CSV, raw or EuRoC) on an IMU topic; runs with [replay]",
+    table: Table::Enables("replay"),
+    inputs: &[],
+    outputs: &[Topic::IMU_RAW],
+    build: build_replay,
+};
+
+/// Every stage definition: the table's rows, then [`REPLAY`].
+fn all() -> impl Iterator<Item = &'static StageDef> {
+    STAGES.iter().chain(std::iter::once(&REPLAY))
+}
+
 /// The row of stage `name`.
 pub fn find(name: &str) -> Option<&'static StageDef> {
-    STAGES.iter().find(|d| d.name == name)
+    all().find(|d| d.name == name)
 }
 
 /// Makes the topics the table declares known to [`Topic::parse`] (the well-known ones are).
@@ -131,7 +151,7 @@ pub fn publisher_of(topic: Topic) -> Option<&'static StageDef> {
 /// The table as text: one line per stage with its topics (`strapsim stage --help`).
 pub fn describe() -> String {
     let mut out = String::from("STAGES (the stage table):\n");
-    for d in STAGES {
+    for d in all() {
         let inputs: Vec<String> =
             d.inputs.iter().map(|c| c.iter().map(|t| t.as_str()).collect::<Vec<_>>().join("|")).collect();
         let table = match d.table {
@@ -152,12 +172,12 @@ pub fn describe() -> String {
 
 /// The names of every stage, for messages.
 pub fn names() -> Vec<&'static str> {
-    STAGES.iter().map(|d| d.name).collect()
+    all().map(|d| d.name).collect()
 }
 
 /// The scenario tables the stages read.
 pub fn config_tables() -> impl Iterator<Item = &'static str> {
-    STAGES.iter().filter_map(|d| match d.table {
+    all().filter_map(|d| match d.table {
         Table::None => None,
         Table::Optional(t) | Table::Enables(t) => Some(t),
     })
@@ -193,14 +213,84 @@ struct InsSpec {
 
 fn build_ins(s: &Scenario) -> Result<Built> {
     let spec: InsSpec = s.section("ins")?.unwrap_or_default();
-    let g = s.generator()?;
-    let init = g.initial();
+    let (state, t0_ns, period_ns) = initial(s)?;
     let config = InsConfig {
         scheme: spec.scheme.unwrap_or_default(),
         convention: SampleConvention::Interval,
-        sample_period_ns: g.period_ns(),
+        sample_period_ns: period_ns,
     };
-    Ok(Built::stage(Ins::new(&init.state, init.header.sim_time_ns, config)))
+    Ok(Built::stage(Ins::new(&state, t0_ns, config)))
+}
+
+/// The navigation stages' initial state, its time and the IMU period: the scenario's, or with a
+/// `[replay]` table the state at the start of the log's first interval (`init_from`'s row
+/// there, else the scenario's initial state, which must be at that time).
+fn initial(s: &Scenario) -> Result<(NavState, i64, i64)> {
+    let g = s.generator()?;
+    let init = g.initial();
+    let Some((spec, _)) = replay_spec(s)? else {
+        return Ok((init.state, init.header.sim_time_ns, g.period_ns()));
+    };
+    let log = Replay::open(&spec.file, spec.allow_gaps)?;
+    let (t0, period) = (log.start_time_ns(), log.period_ns());
+    let file = spec.file.display();
+    match &spec.init_from {
+        Some(path) => {
+            let rows: Vec<strapsim_protocol::csv::StateRow> = strapsim_protocol::csv::read_all(path)?;
+            let Some(row) = rows.iter().find(|r| (r.sim_time_ns - t0).abs() * 2 < period) else {
+                bail!(
+                    "[replay] init_from {}: no row at t = {} s, where the first interval of {file} starts",
+                    path.display(),
+                    ns_to_s(t0)
+                );
+            };
+            Ok((strapsim_nav::State::from_row(row).to_wire(), t0, period))
+        }
+        None if (init.header.sim_time_ns - t0).abs() * 2 < period => Ok((init.state, t0, period)),
+        None => bail!(
+            "[replay] {file}: its first interval starts at {} s, the scenario's initial state is at {} s: \
+             give the state there with init_from (a truth or nav CSV; `strapsim run --init-from`)",
+            ns_to_s(t0),
+            ns_to_s(init.header.sim_time_ns)
+        ),
+    }
+}
+
+/// The scenario's `[replay]` table and its topic, if it has one.
+pub fn replay_spec(s: &Scenario) -> Result<Option<(ReplaySpec, Topic)>> {
+    let Some(spec) = s.section::<ReplaySpec>("replay")? else { return Ok(None) };
+    let name = spec.topic.as_deref().unwrap_or("imu/raw");
+    let topic = match Topic::parse(name) {
+        Some(t) if t.payload() == strapsim_protocol::PayloadKind::Imu => t,
+        _ => bail!(
+            "[replay] topic of scenario {}: `{name}` is not an IMU topic (imu/ideal, imu/raw or imu/clean)",
+            s.name
+        ),
+    };
+    Ok(Some((spec, topic)))
+}
+
+fn build_replay(s: &Scenario) -> Result<Built> {
+    let (spec, topic) = replay_spec(s)?.context("no [replay] table")?;
+    let log = Replay::open(&spec.file, spec.allow_gaps)?;
+    let want = s.generator()?.period_ns();
+    if (log.period_ns() - want).abs() * 1000 > want {
+        bail!(
+            "[replay] {}: its median period is {} s ({} Hz), the scenario's {} Hz: pass --rate {}",
+            spec.file.display(),
+            ns_to_s(log.period_ns()),
+            crate::args::num(1e9 / log.period_ns() as f64),
+            s.trajectory.imu_rate_hz,
+            crate::args::num(1e9 / log.period_ns() as f64)
+        );
+    }
+    let note = format!(
+        "strapsim replay: {} ({}) on {topic}, period {} s",
+        spec.file.display(),
+        log.layout().name(),
+        ns_to_s(log.period_ns())
+    );
+    Ok(Built::source(log).with_note(note))
 }
 
 /// The scenario's `[gnss]` receiver model.
@@ -229,9 +319,8 @@ pub fn ekf_filter(s: &Scenario, init: &NavState, t0_ns: i64, period_ns: i64) -> 
 }
 
 fn build_ekf(s: &Scenario) -> Result<Built> {
-    let g = s.generator()?;
-    let init = g.initial();
-    let ekf = ekf_filter(s, &init.state, init.header.sim_time_ns, g.period_ns())?;
+    let (state, t0_ns, period_ns) = initial(s)?;
+    let ekf = ekf_filter(s, &state, t0_ns, period_ns)?;
     let gnss = gnss_config(s)?;
     let schedule = Schedule::new(gnss.rate_hz, gnss.latency_s, s.trajectory.imu_rate_hz)
         .with_context(|| format!("[gnss] of scenario {}", s.name))?;

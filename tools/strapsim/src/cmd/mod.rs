@@ -11,6 +11,7 @@ pub mod ins;
 pub mod latency;
 pub mod protocol;
 pub mod record;
+pub mod replay;
 pub mod run;
 pub mod scenarios;
 pub mod stage;

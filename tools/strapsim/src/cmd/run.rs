@@ -49,6 +49,53 @@ pub struct RunArgs {
     /// run fails naming it, s; a stalled chain member is reported after it too.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     pub stall_timeout: f64,
+    #[command(flatten)]
+    pub replay: RunReplayArgs,
+}
+
+/// A recorded IMU log instead of the scenario's truth and IMU stages.
+#[derive(Debug, Args)]
+pub struct RunReplayArgs {
+    /// Replay this IMU log (protocol CSV, raw, or EuRoC imu0/data.csv; see `strapsim replay
+    /// --help`) on --replay-topic instead of truth (and imu): the chain's stages downstream of
+    /// that topic run on it; the scenario gives their settings, its rate must be the log's.
+    #[arg(long, value_name = "IMU_LOG")]
+    pub replay: Option<PathBuf>,
+    /// The IMU topic the log replaces (with --replay).
+    #[arg(long, value_name = "TOPIC", default_value = "imu/raw", requires = "replay")]
+    pub replay_topic: String,
+    /// Replay a log whose time base has gaps (each reported) instead of refusing it.
+    #[arg(long, requires = "replay")]
+    pub allow_gaps: bool,
+    /// Truth or nav CSV with the INS's initial state at the start of the log's first interval
+    /// [default: the scenario's initial state, which must be at that time] (with --replay).
+    #[arg(long, value_name = "TRUTH_CSV", requires = "replay")]
+    pub init_from: Option<PathBuf>,
+}
+
+impl RunReplayArgs {
+    /// The scenario with the `[replay]` table these arguments describe (paths made absolute:
+    /// the stage processes read them from the run folder's scenario.toml).
+    fn apply(&self, scenario: Scenario) -> Result<Scenario> {
+        let Some(file) = &self.replay else { return Ok(scenario) };
+        let absolute = |p: &Path, what: &str| {
+            p.canonicalize().with_context(|| format!("{what} {}: cannot open it", p.display()))
+        };
+        let spec = crate::replay::ReplaySpec {
+            file: absolute(file, "--replay")?,
+            topic: Some(self.replay_topic.clone()),
+            allow_gaps: self.allow_gaps,
+            init_from: self.init_from.as_deref().map(|p| absolute(p, "--init-from")).transpose()?,
+        };
+        let (samples, base) = crate::replay::Replay::open(&spec.file, spec.allow_gaps)?.check_all()?;
+        note!(
+            "strapsim run: replaying {} ({samples} samples, median period {} s{})",
+            file.display(),
+            strapsim_protocol::ns_to_s(base.period_ns),
+            if base.gaps > 0 { format!(", {} gaps", base.gaps) } else { String::new() }
+        );
+        scenario.with_replay(&spec)
+    }
 }
 
 fn unique_run_name(scenario: &str) -> String {
@@ -98,8 +145,14 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     cleanup_dead_nodes();
     let speed = a.pace.speed()?;
     let arg = a.scenario.as_deref().unwrap_or(scenario::DEFAULT);
-    let scenario = Scenario::load_with(arg, &a.overrides)?;
+    let scenario = a.replay.apply(Scenario::load_with(arg, &a.overrides)?)?;
     let chain = Chain::of(&scenario)?;
+    if !chain.left_out.is_empty() {
+        note!(
+            "strapsim run: the replay leaves out {} (they read topics only truth and the stages it replaces publish)",
+            chain.left_out.join(", ")
+        );
+    }
     let samples_planned = scenario.generator()?.planned_samples();
     let run = a.name.clone().unwrap_or_else(|| unique_run_name(&scenario.name));
     check_run_name(&run)?;

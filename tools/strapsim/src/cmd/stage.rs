@@ -18,7 +18,7 @@ use crate::scenario::Scenario;
 use crate::stages::Paced;
 
 /// How long before a deadline the pacer stops sleeping and polls the clock.
-const PACING_SPIN: Duration = Duration::from_micros(200);
+pub const PACING_SPIN: Duration = Duration::from_micros(200);
 
 #[derive(Debug, Clone, PartialEq, Args)]
 #[command(after_long_help = crate::stages::describe())]
