@@ -12,4 +12,5 @@ mod fuzz_regressions;
 mod imu;
 mod live;
 mod offline;
+mod replay;
 mod stages;

@@ -68,8 +68,20 @@ struct Row {
 /// and sequence checks).
 enum Rows {
     Protocol(CsvReader<File, ImuSample>),
-    Raw { file: BufReader<File>, header: Vec<u8>, record: u64, path: String },
-    Euroc { reader: csv::Reader<BufReader<File>>, record: csv::ByteRecord, path: String },
+    Raw {
+        file: BufReader<File>,
+        header: Vec<u8>,
+        record: u64,
+        path: String,
+    },
+    /// `crlf`: the csv crate puts a record of a CRLF file on the line before its own (it counts
+    /// the previous row's `\n` when it skips it).
+    Euroc {
+        reader: csv::Reader<BufReader<File>>,
+        record: csv::ByteRecord,
+        path: String,
+        crlf: bool,
+    },
 }
 
 impl Rows {
@@ -85,6 +97,7 @@ impl Rows {
             return Ok((Layout::Raw, Rows::Raw { file, header, record: 0, path: name }));
         }
         let first_line = start.split(|&b| b == b'\n').next().unwrap_or(&[]);
+        let crlf = first_line.ends_with(b"\r");
         let first_line = String::from_utf8_lossy(first_line).trim_end_matches('\r').to_owned();
         if first_line == IMU_HEADER {
             drop(file);
@@ -105,7 +118,7 @@ impl Rows {
                      a_RS_S_z [m s^-2]`, found `{first_line}`"
                 );
             }
-            return Ok((Layout::Euroc, Rows::Euroc { reader, record, path: name }));
+            return Ok((Layout::Euroc, Rows::Euroc { reader, record, path: name, crlf }));
         }
         bail!(
             "{name}:1: header: expected the protocol IMU header `{IMU_HEADER}`, the EuRoC imu0/data.csv \
@@ -142,12 +155,12 @@ impl Rows {
                 }
                 Ok(Some(Row { at: *record, sample }))
             }
-            Rows::Euroc { reader, record, path } => {
+            Rows::Euroc { reader, record, path, crlf } => {
                 let got = reader.read_byte_record(record).with_context(|| format!("cannot read {path}"))?;
                 if !got {
                     return Ok(None);
                 }
-                let line = record.position().map_or(0, |p| p.line());
+                let line = record.position().map_or(0, |p| p.line()) + u64::from(*crlf);
                 if record.len() == 1 && record[0].iter().all(u8::is_ascii_whitespace) {
                     return Ok(None);
                 }
@@ -157,7 +170,9 @@ impl Rows {
                 let text = |i: usize| String::from_utf8_lossy(&record[i]).trim().to_owned();
                 let stamp = text(0);
                 let t_ns: i64 = stamp.parse().map_err(|_| {
-                    anyhow::anyhow!("{path}:{line}: #timestamp [ns]: expected an integer of ns, found `{stamp}`")
+                    anyhow::anyhow!(
+                        "{path}:{line}: #timestamp [ns]: expected an integer of ns, found `{stamp}`"
+                    )
                 })?;
                 let mut v = [0.0; 6];
                 for (k, value) in v.iter_mut().enumerate() {
@@ -255,18 +270,7 @@ impl Replay {
         allow_gaps: bool,
         period_ns: i64,
     ) -> Replay {
-        Replay {
-            path,
-            layout,
-            rows,
-            ahead,
-            allow_gaps,
-            period_ns,
-            last: None,
-            t0_ns: 0,
-            gaps: 0,
-            samples: 0,
-        }
+        Replay { path, layout, rows, ahead, allow_gaps, period_ns, last: None, t0_ns: 0, gaps: 0, samples: 0 }
     }
 
     pub fn layout(&self) -> Layout {
@@ -317,7 +321,8 @@ impl Replay {
         let t = row.sample.header.sim_time_ns;
         if let Some(prev) = &self.last {
             let dt = t - prev.sample.header.sim_time_ns;
-            let (at, t_s, prev_s) = (self.at(&row), self.seconds(t), self.seconds(prev.sample.header.sim_time_ns));
+            let (at, t_s, prev_s) =
+                (self.at(&row), self.seconds(t), self.seconds(prev.sample.header.sim_time_ns));
             if dt == 0 {
                 bail!("{at}: duplicate time stamp: {t_s} s again (the previous row's)");
             }
@@ -363,7 +368,9 @@ impl Replay {
                 let Some(prev) = self.last else { return Ok(None) };
                 let Some(row) = self.next_row()? else { return Ok(None) };
                 let (a, b) = (&prev.sample, &row.sample);
-                let mean = |x: [f64; 3], y: [f64; 3]| [0.5 * (x[0] + y[0]), 0.5 * (x[1] + y[1]), 0.5 * (x[2] + y[2])];
+                let mean = |x: [f64; 3], y: [f64; 3]| {
+                    [0.5 * (x[0] + y[0]), 0.5 * (x[1] + y[1]), 0.5 * (x[2] + y[2])]
+                };
                 Some(ImuSample {
                     header: SampleHeader::new(0, b.header.sim_time_ns - self.t0_ns),
                     gyro_rad_s: mean(a.gyro_rad_s, b.gyro_rad_s),
