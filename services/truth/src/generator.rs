@@ -108,6 +108,25 @@ fn kinematics(s: &State) -> Kinematics {
     }
 }
 
+/// Inverse mechanization (SPEC §3): the body rate w.r.t. inertial space and the specific force
+/// of a motion with body rate `w_nb_b` (w.r.t. NED) and NED acceleration `vdot_n`, at velocity
+/// `v_n`, attitude `c_bn` and the position of `earth`:
+/// `ω_ib_b = ω_nb_b + C_bn (ω_ie_n + ω_en_n)`, `f_b = C_bn (v̇_n + (2ω_ie_n + ω_en_n) × v_n − g_n)`.
+pub fn inverse_mechanization(
+    earth: &EarthFrame,
+    c_bn: Dcm<Ned, Body>,
+    v_n: Vec3<Ned>,
+    w_nb_b: Vec3<Body>,
+    vdot_n: Vec3<Ned>,
+) -> (Vec3<Body>, Vec3<Body>) {
+    let w_ie = earth.omega_ie_n();
+    let w_en = earth.omega_en_n(v_n);
+    let g = earth.gravity_n();
+    let w_ib_b = w_nb_b + c_bn * (w_ie + w_en);
+    let f_b = c_bn * (vdot_n + (2.0 * w_ie + w_en).cross(&v_n) - g);
+    (w_ib_b, f_b)
+}
+
 /// ODE state: q (4), v_n (3), lat, lon, h, ∫ω_ib_b (3), ∫f_b (3).
 type Y = [f64; 16];
 
@@ -402,11 +421,7 @@ impl TruthGenerator {
             }
         };
 
-        let w_ie = earth.omega_ie_n();
-        let w_en = earth.omega_en_n(v_n);
-        let g = earth.gravity_n();
-        let w_ib_b = w_nb_b + c_bn * (w_ie + w_en);
-        let f_b = c_bn * (vdot_n + (2.0 * w_ie + w_en).cross(&v_n) - g);
+        let (w_ib_b, f_b) = inverse_mechanization(&earth, c_bn, v_n, w_nb_b, vdot_n);
         // q̇ = ½ q ⊗ [0, ω_nb_b]
         let qd = q * Quaternion::new(0.0, w_nb_b.x(), w_nb_b.y(), w_nb_b.z()) * 0.5;
         let PositionRates { lat_rad_s, lon_rad_s, alt_m_s } = earth.position_rates(v_n);

@@ -10,13 +10,21 @@
 //! vector in a typed frame, so C_nb and C_bn (`Dcm<Body, Ned>`, `Dcm<Ned, Body>`) cannot be
 //! swapped. The ODE state itself and the wire samples are plain arrays.
 //!
-//! Not modelled: recorded trajectories (interpolation of a logged flight), wind, sideslip and
+//! A recorded trajectory (sampled states) is interpolated by [`fitted::Fit`] and turned into the
+//! same outputs by [`FittedGenerator`], through the same [`inverse_mechanization`].
+//!
+//! Not modelled: wind, sideslip and
 //! angle of attack (the velocity stays with the body in every segment but `body`).
 
 pub mod config;
+pub mod fitted;
 pub mod generator;
 pub mod profile;
 mod source;
 
 pub use config::{InitialSpec, Motion, SegmentKind, SegmentSpec, Trajectory, TrajectoryDoc};
-pub use generator::{IDEAL_TEMPERATURE_C, PlannedSegment, TruthError, TruthGenerator, initial_state, plan};
+pub use fitted::{Fit, FitError, FittedGenerator, Knot};
+pub use generator::{
+    IDEAL_TEMPERATURE_C, PlannedSegment, TruthError, TruthGenerator, initial_state, inverse_mechanization,
+    plan,
+};

@@ -14,6 +14,7 @@ mod args;
 mod chain;
 pub mod cli;
 mod cmd;
+mod fitted;
 mod procs;
 mod replay;
 mod report;

@@ -46,10 +46,16 @@ OUTPUT: truth rows are the state AT time_s (row 0 = initial state); IMU rows hol
 rate and specific force over (time_s - dt, time_s], body axes forward-right-down.";
 
 #[derive(Debug, Args)]
-#[command(after_long_help = SEGMENT_HELP)]
+#[command(after_long_help = const_format_help())]
 pub struct TruthArgs {
     /// A built-in scenario name (see `strapsim scenarios`) or a TOML file.
-    pub scenario: String,
+    #[arg(required_unless_present = "from_csv")]
+    pub scenario: Option<String>,
+    /// A recorded trajectory instead of a scenario (protocol truth CSV, or a plain
+    /// `time_s,lat_deg,lon_deg,alt_m,roll_deg,pitch_deg,yaw_deg` table; see below), interpolated;
+    /// the ideal IMU at --rate (default 100 Hz).
+    #[arg(long, value_name = "CSV", conflicts_with_all = ["scenario", "live"])]
+    pub from_csv: Option<PathBuf>,
     /// Truth CSV to write (offline).
     #[arg(long, required_unless_present = "live")]
     pub truth_out: Option<PathBuf>,
@@ -68,9 +74,19 @@ pub struct TruthArgs {
     pub pacing_out: Option<PathBuf>,
 }
 
+fn const_format_help() -> String {
+    format!("{SEGMENT_HELP}\n\n{}", crate::fitted::FROM_CSV_HELP)
+}
+
 pub fn run(a: &TruthArgs) -> Result<()> {
+    if let Some(csv) = &a.from_csv {
+        return crate::fitted::run(csv, a);
+    }
+    let Some(scenario) = a.scenario.as_deref() else {
+        bail!("strapsim truth needs a SCENARIO or --from-csv")
+    };
     if a.live.live {
-        let mut stage = StageArgs::from_live("truth", &a.scenario, &a.live, a.overrides)?;
+        let mut stage = StageArgs::from_live("truth", scenario, &a.live, a.overrides)?;
         stage.pace = a.pace;
         stage.pacing_out = a.pacing_out.clone();
         return crate::cmd::stage::run(&stage);
@@ -78,12 +94,12 @@ pub fn run(a: &TruthArgs) -> Result<()> {
     let (Some(truth_out), Some(imu_out)) = (&a.truth_out, &a.imu_out) else {
         bail!("offline truth needs --truth-out and --imu-out (or --live)")
     };
-    let scenario_file = std::path::Path::new(&a.scenario);
+    let scenario_file = std::path::Path::new(scenario);
     crate::args::ensure_distinct(
         &[("the scenario", scenario_file)],
         &[("--truth-out", truth_out), ("--imu-out", imu_out)],
     )?;
-    let s = Scenario::load_with(&a.scenario, &a.overrides)?;
+    let s = Scenario::load_with(scenario, &a.overrides)?;
     let mut g = s.generator()?;
     let mut tw = CsvWriter::create::<StateRow>(truth_out)?;
     let mut iw = CsvWriter::create::<ImuSample>(imu_out)?;
