@@ -12,5 +12,6 @@ mod fuzz_regressions;
 mod imu;
 mod live;
 mod offline;
+mod recorded;
 mod replay;
 mod stages;
