@@ -150,7 +150,8 @@ fn a_euroc_imu_log_is_replayed_as_trapezoid_interval_averages() {
 fn bad_time_bases_are_rejected_with_file_and_line_or_reported_with_allow_gaps() {
     let dir = TempDir::new("replay-timebase");
     // Row k sits on line k + 2 (the header is line 1).
-    let cases: [(&str, Box<dyn Fn(usize) -> i64>, &str); 3] = [
+    type Stamps = Box<dyn Fn(usize) -> i64>;
+    let cases: [(&str, Stamps, &str); 3] = [
         (
             "dup.csv",
             Box::new(|k| regular(if k >= 50 { k - 1 } else { k })),

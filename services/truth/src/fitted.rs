@@ -242,19 +242,20 @@ impl Fit {
 
     /// The averages of `ω_ib_b` and `f_b` over `(ua, ub]` (s after the first knot).
     pub fn imu_average(&self, ua: f64, ub: f64) -> ([f64; 3], [f64; 3]) {
+        // 5-point Gauss–Legendre nodes and weights on [-1, 1] (exact for degree 9).
         const X: [f64; 5] = [
             -0.906_179_845_938_664,
-            -0.538_469_310_105_683,
+            -0.538_469_310_105_683_1,
             0.0,
-            0.538_469_310_105_683,
+            0.538_469_310_105_683_1,
             0.906_179_845_938_664,
         ];
         const W: [f64; 5] = [
-            0.236_926_885_056_189,
-            0.478_628_670_499_366,
-            0.568_888_888_888_889,
-            0.478_628_670_499_366,
-            0.236_926_885_056_189,
+            0.236_926_885_056_189_1,
+            0.478_628_670_499_366_5,
+            0.568_888_888_888_888_9,
+            0.478_628_670_499_366_5,
+            0.236_926_885_056_189_1,
         ];
         let (mut w_sum, mut f_sum) = (Vec3::<Body>::zero(), Vec3::<Body>::zero());
         let mut a = ua;
@@ -265,8 +266,8 @@ impl Fit {
             let (mid, half) = (0.5 * (a + b), 0.5 * (b - a));
             for (x, wt) in X.iter().zip(W) {
                 let (w, f) = self.imu_at(i, mid + half * x);
-                w_sum = w_sum + w * (wt * half);
-                f_sum = f_sum + f * (wt * half);
+                w_sum += w * (wt * half);
+                f_sum += f * (wt * half);
             }
             a = b;
         }

@@ -1,7 +1,7 @@
 //! `strapsim truth --from-csv`: a recorded trajectory read, checked, interpolated
 //! (strapsim-truth's `fitted`), and written as truth and ideal IMU files.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use strapsim_nav::frame::{Attitude, Euler};
@@ -70,8 +70,11 @@ fn knot(t_s: f64, v: [f64; 6], vel_n: Option<[f64; 3]>) -> Knot {
     }
 }
 
-/// The cells of a CSV file with a header line: (line, cells) per data row.
-fn table(path: &Path) -> Result<(Vec<String>, Vec<(u64, Vec<String>)>)> {
+/// Data rows of a table: (line, cells).
+type Rows<T> = Vec<(u64, Vec<T>)>;
+
+/// The cells of a CSV file with a header line: the header's, and each data row's.
+fn table(path: &Path) -> Result<(Vec<String>, Rows<String>)> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {name}"))?;
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
@@ -140,7 +143,7 @@ fn read_table(path: &Path) -> Result<Vec<Recorded>> {
 
 /// A gnss-ins-sim results folder: time.csv, ref_pos.csv, ref_att_euler.csv, row by row.
 fn read_gnss_ins_sim(dir: &Path) -> Result<Vec<Recorded>> {
-    let part = |file: &str, wanted: &[(&str, &[&str])]| -> Result<(String, Vec<(u64, Vec<f64>)>)> {
+    let part = |file: &str, wanted: &[(&str, &[&str])]| -> Result<(String, Rows<f64>)> {
         let path = dir.join(file);
         let name = path.display().to_string();
         let (header, rows) = table(&path)?;
@@ -231,7 +234,7 @@ pub fn read(path: &Path) -> Result<Vec<Knot>> {
     Ok(rows.into_iter().map(|r| r.knot).collect())
 }
 
-pub fn run(csv: &PathBuf, a: &TruthArgs) -> Result<()> {
+pub fn run(csv: &Path, a: &TruthArgs) -> Result<()> {
     let (Some(truth_out), Some(imu_out)) = (&a.truth_out, &a.imu_out) else {
         bail!("truth --from-csv needs --truth-out and --imu-out")
     };
