@@ -5,6 +5,7 @@
 //! - `args`: the argument groups commands share;
 //! - `stages`: the stage table, every stage of a chain declared once;
 //! - `chain`: a scenario's chain from that table, and its offline twin;
+//! - `replay`: recorded IMU logs as a source; `fitted`: recorded trajectories read for `truth --from-csv`;
 //! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents;
 //! - `out`: standard output and error that never panic.
 

@@ -46,7 +46,7 @@ OUTPUT: truth rows are the state AT time_s (row 0 = initial state); IMU rows hol
 rate and specific force over (time_s - dt, time_s], body axes forward-right-down.";
 
 #[derive(Debug, Args)]
-#[command(after_long_help = const_format_help())]
+#[command(after_long_help = truth_help())]
 pub struct TruthArgs {
     /// A built-in scenario name (see `strapsim scenarios`) or a TOML file.
     #[arg(required_unless_present = "from_csv")]
@@ -74,7 +74,7 @@ pub struct TruthArgs {
     pub pacing_out: Option<PathBuf>,
 }
 
-fn const_format_help() -> String {
+fn truth_help() -> String {
     format!("{SEGMENT_HELP}\n\n{}", crate::fitted::FROM_CSV_HELP)
 }
 
