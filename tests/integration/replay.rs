@@ -141,6 +141,36 @@ fn a_euroc_imu_log_is_replayed_as_trapezoid_interval_averages() {
     let nav = std::fs::read_to_string(dir.path("out").join("nav.csv")).unwrap();
     assert_eq!(nav.lines().count(), 202, "the initial state and one state per sample");
 
+    // The INS's initial state from a truth CSV's row at the start of the first interval.
+    let init = dir.write(
+        "init.csv",
+        "seq,time_s,lat_deg,lon_deg,alt_m,vel_n_m_s,vel_e_m_s,vel_d_m_s,roll_deg,pitch_deg,yaw_deg\n\
+         0,0,10.5,20.25,123,1,2,3,4,5,6\n",
+    );
+    let (out2, aided) = (dir.arg("out2"), dir.arg("aided"));
+    run_ok(&["run", &scenario, "--replay", &log, "--init-from", &init, "--offline", "--out", &out2]);
+    let nav = std::fs::read_to_string(dir.path("out2").join("nav.csv")).unwrap();
+    let first: Vec<f64> = nav.lines().nth(1).unwrap().split(',').map(|c| c.parse().unwrap()).collect();
+    let want = [0.0, 0.0, 10.5, 20.25, 123.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+    assert_eq!(first[..8], want[..8], "position and velocity of init.csv");
+    assert!(first.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{first:?}");
+    // Stages that need truth are left out, and say so.
+    let o = run(&[
+        "run",
+        "aided",
+        "--rate",
+        "200",
+        "--replay",
+        &log,
+        "--init-from",
+        &init,
+        "--offline",
+        "--out",
+        &aided,
+    ]);
+    let err = succeeds(&o);
+    assert!(err.contains("the replay leaves out gnss, ekf"), "{err}");
+
     // The scenario's rate must be the log's.
     let o = run(&["run", &scenario, "--replay", &log, "--offline", "--rate", "100", "--out", &out]);
     fails_with(&o, "its median period is 0.005 s (200 Hz), the scenario's 100 Hz: pass --rate 200");

@@ -336,3 +336,67 @@ impl FittedGenerator {
         Some((imu, self.truth(self.k)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use strapsim_nav::frame::Euler;
+
+    /// A vehicle standing still and turning at a constant yaw rate, recorded at 10 Hz.
+    fn turning_in_place(rate_rad_s: f64, lat_rad: f64) -> Vec<Knot> {
+        (0..=50)
+            .map(|i| {
+                let t_s = 0.1 * i as f64;
+                Knot {
+                    t_ns: 100_000_000 * i,
+                    lat_rad,
+                    lon_rad: 0.2,
+                    alt_m: 300.0,
+                    vel_n: Some([0.0; 3]),
+                    att: Attitude::from_euler(Euler::new(0.0, 0.0, rate_rad_s * t_s)),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_constant_rate_turn_in_place_gives_the_exact_rate_and_gravity() {
+        let (r, lat) = (0.2, 0.8);
+        let fit = Fit::new(&turning_in_place(r, lat)).unwrap();
+        let mut g = FittedGenerator::new(fit.clone(), 100.0);
+        assert_eq!(g.samples(), 500);
+        let earth = EarthFrame::at(lat, 300.0);
+        let gravity = earth.gravity_n().z();
+        let omega_ie = earth.omega_ie_n();
+        let mut k = 0;
+        while let Some((imu, truth)) = g.step() {
+            // Body z is down: the yaw rate plus the Earth rate's down component.
+            assert!(
+                (imu.gyro_rad_s[2] - (r + omega_ie.z())).abs() < 1e-9,
+                "sample {k}: {:?}",
+                imu.gyro_rad_s
+            );
+            assert!((imu.accel_m_s2[2] + gravity).abs() < 1e-7, "sample {k}: {:?}", imu.accel_m_s2);
+            assert!(imu.accel_m_s2[0].abs() < 1e-7 && imu.accel_m_s2[1].abs() < 1e-7, "{:?}", imu.accel_m_s2);
+            assert!(truth.state.vel_ned_m_s.iter().all(|v| v.abs() < 1e-9));
+            k += 1;
+        }
+        // The fit passes through every knot.
+        for (i, knot) in turning_in_place(r, lat).iter().enumerate() {
+            let s = fit.state(0.1 * i as f64);
+            let yaw = s.att.euler().yaw;
+            let want = knot.att.euler().yaw;
+            assert!((yaw - want).abs() < 1e-12, "knot {i}: yaw {yaw} vs {want}");
+            assert_eq!(s.pos.lat_rad, lat);
+        }
+    }
+
+    #[test]
+    fn too_few_or_unordered_states_are_errors() {
+        let knots = turning_in_place(0.1, 0.5);
+        assert_eq!(Fit::new(&knots[..1]).unwrap_err(), FitError::TooFew(1));
+        let mut bad = knots.clone();
+        bad[3].t_ns = bad[2].t_ns;
+        assert!(matches!(Fit::new(&bad), Err(FitError::Time { index: 3, .. })));
+    }
+}
