@@ -12,5 +12,7 @@ mod fuzz_regressions;
 mod imu;
 mod live;
 mod offline;
+mod recorded;
+mod replay;
 mod report;
 mod stages;

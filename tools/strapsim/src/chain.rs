@@ -21,7 +21,7 @@ use strapsim_protocol::{AnySample, Topic};
 use strapsim_record::{AnyRecorder, Format, Start, TopicSummary, recorder};
 
 use crate::scenario::Scenario;
-use crate::stages::{Built, Emitted, Offline, STAGES, StageDef, Table};
+use crate::stages::{Built, Emitted, Offline, REPLAY, STAGES, StageDef, Table};
 
 /// One stage of a chain, wired.
 #[derive(Debug, Clone)]
@@ -57,6 +57,8 @@ pub struct Chain {
     pub members: Vec<Member>,
     /// Every topic the chain publishes, sorted (chain order).
     pub topics: Vec<Topic>,
+    /// Stages a replay left out: their inputs come only from what it replaces.
+    pub left_out: Vec<&'static str>,
 }
 
 impl Chain {
@@ -65,7 +67,20 @@ impl Chain {
     pub fn of(scenario: &Scenario) -> Result<Chain> {
         let mut members: Vec<Member> = Vec::new();
         let mut topics: Vec<Topic> = Vec::new();
-        for def in STAGES {
+        let mut left_out = Vec::new();
+        let replayed = crate::stages::replay_spec(scenario)?.map(|(_, t)| t);
+        if let Some(t) = replayed {
+            (REPLAY.build)(scenario, None)?;
+            topics.push(t);
+            members.push(Member {
+                def: &REPLAY,
+                name: REPLAY.name,
+                instance: None,
+                inputs: Vec::new(),
+                outputs: vec![t],
+            });
+        }
+        'rows: for def in STAGES {
             let present = match def.table {
                 Table::None | Table::Optional(_) => true,
                 Table::Enables(t) => scenario.has(t),
@@ -73,9 +88,19 @@ impl Chain {
             if !present {
                 continue;
             }
+            // A replay replaces the sources and the stages that publish its topic.
+            if let Some(t) = replayed
+                && (def.inputs.is_empty() || def.outputs.contains(&t))
+            {
+                continue;
+            }
             let mut inputs = Vec::with_capacity(def.inputs.len());
             for choices in def.inputs {
                 let Some(&t) = choices.iter().find(|t| topics.contains(t)) else {
+                    if replayed.is_some() {
+                        left_out.push(def.name);
+                        continue 'rows;
+                    }
                     bail!(
                         "stage {}: none of its input topics ({}) is published by the chain",
                         def.name,
@@ -118,7 +143,7 @@ impl Chain {
             }
         }
         topics.sort();
-        Ok(Chain { members, topics })
+        Ok(Chain { members, topics, left_out })
     }
 
     pub fn member(&self, name: &str) -> Option<&Member> {

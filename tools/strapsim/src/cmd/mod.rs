@@ -12,6 +12,7 @@ pub mod ins;
 pub mod latency;
 pub mod protocol;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod scenarios;
