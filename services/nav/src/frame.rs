@@ -425,14 +425,22 @@ impl Rotation<Body, Ned> {
 
     /// ZYX Euler angles: roll, yaw in (−π, π], pitch in [−π/2, π/2].
     pub fn euler(&self) -> Euler {
+        let (roll, pitch) = self.roll_pitch();
+        let q = self.q.quaternion();
+        let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        Euler { roll, pitch, yaw }
+    }
+
+    /// Roll and pitch of [`euler`](Self::euler) (the same values) without the yaw.
+    pub fn roll_pitch(&self) -> (f64, f64) {
         let q = self.q.quaternion();
         let (w, x, y, z) = (q.w, q.i, q.j, q.k);
         let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
         let sp = 2.0 * (w * y - z * x);
         // atan2 keeps full precision near ±90° where asin does not.
         let pitch = sp.atan2((1.0 - sp * sp).max(0.0).sqrt());
-        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-        Euler { roll, pitch, yaw }
+        (roll, pitch)
     }
 }
 

@@ -14,6 +14,8 @@
 //! `Vec3<Body>`, velocity, Earth terms and gravity `Vec3<Ned>`, and the attitude enters as the
 //! matrices `C_nb: Dcm<Body, Ned>` and `C_bn: Dcm<Ned, Body>` of the state's quaternion.
 
+use core::cell::Cell;
+
 use nalgebra::{Quaternion, UnitQuaternion};
 use strapsim_nav::earth::{EarthFrame, PositionRates, gravity};
 use strapsim_nav::frame::{Attitude, Dcm, Euler, Rotation};
@@ -146,6 +148,9 @@ pub struct TruthGenerator {
     max_substep_s: f64,
     dt_ns_exact: Option<i64>,
     done: bool,
+    /// The active law's command at the last segment time asked for (bits of τ): RK4's two
+    /// midpoint evaluations, and a substep's end and the next one's start, share it.
+    last_command: Cell<Option<(u64, Command)>>,
 }
 
 impl core::fmt::Debug for TruthGenerator {
@@ -190,6 +195,7 @@ impl TruthGenerator {
             max_substep_s: Self::DEFAULT_MAX_SUBSTEP_S,
             dt_ns_exact,
             done: false,
+            last_command: Cell::new(None),
         };
         g.activate_next()?;
         Ok(g)
@@ -282,7 +288,21 @@ impl TruthGenerator {
             .filter(|&b| b > start_s && b < end_s)
             .collect();
         self.active = Active { index, start_s, end_s, breaks, law, idle };
+        self.last_command.set(None);
         Ok(())
+    }
+
+    /// The active law's command at segment time `tau` (cached for a repeated `tau`).
+    fn command(&self, tau: f64) -> Command {
+        let key = tau.to_bits();
+        if let Some((k, c)) = self.last_command.get()
+            && k == key
+        {
+            return c;
+        }
+        let c = self.active.law.command(tau);
+        self.last_command.set(Some((key, c)));
+        c
     }
 
     fn end_s(&self) -> f64 {
@@ -390,10 +410,11 @@ impl TruthGenerator {
         let (w_nb_b, vdot_n): (Vec3<Body>, Vec3<Ned>) = if self.active.idle {
             (Vec3::zero(), Vec3::zero())
         } else {
-            match self.active.law.command(t - self.active.start_s) {
+            match self.command(t - self.active.start_s) {
                 Command::Euler { rates, along_accel_m_s2 } => {
-                    let e: Euler = att.euler();
-                    let w = e.body_rates(&rates);
+                    // body_rates reads roll and pitch only.
+                    let (roll, pitch) = att.roll_pitch();
+                    let w = Euler::new(roll, pitch, 0.0).body_rates(&rates);
                     let v_b = c_bn * v_n;
                     let vdot_b = Vec3::new(along_accel_m_s2, 0.0, 0.0) + w.cross(&v_b);
                     (w, c_nb * vdot_b)
