@@ -151,6 +151,9 @@ pub struct TruthGenerator {
     /// The active law's command at the last segment time asked for (bits of τ): RK4's two
     /// midpoint evaluations, and a substep's end and the next one's start, share it.
     last_command: Cell<Option<(u64, Command)>>,
+    /// The Earth terms at the last (latitude, height) asked for (bits): RK4's two midpoint
+    /// states mostly share them, their latitudes differing by less than an ulp.
+    last_earth: Cell<Option<(u64, u64, EarthFrame)>>,
 }
 
 impl core::fmt::Debug for TruthGenerator {
@@ -196,6 +199,7 @@ impl TruthGenerator {
             dt_ns_exact,
             done: false,
             last_command: Cell::new(None),
+            last_earth: Cell::new(None),
         };
         g.activate_next()?;
         Ok(g)
@@ -290,6 +294,19 @@ impl TruthGenerator {
         self.active = Active { index, start_s, end_s, breaks, law, idle };
         self.last_command.set(None);
         Ok(())
+    }
+
+    /// [`EarthFrame::at`] (cached for a repeated latitude and height).
+    fn earth(&self, lat: f64, h: f64) -> EarthFrame {
+        let key = (lat.to_bits(), h.to_bits());
+        if let Some((a, b, e)) = self.last_earth.get()
+            && (a, b) == key
+        {
+            return e;
+        }
+        let e = EarthFrame::at(lat, h);
+        self.last_earth.set(Some((key.0, key.1, e)));
+        e
     }
 
     /// The active law's command at segment time `tau` (cached for a repeated `tau`).
@@ -405,7 +422,7 @@ impl TruthGenerator {
         let c_bn: Dcm<Ned, Body> = c_nb.transpose();
         let v_n = Vec3::<Ned>::new(y[4], y[5], y[6]);
         let (lat, h) = (y[7], y[9]);
-        let earth = EarthFrame::at(lat, h);
+        let earth = self.earth(lat, h);
 
         let (w_nb_b, vdot_n): (Vec3<Body>, Vec3<Ned>) = if self.active.idle {
             (Vec3::zero(), Vec3::zero())
