@@ -15,6 +15,8 @@
 //! gnss_error_states = true       # model the receiver's Gauss–Markov error as 3 states (when it has one)
 //! lever_arm_m = [1.0, 0.0, -0.8] # antenna from the IMU, body axes [default: the [gnss] table's]
 //! bias_noise_scale = 1.0         # multiplies the bias states' process-noise densities of the mapping
+//! gyro_bias_noise_scale = 3.0    # the same for the gyro triad alone [default: bias_noise_scale]
+//! accel_bias_noise_scale = 10.0  # the same for the accelerometer triad alone [default: bias_noise_scale]
 //! gyro_bias_sigma_deg_h = 2.0    # initial gyro bias 1σ [default: from the IMU config]
 //! accel_bias_sigma_ug = 300.0    # initial accelerometer bias 1σ [default: from the IMU config]
 //! ```
@@ -42,6 +44,8 @@ pub struct EkfSpec {
     pub gnss_error_states: Option<Value<bool>>,
     pub lever_arm_m: Option<Value<[f64; 3]>>,
     pub bias_noise_scale: Option<Value<f64>>,
+    pub gyro_bias_noise_scale: Option<Value<f64>>,
+    pub accel_bias_noise_scale: Option<Value<f64>>,
     pub gyro_bias_sigma_deg_h: Option<Value<f64>>,
     pub accel_bias_sigma_ug: Option<Value<f64>>,
 }
@@ -62,6 +66,9 @@ pub struct EkfConfig {
     /// `None`: the receiver's.
     pub lever_arm_m: Option<[f64; 3]>,
     pub bias_noise_scale: f64,
+    /// Per-triad overrides of `bias_noise_scale` (`None`: that value).
+    pub gyro_bias_noise_scale: Option<f64>,
+    pub accel_bias_noise_scale: Option<f64>,
     /// `None`: from the IMU config.
     pub gyro_bias_sigma_rad_s: Option<f64>,
     pub accel_bias_sigma_m_s2: Option<f64>,
@@ -82,6 +89,8 @@ impl Default for EkfConfig {
             gnss_error_states: true,
             lever_arm_m: None,
             bias_noise_scale: 1.0,
+            gyro_bias_noise_scale: None,
+            accel_bias_noise_scale: None,
             gyro_bias_sigma_rad_s: None,
             accel_bias_sigma_m_s2: None,
         }
@@ -138,6 +147,12 @@ impl EkfConfig {
         }
         if let Some(v) = &spec.bias_noise_scale {
             c.bias_noise_scale = src.positive(v, key("bias_noise_scale"))?;
+        }
+        if let Some(v) = &spec.gyro_bias_noise_scale {
+            c.gyro_bias_noise_scale = Some(src.positive(v, key("gyro_bias_noise_scale"))?);
+        }
+        if let Some(v) = &spec.accel_bias_noise_scale {
+            c.accel_bias_noise_scale = Some(src.positive(v, key("accel_bias_noise_scale"))?);
         }
         if let Some(v) = &spec.gyro_bias_sigma_deg_h {
             c.gyro_bias_sigma_rad_s = Some(src.non_negative(v, key("gyro_bias_sigma_deg_h"))? * DEG_H);
@@ -209,14 +224,14 @@ impl SensorModel {
             gyro_const,
             cfg.gyro_bias_sigma_rad_s,
             GYRO_BIAS_FLOOR,
-            cfg.bias_noise_scale,
+            cfg.gyro_bias_noise_scale.unwrap_or(cfg.bias_noise_scale),
         );
         let accel = triad(
             &imu.accel.triad,
             accel_const,
             cfg.accel_bias_sigma_m_s2,
             ACCEL_BIAS_FLOOR,
-            cfg.bias_noise_scale,
+            cfg.accel_bias_noise_scale.unwrap_or(cfg.bias_noise_scale),
         );
         SensorModel { gyro, accel }
     }
@@ -297,6 +312,21 @@ mod tests {
         assert_eq!(m.accel.white_psd, [0.0; 3]);
         let cfg = EkfConfig { gyro_bias_sigma_rad_s: Some(1e-5), ..EkfConfig::default() };
         assert_eq!(SensorModel::from_imu(&ImuConfig::default(), &cfg).gyro.bias_sigma0, [1e-5; 3]);
+    }
+
+    #[test]
+    fn a_triad_noise_scale_overrides_the_common_one_for_that_triad_only() {
+        let imu = ImuConfig::preset("adis16465").unwrap();
+        let base = SensorModel::from_imu(&imu, &EkfConfig::default());
+        let c = EkfConfig::parse("e.toml", "bias_noise_scale = 10\ngyro_bias_noise_scale = 3\n").unwrap();
+        assert_eq!(c.gyro_bias_noise_scale, Some(3.0));
+        let m = SensorModel::from_imu(&imu, &c);
+        for i in 0..3 {
+            assert!((m.gyro.bias_psd[i] / base.gyro.bias_psd[i] - 3.0).abs() < 1e-12);
+            assert!((m.accel.bias_psd[i] / base.accel.bias_psd[i] - 10.0).abs() < 1e-12);
+        }
+        let e = EkfConfig::parse("e.toml", "accel_bias_noise_scale = 0\n").unwrap_err().to_string();
+        assert!(e.starts_with("e.toml:1:26: accel_bias_noise_scale: expected"), "{e}");
     }
 
     #[test]

@@ -66,8 +66,9 @@
 //! misalignment or g-sensitivity. Those errors also make the bias-equivalent error follow the
 //! input (misalignment × a roll rate, × a change of specific force), which a Gauss–Markov or
 //! random-walk state of the datasheet's σ_B cannot follow: `[ekf] bias_noise_scale`
-//! multiplies the bias densities for that (the `aided` scenario takes 10, the value its
-//! 20-seed Monte Carlo finds consistent). `gyro_bias_sigma_deg_h` and `accel_bias_sigma_ug`
+//! multiplies the bias densities for that, `gyro_bias_noise_scale` and
+//! `accel_bias_noise_scale` those of one triad (the `aided` scenario takes 5 and 10, the least
+//! its 20-seed Monte Carlo finds consistent). `gyro_bias_sigma_deg_h` and `accel_bias_sigma_ug`
 //! replace the initial σ. Quantization noise
 //! is not in Q (it is far below the white noise of every preset but `chapter3`'s).
 //!
