@@ -24,22 +24,33 @@
 //!
 //! # The presets and their sources
 //!
-//! - `chapter3`: the chapter's MEMS IMU, SPEC §4 (tables 3.1–3.4 of the source chapter).
-//!   Gyro: bias 0.15 / 0.09 / 0.12 °/h; scale factor 1.0294 / 1.0137 / 0.9838 (total factors);
-//!   misalignment 0.0024 / 0.0157 / 0.0100° (one per gyro: both off-diagonal entries of its row);
-//!   g-sensitivity 0.129 / 0.192 / 0.125 (°/h)/g (diagonal; the unit is not printed);
-//!   g²-sensitivity 0.42 (°/h)/g²; quantization Q 5.4e-4 / 4.32e-4 / 3.6e-5″ (Allan Q, so the
-//!   LSB is √12 Q); ARW 5e-4 / 6e-5 / 2.7e-5 °/√h.
-//!   Accelerometer: bias 1.0294 / 1.0137 / 0.9838 — printed as "g", a repeat of the gyro scale
-//!   factors, taken as mg (SPEC §4); scale factor 1.0021 / 1.0008 / 0.9998; misalignment
-//!   0.0188 / −0.0146 / 0.0160°; VRW 1.5e-5 / 1.5e-3 / 1.5e-3 (m/s)/√h; RRW 4.5 / 4 / 1.5
-//!   (m/s/h)/√h; quantization 5.4e-5 / 1.26e-3 / 9e-5 "m/h", read as Allan Q in m/h (table 3.4;
-//!   not in SPEC's list, tiny either way).
-//!   Temperature (eq. 3.2/3.3): the fitted polynomials (3.5, 3.8) lost their signs in print, so
-//!   the ΔT polynomials are calibrated to the drifts the chapter reports over −25…70 °C: x
-//!   reaches a bias of 2.5 °/s (gyro) / 0.5 m/s² (accelerometer) and a scale-factor change of
-//!   0.12 / 0.04 at 70 °C; y and z follow the same shape ×(−0.8) and ×0.6. Like the chapter's
-//!   fits they hold for −25…70 °C; outside that range they extrapolate (cubically).
+//! - `chapter3`: the chapter's MEMS IMU, SPEC §4 (§3.5–3.11, tables 3.1–3.4, eq. 3.4–3.8 of the
+//!   source chapter), every term of its list "Angle (Velocity) Random Walk, Bias Stability, Rate
+//!   Random Walk, Drift Rate Ramp, Exponentially Correlated (Markov) Noise" (§3.7). The TOML file
+//!   gives each value's source line by line; in short:
+//!   Gyro (table 3.1): bias 0.15 / 0.09 / 0.12 °/h; scale factor 1.0294 / 1.0137 / 0.9838 (total
+//!   factors); misalignment 0.0024 / 0.0157 / 0.0100° (one per gyro: both off-diagonal entries of
+//!   its row); g-sensitivity 0.129 / 0.192 / 0.125 (°/h)/g (diagonal; the unit is not printed);
+//!   g²-sensitivity 0.42 (°/h)/g². Table 3.3: quantization Q 5.4e-4 / 4.32e-4 / 3.6e-5″ (Allan
+//!   Q, so the LSB is √12 Q); ARW 5e-4 / 6e-5 / 2.7e-5 °/√h. ASSUMED (named by the chapter, no
+//!   figure): bias stability = exponentially correlated bias (eq. 3.15/3.16, one Gauss–Markov
+//!   process) σ_B 0.005 °/h, τ 100 s; rate random walk 0.01 (°/h)/√h. No gyro ramp (the chapter
+//!   reads the ramp on the Z accelerometer only).
+//!   Accelerometer (table 3.2): bias 1.0294 / 1.0137 / 0.9838 — printed as "g", a repeat of the
+//!   gyro scale factors, taken as mg (SPEC §4); scale factor 1.0021 / 1.0008 / 0.9998;
+//!   misalignment 0.0188 / −0.0146 / 0.0160°. Table 3.4: VRW 1.5e-5 / 1.5e-3 / 1.5e-3 (m/s)/√h;
+//!   RRW 4.5 / 4 / 1.5 (m/s/h)/√h; quantization 5.4e-5 / 1.26e-3 / 9e-5 "m/h", read as Allan Q
+//!   in m/h. §3.11 c: drift rate ramp 1.5 m/s/h² on Z (x, y: none given). ASSUMED: σ_B 10 µg,
+//!   τ 100 s (below the table 3.4 RRW on every axis).
+//!   Temperature-based drift (eq. 3.2 with the fits 3.5, 3.8; T in °C): the fits lost their
+//!   signs in print; ASSUMED signs: the leading term as printed, the others minimising the drift
+//!   over −25…70 °C (`Tb_z = 0.0005T² − 0.0425T + 1.0268` reaches 2.40 °/s, the chapter's
+//!   "2.5 deg/s"); gyro fits in °/s, accelerometer fits in mg (in m/s² they would drift
+//!   5.7–22 m/s², against the chapter's 0.5 m/s²). Each fit's value at 25 °C is b(t0) (removed,
+//!   figure 3.3); the rest is stored re-expanded in ΔT = T − 25 °C. Scale factor over
+//!   temperature (eq. 3.3): no fit printed; ASSUMED ΔT shape reaching figure 3.2's 0.12 (gyro) /
+//!   0.04 (accelerometer) on x at 70 °C, y and z ×(−0.8) and ×0.6. Like the chapter's fits they
+//!   hold for −25…70 °C; outside that range they extrapolate.
 //! - `mpu6050`: InvenSense MPU-6050 (consumer MEMS), Product Specification PS-MPU-6000A-00
 //!   rev. 3.4, at ±250 °/s and ±2 g. Gyro: rate noise spectral density 0.005 (°/s)/√Hz
 //!   (= 0.3 °/√h); 131 LSB/(°/s); sensitivity tolerance ±3 %; cross-axis ±2 %; initial ZRO
@@ -95,7 +106,7 @@ macro_rules! preset {
 
 /// Every preset (see the module docs for what each takes from its source).
 pub const PRESETS: &[Preset] = &[
-    preset!("chapter3", "the chapter's low-grade MEMS", "source chapter tables 3.1-3.4 (SPEC §4 caveats)"),
+    preset!("chapter3", "the chapter's low-grade MEMS", "source chapter tables 3.1-3.4, eq. 3.5/3.8 (SPEC §4 caveats)"),
     preset!("mpu6050", "consumer MEMS", "InvenSense PS-MPU-6000A-00 rev 3.4"),
     preset!("adis16465", "industrial MEMS", "Analog Devices ADIS16465 data sheet (-1 model)"),
     preset!("adis16448-euroc", "industrial MEMS", "EuRoC MAV dataset imu0 (Kalibr), ADIS16448"),

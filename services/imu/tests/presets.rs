@@ -27,30 +27,63 @@ fn chapter3_carries_the_tables_with_their_caveats() {
     assert_eq!(c.temperature, strapsim_imu::TemperatureProfile::Constant { c: 25.0 });
 }
 
+/// `P(T) − P(25 °C)` of a polynomial in T (coefficients highest power first).
+fn fit_drift(coeffs: &[f64], t_c: f64) -> f64 {
+    let p = |t: f64| coeffs.iter().fold(0.0, |acc, c| acc * t + c);
+    p(t_c) - p(25.0)
+}
+
 #[test]
-fn chapter3_temperature_drifts_match_the_chapter_over_minus_25_to_70_c() {
-    // Largest |drift| over the chapter's range, on a 0.1 °C grid: the x axis reaches the
-    // reported figure at 70 °C (to the 6 significant digits of the coefficients).
+fn chapter3_temperature_drifts_are_the_chapters_fits() {
+    // Eq. 3.5 (°/s) and 3.8 (mg) with the signs the preset documents, minus their value at
+    // 25 °C (b(t0)): the preset's ΔT polynomials reproduce them over −25…70 °C.
+    let gyro: [&[f64]; 3] = [&[0.0049, 0.2955], &[0.0179, 0.4348], &[0.0005, -0.0425, 1.0268]];
+    let accel: [&[f64]; 3] = [
+        &[4.1420e-5, -0.0039, 0.0876, 0.3803],
+        &[0.0018, -0.0236, 0.5370],
+        &[1.7881e-4, -0.0150, -0.3564, 2.2526],
+    ];
     let c = ImuConfig::preset("chapter3").unwrap();
-    let peak = |poly: &[[f64; 3]; 3]| {
-        (0..=950)
-            .map(|k| -50.0 + 0.1 * k as f64)
-            .map(|dt| {
-                poly.iter()
-                    .map(|p| (p[0] * dt + p[1] * dt * dt + p[2] * dt * dt * dt).abs())
-                    .fold(0.0, f64::max)
-            })
-            .fold(0.0, f64::max)
-    };
-    let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-5;
-    assert!(
-        close(peak(&c.gyro.triad.bias_temp_poly), 2.5 * DEG),
-        "{}",
-        peak(&c.gyro.triad.bias_temp_poly) / DEG
-    );
-    assert!(close(peak(&c.accel.triad.bias_temp_poly), 0.5));
-    assert!(close(peak(&c.gyro.triad.scale_factor_temp_poly), 0.12));
-    assert!(close(peak(&c.accel.triad.scale_factor_temp_poly), 0.04));
+    let model = |p: &[f64; 3], dt: f64| p[0] * dt + p[1] * dt * dt + p[2] * dt * dt * dt;
+    for k in 0..=950 {
+        let t = -25.0 + 0.1 * k as f64;
+        for i in 0..3 {
+            let (m, f) = (model(&c.gyro.triad.bias_temp_poly[i], t - 25.0), fit_drift(gyro[i], t) * DEG);
+            assert!((m - f).abs() <= 1e-12 + 1e-9 * f.abs(), "gyro {i} at {t} °C: {m} vs {f}");
+            let (m, f) = (model(&c.accel.triad.bias_temp_poly[i], t - 25.0), fit_drift(accel[i], t) * MG);
+            assert!((m - f).abs() <= 1e-12 + 1e-9 * f.abs(), "accel {i} at {t} °C: {m} vs {f}");
+        }
+    }
+    // The gyro z fit itself reaches the chapter's "2.5 deg/s" (2.40) at −25 °C; the
+    // accelerometer drifts stay within its 0.5 m/s².
+    let z = |t: f64| 0.0005 * t * t - 0.0425 * t + 1.0268;
+    assert!((z(-25.0) - 2.4018).abs() < 1e-4);
+    let peak_accel = (0..=950)
+        .map(|k| -25.0 + 0.1 * k as f64)
+        .flat_map(|t| (0..3).map(move |i| fit_drift(accel[i], t).abs() * MG))
+        .fold(0.0, f64::max);
+    assert!(peak_accel > 0.2 && peak_accel < 0.5, "{peak_accel}");
+    // Scale factor over temperature (assumed shape): figure 3.2's 0.12 / 0.04 on x at 70 °C.
+    let sf = |p: &[f64; 3]| model(p, 45.0);
+    assert!((sf(&c.gyro.triad.scale_factor_temp_poly[0]) / 0.12 - 1.0).abs() < 1e-5);
+    assert!((sf(&c.accel.triad.scale_factor_temp_poly[0]) / 0.04 - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn chapter3_carries_every_term_the_chapter_lists() {
+    // ARW/VRW, bias stability (Gauss–Markov), rate random walk, the Z ramp, quantization.
+    let c = ImuConfig::preset("chapter3").unwrap();
+    for t in [&c.gyro.triad, &c.accel.triad] {
+        assert!(t.white_noise.iter().all(|&v| v > 0.0));
+        assert!(t.bias_instability.iter().all(|&v| v > 0.0));
+        assert_eq!(t.bias_instability_tau_s, [100.0; 3]);
+        assert!(t.rate_random_walk.iter().all(|&v| v > 0.0));
+        assert!(matches!(t.quantization, strapsim_imu::Quantization::Increment(_)));
+    }
+    assert_eq!(c.gyro.triad.rate_random_walk, [0.01 * DEG_H_SQRT_H; 3]);
+    assert_eq!(c.accel.triad.rate_ramp, [0.0, 0.0, 1.5 * M_S_H2]);
+    assert_eq!(c.gyro.triad.bias_instability, [0.005 * DEG_H; 3]);
+    assert_eq!(c.accel.triad.bias_instability, [10.0 * UG; 3]);
 }
 
 #[test]

@@ -20,13 +20,18 @@ use crate::args::Overrides;
 pub const DEFAULT: &str = "demo";
 
 /// Built-in scenarios: (name, TOML text).
-pub const BUILTIN: [(&str, &str); 6] = [
+pub const BUILTIN: [(&str, &str); 11] = [
     ("demo", include_str!("../../../scenarios/demo.toml")),
     ("straight", include_str!("../../../scenarios/straight.toml")),
     ("heading-altitude", include_str!("../../../scenarios/heading-altitude.toml")),
     ("turn180", include_str!("../../../scenarios/turn180.toml")),
     ("turn180-pitch-up", include_str!("../../../scenarios/turn180-pitch-up.toml")),
     ("aided", include_str!("../../../scenarios/aided.toml")),
+    ("static", include_str!("../../../scenarios/static.toml")),
+    ("chapter3-straight", include_str!("../../../scenarios/chapter3-straight.toml")),
+    ("chapter3-heading-altitude", include_str!("../../../scenarios/chapter3-heading-altitude.toml")),
+    ("chapter3-turn180", include_str!("../../../scenarios/chapter3-turn180.toml")),
+    ("chapter3-turn180-pitch-up", include_str!("../../../scenarios/chapter3-turn180-pitch-up.toml")),
 ];
 
 /// The scenario's own keys; the stages' tables are read by the stages.
@@ -183,8 +188,8 @@ mod tests {
         for (name, text) in BUILTIN {
             let s = Scenario::parse(name, text).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(s.name, name);
-            let plan = strapsim_truth::plan(&s.trajectory).unwrap_or_else(|e| panic!("{name}: {e}"));
-            let end = plan.last().map(|p| p.start_s + p.duration_s).unwrap();
+            strapsim_truth::plan(&s.trajectory).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let end = s.generator().unwrap_or_else(|e| panic!("{name}: {e:#}")).planned_duration_s();
             assert!(end > 60.0, "{name} lasts {end} s");
             crate::chain::Chain::of(&s).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         }
