@@ -167,20 +167,19 @@ fn quantized_rate_gives_its_quantization_coefficient_within_the_statistical_tole
     let q_true = q / 6f64.sqrt();
     let curve = oadev(&quantized(q, 0.0123456789, rate, 200_000, 3), rate, &TauSet::Octave);
     let tol = tolerance(&curve, 3f64.sqrt());
+    // The pulse counter's dither is inside it, invisible in the record: with no white rate
+    // noise that could dither a quantizer, the line reading refuses Q (an undithered quantizer's
+    // −1 line does not give its step); the fit gives it.
     let id = identify(&curve);
-    let reading = id.value(Term::Quantization).expect("Q is identifiable on a quantized rate");
-    assert!(rel(reading, q_true) <= tol, "IEEE 952 Q = {reading:e}, true {q_true:e}, tolerance {tol}");
+    let r = id.get(Term::Quantization);
+    assert!(r.value.is_none() && r.note.contains("not white"), "{r:?}");
     let f = fit(&curve);
     assert!(
         rel(f.value(Term::Quantization), q_true) <= tol,
         "fit Q = {:e}, tolerance {tol}",
         f.value(Term::Quantization)
     );
-    println!(
-        "quantized: Q reading {:.2e}, fit {:.2e} (rel), tolerance {tol:.2e}",
-        rel(reading, q_true),
-        rel(f.value(Term::Quantization), q_true)
-    );
+    println!("quantized: Q fit {:.2e} (rel), tolerance {tol:.2e}", rel(f.value(Term::Quantization), q_true));
 }
 
 #[test]

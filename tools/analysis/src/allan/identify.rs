@@ -1,40 +1,70 @@
 //! Noise-term identification from an Allan curve (SPEC §5 table, chapter §3.8.2 / 3.9,
-//! IEEE Std 952 annex C): line readings of single terms, and a joint non-negative weighted
-//! least-squares fit of all five.
+//! IEEE Std 952 annex C): a joint non-negative weighted least-squares fit of every term, and
+//! line readings of single terms that are reported only where they cannot mislead.
 //!
 //! | term | σ²(τ) | slope of σ | read at |
 //! |---|---|---|---|
 //! | Q quantization | 3Q²/τ² | −1 | σ(√3 s) = Q |
 //! | N angle/velocity random walk | N²/τ | −½ | σ(1 s) = N |
-//! | B bias instability | (2 ln 2/π) B² | 0 | σ_min = 0.664 B |
+//! | B bias instability | (2 ln 2/π) B² (eq. 3.24 for τ ≫ 1/f0) | 0 | σ_min = 0.664 B |
 //! | K rate random walk | K²τ/3 | +½ | σ(3 s) = K |
 //! | R rate ramp | R²τ²/2 | +1 | σ(√2 s) = R |
+//! | sinusoid Ω0 at f | Ω0² sin⁴(πfτ)/(πfτ)² (eq. 3.25) | peaks, −1 between | (fit only) |
+//!
+//! **Fit ([`fit`]).** σ²(τ_i) = Σ_j c_j f_j(τ_i) with c = (Q², N², B², K², R², Ω0²) ≥ 0,
+//! weighted by the variance of σ̂²: sd(σ̂²) = 2·err·σ², err from eq. 3.28, σ² from the model of
+//! the previous pass (the first pass uses the measured σ̂², which would bias low; five passes of
+//! reweighting remove that). B's basis is the exact bias-instability curve of eq. 3.24,
+//! `(2B²/π)[ln 2 − sin³x (sin x + 4x cos x)/(2x²) + Ci(2x) − Ci(4x)]`, x = π f0 τ, whose
+//! cut-off f0 is searched on a log grid (4 per decade) together with the plateau (f0 → ∞, the
+//! IEEE 952 form); the sinusoid's frequency f likewise (6 per decade, 0.2/τ_max … 0.25/τ_min, so that its
+//! first peak lies on the curve).
+//! A finite f0 is kept only if it lowers the weighted residual sum of squares by more than 4,
+//! the sinusoid only by more than 9 (its amplitude and frequency), both in units of the
+//! plateau-only fit's χ²/dof where that exceeds 1. For fixed f0 and f the
+//! problem is linear with six non-negative unknowns: it is solved exactly by trying every subset
+//! of free terms (the best feasible subset solution, what Lawson–Hanson converges to).
+//! Reported uncertainties come from the inverse of the normal matrix at the chosen f0 and f and
+//! ignore the correlation of overlapping-ADEV points at neighbouring τ: they are optimistic, by
+//! about a factor 2 on an octave grid (the readings' agreement test allows for that).
 //!
 //! **Line readings ([`identify`]).** Local log-log slopes are taken between curve points at
 //! least a factor 1.9 apart in τ (the octave grid as it is; denser grids are thinned to it). A
-//! segment between points i and i+1 matches slope s when `|slope − s| ≤ tol`, with
-//! `tol = clamp(2·sd, 0.1, 0.25)` and `sd = √(err_i² + err_{i+1}²) / ln(τ_{i+1}/τ_i)` the
-//! slope's standard deviation from the eq. 3.28 errors: 0.1 where the curve is precise, widening
-//! with the statistical scatter up to 0.25, half the spacing of the five slopes, so that no
-//! segment can match two terms. A term is read from the longest run of at least two
-//! consecutive matching segments (three points; ties: the shorter τ): a line of the term's slope
-//! is fitted through the run's points (weights 1/err²) and evaluated at the reading τ, which
-//! may lie outside the run (then `extrapolated`). B is the curve minimum / 0.664, read only if
-//! the minimum is an interior point with a matching flat segment next to it; where N and K
-//! regions meet without a plateau, this is an upper bound and the fit is the better estimate.
-//! Anything else is "not identifiable", with the reason.
+//! segment matches slope s when `|slope − s| ≤ tol`, `tol = clamp(2·sd, 0.1, 0.25)`, `sd` the
+//! segment slope's standard deviation from the eq. 3.28 errors. A term is a candidate on the
+//! longest run of consecutive matching segments; within it, the reading uses the longest window
+//! of points (ties: the smallest uncertainty) that passes every test below, or the term is
+//! "not identifiable" with the reason of the first failing test:
+//! 1. **two octaves**: the window spans τ_hi/τ_lo ≥ 3.8 (two octave segments);
+//! 2. **separation**: the window's weighted regression slope ŝ (sd from eq. 3.28) satisfies
+//!    `|ŝ − s| + 3 sd < 0.5`: its 3σ interval excludes the neighbouring terms' slopes s ± ½;
+//! 3. **straightness**: the curvature of a weighted quadratic in ln τ is within 3σ of zero
+//!    (a V-shaped minimum between a falling and a rising term is not a plateau);
+//! 4. **no correlated hump**: a rising window (K, R, B) does not lie below a significant interior
+//!    maximum of the curve (a Gauss–Markov or sinusoidal hump rises like K before it falls), a
+//!    falling window (Q, N) does not start at or after one (it falls like N after the peak);
+//! 5. **agreement with the fit**: the fit has the term, and
+//!    `|reading − fit| ≤ 2·√(σ_reading² + σ_fit²)`, σ_fit the fit's σ × 2 (point correlation)
+//!    × √max(1, χ²/dof);
+//! 6. **dominance**: in the fit, the term makes at least half of σ² over the window (mean over
+//!    its points): a line on the flank where two other terms cross is not this term;
+//! 7. **Q only, dither**: the white noise per sample (fit N·√τ0) is at least half the step
+//!    √12·Q. Below that nothing dithers the quantizer, its error follows the input (a sawtooth
+//!    for a constant rate), and the −1 line does not give the step: for a step 20× the noise
+//!    and a rate of 1/3 step per sample the line reads 15 % high with a 4 % error bar. So Q is
+//!    never read off a record without white noise.
 //!
-//! **Fit ([`fit`]).** σ²(τ_i) = Σ_j c_j f_j(τ_i) with c = (Q², N², B², K², R²) ≥ 0, weighted by
-//! the variance of σ̂²: sd(σ̂²) = 2·err·σ², err from eq. 3.28, σ² from the model of the previous
-//! pass (the first pass uses the measured σ̂², which would bias low; five passes of
-//! reweighting remove that). The non-negative least-squares problem has five unknowns, so it is
-//! solved exactly by trying every subset of free terms (the optimum is the best feasible subset
-//! solution, what Lawson–Hanson converges to). Reported uncertainties come from the inverse of
-//! the normal matrix and ignore the correlation of overlapping-ADEV points at neighbouring τ:
-//! they are optimistic, by about a factor 2 on an octave grid.
+//! The value is the line of slope s through the window's points (weights 1/err²) at the reading
+//! τ (`extrapolated` if that lies outside the window; B: the minimum / 0.664). Its relative
+//! uncertainty [`Reading::rel_err`] combines (root sum of squares) the statistical part, eq. 3.28
+//! at the window point nearest the reading τ ([`Reading::rel_err_statistical`]), and the
+//! region's part ([`Reading::rel_err_region`]): the largest deviation of a window point's own
+//! reading from the line, plus the lever of the slope's uncertainty `(|ŝ − s| + sd)·|ln(τ_r/τ_w)|`
+//! when extrapolated to τ_r from the nearest window end τ_w.
 //!
-//! NOT done: sinusoidal and Gauss–Markov terms, flicker-noise shapes other than the plateau,
-//! confidence intervals from equivalent degrees of freedom.
+//! NOT done: exponentially correlated (Gauss–Markov) terms in the fit (their humps only block
+//! readings), flicker-noise shapes other than eq. 3.24, confidence intervals from equivalent
+//! degrees of freedom.
 
 use super::{AllanCurve, AllanPoint};
 
@@ -54,7 +84,7 @@ pub enum Term {
 }
 
 /// sqrt(2 ln 2 / π) ≈ 0.664: σ at the bias-instability plateau per unit B.
-pub const BIAS_PLATEAU: f64 = 0.664_282_089_021_106_9;
+pub const BIAS_PLATEAU: f64 = 0.664_282_470_267_960_1;
 /// Smallest slope tolerance of a line reading (precise curve).
 pub const SLOPE_TOLERANCE_MIN: f64 = 0.1;
 /// Largest slope tolerance: half the spacing between the terms' slopes.
@@ -136,8 +166,14 @@ pub struct Reading {
     pub region_tau_s: Option<(f64, f64)>,
     /// Number of curve points used.
     pub points: usize,
-    /// Relative error of the reading: eq. 3.28 at the used point nearest the reading τ.
+    /// Relative 1σ uncertainty of the reading: [`Self::rel_err_statistical`] and
+    /// [`Self::rel_err_region`] combined (root sum of squares).
     pub rel_err: Option<f64>,
+    /// Eq. 3.28 at the used point nearest the reading τ.
+    pub rel_err_statistical: Option<f64>,
+    /// The region's part: spread of the points' own readings about the line, and the slope's
+    /// lever when extrapolated (see the module docs).
+    pub rel_err_region: Option<f64>,
     /// The reading τ lies outside the region (the line was extended to it).
     pub extrapolated: bool,
     /// Why not identifiable, or a caveat.
@@ -152,6 +188,8 @@ impl Reading {
             region_tau_s: None,
             points: 0,
             rel_err: None,
+            rel_err_statistical: None,
+            rel_err_region: None,
             extrapolated: false,
             note: note.into(),
         }
@@ -191,43 +229,41 @@ fn thinned(points: &[AllanPoint]) -> Vec<usize> {
 
 #[derive(Debug, Clone, Copy)]
 struct Segment {
-    /// Curve indices of the end points.
+    /// Positions in the thinned index list of the end points (b = a + 1).
     a: usize,
-    b: usize,
     slope: f64,
     tol: f64,
 }
 
-fn segments(points: &[AllanPoint]) -> Vec<Segment> {
-    let idx = thinned(points);
+fn segments(points: &[AllanPoint], idx: &[usize]) -> Vec<Segment> {
     idx.windows(2)
-        .map(|w| {
+        .enumerate()
+        .map(|(a, w)| {
             let (p, q) = (&points[w[0]], &points[w[1]]);
             let dl = (q.tau_s / p.tau_s).ln();
             let slope = (q.adev / p.adev).ln() / dl;
             let sd = (p.err * p.err + q.err * q.err).sqrt() / dl;
-            Segment {
-                a: w[0],
-                b: w[1],
-                slope,
-                tol: (2.0 * sd).clamp(SLOPE_TOLERANCE_MIN, SLOPE_TOLERANCE_MAX),
-            }
+            Segment { a, slope, tol: (2.0 * sd).clamp(SLOPE_TOLERANCE_MIN, SLOPE_TOLERANCE_MAX) }
         })
         .collect()
 }
 
+fn matches(seg: &Segment, slope: f64) -> bool {
+    (seg.slope - slope).abs() <= seg.tol
+}
+
 /// The longest run (≥ MIN_SEGMENTS) of consecutive segments matching `slope`; ties: earliest.
+/// Returned as a range of segment indices.
 fn best_run(segs: &[Segment], slope: f64) -> Option<(usize, usize)> {
     let mut best: Option<(usize, usize)> = None;
     let mut i = 0;
     while i < segs.len() {
-        if (segs[i].slope - slope).abs() <= segs[i].tol {
+        if matches(&segs[i], slope) {
             let start = i;
-            while i < segs.len() && (segs[i].slope - slope).abs() <= segs[i].tol {
+            while i < segs.len() && matches(&segs[i], slope) {
                 i += 1;
             }
-            let len = i - start;
-            if len >= MIN_SEGMENTS && best.is_none_or(|(s, e)| len > e - s) {
+            if i - start >= MIN_SEGMENTS && best.is_none_or(|(s, e)| i - start > e - s) {
                 best = Some((start, i));
             }
         } else {
@@ -237,99 +273,332 @@ fn best_run(segs: &[Segment], slope: f64) -> Option<(usize, usize)> {
     best
 }
 
-fn nearest_err(points: &[AllanPoint], range: std::ops::RangeInclusive<usize>, tau: f64) -> f64 {
-    range
-        .map(|i| &points[i])
-        .filter(|p| p.adev > 0.0)
-        .min_by(|p, q| (p.tau_s / tau).ln().abs().total_cmp(&(q.tau_s / tau).ln().abs()))
-        .map_or(f64::NAN, |p| p.err)
+/// Weighted (1/err²) least squares of ln σ on ln τ: slope and its standard deviation.
+fn regression_slope(pts: &[&AllanPoint]) -> (f64, f64) {
+    let (mut sw, mut sx, mut sxx, mut sy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in pts {
+        let (w, x, y) = (1.0 / (p.err * p.err), p.tau_s.ln(), p.adev.ln());
+        sw += w;
+        sx += w * x;
+        sxx += w * x * x;
+        sy += w * y;
+        sxy += w * x * y;
+    }
+    let det = sw * sxx - sx * sx;
+    ((sw * sxy - sx * sy) / det, (sw / det).sqrt())
 }
 
-fn read_line(points: &[AllanPoint], segs: &[Segment], term: Term) -> Reading {
+/// Weighted quadratic in ln τ (centred): the curvature coefficient and its standard deviation.
+fn curvature(pts: &[&AllanPoint]) -> (f64, f64) {
+    let xm = pts.iter().map(|p| p.tau_s.ln()).sum::<f64>() / pts.len() as f64;
+    let mut g = [[0.0f64; 3]; 3];
+    let mut h = [0.0f64; 3];
+    for p in pts {
+        let (w, x, y) = (1.0 / (p.err * p.err), p.tau_s.ln() - xm, p.adev.ln());
+        let f = [1.0, x, x * x];
+        for i in 0..3 {
+            h[i] += w * f[i] * y;
+            for j in 0..3 {
+                g[i][j] += w * f[i] * f[j];
+            }
+        }
+    }
+    let Some(inv) = invert3(&g) else { return (0.0, f64::INFINITY) };
+    let c = (0..3).map(|j| inv[2][j] * h[j]).sum::<f64>();
+    (c, inv[2][2].max(0.0).sqrt())
+}
+
+fn invert3(g: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let others = |k: usize| match k {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    let cofactor = |r: usize, c: usize| {
+        let ((r0, r1), (c0, c1)) = (others(r), others(c));
+        let minor = g[r0][c0] * g[r1][c1] - g[r0][c1] * g[r1][c0];
+        if (r + c) % 2 == 0 { minor } else { -minor }
+    };
+    let det: f64 = (0..3).map(|c| g[0][c] * cofactor(0, c)).sum();
+    let scale = (g[0][0] * g[1][1] * g[2][2]).abs();
+    if !(det.abs() > 1e-14 * scale) {
+        return None;
+    }
+    Some(std::array::from_fn(|i| std::array::from_fn(|j| cofactor(j, i) / det)))
+}
+
+/// τ of the significant interior maxima of the curve: a local maximum of the thinned curve
+/// that stands above some point on each side by more than 3 combined eq. 3.28 errors.
+fn humps(points: &[AllanPoint], idx: &[usize]) -> Vec<f64> {
+    let z = |i: usize, j: usize| {
+        let (p, q) = (&points[i], &points[j]);
+        (p.adev / q.adev).ln() / (p.err * p.err + q.err * q.err).sqrt()
+    };
+    (1..idx.len().saturating_sub(1))
+        .filter(|&k| {
+            let (i, prev, next) = (idx[k], idx[k - 1], idx[k + 1]);
+            points[i].adev >= points[prev].adev
+                && points[i].adev >= points[next].adev
+                && idx[..k].iter().any(|&j| z(i, j) > 3.0)
+                && idx[k + 1..].iter().any(|&j| z(i, j) > 3.0)
+        })
+        .map(|k| points[idx[k]].tau_s)
+        .collect()
+}
+
+/// A candidate window of a reading and what its tests found.
+struct Window {
+    /// Positions in the thinned index list, inclusive.
+    lo: usize,
+    hi: usize,
+    value: f64,
+    rel_stat: f64,
+    rel_region: f64,
+    extrapolated: bool,
+}
+
+impl Window {
+    fn rel(&self) -> f64 {
+        self.rel_stat.hypot(self.rel_region)
+    }
+}
+
+/// The fit's σ of `term` as the agreement test uses it (see the module docs), or `None` if the
+/// fit does not have the term.
+fn fit_sigma(f: &NoiseFit, term: Term) -> Option<(f64, f64)> {
+    let t = f.get(term);
+    let std = t.std.filter(|_| t.value > 0.0)?;
+    Some((t.value, 2.0 * std * f.chi2_per_dof.max(1.0).sqrt()))
+}
+
+/// Evaluates the window `lo..=hi` (thinned positions) for `term`; `Err` carries the reason.
+fn window(
+    points: &[AllanPoint],
+    idx: &[usize],
+    term: Term,
+    (lo, hi): (usize, usize),
+    hump_taus: &[f64],
+    imin: Option<usize>,
+) -> Result<Window, String> {
     let s = term.slope();
-    let tau_r = term.reading_tau_s().expect("line terms have a reading τ");
-    let Some((start, end)) = best_run(segs, s) else {
+    let pts: Vec<&AllanPoint> = idx[lo..=hi].iter().map(|&i| &points[i]).collect();
+    let (t_lo, t_hi) = (pts[0].tau_s, pts[pts.len() - 1].tau_s);
+    if t_hi / t_lo < 3.8 {
+        return Err(format!("the slope {s:+} holds over less than two octaves"));
+    }
+    let (b, sd) = regression_slope(&pts);
+    if (b - s).abs() + 3.0 * sd >= 0.5 {
+        return Err(format!(
+            "the region's slope {b:+.2} ± {sd:.2} (eq. 3.28) cannot be told apart from the neighbouring terms' {:+} / {:+} at 3σ",
+            s - 0.5,
+            s + 0.5
+        ));
+    }
+    let (c, sd_c) = curvature(&pts);
+    if pts.len() >= 4 && c.abs() > 3.0 * sd_c {
+        return Err(format!("the curve bends over the region (curvature {c:+.3} ± {sd_c:.3}): no single line"));
+    }
+    if let Some(&h) = hump_taus.iter().find(|&&h| if s >= 0.0 { t_hi <= h } else { t_lo >= h }) {
+        return Err(if s >= 0.0 {
+            format!("the curve rises into a maximum at τ = {h:.4} s: a correlated (Gauss–Markov) or sinusoidal term, not this one")
+        } else {
+            format!("the curve falls from a maximum at τ = {h:.4} s: the tail of a correlated (Gauss–Markov) or sinusoidal term, not this one")
+        });
+    }
+    let (value, rel_stat, rel_region, extrapolated) = match (term.reading_tau_s(), imin) {
+        (None, Some(imin)) => {
+            let pmin = &points[imin];
+            let spread = pts.iter().map(|p| (p.adev / pmin.adev).ln().abs()).fold(0.0, f64::max);
+            (pmin.adev / BIAS_PLATEAU, pmin.err, spread, false)
+        }
+        (Some(tau_r), _) => {
+            let (mut sw, mut swy) = (0.0, 0.0);
+            for p in &pts {
+                let w = 1.0 / (p.err * p.err);
+                sw += w;
+                swy += w * (p.adev.ln() - s * p.tau_s.ln());
+            }
+            let log_c = swy / sw;
+            let spread = pts.iter().map(|p| (p.adev.ln() - s * p.tau_s.ln() - log_c).abs()).fold(0.0, f64::max);
+            let extrapolated = !(t_lo <= tau_r && tau_r <= t_hi);
+            let lever = if extrapolated {
+                let end = if tau_r < t_lo { t_lo } else { t_hi };
+                ((b - s).abs() + sd) * (tau_r / end).ln().abs()
+            } else {
+                0.0
+            };
+            let nearest = pts
+                .iter()
+                .min_by(|p, q| (p.tau_s / tau_r).ln().abs().total_cmp(&(q.tau_s / tau_r).ln().abs()))
+                .expect("a window has points");
+            ((log_c + s * tau_r.ln()).exp(), nearest.err, spread.hypot(lever), extrapolated)
+        }
+        (None, None) => unreachable!("a bias window has its minimum"),
+    };
+    Ok(Window { lo, hi, value, rel_stat, rel_region, extrapolated })
+}
+
+/// The best window of `term` inside the thinned positions `run_lo..=run_hi`: the longest that
+/// passes the tests (ties: the smallest uncertainty), windows containing `must` only.
+fn best_window(
+    points: &[AllanPoint],
+    idx: &[usize],
+    term: Term,
+    (run_lo, run_hi): (usize, usize),
+    hump_taus: &[f64],
+    imin: Option<(usize, usize)>,
+) -> Result<Window, String> {
+    let mut best: Option<Window> = None;
+    let mut first_reason: Option<String> = None;
+    for len in (2..=run_hi - run_lo).rev() {
+        for lo in run_lo..=run_hi - len {
+            let hi = lo + len;
+            if let Some((pos, _)) = imin
+                && !(lo <= pos && pos <= hi)
+            {
+                continue;
+            }
+            match window(points, idx, term, (lo, hi), hump_taus, imin.map(|m| m.1)) {
+                Ok(w) => {
+                    if best.as_ref().is_none_or(|b| w.rel() < b.rel()) {
+                        best = Some(w);
+                    }
+                }
+                Err(e) => {
+                    first_reason.get_or_insert(e);
+                }
+            }
+        }
+        if best.is_some() {
+            break;
+        }
+    }
+    best.ok_or_else(|| first_reason.unwrap_or_else(|| "no window of two octaves".to_owned()))
+}
+
+fn reading(points: &[AllanPoint], idx: &[usize], segs: &[Segment], term: Term, f: &NoiseFit) -> Reading {
+    let s = term.slope();
+    let hump_taus = humps(points, idx);
+    let (run, imin) = if term == Term::BiasInstability {
+        let Some(kmin) = (0..idx.len()).min_by(|&a, &b| points[idx[a]].adev.total_cmp(&points[idx[b]].adev)) else {
+            return Reading::none(term, "the curve is zero");
+        };
+        if kmin + 1 == idx.len() {
+            return Reading::none(term, "σ still falls at the longest τ: no minimum in the record");
+        }
+        if kmin == 0 {
+            return Reading::none(term, "the minimum is at the shortest τ");
+        }
+        let flat = |k: usize| matches(&segs[k], 0.0);
+        // Segments k join thinned positions k and k + 1.
+        let (mut lo, mut hi) = (kmin, kmin);
+        while lo > 0 && flat(lo - 1) {
+            lo -= 1;
+        }
+        while hi < segs.len() && flat(hi) {
+            hi += 1;
+        }
+        if hi - lo < MIN_SEGMENTS {
+            return Reading::none(term, "no flat region (slope 0 within tolerance) of two octaves at the minimum");
+        }
+        ((lo, hi), Some((kmin, idx[kmin])))
+    } else {
+        let Some((start, end)) = best_run(segs, s) else {
+            return Reading::none(
+                term,
+                format!("no run of {MIN_SEGMENTS}+ octave segments with slope {s:+} (within tolerance)"),
+            );
+        };
+        ((segs[start].a, segs[end - 1].a + 1), None)
+    };
+    let w = match best_window(points, idx, term, run, &hump_taus, imin) {
+        Ok(w) => w,
+        Err(reason) => return Reading::none(term, reason),
+    };
+    let Some((fv, fs)) = fit_sigma(f, term) else {
         return Reading::none(
             term,
-            format!("no run of {MIN_SEGMENTS}+ octave segments with slope {s:+} (within tolerance)"),
+            format!("a line of slope {s:+} shows, but the joint fit does not need the term: another term's flank"),
         );
     };
-    let (first, last) = (segs[start].a, segs[end - 1].b);
-    let used: Vec<&AllanPoint> = points[first..=last].iter().filter(|p| p.adev > 0.0).collect();
-    let (mut sw, mut swy) = (0.0, 0.0);
-    for p in &used {
-        let w = 1.0 / (p.err * p.err);
-        sw += w;
-        swy += w * (p.adev.ln() - s * p.tau_s.ln());
+    // The term dominates the fitted model over the window (on average over its points).
+    let wpts: Vec<&AllanPoint> = idx[w.lo..=w.hi].iter().map(|&i| &points[i]).collect();
+    let share = wpts.iter().map(|p| (f.term_sigma(term, p.tau_s) / f.sigma(p.tau_s)).powi(2)).sum::<f64>()
+        / wpts.len() as f64;
+    if share < 0.5 {
+        return Reading::none(
+            term,
+            format!(
+                "a line of slope {s:+} shows, but in the joint fit the term makes only {:.0}% of σ² there: other terms' flanks",
+                100.0 * share
+            ),
+        );
     }
-    let log_c = swy / sw;
-    let value = (log_c + s * tau_r.ln()).exp();
-    let (lo, hi) = (points[first].tau_s, points[last].tau_s);
-    let extrapolated = !(lo <= tau_r && tau_r <= hi);
-    Reading {
-        term,
-        value: Some(value),
-        region_tau_s: Some((lo, hi)),
-        points: used.len(),
-        rel_err: Some(nearest_err(points, first..=last, tau_r)),
-        extrapolated,
-        note: if extrapolated {
+    // Quantization: the error of a quantizer is white (what Q describes) only if noise dithers
+    // it, i.e. the white noise per sample is at least half a step (step = √12 Q).
+    if term == Term::Quantization {
+        let tau0 = 1.0 / curve_rate(points);
+        let dither = f.value(Term::RandomWalk) * tau0.sqrt();
+        let step = 12f64.sqrt() * w.value;
+        if dither < 0.5 * step {
+            return Reading::none(
+                term,
+                format!(
+                    "the white noise per sample ({dither:.3e}) is below half the quantization step √12·Q = {step:.3e}: \
+                     undithered, the quantization error follows the input and is not white, so the −1 line does not give the step"
+                ),
+            );
+        }
+    }
+    let sigma_r = w.value * w.rel();
+    if (w.value - fv).abs() > 2.0 * sigma_r.hypot(fs) {
+        return Reading::none(
+            term,
+            format!(
+                "the line reading {:.4e} ± {:.1}% disagrees with the joint fit {fv:.4e} ± {:.1}% (SI): terms overlap in the region",
+                w.value,
+                100.0 * w.rel(),
+                100.0 * fs / fv
+            ),
+        );
+    }
+    let (lo, hi) = (points[idx[w.lo]].tau_s, points[idx[w.hi]].tau_s);
+    let note = match (term.reading_tau_s(), imin) {
+        (Some(tau_r), _) if w.extrapolated => {
             format!("line of slope {s:+} extended from {lo:.4} .. {hi:.4} s to τ = {tau_r:.4} s")
-        } else {
-            String::new()
-        },
-    }
-}
-
-fn read_bias(points: &[AllanPoint], segs: &[Segment]) -> Reading {
-    let term = Term::BiasInstability;
-    let Some((imin, pmin)) =
-        points.iter().enumerate().filter(|(_, p)| p.adev > 0.0).min_by(|a, b| a.1.adev.total_cmp(&b.1.adev))
-    else {
-        return Reading::none(term, "the curve is zero");
+        }
+        (None, Some((_, i))) => format!("σ_min = {:.4e} at τ = {:.4} s", points[i].adev, points[i].tau_s),
+        _ => String::new(),
     };
-    let positive: Vec<usize> = (0..points.len()).filter(|&i| points[i].adev > 0.0).collect();
-    if imin == *positive.last().expect("one positive point") {
-        return Reading::none(term, "σ still falls at the longest τ: no minimum in the record");
-    }
-    if imin == positive[0] {
-        return Reading::none(term, "the minimum is at the shortest τ");
-    }
-    // The segments touching the minimum (thinned grid: the ones whose span contains it).
-    let touching: Vec<usize> = (0..segs.len()).filter(|&k| segs[k].a <= imin && imin <= segs[k].b).collect();
-    let flat = |k: usize| segs[k].slope.abs() <= segs[k].tol;
-    let Some(&k0) = touching.iter().find(|&&k| flat(k)) else {
-        return Reading::none(term, "no flat segment (slope 0 within tolerance) at the minimum");
-    };
-    let (mut start, mut end) = (k0, k0 + 1);
-    while start > 0 && flat(start - 1) {
-        start -= 1;
-    }
-    while end < segs.len() && flat(end) {
-        end += 1;
-    }
-    let (first, last) = (segs[start].a, segs[end - 1].b);
     Reading {
         term,
-        value: Some(pmin.adev / BIAS_PLATEAU),
-        region_tau_s: Some((points[first].tau_s, points[last].tau_s)),
-        points: points[first..=last].iter().filter(|p| p.adev > 0.0).count(),
-        rel_err: Some(pmin.err),
-        extrapolated: false,
-        note: format!("σ_min = {:.4e} at τ = {:.4} s", pmin.adev, pmin.tau_s),
+        value: Some(w.value),
+        region_tau_s: Some((lo, hi)),
+        points: w.hi - w.lo + 1,
+        rel_err: Some(w.rel()),
+        rel_err_statistical: Some(w.rel_stat),
+        rel_err_region: Some(w.rel_region),
+        extrapolated: w.extrapolated,
+        note,
     }
 }
 
-/// IEEE Std 952 line readings of the five terms (see the module docs for the slope rule).
+/// The sample rate of a curve, from its first point (τ = m / rate).
+fn curve_rate(points: &[AllanPoint]) -> f64 {
+    points.first().map_or(f64::NAN, |p| p.m as f64 / p.tau_s)
+}
+
+/// IEEE Std 952 line readings of the five terms against the joint fit of the same curve (see
+/// the module docs for the tests a reading must pass).
 pub fn identify(curve: &AllanCurve) -> Identification {
-    let segs = segments(&curve.points);
-    let readings = Term::ALL
-        .iter()
-        .map(|&t| match t {
-            Term::BiasInstability => read_bias(&curve.points, &segs),
-            _ => read_line(&curve.points, &segs, t),
-        })
-        .collect();
+    identify_with(curve, &fit(curve))
+}
+
+/// [`identify`] with the curve's fit already computed.
+pub fn identify_with(curve: &AllanCurve, f: &NoiseFit) -> Identification {
+    let idx = thinned(&curve.points);
+    let segs = segments(&curve.points, &idx);
+    let readings = Term::ALL.iter().map(|&t| reading(&curve.points, &idx, &segs, t, f)).collect();
     Identification { readings }
 }
 
@@ -350,11 +619,25 @@ impl FitTerm {
     }
 }
 
-/// The joint weighted NNLS fit of the five terms.
+/// The fitted sinusoidal term (eq. 3.25).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SineFit {
+    /// Amplitude Ω0, SI (the unit of the samples).
+    pub amplitude: f64,
+    /// Its standard deviation at the chosen frequency, SI.
+    pub std: Option<f64>,
+    pub frequency_hz: f64,
+}
+
+/// The joint weighted NNLS fit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NoiseFit {
-    /// In [`Term::ALL`] order.
+    /// The five IEEE Std 952 terms, in [`Term::ALL`] order.
     pub terms: Vec<FitTerm>,
+    /// Cut-off f0 of the bias-instability curve (eq. 3.24); `None`: the plateau (f0 → ∞).
+    pub bias_cutoff_hz: Option<f64>,
+    /// The sinusoidal term, if the data need it.
+    pub sinusoid: Option<SineFit>,
     /// Curve points used (those with σ > 0).
     pub points: usize,
     /// Weighted residual sum of squares per degree of freedom (NaN-free: 0 without dof).
@@ -368,38 +651,131 @@ impl NoiseFit {
     pub fn value(&self, term: Term) -> f64 {
         self.get(term).value
     }
+    /// σ(τ) of one fitted term (B with its cut-off).
+    pub fn term_sigma(&self, term: Term, tau_s: f64) -> f64 {
+        let c = self.value(term);
+        match term {
+            Term::BiasInstability => c * bias_basis(self.bias_cutoff_hz, tau_s).sqrt(),
+            _ => term.sigma(c, tau_s),
+        }
+    }
+    /// σ(τ) of the fitted sinusoid (0 without one).
+    pub fn sine_sigma(&self, tau_s: f64) -> f64 {
+        self.sinusoid.map_or(0.0, |s| s.amplitude * sine_basis(s.frequency_hz, tau_s).sqrt())
+    }
     /// σ(τ) of the fitted model.
     pub fn sigma(&self, tau_s: f64) -> f64 {
-        self.terms.iter().map(|t| t.value * t.value * t.term.basis(tau_s)).sum::<f64>().sqrt()
+        let terms: f64 = Term::ALL.iter().map(|&t| self.term_sigma(t, tau_s).powi(2)).sum();
+        (terms + self.sine_sigma(tau_s).powi(2)).sqrt()
     }
 }
 
-/// Least squares on the columns in `mask` of the (already scaled) design `a` (rows × 5):
-/// the solution (0 outside the mask), the residual sum of squares and the inverse normal
-/// matrix. `None` if the normal matrix is singular.
-fn subset_ls(a: &[[f64; 5]], b: &[f64], mask: u32) -> Option<([f64; 5], f64, [[f64; 5]; 5])> {
-    let cols: Vec<usize> = (0..5).filter(|j| mask & (1 << j) != 0).collect();
-    let k = cols.len();
-    if k > a.len() {
-        return None;
+const EULER_GAMMA: f64 = 0.577_215_664_901_532_9;
+
+/// Σ_{k≥1} (−1)^k z^{2k} / (2k (2k)!) (so that Ci(z) = γ + ln z + this), for `z ≤ 2`.
+fn ci_series(z: f64) -> f64 {
+    let (mut t, mut sum) = (1.0f64, 0.0f64);
+    for k in 1..60 {
+        let kk = 2.0 * k as f64;
+        t *= -z * z / ((kk - 1.0) * kk);
+        sum += t / kk;
+        if t.abs() < 1e-18 * sum.abs().max(1e-300) {
+            break;
+        }
     }
-    // Normal equations G x = h, Cholesky G = L Lᵀ.
-    let mut g = [[0.0f64; 5]; 5];
-    let mut h = [0.0f64; 5];
-    for (row, &bi) in a.iter().zip(b) {
-        for (p, &cp) in cols.iter().enumerate() {
-            h[p] += row[cp] * bi;
-            for (q, &cq) in cols.iter().enumerate() {
-                g[p][q] += row[cp] * row[cq];
+    sum
+}
+
+/// The cosine integral Ci(z), z > 0: the series for z ≤ 2, else the continued fraction of
+/// E1(iz) (modified Lentz), both to about machine precision.
+pub fn cos_integral(z: f64) -> f64 {
+    if z <= 2.0 {
+        return EULER_GAMMA + z.ln() + ci_series(z);
+    }
+    // Complex arithmetic on (re, im).
+    let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+    let inv = |a: (f64, f64)| {
+        let d = a.0 * a.0 + a.1 * a.1;
+        (a.0 / d, -a.1 / d)
+    };
+    let mut b = (1.0, z);
+    let mut c = (1e300, 0.0);
+    let mut d = inv(b);
+    let mut h = d;
+    for i in 1..200 {
+        let a = -((i * i) as f64);
+        b.0 += 2.0;
+        d = inv((a * d.0 + b.0, a * d.1 + b.1));
+        let ac = mul((a, 0.0), inv(c));
+        c = (b.0 + ac.0, b.1 + ac.1);
+        let del = mul(c, d);
+        h = mul(h, del);
+        if (del.0 - 1.0).abs() + del.1.abs() < 1e-16 {
+            break;
+        }
+    }
+    h = mul((z.cos(), -z.sin()), h);
+    -h.0
+}
+
+/// σ²/B² of bias instability with cut-off `f0` (eq. 3.24); `None`: the plateau 2 ln 2/π.
+pub fn bias_basis(f0: Option<f64>, tau_s: f64) -> f64 {
+    let Some(f0) = f0 else { return BIAS_PLATEAU * BIAS_PLATEAU };
+    let x = std::f64::consts::PI * f0 * tau_s;
+    // ln 2 + Ci(2x) − Ci(4x), by the difference of the series where both arguments are small
+    // (the logarithms cancel exactly).
+    let ln2_ci = if 4.0 * x <= 2.0 {
+        ci_series(2.0 * x) - ci_series(4.0 * x)
+    } else {
+        std::f64::consts::LN_2 + cos_integral(2.0 * x) - cos_integral(4.0 * x)
+    };
+    let s = x.sin();
+    let v = 2.0 / std::f64::consts::PI * (ln2_ci - s * s * s * (s + 4.0 * x * x.cos()) / (2.0 * x * x));
+    v.max(0.0)
+}
+
+/// σ²/Ω0² of a sinusoid of frequency `f` (eq. 3.25).
+pub fn sine_basis(f: f64, tau_s: f64) -> f64 {
+    let x = std::f64::consts::PI * f * tau_s;
+    let s = x.sin();
+    (s * s / x).powi(2)
+}
+
+const COLS: usize = 6;
+/// Penalty (in weighted squared residuals) for a finite cut-off and for the sinusoid.
+const CUTOFF_PENALTY: f64 = 4.0;
+const SINE_PENALTY: f64 = 9.0;
+
+/// The best feasible subset solution of the normal equations `g x = h` (columns scaled to unit
+/// diagonal), `bb` = bᵀb: (x, residual sum of squares, mask).
+fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -> ([f64; COLS], f64, u32) {
+    let mut best = ([0.0; COLS], bb, 0u32);
+    for mask in 1u32..(1 << COLS) {
+        if mask & !usable != 0 {
+            continue;
+        }
+        if let Some(x) = solve_subset(g, h, mask)
+            && (0..COLS).all(|j| mask & (1 << j) == 0 || x[j] > 0.0)
+        {
+            let rss = bb - (0..COLS).map(|j| x[j] * h[j]).sum::<f64>();
+            if rss < best.1 {
+                best = (x, rss, mask);
             }
         }
     }
-    let mut l = [[0.0f64; 5]; 5];
+    best
+}
+
+/// Cholesky solve of the sub-system of `mask`; `None` if singular.
+fn solve_subset(g: &[[f64; COLS]; COLS], h: &[f64; COLS], mask: u32) -> Option<[f64; COLS]> {
+    let cols: Vec<usize> = (0..COLS).filter(|j| mask & (1 << j) != 0).collect();
+    let k = cols.len();
+    let mut l = [[0.0f64; COLS]; COLS];
     for i in 0..k {
         for j in 0..=i {
-            let s: f64 = g[i][j] - (0..j).map(|t| l[i][t] * l[j][t]).sum::<f64>();
+            let s: f64 = g[cols[i]][cols[j]] - (0..j).map(|t| l[i][t] * l[j][t]).sum::<f64>();
             if i == j {
-                if s <= 1e-12 * g[i][i].max(f64::MIN_POSITIVE) {
+                if s <= 1e-12 * g[cols[i]][cols[i]].max(f64::MIN_POSITIVE) {
                     return None;
                 }
                 l[i][i] = s.sqrt();
@@ -408,106 +784,178 @@ fn subset_ls(a: &[[f64; 5]], b: &[f64], mask: u32) -> Option<([f64; 5], f64, [[f
             }
         }
     }
-    let solve = |rhs: &[f64; 5]| -> [f64; 5] {
-        let mut y = [0.0; 5];
-        for i in 0..k {
-            y[i] = (rhs[i] - (0..i).map(|t| l[i][t] * y[t]).sum::<f64>()) / l[i][i];
-        }
-        let mut x = [0.0; 5];
-        for i in (0..k).rev() {
-            x[i] = (y[i] - (i + 1..k).map(|t| l[t][i] * x[t]).sum::<f64>()) / l[i][i];
-        }
-        x
-    };
-    let xs = solve(&h);
-    let mut inv = [[0.0f64; 5]; 5];
-    for p in 0..k {
-        let mut e = [0.0; 5];
-        e[p] = 1.0;
-        let col = solve(&e);
-        for q in 0..k {
-            inv[cols[q]][cols[p]] = col[q];
-        }
+    let mut y = [0.0; COLS];
+    for i in 0..k {
+        y[i] = (h[cols[i]] - (0..i).map(|t| l[i][t] * y[t]).sum::<f64>()) / l[i][i];
     }
-    let mut x = [0.0f64; 5];
+    let mut xs = [0.0; COLS];
+    for i in (0..k).rev() {
+        xs[i] = (y[i] - (i + 1..k).map(|t| l[t][i] * xs[t]).sum::<f64>()) / l[i][i];
+    }
+    let mut x = [0.0; COLS];
     for (p, &c) in cols.iter().enumerate() {
         x[c] = xs[p];
     }
-    let rss = a
-        .iter()
-        .zip(b)
-        .map(|(row, &bi)| {
-            let r = bi - (0..5).map(|j| row[j] * x[j]).sum::<f64>();
-            r * r
-        })
-        .sum();
-    Some((x, rss, inv))
+    Some(x)
 }
 
-/// Non-negative least squares of `a x ≈ b` over five unknowns: the best feasible subset.
-fn nnls5(a: &[[f64; 5]], b: &[f64]) -> ([f64; 5], f64, [[f64; 5]; 5], u32) {
-    let mut best = ([0.0; 5], b.iter().map(|v| v * v).sum::<f64>(), [[0.0; 5]; 5], 0u32);
-    for mask in 1u32..32 {
-        if let Some((x, rss, inv)) = subset_ls(a, b, mask)
-            && (0..5).all(|j| mask & (1 << j) == 0 || x[j] > 0.0)
-            && rss < best.1
-        {
-            best = (x, rss, inv, mask);
+/// The inverse of the sub-matrix of `mask` (zero elsewhere).
+fn inverse_subset(g: &[[f64; COLS]; COLS], mask: u32) -> [[f64; COLS]; COLS] {
+    let mut inv = [[0.0; COLS]; COLS];
+    for p in 0..COLS {
+        if mask & (1 << p) == 0 {
+            continue;
+        }
+        let mut e = [0.0; COLS];
+        e[p] = 1.0;
+        if let Some(col) = solve_subset(g, &e, mask) {
+            for q in 0..COLS {
+                inv[q][p] = col[q];
+            }
         }
     }
-    best
+    inv
 }
 
-/// Joint weighted NNLS fit of σ²(τ) = 3Q²/τ² + N²/τ + (2 ln 2/π)B² + K²τ/3 + R²τ²/2.
+/// Log grid `10^(k/per_decade)` within `[lo, hi]`.
+fn log_grid(lo: f64, hi: f64, per_decade: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo) {
+        return Vec::new();
+    }
+    let (k0, k1) = ((lo.log10() * per_decade).ceil() as i64, (hi.log10() * per_decade).floor() as i64);
+    (k0..=k1).map(|k| 10f64.powf(k as f64 / per_decade)).collect()
+}
+
+/// One solved candidate of the fit.
+struct Solved {
+    f0: Option<f64>,
+    fs: Option<f64>,
+    /// Scaled solution, residual sum of squares, mask, column scales, scaled normal matrix.
+    x: [f64; COLS],
+    rss: f64,
+    mask: u32,
+    scale: [f64; COLS],
+    g: [[f64; COLS]; COLS],
+}
+
+impl Solved {
+    /// The residual sum of squares plus the penalties, in units of `chi2` (the plateau-only
+    /// fit's χ²/dof, at least 1), so that a poor fit does not buy extra terms cheaply.
+    fn penalized(&self, chi2: f64) -> f64 {
+        self.rss
+            + chi2
+                * (if self.f0.is_some() { CUTOFF_PENALTY } else { 0.0 }
+                    + if self.fs.is_some() { SINE_PENALTY } else { 0.0 })
+    }
+    fn coefficients(&self) -> [f64; COLS] {
+        std::array::from_fn(|j| if self.scale[j] > 0.0 { self.x[j] / self.scale[j] } else { 0.0 })
+    }
+}
+
+fn basis_row(tau: f64, f0: Option<f64>, fs: Option<f64>) -> [f64; COLS] {
+    [
+        Term::Quantization.basis(tau),
+        Term::RandomWalk.basis(tau),
+        bias_basis(f0, tau),
+        Term::RateRandomWalk.basis(tau),
+        Term::RateRamp.basis(tau),
+        fs.map_or(0.0, |f| sine_basis(f, tau)),
+    ]
+}
+
+fn solve_candidate(pts: &[&AllanPoint], y: &[f64], sd: &[f64], f0: Option<f64>, fs: Option<f64>) -> Solved {
+    let mut g = [[0.0f64; COLS]; COLS];
+    let mut h = [0.0f64; COLS];
+    let mut bb = 0.0;
+    for ((p, &yi), &si) in pts.iter().zip(y).zip(sd) {
+        let row = basis_row(p.tau_s, f0, fs).map(|v| v / si);
+        let b = yi / si;
+        bb += b * b;
+        for i in 0..COLS {
+            h[i] += row[i] * b;
+            for j in 0..COLS {
+                g[i][j] += row[i] * row[j];
+            }
+        }
+    }
+    let scale: [f64; COLS] = std::array::from_fn(|j| g[j][j].sqrt());
+    let mut usable = 0u32;
+    for i in 0..COLS {
+        if scale[i] > 0.0 && scale[i].is_finite() {
+            usable |= 1 << i;
+        }
+    }
+    for i in 0..COLS {
+        for j in 0..COLS {
+            g[i][j] = if usable & (1 << i) != 0 && usable & (1 << j) != 0 { g[i][j] / (scale[i] * scale[j]) } else { 0.0 };
+        }
+        h[i] = if usable & (1 << i) != 0 { h[i] / scale[i] } else { 0.0 };
+    }
+    let (x, rss, mask) = nnls_normal(&g, &h, bb, usable);
+    Solved { f0, fs, x, rss, mask, scale, g }
+}
+
+/// Joint weighted NNLS fit of σ²(τ) = 3Q²/τ² + N²/τ + B²·b(f0, τ) + K²τ/3 + R²τ²/2 + Ω0²·s(f, τ)
+/// (see the module docs).
 pub fn fit(curve: &AllanCurve) -> NoiseFit {
     let pts: Vec<&AllanPoint> = curve.points.iter().filter(|p| p.adev > 0.0 && p.adev.is_finite()).collect();
     let zero = |points| NoiseFit {
         terms: Term::ALL.iter().map(|&term| FitTerm { term, value: 0.0, std: None }).collect(),
+        bias_cutoff_hz: None,
+        sinusoid: None,
         points,
         chi2_per_dof: 0.0,
     };
     if pts.is_empty() {
         return zero(0);
     }
+    let (tau_min, tau_max) = (pts[0].tau_s, pts[pts.len() - 1].tau_s);
+    let mut f0s: Vec<Option<f64>> = vec![None];
+    f0s.extend(log_grid(0.1 / tau_max, 10.0 / tau_min, 4.0).into_iter().map(Some));
+    let mut fss: Vec<Option<f64>> = vec![None];
+    if pts.len() >= 8 {
+        fss.extend(log_grid(0.2 / tau_max, 0.25 / tau_min, 6.0).into_iter().map(Some));
+    }
     let y: Vec<f64> = pts.iter().map(|p| p.adev * p.adev).collect();
     let mut model = y.clone();
-    let mut result = None;
+    let mut best: Option<Solved> = None;
     for _pass in 0..5 {
-        let mut a: Vec<[f64; 5]> = Vec::with_capacity(pts.len());
-        let mut b = Vec::with_capacity(pts.len());
-        for ((p, &yi), &mi) in pts.iter().zip(&y).zip(&model) {
-            let sd = 2.0 * p.err * if mi > 0.0 { mi } else { yi };
-            let mut row = [0.0; 5];
-            for (j, t) in Term::ALL.iter().enumerate() {
-                row[j] = t.basis(p.tau_s) / sd;
-            }
-            a.push(row);
-            b.push(yi / sd);
-        }
-        let mut scale = [0.0f64; 5];
-        for (j, s) in scale.iter_mut().enumerate() {
-            *s = a.iter().map(|r| r[j] * r[j]).sum::<f64>().sqrt();
-        }
-        for row in &mut a {
-            for j in 0..5 {
-                row[j] /= scale[j];
+        let sd: Vec<f64> =
+            pts.iter().zip(&y).zip(&model).map(|((p, &yi), &mi)| 2.0 * p.err * if mi > 0.0 { mi } else { yi }).collect();
+        let plain = solve_candidate(&pts, &y, &sd, None, None);
+        let dof = pts.len().saturating_sub(plain.mask.count_ones() as usize).max(1);
+        let chi2 = (plain.rss / dof as f64).max(1.0);
+        let mut pass_best = plain;
+        for &f0 in &f0s {
+            for &fs in &fss {
+                if f0.is_none() && fs.is_none() {
+                    continue;
+                }
+                let s = solve_candidate(&pts, &y, &sd, f0, fs);
+                if s.penalized(chi2) < pass_best.penalized(chi2) {
+                    pass_best = s;
+                }
             }
         }
-        let (xs, rss, inv, mask) = nnls5(&a, &b);
-        let c: [f64; 5] = std::array::from_fn(|j| xs[j] / scale[j]);
-        let var: [f64; 5] = std::array::from_fn(|j| inv[j][j] / (scale[j] * scale[j]));
+        let s = pass_best;
+        let c = s.coefficients();
         for (mi, p) in model.iter_mut().zip(&pts) {
-            *mi = (0..5).map(|j| c[j] * Term::ALL[j].basis(p.tau_s)).sum();
+            *mi = basis_row(p.tau_s, s.f0, s.fs).iter().zip(&c).map(|(b, c)| b * c).sum();
         }
-        result = Some((c, var, rss, mask));
+        best = Some(s);
     }
-    let (c, var, rss, mask) = result.expect("five passes ran");
-    let free = mask.count_ones() as usize;
+    let s = best.expect("five passes ran");
+    let c = s.coefficients();
+    let inv = inverse_subset(&s.g, s.mask);
+    let var: [f64; COLS] =
+        std::array::from_fn(|j| if s.scale[j] > 0.0 { inv[j][j] / (s.scale[j] * s.scale[j]) } else { 0.0 });
+    let free = s.mask.count_ones() as usize + usize::from(s.f0.is_some()) + usize::from(s.fs.is_some());
+    let present = |j: usize| s.mask & (1 << j) != 0 && c[j] > 0.0;
     let terms = Term::ALL
         .iter()
         .enumerate()
         .map(|(j, &term)| {
-            if mask & (1 << j) != 0 && c[j] > 0.0 {
+            if present(j) {
                 let value = c[j].sqrt();
                 FitTerm { term, value, std: Some(var[j].max(0.0).sqrt() / (2.0 * value)) }
             } else {
@@ -515,6 +963,19 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
             }
         })
         .collect();
+    let sinusoid = match s.fs {
+        Some(f) if present(5) => {
+            let a = c[5].sqrt();
+            Some(SineFit { amplitude: a, std: Some(var[5].max(0.0).sqrt() / (2.0 * a)), frequency_hz: f })
+        }
+        _ => None,
+    };
     let dof = pts.len().saturating_sub(free);
-    NoiseFit { terms, points: pts.len(), chi2_per_dof: if dof > 0 { rss / dof as f64 } else { 0.0 } }
+    NoiseFit {
+        terms,
+        bias_cutoff_hz: if present(2) { s.f0 } else { None },
+        sinusoid,
+        points: pts.len(),
+        chi2_per_dof: if dof > 0 { s.rss / dof as f64 } else { 0.0 },
+    }
 }

@@ -44,8 +44,9 @@
 //!   IEEE Std 952 use the overlapping Allan deviation.
 //! - No gap filling or resampling: the input must be uniformly sampled.
 //! - No equivalent-degrees-of-freedom (χ²) confidence intervals; see **Error bars**.
-//! - No sinusoidal or exponentially correlated (Gauss–Markov) terms in the fit; a Markov bias
-//!   shows up as bias instability plus rate random walk, as in IEEE Std 952 practice.
+//! - No exponentially correlated (Gauss–Markov) term in the fit; a Markov bias's hump blocks
+//!   the line readings on its flanks (see [`identify`]). The fit has the sinusoid (eq. 3.25)
+//!   and the exact bias-instability curve (eq. 3.24).
 
 mod fastnum;
 mod identify;
@@ -56,7 +57,8 @@ mod report;
 mod units;
 
 pub use identify::{
-    FitTerm, Identification, NoiseFit, Reading, SLOPE_TOLERANCE_MAX, SLOPE_TOLERANCE_MIN, Term, fit, identify,
+    FitTerm, Identification, NoiseFit, Reading, SLOPE_TOLERANCE_MAX, SLOPE_TOLERANCE_MIN, SineFit, Term, bias_basis,
+    cos_integral, fit, identify, identify_with, sine_basis,
 };
 pub use pipeline::{ColumnAnalysis, analyze};
 pub use plot::{PlotUnits, svg};

@@ -6,7 +6,7 @@ use std::sync::Mutex;
 use super::input::Column;
 use super::{
     AllanCurve, Identification, NoiseFit, SensorKind, TauSet, cluster_sizes, combined, curve_of_sums, fit,
-    identify, integrate_columns, tile_count, tile_sums, usable_clusters,
+    identify_with, integrate_columns, tile_count, tile_sums, usable_clusters,
 };
 
 /// Tiles (of 2048 values of k) per task of the second-difference sums: 17 tasks per column
@@ -25,8 +25,8 @@ pub struct ColumnAnalysis {
 
 impl ColumnAnalysis {
     fn of_curve(name: &'static str, kind: SensorKind, curve: AllanCurve) -> Self {
-        let ieee952 = identify(&curve);
         let fit = fit(&curve);
+        let ieee952 = identify_with(&curve, &fit);
         ColumnAnalysis { name, kind, curve, ieee952, fit }
     }
 }

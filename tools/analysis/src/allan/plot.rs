@@ -152,7 +152,7 @@ fn panel(out: &mut String, a: &ColumnAnalysis, x0: f64, y0: f64, units: PlotUnit
         }
         let path: Vec<String> = taus
             .iter()
-            .map(|&tau| format!("{:.1},{:.1}", ax.x(tau), ax.y(cu.of(ft.term.sigma(ft.value, tau)))))
+            .map(|&tau| format!("{:.1},{:.1}", ax.x(tau), ax.y(cu.of(a.fit.term_sigma(ft.term, tau)))))
             .collect();
         let _ = write!(
             out,

@@ -40,6 +40,8 @@ fn column_json(a: &ColumnAnalysis) -> Value {
                 "value_datasheet": opt(r.value.map(|x| ds.of(x))),
                 "unit_datasheet": ds.name,
                 "rel_err": opt(r.rel_err),
+                "rel_err_statistical": opt(r.rel_err_statistical),
+                "rel_err_region": opt(r.rel_err_region),
                 "slope": r.term.slope(),
                 "read_at_tau_s": opt(r.term.reading_tau_s()),
                 "region_tau_s": r.region_tau_s.map_or(Value::Null, |(lo, hi)| json!([lo, hi])),
@@ -67,6 +69,18 @@ fn column_json(a: &ColumnAnalysis) -> Value {
             (t.term.symbol().to_owned(), v)
         })
         .collect();
+    fit.insert("bias_cutoff_hz".into(), opt(a.fit.bias_cutoff_hz));
+    fit.insert(
+        "sinusoid".into(),
+        a.fit.sinusoid.map_or(Value::Null, |s| {
+            json!({
+                "amplitude_si": s.amplitude,
+                "unit_si": a.kind.curve(false).name,
+                "std_si": opt(s.std),
+                "frequency_hz": s.frequency_hz,
+            })
+        }),
+    );
     fit.insert("points".into(), json!(a.fit.points));
     fit.insert("chi2_per_dof".into(), json!(a.fit.chi2_per_dof));
     let mut ieee = readings;
@@ -150,10 +164,12 @@ pub fn text(source: &Source, analyses: &[ColumnAnalysis], datasheet: bool) -> St
                 Some(v) => {
                     let (lo, hi) = r.region_tau_s.unwrap_or((f64::NAN, f64::NAN));
                     format!(
-                        "{head} {:>12} {:<9} ±{:.1}%  from tau {:.4}..{:.4} s ({} points){}\n",
+                        "{head} {:>12} {:<9} ±{:.1}% (eq. 3.28 {:.1}%, region {:.1}%)  from tau {:.4}..{:.4} s ({} points){}\n",
                         sig(u.of(v)),
                         u.name,
                         100.0 * r.rel_err.unwrap_or(f64::NAN),
+                        100.0 * r.rel_err_statistical.unwrap_or(f64::NAN),
+                        100.0 * r.rel_err_region.unwrap_or(f64::NAN),
                         lo,
                         hi,
                         r.points,
@@ -176,6 +192,19 @@ pub fn text(source: &Source, analyses: &[ColumnAnalysis], datasheet: bool) -> St
                 t.term.name(),
                 sig(u.of(t.value)),
                 u.name
+            );
+        }
+        if let Some(f0) = a.fit.bias_cutoff_hz {
+            out += &format!("  B curve: eq. 3.24 with cut-off f0 = {} Hz\n", sig(f0));
+        }
+        if let Some(sn) = a.fit.sinusoid {
+            let cu = a.kind.curve(datasheet);
+            let err = sn.std.map_or(String::new(), |e| format!(" ±{:.1}%", 100.0 * e / sn.amplitude));
+            out += &format!(
+                "  S sinusoid          {:>12} {:<9}{err} at {} Hz (eq. 3.25)\n",
+                sig(cu.of(sn.amplitude)),
+                cu.name,
+                sig(sn.frequency_hz)
             );
         }
     }
