@@ -42,6 +42,7 @@
 //! - The causal low-pass is not the zero-phase one: live and offline low-pass outputs differ
 //!   (the live filter has the phase lag of a Butterworth filter).
 
+pub mod auto_level;
 mod butterworth;
 mod cascade;
 mod config;
@@ -54,6 +55,7 @@ pub mod stream;
 pub mod threshold;
 mod wavelet;
 
+pub use auto_level::{AutoLevel, LevelTest, auto_level, chi2_quantile};
 pub use butterworth::{Butterworth, CausalLowpass};
 pub use config::{DEFAULT_BLOCK, DenoiseConfig, DenoiseSettings, DenoiseSpec, LevelSpec, Method, MethodKind};
 pub use denoiser::WaveletDenoiser;

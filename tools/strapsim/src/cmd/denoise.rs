@@ -7,7 +7,8 @@ use anyhow::{Context, Result, anyhow, bail};
 use serde::Deserialize;
 use strapsim_config::{Source, Value};
 use strapsim_denoise::{
-    DenoiseConfig, DenoiseSettings, DenoiseSpec, MethodKind, Mode, Sigma, Threshold, snr_db,
+    AutoLevel, DenoiseConfig, DenoiseSettings, DenoiseSpec, MethodKind, Mode, Sigma, Threshold, Wavelet,
+    auto_level, snr_db,
 };
 use strapsim_protocol::csv::{IMU_SENSOR_COLUMNS, read_all, write_all};
 use strapsim_protocol::{ImuSample, Stage, ns_to_s};
@@ -27,7 +28,16 @@ flags override it. The sample rate is taken from the file's time_s column.
 --snr-table: each prefix of 1000, 2000, ... 5000 samples is denoised as a record of its own with
 the wavelet settings and with the Butterworth low-pass (--order, --cutoff-hz; the cutoff defaults
 to rate/2^(level+1), the band edge of the level-L approximation), and scored against
---reference: SNR = 10 log10(sum s^2 / sum (x - s)^2) in dB.")]
+--reference: SNR = 10 log10(sum s^2 / sum (x - s)^2) in dB; n/a for a column whose reference is
+all zero (no signal to compare with).
+
+--level auto (offline, wavelet only): per column, the chapter's criterion (§3.12.2) as a test:
+decompose to the maximum level; test each level's detail coefficients from level 2 on (borders left out) in
+pairs for a zero mean against the noise σ of the finest level (chi-square, alpha 0.001);
+use the level above the first whose mean is non-zero (deeper would take trends for noise),
+the maximum level if none is. The chosen level and the t statistics
+are printed per column (per prefix with --snr-table). See strapsim_denoise::auto_level for
+where it fails.")]
 pub struct DenoiseArgs {
     /// IMU CSV to denoise (protocol layout).
     #[arg(required_unless_present = "live")]
@@ -44,7 +54,8 @@ pub struct DenoiseArgs {
     /// Daubechies wavelet db1 … db20.
     #[arg(long)]
     pub wavelet: Option<String>,
-    /// Decomposition level, or `max` (pywt dwt_max_level of the record).
+    /// Decomposition level, `max` (pywt dwt_max_level of the record) or `auto` (the chapter's
+    /// zero-mean criterion per column; offline only).
     #[arg(long, value_parser = parse_level)]
     pub level: Option<LevelArg>,
     /// approx (details zeroed), soft or hard (universal threshold).
@@ -88,17 +99,22 @@ pub struct DenoiseArgs {
     pub live: LiveArgs,
 }
 
-/// `--level`: a number, or `max` (`None`).
+/// `--level`: a number, `max` (`Level(None)`) or `auto`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LevelArg(pub Option<usize>);
+pub enum LevelArg {
+    Level(Option<usize>),
+    Auto,
+}
 
 fn parse_level(s: &str) -> Result<LevelArg, String> {
-    if s == "max" {
-        return Ok(LevelArg(None));
+    match s {
+        "max" => return Ok(LevelArg::Level(None)),
+        "auto" => return Ok(LevelArg::Auto),
+        _ => {}
     }
     match s.parse::<usize>() {
-        Ok(l) if l >= 1 => Ok(LevelArg(Some(l))),
-        _ => Err(format!("expected a level ≥ 1 or `max`, found `{s}`")),
+        Ok(l) if l >= 1 => Ok(LevelArg::Level(Some(l))),
+        _ => Err(format!("expected a level ≥ 1, `max` or `auto`, found `{s}`")),
     }
 }
 
@@ -125,7 +141,7 @@ fn settings(args: &DenoiseArgs) -> Result<DenoiseSettings> {
     if let Some(w) = &args.wavelet {
         s.wavelet = w.clone();
     }
-    if let Some(LevelArg(l)) = args.level {
+    if let Some(LevelArg::Level(l)) = args.level {
         s.level = l;
     }
     if let Some(t) = args.threshold {
@@ -237,8 +253,9 @@ fn read_reference(path: &Path, raw: &[ImuSample], raw_path: &Path) -> Result<Vec
     Ok(reference)
 }
 
+/// An SNR in dB; "n/a" for −∞ (a reference that is all zero has no signal to compare with).
 fn db(v: f64) -> String {
-    format!("{v:.3}")
+    if v == f64::NEG_INFINITY { "n/a".into() } else { format!("{v:.3}") }
 }
 
 /// An SNR difference; "n/a" when both are infinite (a column whose clean signal is all zero).
@@ -265,19 +282,38 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
         crate::args::ensure_distinct(&inputs, &[("--out", out)])?;
     }
     let settings = settings(args)?;
+    let auto = matches!(args.level, Some(LevelArg::Auto));
+    if auto && (args.stream || settings.method != MethodKind::Wavelet) {
+        bail!("--level auto: only for the offline wavelet transform (the live stage needs a fixed --level)");
+    }
     let raw: Vec<ImuSample> = read_all(input)?;
     let rate_hz = sample_rate_hz(&raw, input)?;
     let config = DenoiseConfig::new(&settings, rate_hz)?;
     let reference = args.reference.as_deref().map(|p| read_reference(p, &raw, input)).transpose()?;
 
     if let Some(out_path) = &args.out {
-        let clean = if args.stream { streamed(&config, &raw)? } else { offline(&config, &raw, input)? };
+        let (clean, described) = if auto {
+            let (clean, levels) = offline_auto(&settings, rate_hz, &raw, input)?;
+            print_auto_levels(&levels);
+            let chosen: Vec<String> =
+                IMU_SENSOR_COLUMNS.iter().zip(&levels).map(|(n, a)| format!("{n} {}", a.level)).collect();
+            let d = config.describe();
+            let d = match settings.level {
+                Some(l) => d.replacen(&format!("level {l}"), "level auto", 1),
+                None => d,
+            };
+            (clean, format!("{d} ({})", chosen.join(", ")))
+        } else if args.stream {
+            (streamed(&config, &raw)?, config.describe())
+        } else {
+            (offline(&config, &raw, input)?, config.describe())
+        };
         write_all(out_path, &with_columns(&raw, &clean))?;
         note!(
             "strapsim denoise: {}: {} samples at {rate_hz} Hz, {}{} -> {}",
             input.display(),
             raw.len(),
-            config.describe(),
+            described,
             if args.stream { " (live stage)" } else { "" },
             out_path.display()
         );
@@ -293,9 +329,47 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
     }
     if args.snr_table {
         let reference = reference.as_deref().expect("clap requires --reference");
-        snr_table(&settings, rate_hz, &raw, reference, args)?;
+        snr_table(&settings, rate_hz, &raw, reference, args, auto)?;
     }
     Ok(())
+}
+
+/// The chapter's level per column (see [`auto_level`]) and the record denoised with it.
+fn offline_auto(
+    settings: &DenoiseSettings,
+    rate_hz: f64,
+    rows: &[ImuSample],
+    path: &Path,
+) -> Result<(Vec<Vec<f64>>, Vec<AutoLevel>)> {
+    let wavelet = Wavelet::from_name(&settings.wavelet)?;
+    let mut clean = Vec::new();
+    let mut levels = Vec::new();
+    for (x, name) in columns(rows).iter().zip(IMU_SENSOR_COLUMNS) {
+        let (y, a) = denoise_auto(settings, rate_hz, &wavelet, x).map_err(|e| anyhow!("{}: {name}: {e}", path.display()))?;
+        clean.push(y);
+        levels.push(a);
+    }
+    Ok((clean, levels))
+}
+
+/// `x` denoised at the level the chapter's criterion picks for it.
+fn denoise_auto(
+    settings: &DenoiseSettings,
+    rate_hz: f64,
+    wavelet: &Wavelet,
+    x: &[f64],
+) -> Result<(Vec<f64>, AutoLevel)> {
+    let a = auto_level(x, wavelet, settings.mode)?;
+    let config = DenoiseConfig::new(&DenoiseSettings { level: Some(a.level), ..settings.clone() }, rate_hz)?;
+    Ok((config.denoise(x)?, a))
+}
+
+fn print_auto_levels(levels: &[AutoLevel]) {
+    outln!("level auto (chapter §3.12.2: the level above the first whose details' block means are non-zero, α = 0.001):");
+    for (name, a) in IMU_SENSOR_COLUMNS.iter().zip(levels) {
+        let t: Vec<String> = a.tests.iter().map(|t| format!("{:.1}/{:.1}", t.chi2, t.critical)).collect();
+        outln!("  {name:<14} level {:>2}  chi2/critical by level [{}]: {}", a.level, t.join(", "), a.reason);
+    }
 }
 
 /// Table 3.5: SNR before/after for the first 1000 … 5000 samples, wavelet vs low-pass.
@@ -305,19 +379,28 @@ fn snr_table(
     raw: &[ImuSample],
     reference: &[ImuSample],
     args: &DenoiseArgs,
+    auto: bool,
 ) -> Result<()> {
     let input = args.input.as_deref().expect("checked by run");
     let wavelet =
         DenoiseConfig::new(&DenoiseSettings { method: MethodKind::Wavelet, ..settings.clone() }, rate_hz)?;
-    let cutoff_hz = match (settings.cutoff_hz, settings.level) {
-        (Some(c), _) => c,
-        (None, Some(l)) => rate_hz / f64::from(1u32 << (l + 1).min(31)),
-        (None, None) => bail!("--snr-table with --level max needs --cutoff-hz for the low-pass"),
+    let cutoff_of = |level: Option<usize>| -> Result<f64> {
+        Ok(match (settings.cutoff_hz, level) {
+            (Some(c), _) => c,
+            (None, Some(l)) => rate_hz / f64::from(1u32 << (l + 1).min(31)),
+            (None, None) => bail!("--snr-table with --level max needs --cutoff-hz for the low-pass"),
+        })
     };
-    let lowpass = DenoiseConfig::new(
-        &DenoiseSettings { method: MethodKind::Lowpass, cutoff_hz: Some(cutoff_hz), ..settings.clone() },
-        rate_hz,
-    )?;
+    let lowpass_at = |cutoff_hz: f64| {
+        DenoiseConfig::new(
+            &DenoiseSettings { method: MethodKind::Lowpass, cutoff_hz: Some(cutoff_hz), ..settings.clone() },
+            rate_hz,
+        )
+    };
+    let lowpass = lowpass_at(cutoff_of(settings.level)?)?;
+    if auto {
+        return snr_table_auto(settings, rate_hz, raw, reference, args, &cutoff_of, &lowpass_at);
+    }
     let rows: Vec<usize> = TABLE_ROWS.iter().copied().filter(|&n| n <= raw.len()).collect();
     if rows.is_empty() {
         bail!("{}: {} samples, the table needs at least {}", input.display(), raw.len(), TABLE_ROWS[0]);
@@ -350,6 +433,70 @@ fn snr_table(
             let (w, l) = (snr_db(&s[..n], &w)?, snr_db(&s[..n], &l)?);
             outln!(
                 "{n:>8} {:>10} {:>12} {:>12} {:>12} {:>12}",
+                db(before),
+                db(w),
+                gain(w, before),
+                db(l),
+                gain(l, before)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Table 3.5 with `--level auto`: the level the criterion picks for each prefix and column, the
+/// low-pass at that level's band edge (unless --cutoff-hz).
+fn snr_table_auto(
+    settings: &DenoiseSettings,
+    rate_hz: f64,
+    raw: &[ImuSample],
+    reference: &[ImuSample],
+    args: &DenoiseArgs,
+    cutoff_of: &dyn Fn(Option<usize>) -> Result<f64>,
+    lowpass_at: &dyn Fn(f64) -> Result<DenoiseConfig, strapsim_denoise::DenoiseError>,
+) -> Result<()> {
+    let input = args.input.as_deref().expect("checked by run");
+    let wavelet = Wavelet::from_name(&settings.wavelet)?;
+    let rows: Vec<usize> = TABLE_ROWS.iter().copied().filter(|&n| n <= raw.len()).collect();
+    if rows.is_empty() {
+        bail!("{}: {} samples, the table needs at least {}", input.display(), raw.len(), TABLE_ROWS[0]);
+    }
+    outln!(
+        "SNR in dB of the first N samples of {} against {} (each prefix denoised as its own record)",
+        input.display(),
+        args.reference.as_deref().map(Path::display).expect("checked")
+    );
+    let describe = DenoiseConfig::new(&DenoiseSettings { level: Some(1), ..settings.clone() }, rate_hz)?.describe();
+    outln!("wavelet: {} (level auto per prefix and column)", describe.replacen("level 1", "level auto", 1));
+    outln!("lowpass: Butterworth order {}, cutoff {}", settings.order, match settings.cutoff_hz {
+        Some(c) => format!("{c} Hz"),
+        None => "rate/2^(level+1) of the chosen level".to_owned(),
+    });
+    for (c, name) in IMU_SENSOR_COLUMNS.iter().enumerate() {
+        let x = column(raw, c);
+        let s = column(reference, c);
+        outln!();
+        outln!("{name}");
+        outln!(
+            "{:>8} {:>6} {:>10} {:>12} {:>12} {:>12} {:>12}",
+            "samples",
+            "level",
+            "before",
+            "wavelet",
+            "improvement",
+            "lowpass",
+            "improvement"
+        );
+        for &n in &rows {
+            let before = snr_db(&s[..n], &x[..n])?;
+            let (w, a) = denoise_auto(settings, rate_hz, &wavelet, &x[..n])
+                .map_err(|e| anyhow!("{name}, first {n} samples: {e}"))?;
+            let lowpass = lowpass_at(cutoff_of(Some(a.level))?)?;
+            let l = lowpass.denoise(&x[..n]).map_err(|e| anyhow!("{name}, first {n} samples: {e}"))?;
+            let (w, l) = (snr_db(&s[..n], &w)?, snr_db(&s[..n], &l)?);
+            outln!(
+                "{n:>8} {:>6} {:>10} {:>12} {:>12} {:>12} {:>12}",
+                a.level,
                 db(before),
                 db(w),
                 gain(w, before),
