@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use strapsim_analysis::metrics::compare;
+use strapsim_analysis::metrics::{Comparison, compare};
 use strapsim_gnss::receiver::offset;
 use strapsim_nav::earth::EarthFrame;
 use strapsim_nav::{Body, Ned, State, Vec3};
@@ -137,7 +137,31 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&CompareReport::new(&c, &a.nav, &a.truth))?);
     } else {
-        out!("{}", comparison_text(&c, &a.nav.display().to_string(), &a.truth.display().to_string()));
+        out!("{}", text_with_mse(&c, &a.nav.display().to_string(), &a.truth.display().to_string()));
     }
     Ok(())
+}
+
+/// The metric table of `run` with an MSE column in front, as the chapter's table 3.6 leads
+/// with it (MSE in the squared unit of the quantity); the other columns as `run` prints them.
+fn text_with_mse(c: &Comparison, nav: &str, truth: &str) -> String {
+    let plain = comparison_text(c, nav, truth);
+    let mut out = format!(
+        "{}\n{:<14} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
+        plain.lines().next().unwrap_or_default(),
+        "error",
+        "mse",
+        "rmse",
+        "std",
+        "max_abs",
+        "at_s",
+        "final"
+    );
+    for (q, s) in &c.metrics {
+        out += &format!(
+            "{q:<14} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.2} {:>12.4e}\n",
+            s.mse, s.rmse, s.std, s.max_abs, s.max_abs_time_s, s.final_error
+        );
+    }
+    out
 }
