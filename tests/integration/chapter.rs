@@ -6,9 +6,13 @@ use crate::common::{TempDir, run_err, run_ok};
 #[test]
 fn the_chapter_scenarios_are_listed_and_use_the_chapter3_sensor() {
     let list = run_ok(&["scenarios"]);
-    for name in
-        ["static", "chapter3-straight", "chapter3-heading-altitude", "chapter3-turn180", "chapter3-turn180-pitch-up"]
-    {
+    for name in [
+        "static",
+        "chapter3-straight",
+        "chapter3-heading-altitude",
+        "chapter3-turn180",
+        "chapter3-turn180-pitch-up",
+    ] {
         assert!(list.lines().any(|l| l.starts_with(&format!("{name} "))), "{name} missing from:\n{list}");
     }
     assert!(list.lines().any(|l| l.starts_with("static ") && l.contains("7200.0")), "{list}");
@@ -31,14 +35,25 @@ fn chapter_style(dir: &TempDir) -> (String, String) {
         let (a, b) = (u(), u());
         (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
     };
-    let tone = |t: f64, f: &[(f64, f64)]| f.iter().map(|(hz, a)| a * (2.0 * std::f64::consts::PI * hz * t).sin()).sum::<f64>();
+    let tone = |t: f64, f: &[(f64, f64)]| {
+        f.iter().map(|(hz, a)| a * (2.0 * std::f64::consts::PI * hz * t).sin()).sum::<f64>()
+    };
     // Up to 4.4 Hz: the level-4 band of 100 Hz (3.1–6.25 Hz) has signal, level 3 only noise.
     let mix = [(0.3, 1.0), (1.1, 0.7), (2.3, 0.5), (4.4, 0.4)];
     for k in 0..4000 {
         let t = (k as f64 + 0.5) / 100.0;
         let s = tone(t, &mix);
         let row = |v: [f64; 6]| {
-            format!("{k},{},{},{},{},{},{},{},25.0\n", (k + 1) as f64 / 100.0, v[0], v[1], v[2], v[3], v[4], v[5])
+            format!(
+                "{k},{},{},{},{},{},{},{},25.0\n",
+                (k + 1) as f64 / 100.0,
+                v[0],
+                v[1],
+                v[2],
+                v[3],
+                v[4],
+                v[5]
+            )
         };
         clean += &row([s, s, s, s, s, 0.0]);
         let n: [f64; 6] = std::array::from_fn(|_| 0.55 * gauss());
@@ -51,7 +66,8 @@ fn chapter_style(dir: &TempDir) -> (String, String) {
 fn level_auto_picks_the_level_above_the_first_band_with_signal_and_prints_it() {
     let dir = TempDir::new("level-auto");
     let (clean, noisy) = chapter_style(&dir);
-    let out = run_ok(&["denoise", &noisy, "--level", "auto", "--reference", &clean, "--out", &dir.arg("auto.csv")]);
+    let out =
+        run_ok(&["denoise", &noisy, "--level", "auto", "--reference", &clean, "--out", &dir.arg("auto.csv")]);
     for col in ["gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s", "accel_x_m_s2", "accel_y_m_s2"] {
         let line = out.lines().find(|l| l.trim_start().starts_with(col)).unwrap_or_else(|| panic!("{out}"));
         assert!(line.contains("level  3") && line.contains("level-4 details have a non-zero mean"), "{line}");
@@ -82,9 +98,13 @@ fn compare_text_leads_with_mse_and_the_json_keeps_its_values() {
     run_ok(&["imu", &imu, "--preset", "chapter3", "--seed", "1", "--out", &raw]);
     run_ok(&["ins", &raw, "--init-from", &truth, "--out", &nav]);
     let text = run_ok(&["compare", &nav, &truth]);
-    let json: serde_json::Value = serde_json::from_str(&run_ok(&["compare", &nav, &truth, "--json"])).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&run_ok(&["compare", &nav, &truth, "--json"])).unwrap();
     let header = text.lines().nth(1).unwrap();
-    assert_eq!(header.split_whitespace().collect::<Vec<_>>(), ["error", "mse", "rmse", "std", "max_abs", "at_s", "final"]);
+    assert_eq!(
+        header.split_whitespace().collect::<Vec<_>>(),
+        ["error", "mse", "rmse", "std", "max_abs", "at_s", "final"]
+    );
     for line in text.lines().skip(2) {
         let f: Vec<&str> = line.split_whitespace().collect();
         let m = &json["metrics"][f[0]];

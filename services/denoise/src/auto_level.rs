@@ -90,8 +90,12 @@ pub fn auto_level(x: &[f64], w: &Wavelet, mode: Mode) -> Result<AutoLevel, Denoi
     let mut abs1: Vec<f64> = interior(&dec.details[0]).iter().map(|v| v.abs()).collect();
     abs1.sort_by(f64::total_cmp);
     let sigma = if abs1.is_empty() { 0.0 } else { abs1[abs1.len() / 2] / 0.6745 };
-    if !(sigma > 0.0) {
-        return Ok(AutoLevel { level: 1, tests: Vec::new(), reason: "no noise in the finest details: level 1".into() });
+    if sigma <= 0.0 || sigma.is_nan() {
+        return Ok(AutoLevel {
+            level: 1,
+            tests: Vec::new(),
+            reason: "no noise in the finest details: level 1".into(),
+        });
     }
     let block = BLOCK;
     let mut tests = Vec::new();
@@ -131,7 +135,11 @@ pub fn auto_level(x: &[f64], w: &Wavelet, mode: Mode) -> Result<AutoLevel, Denoi
             });
         }
     }
-    Ok(AutoLevel { level: max, tests, reason: format!("no level's details have a non-zero mean: the maximum level {max}") })
+    Ok(AutoLevel {
+        level: max,
+        tests,
+        reason: format!("no level's details have a non-zero mean: the maximum level {max}"),
+    })
 }
 
 /// The `p` quantile of χ² with `k` degrees of freedom (Wilson–Hilferty; within 1.5 % for k ≥ 4, 0.3 % for k ≥ 30).
@@ -142,10 +150,31 @@ pub fn chi2_quantile(k: f64, p: f64) -> f64 {
 }
 
 /// The standard normal quantile (Acklam's rational approximation, relative error < 1.2e-9).
+#[allow(clippy::excessive_precision)] // Acklam's published coefficients, as printed
 fn normal_quantile(p: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
-    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
     const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
     let tail = |q: f64| {
         (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
@@ -194,7 +223,11 @@ mod tests {
     fn the_chi2_quantile_matches_tables() {
         // χ²_{k; 0.999}: 18.47 (k = 4), 29.59 (10), 59.70 (30), 149.45 (100).
         for (k, q) in [(4.0, 18.467), (10.0, 29.588), (30.0, 59.703), (100.0, 149.449)] {
-            assert!((chi2_quantile(k, 0.999) / q - 1.0).abs() < if k < 30.0 { 0.015 } else { 0.003 }, "{k}: {}", chi2_quantile(k, 0.999));
+            assert!(
+                (chi2_quantile(k, 0.999) / q - 1.0).abs() < if k < 30.0 { 0.015 } else { 0.003 },
+                "{k}: {}",
+                chi2_quantile(k, 0.999)
+            );
         }
         assert!((normal_quantile(0.975) - 1.959_963_985).abs() < 1e-8);
     }
@@ -204,7 +237,8 @@ mod tests {
         // A slow sine (period ~1900 samples) of amplitude 3 under unit noise: invisible in the
         // fine details, its local mean shows at a coarse level.
         let w = Wavelet::from_name("db1").unwrap();
-        let x: Vec<f64> = noise(4096, 3).iter().enumerate().map(|(i, v)| v + (i as f64 / 300.0).sin() * 3.0).collect();
+        let x: Vec<f64> =
+            noise(4096, 3).iter().enumerate().map(|(i, v)| v + (i as f64 / 300.0).sin() * 3.0).collect();
         let a = auto_level(&x, &w, Mode::Symmetric).unwrap();
         assert!(a.level >= 2 && a.level <= 7, "{a:?}");
         assert!(a.reason.contains("non-zero"), "{a:?}");

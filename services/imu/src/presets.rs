@@ -106,7 +106,11 @@ macro_rules! preset {
 
 /// Every preset (see the module docs for what each takes from its source).
 pub const PRESETS: &[Preset] = &[
-    preset!("chapter3", "the chapter's low-grade MEMS", "source chapter tables 3.1-3.4, eq. 3.5/3.8 (SPEC §4 caveats)"),
+    preset!(
+        "chapter3",
+        "the chapter's low-grade MEMS",
+        "source chapter tables 3.1-3.4, eq. 3.5/3.8 (SPEC §4 caveats)"
+    ),
     preset!("mpu6050", "consumer MEMS", "InvenSense PS-MPU-6000A-00 rev 3.4"),
     preset!("adis16465", "industrial MEMS", "Analog Devices ADIS16465 data sheet (-1 model)"),
     preset!("adis16448-euroc", "industrial MEMS", "EuRoC MAV dataset imu0 (Kalibr), ADIS16448"),

@@ -7,8 +7,8 @@
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use strapsim_analysis::allan::{
-    AllanCurve, AllanPoint, Identification, NoiseFit, TauSet, Term, bias_basis, cos_integral, fit, identify_with,
-    oadev, sine_basis,
+    AllanCurve, AllanPoint, Identification, NoiseFit, TauSet, Term, bias_basis, cos_integral, fit,
+    identify_with, oadev, sine_basis,
 };
 
 struct Gauss(ChaCha8Rng);
@@ -141,7 +141,11 @@ fn check(case: &str, curve: &AllanCurve, truth: Truth) -> (Identification, Noise
                     (v - t).abs() / sd,
                     f.value(r.term)
                 );
-                assert!((v - t).abs() <= 3.0 * sd, "{case}: {:?} reads {v:e} ± {sd:e}, true {t:e}: {r:?}", r.term);
+                assert!(
+                    (v - t).abs() <= 3.0 * sd,
+                    "{case}: {:?} reads {v:e} ± {sd:e}, true {t:e}: {r:?}",
+                    r.term
+                );
                 if r.term == Term::RandomWalk {
                     assert!((v / t - 1.0).abs() <= 0.1, "{case}: N {v:e} vs {t:e}");
                 }
@@ -252,7 +256,8 @@ fn the_cosine_integral_and_the_bias_curve_match_their_references() {
     assert!((below - above).abs() < 1e-8, "{below} vs {above}");
     // Eq. 3.25 is zero at whole periods and peaks near τ = 0.371/f.
     assert!(sine_basis(2.0, 0.5) < 1e-30);
-    let peak = (1..1000).map(|i| i as f64 * 1e-3).max_by(|a, b| sine_basis(1.0, *a).total_cmp(&sine_basis(1.0, *b)));
+    let peak =
+        (1..1000).map(|i| i as f64 * 1e-3).max_by(|a, b| sine_basis(1.0, *a).total_cmp(&sine_basis(1.0, *b)));
     assert!((peak.unwrap() - 0.371).abs() < 0.002, "{peak:?}");
 }
 

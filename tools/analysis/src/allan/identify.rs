@@ -317,11 +317,11 @@ fn invert3(g: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let cofactor = |r: usize, c: usize| {
         let ((r0, r1), (c0, c1)) = (others(r), others(c));
         let minor = g[r0][c0] * g[r1][c1] - g[r0][c1] * g[r1][c0];
-        if (r + c) % 2 == 0 { minor } else { -minor }
+        if (r + c).is_multiple_of(2) { minor } else { -minor }
     };
     let det: f64 = (0..3).map(|c| g[0][c] * cofactor(0, c)).sum();
     let scale = (g[0][0] * g[1][1] * g[2][2]).abs();
-    if !(det.abs() > 1e-14 * scale) {
+    if det.abs() <= 1e-14 * scale || det.is_nan() {
         return None;
     }
     Some(std::array::from_fn(|i| std::array::from_fn(|j| cofactor(j, i) / det)))
@@ -396,13 +396,19 @@ fn window(
     }
     let (c, sd_c) = curvature(&pts);
     if pts.len() >= 4 && c.abs() > 3.0 * sd_c {
-        return Err(format!("the curve bends over the region (curvature {c:+.3} ± {sd_c:.3}): no single line"));
+        return Err(format!(
+            "the curve bends over the region (curvature {c:+.3} ± {sd_c:.3}): no single line"
+        ));
     }
     if let Some(&h) = hump_taus.iter().find(|&&h| if s >= 0.0 { t_hi <= h } else { t_lo >= h }) {
         return Err(if s >= 0.0 {
-            format!("the curve rises into a maximum at τ = {h:.4} s: a correlated (Gauss–Markov) or sinusoidal term, not this one")
+            format!(
+                "the curve rises into a maximum at τ = {h:.4} s: a correlated (Gauss–Markov) or sinusoidal term, not this one"
+            )
         } else {
-            format!("the curve falls from a maximum at τ = {h:.4} s: the tail of a correlated (Gauss–Markov) or sinusoidal term, not this one")
+            format!(
+                "the curve falls from a maximum at τ = {h:.4} s: the tail of a correlated (Gauss–Markov) or sinusoidal term, not this one"
+            )
         });
     }
     let (value, rel_stat, rel_region, extrapolated) = match (term.reading_tau_s(), imin) {
@@ -419,7 +425,8 @@ fn window(
                 swy += w * (p.adev.ln() - s * p.tau_s.ln());
             }
             let log_c = swy / sw;
-            let spread = pts.iter().map(|p| (p.adev.ln() - s * p.tau_s.ln() - log_c).abs()).fold(0.0, f64::max);
+            let spread =
+                pts.iter().map(|p| (p.adev.ln() - s * p.tau_s.ln() - log_c).abs()).fold(0.0, f64::max);
             let extrapolated = !(t_lo <= tau_r && tau_r <= t_hi);
             let lever = if extrapolated {
                 let end = if tau_r < t_lo { t_lo } else { t_hi };
@@ -480,7 +487,8 @@ fn reading(points: &[AllanPoint], idx: &[usize], segs: &[Segment], term: Term, f
     let s = term.slope();
     let hump_taus = humps(points, idx);
     let (run, imin) = if term == Term::BiasInstability {
-        let Some(kmin) = (0..idx.len()).min_by(|&a, &b| points[idx[a]].adev.total_cmp(&points[idx[b]].adev)) else {
+        let Some(kmin) = (0..idx.len()).min_by(|&a, &b| points[idx[a]].adev.total_cmp(&points[idx[b]].adev))
+        else {
             return Reading::none(term, "the curve is zero");
         };
         if kmin + 1 == idx.len() {
@@ -499,7 +507,10 @@ fn reading(points: &[AllanPoint], idx: &[usize], segs: &[Segment], term: Term, f
             hi += 1;
         }
         if hi - lo < MIN_SEGMENTS {
-            return Reading::none(term, "no flat region (slope 0 within tolerance) of two octaves at the minimum");
+            return Reading::none(
+                term,
+                "no flat region (slope 0 within tolerance) of two octaves at the minimum",
+            );
         }
         ((lo, hi), Some((kmin, idx[kmin])))
     } else {
@@ -518,7 +529,9 @@ fn reading(points: &[AllanPoint], idx: &[usize], segs: &[Segment], term: Term, f
     let Some((fv, fs)) = fit_sigma(f, term) else {
         return Reading::none(
             term,
-            format!("a line of slope {s:+} shows, but the joint fit does not need the term: another term's flank"),
+            format!(
+                "a line of slope {s:+} shows, but the joint fit does not need the term: another term's flank"
+            ),
         );
     };
     // The term dominates the fitted model over the window (on average over its points).
@@ -879,15 +892,18 @@ fn solve_candidate(pts: &[&AllanPoint], y: &[f64], sd: &[f64], f0: Option<f64>, 
         }
     }
     let scale: [f64; COLS] = std::array::from_fn(|j| g[j][j].sqrt());
-    let mut usable = 0u32;
-    for i in 0..COLS {
-        if scale[i] > 0.0 && scale[i].is_finite() {
-            usable |= 1 << i;
-        }
-    }
+    let usable = scale
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v > 0.0 && v.is_finite())
+        .fold(0u32, |m, (i, _)| m | (1 << i));
     for i in 0..COLS {
         for j in 0..COLS {
-            g[i][j] = if usable & (1 << i) != 0 && usable & (1 << j) != 0 { g[i][j] / (scale[i] * scale[j]) } else { 0.0 };
+            g[i][j] = if usable & (1 << i) != 0 && usable & (1 << j) != 0 {
+                g[i][j] / (scale[i] * scale[j])
+            } else {
+                0.0
+            };
         }
         h[i] = if usable & (1 << i) != 0 { h[i] / scale[i] } else { 0.0 };
     }
@@ -920,8 +936,12 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
     let mut model = y.clone();
     let mut best: Option<Solved> = None;
     for _pass in 0..5 {
-        let sd: Vec<f64> =
-            pts.iter().zip(&y).zip(&model).map(|((p, &yi), &mi)| 2.0 * p.err * if mi > 0.0 { mi } else { yi }).collect();
+        let sd: Vec<f64> = pts
+            .iter()
+            .zip(&y)
+            .zip(&model)
+            .map(|((p, &yi), &mi)| 2.0 * p.err * if mi > 0.0 { mi } else { yi })
+            .collect();
         let plain = solve_candidate(&pts, &y, &sd, None, None);
         let dof = pts.len().saturating_sub(plain.mask.count_ones() as usize).max(1);
         let chi2 = (plain.rss / dof as f64).max(1.0);

@@ -57,8 +57,8 @@ mod report;
 mod units;
 
 pub use identify::{
-    FitTerm, Identification, NoiseFit, Reading, SLOPE_TOLERANCE_MAX, SLOPE_TOLERANCE_MIN, SineFit, Term, bias_basis,
-    cos_integral, fit, identify, identify_with, sine_basis,
+    FitTerm, Identification, NoiseFit, Reading, SLOPE_TOLERANCE_MAX, SLOPE_TOLERANCE_MIN, SineFit, Term,
+    bias_basis, cos_integral, fit, identify, identify_with, sine_basis,
 };
 pub use pipeline::{ColumnAnalysis, analyze};
 pub use plot::{PlotUnits, svg};

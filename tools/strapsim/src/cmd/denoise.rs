@@ -345,7 +345,8 @@ fn offline_auto(
     let mut clean = Vec::new();
     let mut levels = Vec::new();
     for (x, name) in columns(rows).iter().zip(IMU_SENSOR_COLUMNS) {
-        let (y, a) = denoise_auto(settings, rate_hz, &wavelet, x).map_err(|e| anyhow!("{}: {name}: {e}", path.display()))?;
+        let (y, a) = denoise_auto(settings, rate_hz, &wavelet, x)
+            .map_err(|e| anyhow!("{}: {name}: {e}", path.display()))?;
         clean.push(y);
         levels.push(a);
     }
@@ -365,7 +366,9 @@ fn denoise_auto(
 }
 
 fn print_auto_levels(levels: &[AutoLevel]) {
-    outln!("level auto (chapter §3.12.2: the level above the first whose details' block means are non-zero, α = 0.001):");
+    outln!(
+        "level auto (chapter §3.12.2: the level above the first whose details' block means are non-zero, α = 0.001):"
+    );
     for (name, a) in IMU_SENSOR_COLUMNS.iter().zip(levels) {
         let t: Vec<String> = a.tests.iter().map(|t| format!("{:.1}/{:.1}", t.chi2, t.critical)).collect();
         outln!("  {name:<14} level {:>2}  chi2/critical by level [{}]: {}", a.level, t.join(", "), a.reason);
@@ -466,12 +469,17 @@ fn snr_table_auto(
         input.display(),
         args.reference.as_deref().map(Path::display).expect("checked")
     );
-    let describe = DenoiseConfig::new(&DenoiseSettings { level: Some(1), ..settings.clone() }, rate_hz)?.describe();
+    let describe =
+        DenoiseConfig::new(&DenoiseSettings { level: Some(1), ..settings.clone() }, rate_hz)?.describe();
     outln!("wavelet: {} (level auto per prefix and column)", describe.replacen("level 1", "level auto", 1));
-    outln!("lowpass: Butterworth order {}, cutoff {}", settings.order, match settings.cutoff_hz {
-        Some(c) => format!("{c} Hz"),
-        None => "rate/2^(level+1) of the chosen level".to_owned(),
-    });
+    outln!(
+        "lowpass: Butterworth order {}, cutoff {}",
+        settings.order,
+        match settings.cutoff_hz {
+            Some(c) => format!("{c} Hz"),
+            None => "rate/2^(level+1) of the chosen level".to_owned(),
+        }
+    );
     for (c, name) in IMU_SENSOR_COLUMNS.iter().enumerate() {
         let x = column(raw, c);
         let s = column(reference, c);
