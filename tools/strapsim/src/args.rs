@@ -9,7 +9,7 @@ use strapsim_bus::WaitStrategy;
 use strapsim_protocol::Topic;
 use strapsim_record::Format;
 
-/// The scenario's IMU rate and duration, overridden.
+/// The scenario's IMU rate, duration, seed and IMU preset, overridden.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Args)]
 pub struct Overrides {
     /// Override the scenario's IMU rate, Hz.
@@ -18,6 +18,14 @@ pub struct Overrides {
     /// Override the scenario's duration, s.
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Override the scenario's seed (every stage that draws random numbers derives its streams
+    /// from it: imu, gnss, ekf).
+    #[arg(long, value_name = "SEED")]
+    pub seed: Option<u64>,
+    /// Override the IMU preset of the scenario's [imu] table (its other keys still override the
+    /// preset), or give a scenario without one an [imu] table of this preset.
+    #[arg(long, value_name = "PRESET", value_parser = parse_preset)]
+    pub preset: Option<&'static str>,
 }
 
 impl Overrides {
@@ -29,8 +37,19 @@ impl Overrides {
         if let Some(d) = self.duration {
             v.extend(["--duration".into(), d.to_string()]);
         }
+        if let Some(s) = self.seed {
+            v.extend(["--seed".into(), s.to_string()]);
+        }
+        if let Some(p) = self.preset {
+            v.extend(["--preset".into(), p.into()]);
+        }
         v
     }
+}
+
+/// A built-in IMU preset's name.
+pub fn parse_preset(s: &str) -> Result<&'static str, String> {
+    strapsim_imu::presets::find(s).map(|p| p.name).ok_or_else(|| strapsim_imu::presets::unknown(s))
 }
 
 /// How a live consumer waits for input.

@@ -128,22 +128,53 @@ pub struct OfflineRun {
 
 /// Runs the chain of `scenario` in this process, recording `topics` into `dir` exactly as the
 /// live recorder would (same stages, same numbering, same end of stream). A termination signal
-/// stops it within a few hundred steps, with the files flushed.
+/// stops it within a few hundred steps, with the files flushed. `progress` is told the steps of
+/// the first source every few hundred steps.
 pub fn run_offline(
     scenario: &Scenario,
     chain: &Chain,
     dir: &Path,
     topics: &[Topic],
     format: Format,
+    progress: &mut dyn FnMut(u64),
 ) -> Result<OfflineRun> {
     let mut recorders: Vec<Box<dyn AnyRecorder>> = Vec::with_capacity(topics.len());
     for &t in topics {
         recorders.push(recorder(dir, t, format, Start::FromFirst)?);
     }
+    let mut sink = |topic: Topic, sample: &AnySample| -> Result<()> {
+        for r in recorders.iter_mut().filter(|r| r.topic() == topic) {
+            r.push_any(sample)?;
+        }
+        Ok(())
+    };
+    let (steps, interrupted) = run_twin(scenario, chain, true, &mut sink, progress)?;
+    let mut summaries = Vec::with_capacity(recorders.len());
+    for r in recorders {
+        summaries.push(r.finish_boxed()?);
+    }
+    summaries.sort_by_key(|s| s.topic);
+    Ok(OfflineRun { steps, recorded: summaries, interrupted })
+}
+
+/// How often the offline twin checks for a stop request and reports progress, steps.
+const CHECK_EVERY: u64 = 256;
+
+/// The offline twin's loop: runs every stage of `chain` in this process and hands every sample
+/// any stage emits, with its topic, to `sink` (end-of-stream markers included), in the order the
+/// live recorder of that topic would see them. Prints the stages' start notes if `notes`.
+/// Returns the steps of the first source and whether a termination signal stopped it.
+pub fn run_twin(
+    scenario: &Scenario,
+    chain: &Chain,
+    notes: bool,
+    sink: &mut dyn FnMut(Topic, &AnySample) -> Result<()>,
+    progress: &mut dyn FnMut(u64),
+) -> Result<(u64, bool)> {
     let mut nodes = Vec::with_capacity(chain.members.len());
     for m in &chain.members {
         let built = (m.def.build)(scenario)?;
-        if let Some(note) = &built.note {
+        if let (true, Some(note)) = (notes, &built.note) {
             note!("{note}");
         }
         nodes.push(built.offline());
@@ -167,14 +198,12 @@ pub fn run_offline(
     let mut deliver = |from: usize,
                        out: &mut Emitted,
                        nodes: &mut Vec<Offline>,
-                       recorders: &mut Vec<Box<dyn AnyRecorder>>|
+                       sink: &mut dyn FnMut(Topic, &AnySample) -> Result<()>|
      -> Result<()> {
         queue.extend(out.drain(..).map(|(port, s)| (from, port, s)));
         while let Some((from, port, sample)) = queue.pop_front() {
             let topic = chain.members[from].outputs[port];
-            for r in recorders.iter_mut().filter(|r| r.topic() == topic) {
-                r.push_any(&sample)?;
-            }
+            sink(topic, &sample)?;
             for &(to, input) in &routes[from][port] {
                 let Offline::Stage(stage) = &mut nodes[to] else { unreachable!("sources have no inputs") };
                 let name = chain.members[to].name();
@@ -190,7 +219,7 @@ pub fn run_offline(
         if let Offline::Stage(stage) = &mut nodes[i] {
             stage.start(&mut start).with_context(|| chain.members[i].name())?;
         }
-        deliver(i, &mut start, &mut nodes, &mut recorders)?;
+        deliver(i, &mut start, &mut nodes, sink)?;
     }
     let sources: Vec<usize> = (0..nodes.len()).filter(|&i| matches!(nodes[i], Offline::Source(_))).collect();
     let mut steps = 0u64;
@@ -198,21 +227,24 @@ pub fn run_offline(
         if let Offline::Source(s) = &mut nodes[i] {
             s.start(&mut out).with_context(|| chain.members[i].name())?;
         }
-        deliver(i, &mut out, &mut nodes, &mut recorders)?;
+        deliver(i, &mut out, &mut nodes, sink)?;
     }
     // The sources step in turn until every one has ended.
     let mut running = sources.clone();
     let mut interrupted = false;
     while !running.is_empty() {
-        if steps.is_multiple_of(256) && strapsim_bus::stop_requested() {
-            interrupted = true;
-            break;
+        if steps.is_multiple_of(CHECK_EVERY) {
+            progress(steps);
+            if strapsim_bus::stop_requested() {
+                interrupted = true;
+                break;
+            }
         }
         let mut still = Vec::with_capacity(running.len());
         for &i in &running {
             let Offline::Source(s) = &mut nodes[i] else { unreachable!() };
             let more = s.step(&mut out).with_context(|| chain.members[i].name())?;
-            deliver(i, &mut out, &mut nodes, &mut recorders)?;
+            deliver(i, &mut out, &mut nodes, sink)?;
             if more {
                 still.push(i);
                 if i == sources[0] {
@@ -222,10 +254,6 @@ pub fn run_offline(
         }
         running = still;
     }
-    let mut summaries = Vec::with_capacity(recorders.len());
-    for r in recorders {
-        summaries.push(r.finish_boxed()?);
-    }
-    summaries.sort_by_key(|s| s.topic);
-    Ok(OfflineRun { steps, recorded: summaries, interrupted })
+    progress(steps);
+    Ok((steps, interrupted))
 }

@@ -11,6 +11,9 @@ use crate::cmd;
 #[derive(Debug, Parser)]
 #[command(name = "strapsim", version, about = "MEMS strapdown inertial navigation chain simulator", long_about = None)]
 pub struct Cli {
+    /// No progress bars (they are drawn on stderr only when it is a terminal).
+    #[arg(long, short = 'q', global = true)]
+    pub quiet: bool,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -19,6 +22,9 @@ pub struct Cli {
 pub enum Command {
     /// Launch the chain of a scenario, one process per stage, and record it into a run folder.
     Run(cmd::run::RunArgs),
+    /// Run a scenario's offline twin for N seeds in parallel: per-run error metrics and the
+    /// envelope (mean, ±1σ, ±3σ) of the position, velocity and attitude errors vs time.
+    Montecarlo(cmd::montecarlo::MonteCarloArgs),
     /// Run the chain in real time with a latency probe: per-hop and end-to-end latency
     /// percentiles, pacing jitter, deadline misses, next to the bare iceoryx2 hop.
     Latency(cmd::latency::LatencyArgs),
@@ -56,7 +62,9 @@ pub enum Command {
 }
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
+    crate::progress::set_quiet(cli.quiet);
     match cli.command {
+        Command::Montecarlo(a) => cmd::montecarlo::run(&a),
         Command::Run(a) => return cmd::run::run(&a),
         Command::Latency(a) => return cmd::latency::run(&a),
         Command::Scenarios => cmd::scenarios::run(),
@@ -100,7 +108,7 @@ mod tests {
             run: "x".into(),
             expect: vec![(Topic::TRUTH, 1), (Topic::IMU_IDEAL, 2)],
             input: vec![Topic::IMU_RAW],
-            overrides: Overrides { rate: Some(1000.0), duration: Some(2.5) },
+            overrides: Overrides { rate: Some(1000.0), duration: Some(2.5), seed: Some(7), preset: Some("chapter3") },
             wait: WaitArgs { wait: WaitArg::SpinThenBlock, spin_us: 50 },
             pace: PaceArgs { realtime: true, speed: 2.0 },
             pacing_out: Some("runs/x/pacing.json".into()),

@@ -6,7 +6,8 @@
 //! - `stages`: the stage table, every stage of a chain declared once;
 //! - `chain`: a scenario's chain from that table, and its offline twin;
 //! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents;
-//! - `out`: standard output and error that never panic.
+//! - `envelope_plot`: the Monte Carlo envelope plots (SVG);
+//! - `out`: standard output and error that never panic; `progress`: progress bars on a TTY.
 
 #[macro_use]
 mod out;
@@ -14,7 +15,9 @@ mod args;
 mod chain;
 pub mod cli;
 mod cmd;
+mod envelope_plot;
 mod procs;
+mod progress;
 mod report;
 pub mod scenario;
 mod stages;

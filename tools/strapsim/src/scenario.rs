@@ -58,6 +58,9 @@ pub struct Scenario {
     pub text: String,
     pub trajectory: Trajectory,
     pub duration_s: Option<f64>,
+    /// The IMU preset given on the command line (`--preset`): replaces the `preset` of the
+    /// `[imu]` table, or stands for an `[imu]` table of that preset.
+    pub imu_preset: Option<&'static str>,
     /// The top-level tables besides the core keys, in file order.
     tables: Vec<String>,
 }
@@ -115,13 +118,23 @@ impl Scenario {
             text: text.to_owned(),
             trajectory,
             duration_s,
+            imu_preset: None,
             tables,
         })
     }
 
-    /// Whether the scenario has the top-level table `name`.
+    /// Whether the scenario has the top-level table `name` (`--preset` gives it `[imu]`).
     pub fn has(&self, name: &str) -> bool {
-        self.tables.iter().any(|t| t == name)
+        (name == "imu" && self.imu_preset.is_some()) || self.tables.iter().any(|t| t == name)
+    }
+
+    /// The `[imu]` table, with the `--preset` override applied.
+    pub fn imu_spec(&self) -> Result<strapsim_imu::ImuSpec, ConfigError> {
+        let mut spec: strapsim_imu::ImuSpec = self.section("imu")?.unwrap_or_default();
+        if let Some(p) = self.imu_preset {
+            spec.preset = Some(Value::new(0..0, p.to_owned()));
+        }
+        Ok(spec)
     }
 
     /// The scenario's source text, for errors that name file, line, column and key.
@@ -134,8 +147,14 @@ impl Scenario {
         self.source().section(name)
     }
 
-    /// Applies the command line's rate and duration overrides.
+    /// Applies the command line's rate, duration, seed and preset overrides.
     pub fn apply(&mut self, o: &Overrides) -> Result<()> {
+        if let Some(seed) = o.seed {
+            self.seed = seed;
+        }
+        if let Some(p) = o.preset {
+            self.imu_preset = Some(p);
+        }
         if let Some(r) = o.rate {
             if !(r.is_finite() && (1.0..=1e6).contains(&r)) {
                 bail!("--rate: expected a rate in [1, 1e6] Hz, found {}", crate::args::num(r));

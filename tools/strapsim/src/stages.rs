@@ -15,7 +15,7 @@ use strapsim_bus::{Bus, Pacing, Wiring, run_source, run_stage};
 use strapsim_denoise::DenoiseConfig;
 use strapsim_ekf::{Ekf, EkfConfig, EkfSpec, EkfStage, ReceiverModel, SensorModel};
 use strapsim_gnss::{GnssConfig, GnssSpec, Receiver, Schedule};
-use strapsim_imu::{ImuConfig, ImuSpec, ImuStage};
+use strapsim_imu::{ImuConfig, ImuStage};
 use strapsim_ins::{Ins, InsConfig, SampleConvention, Scheme};
 use strapsim_protocol::{AnySample, Driver, NavState, Ports, Source, SourceDriver, Stage, Topic};
 
@@ -168,7 +168,7 @@ fn build_truth(s: &Scenario) -> Result<Built> {
 }
 
 fn build_imu(s: &Scenario) -> Result<Built> {
-    let spec: ImuSpec = s.section("imu")?.unwrap_or_default();
+    let spec = s.imu_spec()?;
     let cfg = ImuConfig::from_spec(&s.source(), &spec, "imu")?;
     let stage = ImuStage::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
         .with_context(|| format!("[imu] of scenario {}", s.name))?;
@@ -221,7 +221,7 @@ fn build_gnss(s: &Scenario) -> Result<Built> {
 pub fn ekf_filter(s: &Scenario, init: &NavState, t0_ns: i64, period_ns: i64) -> Result<Ekf> {
     let spec: EkfSpec = s.section("ekf")?.unwrap_or_default();
     let cfg = EkfConfig::from_spec(&s.source(), &spec, "ekf")?;
-    let imu_spec: ImuSpec = s.section("imu")?.unwrap_or_default();
+    let imu_spec = s.imu_spec()?;
     let imu = ImuConfig::from_spec(&s.source(), &imu_spec, "imu")?;
     let gnss = gnss_config(s)?;
     let model = SensorModel::from_imu(&imu, &cfg);

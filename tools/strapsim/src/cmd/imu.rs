@@ -64,7 +64,7 @@ pub struct PresetsArgs {
 pub fn run(a: &ImuArgs) -> Result<()> {
     if a.live.live {
         let Some(scenario) = &a.scenario else { bail!("--live needs --scenario") };
-        let overrides = Overrides { rate: a.rate, duration: a.duration };
+        let overrides = Overrides { rate: a.rate, duration: a.duration, ..Overrides::default() };
         return crate::cmd::stage::run(&StageArgs::from_live("imu", scenario, &a.live, overrides)?);
     }
     let (Some(ideal), Some(out)) = (&a.ideal, &a.out) else {

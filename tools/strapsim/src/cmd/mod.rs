@@ -9,6 +9,7 @@ pub mod gnss;
 pub mod imu;
 pub mod ins;
 pub mod latency;
+pub mod montecarlo;
 pub mod protocol;
 pub mod record;
 pub mod run;

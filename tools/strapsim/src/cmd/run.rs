@@ -16,6 +16,7 @@ use strapsim_record::{Format, TopicSummary, topic_path};
 use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArgs, parse_topic};
 use crate::chain::{Chain, run_offline};
 use crate::procs::{self, ChainSpec};
+use crate::progress::{Progress, Unit};
 use crate::report::{CompareReport, PacingReport, RecordedRow, RunSummary, StageRow, comparison_text};
 use crate::scenario::{self, Scenario};
 
@@ -128,7 +129,9 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     let format: Format = a.format.into();
     let start = Instant::now();
     let (samples, summaries, stages, ended) = if a.offline {
-        let r = run_offline(&scenario, &chain, &dir, &recorded, format)?;
+        let bar = Progress::new(&format!("run {}", scenario.name), samples_planned, Unit::Samples);
+        let r = run_offline(&scenario, &chain, &dir, &recorded, format, &mut |steps| bar.set(steps))?;
+        drop(bar);
         let ended = if r.interrupted { Ended::Interrupted } else { Ended::Complete };
         (r.steps, r.recorded, vec![procs::own_usage("offline")], ended)
     } else {
