@@ -11,5 +11,7 @@ mod faults;
 mod fuzz_regressions;
 mod imu;
 mod live;
+mod montecarlo;
 mod offline;
+mod progress;
 mod stages;

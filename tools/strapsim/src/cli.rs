@@ -101,6 +101,29 @@ mod tests {
     }
 
     #[test]
+    fn the_command_line_is_consistent() {
+        // Duplicate flags (a command's own --seed next to a flattened one, say) fail here.
+        <Cli as clap::CommandFactory>::command().debug_assert();
+    }
+
+    #[test]
+    fn montecarlo_takes_the_overrides_and_the_global_quiet_flag() {
+        let cli = Cli::try_parse_from([
+            "strapsim", "montecarlo", "turn180", "--runs", "3", "--seed", "9", "--preset", "chapter3", "-q",
+        ])
+        .unwrap();
+        assert!(cli.quiet);
+        match cli.command {
+            Command::Montecarlo(a) => {
+                assert_eq!((a.runs, a.overrides.seed, a.overrides.preset), (3, Some(9), Some("chapter3")));
+            }
+            other => panic!("{other:?}"),
+        }
+        let err = Cli::try_parse_from(["strapsim", "run", "--preset", "nope"]).unwrap_err().to_string();
+        assert!(err.contains("unknown preset `nope`"), "{err}");
+    }
+
+    #[test]
     fn the_launchers_child_argv_parses_back_to_the_same_arguments() {
         let stage = StageArgs {
             name: "truth".into(),

@@ -265,7 +265,7 @@ pub fn run(args: &DenoiseArgs) -> Result<()> {
         crate::args::ensure_distinct(&inputs, &[("--out", out)])?;
     }
     let settings = settings(args)?;
-    let raw: Vec<ImuSample> = read_all(input)?;
+    let raw: Vec<ImuSample> = crate::progress::read_all(input, "denoise: reading")?;
     let rate_hz = sample_rate_hz(&raw, input)?;
     let config = DenoiseConfig::new(&settings, rate_hz)?;
     let reference = args.reference.as_deref().map(|p| read_reference(p, &raw, input)).transpose()?;

@@ -1,13 +1,12 @@
 //! `strapsim imu` (an ideal IMU CSV through the error model of SPEC §4) and `strapsim presets`
 //! (the built-in IMU presets and their key figures).
 
-use std::fs::File;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow, bail};
 use strapsim_imu::units::{DEG, DEG_H, DEG_SQRT_H, G0, M_S_SQRT_H, UG};
 use strapsim_imu::{ImuConfig, ImuStage, PRESETS, TriadConfig, presets};
-use strapsim_protocol::csv::{CsvReader, CsvWriter};
+use strapsim_protocol::csv::CsvWriter;
 use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, Stage, ns_to_s};
 
 use crate::args::{LiveArgs, Overrides};
@@ -88,7 +87,7 @@ pub fn run(a: &ImuArgs) -> Result<()> {
         (None, None) => bail!("give --config FILE or --preset NAME"),
     };
     let path = ideal.display().to_string();
-    let mut reader = CsvReader::<File, ImuSample>::open(ideal)?;
+    let mut reader = crate::progress::open_csv::<ImuSample>(ideal, "imu")?;
     let Some(first) = reader.next().transpose()? else { bail!("{path}: no data rows after the header") };
     let second = reader.next().transpose()?;
     let rate = match a.rate {

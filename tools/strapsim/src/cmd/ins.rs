@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use strapsim_ins::{Ins, InsConfig, SampleConvention, Scheme};
 use strapsim_nav::State;
-use strapsim_protocol::csv::{CsvReader, CsvWriter, StateRow, read_all};
+use strapsim_protocol::csv::{CsvWriter, StateRow, read_all};
 use strapsim_protocol::{ImuSample, PayloadKind, Topic, ns_to_s};
 
 use crate::args::{LiveArgs, Overrides, parse_topic};
@@ -91,7 +91,7 @@ pub fn run(a: &InsArgs) -> Result<()> {
     };
     crate::args::ensure_distinct(&[("the IMU", imu_path), ("--init-from", init_path)], &[("--out", out)])?;
     let (scheme, convention): (Scheme, SampleConvention) = (a.scheme.into(), a.sample_convention.into());
-    let mut reader = CsvReader::<_, ImuSample>::open(imu_path)?.peekable();
+    let mut reader = crate::progress::open_csv::<ImuSample>(imu_path, "ins")?.peekable();
     let first = match reader.next() {
         Some(r) => r?,
         None => bail!("{}: no data rows after the header", imu_path.display()),

@@ -152,7 +152,8 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             pacing_out: pacing_out.clone(),
             stall_timeout_s: a.stall_timeout,
         };
-        let (stages, ended) = run_live(&spec)?;
+        let watch = LiveProgress::new(&scenario, &dir, &recorded, format)?;
+        let (stages, ended) = run_live(&spec, watch)?;
         let summaries: Vec<TopicSummary> = recorded
             .iter()
             .map(|&t| {
@@ -191,12 +192,63 @@ fn interruption() -> String {
     format!("interrupted by {}", strapsim_bus::stop_signal().map_or("a stop request", procs::signal_name))
 }
 
+/// The progress of a live run on a terminal: the simulation time of the last sample the
+/// recorder wrote (the tail of its file, polled), against the scenario's duration.
+struct LiveProgress {
+    /// Drawn from the first poll on (after the processes have started and said so).
+    bar: Option<Progress>,
+    label: String,
+    total_ms: u64,
+    file: PathBuf,
+    format: Format,
+    record_size: usize,
+    last_poll: Option<Instant>,
+}
+
+impl LiveProgress {
+    /// A bar over the recording of the chain's last topic (nav if recorded), if bars are shown
+    /// and something is recorded.
+    fn new(scenario: &Scenario, dir: &Path, recorded: &[Topic], format: Format) -> Result<Option<Self>> {
+        let Some(&topic) = recorded.iter().find(|&&t| t == Topic::NAV).or(recorded.last()) else {
+            return Ok(None);
+        };
+        if !crate::progress::enabled() {
+            return Ok(None);
+        }
+        let g = scenario.generator()?;
+        let total_ms = (g.planned_samples() as f64 * g.period_ns() as f64 / 1e6).round() as u64;
+        Ok(Some(LiveProgress {
+            bar: None,
+            label: format!("run {} ({topic})", scenario.name),
+            total_ms,
+            file: topic_path(dir, topic, format),
+            format,
+            record_size: topic.payload().size(),
+            last_poll: None,
+        }))
+    }
+
+    fn poll(&mut self) {
+        if self.last_poll.is_some_and(|t| t.elapsed() < Duration::from_millis(100)) {
+            return;
+        }
+        self.last_poll = Some(Instant::now());
+        let bar = self.bar.get_or_insert_with(|| Progress::new(&self.label, self.total_ms, Unit::SimMs));
+        if let Some(t) = crate::progress::last_recorded_time_ns(&self.file, self.format, self.record_size) {
+            bar.set(u64::try_from(t / 1_000_000).unwrap_or(0));
+        }
+    }
+}
+
 /// Runs the processes of a live chain until they all end, one fails, or a signal comes.
-fn run_live(spec: &ChainSpec<'_>) -> Result<(Vec<StageRow>, Ended)> {
+fn run_live(spec: &ChainSpec<'_>, mut watch: Option<LiveProgress>) -> Result<(Vec<StageRow>, Ended)> {
     let mut children = procs::spawn_chain(spec)?;
     let mut last_cleanup = Instant::now();
     let mut ended = Ended::Complete;
     while !procs::all_ended(&children) {
+        if let Some(w) = &mut watch {
+            w.poll();
+        }
         if let Some(i) = procs::poll(&mut children) {
             ended = Ended::Failed(procs::fail_run(spec.run, &mut children, Some(i)));
             break;

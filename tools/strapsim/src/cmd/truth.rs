@@ -9,6 +9,7 @@ use strapsim_protocol::{ImuSample, ns_to_s};
 
 use crate::args::{LiveArgs, Overrides, PaceArgs};
 use crate::cmd::stage::StageArgs;
+use crate::progress::{Progress, Unit};
 use crate::scenario::Scenario;
 
 /// Segment reference, shown by `strapsim truth --help`.
@@ -90,11 +91,16 @@ pub fn run(a: &TruthArgs) -> Result<()> {
     let init = g.initial();
     tw.write(&strapsim_nav::row_from_wire(init.header.seq, init.header.sim_time_ns, &init.state))?;
     let mut n = 0u64;
+    let bar = Progress::new("truth", g.planned_samples(), Unit::Samples);
     while let Some((imu, truth)) = g.step()? {
         iw.write(&imu)?;
         tw.write(&strapsim_nav::row_from_wire(truth.header.seq, truth.header.sim_time_ns, &truth.state))?;
         n += 1;
+        if n.is_multiple_of(256) {
+            bar.set(n);
+        }
     }
+    drop(bar);
     tw.finish()?;
     iw.finish()?;
     note!(
