@@ -103,7 +103,11 @@ fn the_envelope_is_the_mean_and_spread_of_the_runs_errors() {
         last[i].parse().unwrap()
     };
     assert_eq!((last[0], last[1], last[2]), ("nav", "10.0", "4"));
-    assert!((col("north_m_mean") - mean).abs() <= 1e-12 * mean.abs().max(1.0), "{} vs {mean}", col("north_m_mean"));
+    assert!(
+        (col("north_m_mean") - mean).abs() <= 1e-12 * mean.abs().max(1.0),
+        "{} vs {mean}",
+        col("north_m_mean")
+    );
     assert!((col("north_m_std") - std).abs() <= 1e-9 * std, "{} vs {std}", col("north_m_std"));
     let hi3 = col("north_m_mean_plus_3sigma");
     assert!((hi3 - (mean + 3.0 * std)).abs() <= 1e-9 * hi3.abs().max(1.0));
@@ -117,7 +121,10 @@ fn a_scenario_without_random_errors_is_refused_and_bad_counts_are_errors() {
     let o = run(&["montecarlo", "turn180", "--runs", "3"]);
     fails_with(&o, "scenario turn180 has no stage that draws random numbers (imu, gnss, ekf)");
     fails_with(&o, "--preset NAME");
-    fails_with(&run(&["montecarlo", "turn180", "--preset", "chapter3", "--runs", "0"]), "--runs: expected at least 1");
+    fails_with(
+        &run(&["montecarlo", "turn180", "--preset", "chapter3", "--runs", "0"]),
+        "--runs: expected at least 1",
+    );
     fails_with(
         &run(&["montecarlo", "turn180", "--preset", "chapter3", "--runs", "2", "--jobs", "0"]),
         "--jobs: expected at least 1",

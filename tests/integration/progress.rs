@@ -13,7 +13,8 @@ fn on_pty(args: &[&str]) -> (Output, String) {
     let (mut master, mut slave) = (0, 0);
     let mut size = libc::winsize { ws_row: 24, ws_col: 80, ws_xpixel: 0, ws_ypixel: 0 };
     // SAFETY: openpty writes two descriptors; the name buffer and termios may be null.
-    let rc = unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), &mut size) };
+    let rc =
+        unsafe { libc::openpty(&mut master, &mut slave, std::ptr::null_mut(), std::ptr::null(), &mut size) };
     assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
     // SAFETY: both descriptors were just opened and are owned here only.
     let (master, slave) = unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) };
@@ -51,7 +52,20 @@ fn has_bar(s: &str, unit: &str) -> bool {
 fn a_progress_bar_is_drawn_on_a_terminal_only() {
     let dir = TempDir::new("progress");
     let mc = dir.arg("mc");
-    let args = ["montecarlo", "turn180", "--preset", "chapter3", "--duration", "5", "--runs", "3", "--jobs", "1", "--out", &mc];
+    let args = [
+        "montecarlo",
+        "turn180",
+        "--preset",
+        "chapter3",
+        "--duration",
+        "5",
+        "--runs",
+        "3",
+        "--jobs",
+        "1",
+        "--out",
+        &mc,
+    ];
     let (tty_out, tty) = on_pty(&args);
     assert!(tty_out.status.success(), "{tty}");
     assert!(has_bar(&tty, "runs"), "no bar on the terminal:\n{tty:?}");
@@ -62,7 +76,10 @@ fn a_progress_bar_is_drawn_on_a_terminal_only() {
     let piped = strapsim().args(args).output().expect("strapsim runs");
     assert!(piped.status.success());
     let err = text(&piped.stderr);
-    assert!(!has_bar(&err, "runs") && !err.contains('\x1b') && !err.contains("ETA"), "a bar in piped stderr:\n{err:?}");
+    assert!(
+        !has_bar(&err, "runs") && !err.contains('\x1b') && !err.contains("ETA"),
+        "a bar in piped stderr:\n{err:?}"
+    );
     assert_eq!(tty_out.stdout, piped.stdout, "stdout depends on the terminal");
 
     let mut quiet = args.to_vec();
@@ -83,7 +100,8 @@ fn offline_runs_and_tools_show_their_bar_on_a_terminal() {
     assert!(has_bar(&tty, "samples") && tty.contains("run turn180 ["), "{tty:?}");
 
     let (truth, imu) = (dir.arg("truth.csv"), dir.arg("imu.csv"));
-    let (o, tty) = on_pty(&["truth", "turn180", "--duration", "20", "--truth-out", &truth, "--imu-out", &imu]);
+    let (o, tty) =
+        on_pty(&["truth", "turn180", "--duration", "20", "--truth-out", &truth, "--imu-out", &imu]);
     assert!(o.status.success(), "{tty}");
     assert!(has_bar(&tty, "samples") && tty.contains("truth ["), "{tty:?}");
 
@@ -106,7 +124,10 @@ fn a_live_run_shows_the_simulation_time_recorded_on_a_terminal() {
     let args = ["run", "turn180", "--duration", "5", "--name", &name, "--out", &out];
     let (o, tty) = on_pty(&args);
     assert!(o.status.success(), "{tty}");
-    assert!(has_bar(&tty, "s simulated, x") && tty.contains("run turn180 (nav) [") && tty.contains("/5.0 s"), "{tty:?}");
+    assert!(
+        has_bar(&tty, "s simulated, x") && tty.contains("run turn180 (nav) [") && tty.contains("/5.0 s"),
+        "{tty:?}"
+    );
     let stdout = text(&o.stdout);
     assert!(stdout.contains("INS errors vs truth"), "{stdout}");
     assert!(!stdout.contains("ETA") && !stdout.contains('\x1b'), "{stdout}");

@@ -109,7 +109,16 @@ mod tests {
     #[test]
     fn montecarlo_takes_the_overrides_and_the_global_quiet_flag() {
         let cli = Cli::try_parse_from([
-            "strapsim", "montecarlo", "turn180", "--runs", "3", "--seed", "9", "--preset", "chapter3", "-q",
+            "strapsim",
+            "montecarlo",
+            "turn180",
+            "--runs",
+            "3",
+            "--seed",
+            "9",
+            "--preset",
+            "chapter3",
+            "-q",
         ])
         .unwrap();
         assert!(cli.quiet);
@@ -131,7 +140,12 @@ mod tests {
             run: "x".into(),
             expect: vec![(Topic::TRUTH, 1), (Topic::IMU_IDEAL, 2)],
             input: vec![Topic::IMU_RAW],
-            overrides: Overrides { rate: Some(1000.0), duration: Some(2.5), seed: Some(7), preset: Some("chapter3") },
+            overrides: Overrides {
+                rate: Some(1000.0),
+                duration: Some(2.5),
+                seed: Some(7),
+                preset: Some("chapter3"),
+            },
             wait: WaitArgs { wait: WaitArg::SpinThenBlock, spin_us: 50 },
             pace: PaceArgs { realtime: true, speed: 2.0 },
             pacing_out: Some("runs/x/pacing.json".into()),

@@ -1,6 +1,7 @@
 //! The Monte Carlo envelope plots (as the chapter's figures 3.4 and 3.5): per error, the first
-//! runs' sample paths, the mean over the runs, mean ± 1σ and mean ± 3σ vs time. SVG only
-//! (plotters' SVG backend; text is SVG `<text>`).
+//! runs' sample paths, the mean over the runs, mean ± 1σ and mean ± 3σ vs time; beside it the
+//! same minus the mean, the spread the seeds make (small next to a deterministic error). SVG
+//! only (plotters' SVG backend; text is SVG `<text>`).
 
 use std::path::Path;
 
@@ -50,15 +51,37 @@ pub fn envelope_plots(dir: &Path, topic: Topic, scenario: &str, v: EnvelopeView<
     Ok(())
 }
 
-fn draw(path: &Path, title: &str, v: &EnvelopeView<'_>, cols: &[usize]) -> Result<(), Box<dyn std::error::Error>> {
+fn draw(
+    path: &Path,
+    title: &str,
+    v: &EnvelopeView<'_>,
+    cols: &[usize],
+) -> Result<(), Box<dyn std::error::Error>> {
     let n = v.time_s.len();
     let stride = n.div_ceil(MAX_POINTS).max(1);
-    let idx: Vec<usize> = (0..n).step_by(stride).chain((n > 0 && (n - 1) % stride != 0).then(|| n - 1)).collect();
-    let root = SVGBackend::new(path, (960, 300 * cols.len() as u32 + 40)).into_drawing_area();
+    let idx: Vec<usize> =
+        (0..n).step_by(stride).chain((n > 0 && (n - 1) % stride != 0).then(|| n - 1)).collect();
+    let root = SVGBackend::new(path, (1400, 300 * cols.len() as u32 + 40)).into_drawing_area();
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(40);
     head.titled(title, ("sans-serif", 20))?;
-    let panels = body.split_evenly((cols.len(), 1));
+    let panels = body.split_evenly((cols.len(), 2));
+    for (row, &q) in cols.iter().enumerate() {
+        panel(&panels[2 * row], v, q, &idx, false)?;
+        panel(&panels[2 * row + 1], v, q, &idx, true)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// One error's panel: the errors (`spread` false) or the errors minus their mean over the runs.
+fn panel(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    v: &EnvelopeView<'_>,
+    q: usize,
+    idx: &[usize],
+    spread: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
     let (t0, t1) = match (v.time_s.first(), v.time_s.last()) {
         (Some(&a), Some(&b)) if b > a => (a, b),
         (Some(&a), _) => (a, a + 1.0),
@@ -67,64 +90,85 @@ fn draw(path: &Path, title: &str, v: &EnvelopeView<'_>, cols: &[usize]) -> Resul
     let light = RGBColor(170, 170, 170);
     let sigma1 = RGBColor(230, 140, 0);
     let sigma3 = RGBColor(200, 30, 30);
-    for (area, &q) in panels.iter().zip(cols) {
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &k in &idx {
-            let (m, s) = (v.mean[k][q], v.std[k][q]);
-            lo = lo.min(m - 3.0 * s);
-            hi = hi.max(m + 3.0 * s);
-            for p in &v.paths {
-                lo = lo.min(p[k][q]);
-                hi = hi.max(p[k][q]);
-            }
+    // The centre of the bands: the mean, or 0 for the spread.
+    let centre = |k: usize| if spread { 0.0 } else { v.mean[k][q] };
+    let path = |p: &Vec<Vec<f64>>, k: usize| p[k][q] - if spread { v.mean[k][q] } else { 0.0 };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &k in idx {
+        let (c, s) = (centre(k), v.std[k][q]);
+        lo = lo.min(c - 3.0 * s);
+        hi = hi.max(c + 3.0 * s);
+        for p in &v.paths {
+            lo = lo.min(path(p, k));
+            hi = hi.max(path(p, k));
         }
-        if !(lo.is_finite() && hi.is_finite()) {
-            (lo, hi) = (-1.0, 1.0);
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        (lo, hi) = (-1.0, 1.0);
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { lo.abs().max(1e-9) };
+    let name = v.names[q];
+    let caption = if spread { format!("{name} minus the mean") } else { name.to_owned() };
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 14))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
+    let span = hi - lo + 2.0 * pad;
+    let tick = |y: &f64| tick_label(*y, span);
+    chart
+        .configure_mesh()
+        .x_desc("time, s")
+        .y_desc(name)
+        .y_label_formatter(&tick)
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    let line =
+        |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> { idx.iter().map(|&k| (v.time_s[k], f(k))).collect() };
+    for (i, p) in v.paths.iter().enumerate() {
+        let s = chart.draw_series(LineSeries::new(line(&|k| path(p, k)), light.stroke_width(1)))?;
+        if i == 0 {
+            s.label(format!("runs 1..{}", v.paths.len()))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], light));
         }
-        let pad = if hi > lo { 0.05 * (hi - lo) } else { lo.abs().max(1e-9) };
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(32)
-            .y_label_area_size(80)
-            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
-        chart.configure_mesh().x_desc("time, s").y_desc(v.names[q]).light_line_style(WHITE.mix(0.0)).draw()?;
-        let line = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> { idx.iter().map(|&k| (v.time_s[k], f(k))).collect() };
-        for (i, p) in v.paths.iter().enumerate() {
-            let s = chart.draw_series(LineSeries::new(line(&|k| p[k][q]), light.stroke_width(1)))?;
-            if i == 0 {
-                s.label(format!("runs 1..{}", v.paths.len()))
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], light));
-            }
-        }
-        for (sign, label) in [(1.0, "mean ± 3σ"), (-1.0, "")] {
+    }
+    for (width, colour, label) in [(3.0, sigma3, "± 3σ"), (1.0, sigma1, "± 1σ")] {
+        for sign in [1.0, -1.0] {
             let s = chart.draw_series(LineSeries::new(
-                line(&|k| v.mean[k][q] + sign * 3.0 * v.std[k][q]),
-                sigma3.stroke_width(2),
+                line(&|k| centre(k) + sign * width * v.std[k][q]),
+                colour.stroke_width(2),
             ))?;
-            if !label.is_empty() {
-                s.label(label).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], sigma3));
+            if sign > 0.0 {
+                let label = if spread { label.to_owned() } else { format!("mean {label}") };
+                s.label(label).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour));
             }
         }
-        for (sign, label) in [(1.0, "mean ± 1σ"), (-1.0, "")] {
-            let s = chart.draw_series(LineSeries::new(
-                line(&|k| v.mean[k][q] + sign * v.std[k][q]),
-                sigma1.stroke_width(2),
-            ))?;
-            if !label.is_empty() {
-                s.label(label).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], sigma1));
-            }
-        }
+    }
+    if !spread {
         chart
             .draw_series(LineSeries::new(line(&|k| v.mean[k][q]), BLUE.stroke_width(2)))?
             .label("mean")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], BLUE));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
     }
-    root.present()?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     Ok(())
+}
+
+/// A y tick label with enough digits for an axis spanning `span`: exponent form for very small
+/// or large spans (a spread of 1e-5° would read 0.0, 0.0, 0.0 otherwise).
+fn tick_label(y: f64, span: f64) -> String {
+    if y == 0.0 {
+        "0".to_owned()
+    } else if span < 1e-2 || span >= 1e6 {
+        format!("{y:.2e}")
+    } else {
+        let digits = (2.0 - span.log10().floor()).clamp(0.0, 4.0) as usize;
+        format!("{y:.digits$}")
+    }
 }

@@ -70,7 +70,12 @@ impl Progress {
                 let _ = write!(w, "{}", rate(s.pos(), s.elapsed()));
             })
             .with_key("sim", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
-                let _ = write!(w, "{:.1}/{:.1} s simulated", s.pos() as f64 / 1e3, s.len().unwrap_or(0) as f64 / 1e3);
+                let _ = write!(
+                    w,
+                    "{:.1}/{:.1} s simulated",
+                    s.pos() as f64 / 1e3,
+                    s.len().unwrap_or(0) as f64 / 1e3
+                );
             })
             .with_key("speed", |s: &ProgressState, w: &mut dyn std::fmt::Write| {
                 let _ = write!(w, "x{}", rate(s.pos() / 1000, s.elapsed()));
@@ -145,9 +150,13 @@ impl<R: std::io::Read> std::io::Read for CountingReader<R> {
 
 /// Opens the CSV `path` of layout `T` with a bar over its bytes (the reader's errors as
 /// [`CsvReader::open`]'s).
-pub fn open_csv<T: CsvRecord>(path: &Path, label: &str) -> Result<CsvReader<CountingReader<File>, T>, CsvError> {
+pub fn open_csv<T: CsvRecord>(
+    path: &Path,
+    label: &str,
+) -> Result<CsvReader<CountingReader<File>, T>, CsvError> {
     let name = path.display().to_string();
-    let file = CountingReader::open(path, label).map_err(|source| CsvError::Io { path: name.clone(), source })?;
+    let file =
+        CountingReader::open(path, label).map_err(|source| CsvError::Io { path: name.clone(), source })?;
     CsvReader::new(file, name)
 }
 
@@ -163,7 +172,11 @@ pub fn read_all<T: CsvRecord>(path: &Path, label: &str) -> Result<Vec<T>, CsvErr
 /// The simulation time of the last complete sample of a recording that is being written (a
 /// CSV's last full line, a raw file's last whole record), ns; `None` before the first one.
 /// Reads only the file's tail.
-pub fn last_recorded_time_ns(path: &Path, format: strapsim_record::Format, record_size: usize) -> Option<i64> {
+pub fn last_recorded_time_ns(
+    path: &Path,
+    format: strapsim_record::Format,
+    record_size: usize,
+) -> Option<i64> {
     use std::io::{Read, Seek, SeekFrom};
     let mut f = File::open(path).ok()?;
     let len = f.metadata().ok()?.len();

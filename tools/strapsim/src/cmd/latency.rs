@@ -110,7 +110,8 @@ fn baseline(
 pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     strapsim_bus::init();
     let name = args.scenario.clone().unwrap_or_else(|| "straight".into());
-    let overrides = Overrides { rate: Some(args.rate), duration: Some(args.duration), ..Overrides::default() };
+    let overrides =
+        Overrides { rate: Some(args.rate), duration: Some(args.duration), ..Overrides::default() };
     let scenario = Scenario::load_with(&name, &overrides)?;
     let chain = Chain::of(&scenario)?;
     let (samples, period_ns) = {

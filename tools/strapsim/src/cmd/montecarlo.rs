@@ -299,13 +299,17 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
     }
     let navs: Vec<Topic> = chain.topics.iter().copied().filter(|t| t.payload() == PayloadKind::Nav).collect();
     if navs.is_empty() || !chain.topics.contains(&Topic::TRUTH) {
-        bail!("scenario {}: its chain publishes no navigation topic to compare with the truth", scenario.name);
+        bail!(
+            "scenario {}: its chain publishes no navigation topic to compare with the truth",
+            scenario.name
+        );
     }
     let first_seed = scenario.seed;
     let dir = a.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("montecarlo-{}-{first_seed}-{}", scenario.name, a.runs))
     });
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
 
     let start = Instant::now();
     let jobs = jobs.min(usize::try_from(a.runs).unwrap_or(usize::MAX));
@@ -335,7 +339,14 @@ pub fn run(a: &MonteCarloArgs) -> Result<()> {
 }
 
 /// Runs every seed on `jobs` threads and folds the runs in seed order.
-fn run_all(scenario: &Scenario, chain: &Chain, navs: &[Topic], runs: u64, jobs: usize, step_ns: i64) -> Result<Totals> {
+fn run_all(
+    scenario: &Scenario,
+    chain: &Chain,
+    navs: &[Topic],
+    runs: u64,
+    jobs: usize,
+    step_ns: i64,
+) -> Result<Totals> {
     let mut totals = Totals {
         navs: navs.to_vec(),
         envelopes: navs.iter().map(|_| Envelope::default()).collect(),
@@ -536,7 +547,13 @@ fn over_runs(totals: &Totals, i: usize) -> BTreeMap<String, OverRuns> {
         .collect()
 }
 
-fn write_runs_json(path: &Path, s: &Scenario, a: &MonteCarloArgs, totals: &Totals, step_ns: i64) -> Result<()> {
+fn write_runs_json(
+    path: &Path,
+    s: &Scenario,
+    a: &MonteCarloArgs,
+    totals: &Totals,
+    step_ns: i64,
+) -> Result<()> {
     let report = MonteCarloReport {
         schema: "strapsim.montecarlo/1",
         scenario: s.name.clone(),
@@ -547,7 +564,12 @@ fn write_runs_json(path: &Path, s: &Scenario, a: &MonteCarloArgs, totals: &Total
         runs: a.runs,
         envelope_step_s: step_ns as f64 / 1e9,
         topics: totals.navs.iter().map(|t| t.as_str().to_owned()).collect(),
-        over_runs: totals.navs.iter().enumerate().map(|(i, t)| (t.as_str().to_owned(), over_runs(totals, i))).collect(),
+        over_runs: totals
+            .navs
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.as_str().to_owned(), over_runs(totals, i)))
+            .collect(),
         per_run: totals
             .runs
             .iter()
