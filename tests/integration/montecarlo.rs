@@ -131,3 +131,41 @@ fn a_scenario_without_random_errors_is_refused_and_bad_counts_are_errors() {
     );
     fails_with(&run(&["montecarlo", "turn180", "--preset", "nope", "--runs", "2"]), "unknown preset `nope`");
 }
+
+#[test]
+fn seed_and_preset_reach_the_live_stages_as_they_do_the_offline_twin() {
+    let dir = TempDir::new("mc-live-overrides");
+    let (live, offline) = (dir.arg("live"), dir.arg("offline"));
+    let name = crate::common::run_name("mc-live-overrides");
+    let common = ["--preset", "chapter3", "--seed", "11", "--duration", "5"];
+    let mut args = vec!["run", "turn180", "--name", &name, "--out", &live];
+    args.extend(common);
+    run_ok(&args);
+    let mut args = vec!["run", "turn180", "--offline", "--out", &offline];
+    args.extend(common);
+    run_ok(&args);
+    for f in ["imu_raw.csv", "imu_errors.csv", "nav.csv"] {
+        let a = std::fs::read(dir.path("live").join(f)).unwrap_or_else(|e| panic!("live {f}: {e}"));
+        assert!(a == std::fs::read(dir.path("offline").join(f)).unwrap(), "{f} differs");
+    }
+    assert_eq!(summary(&dir.path("live"))["seed"], 11);
+    // Another seed, another IMU.
+    let other = dir.arg("other");
+    run_ok(&[
+        "run",
+        "turn180",
+        "--offline",
+        "--out",
+        &other,
+        "--preset",
+        "chapter3",
+        "--seed",
+        "12",
+        "--duration",
+        "5",
+    ]);
+    assert!(
+        std::fs::read(dir.path("other").join("imu_raw.csv")).unwrap()
+            != std::fs::read(dir.path("offline").join("imu_raw.csv")).unwrap()
+    );
+}

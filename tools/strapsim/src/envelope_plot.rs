@@ -60,7 +60,7 @@ fn draw(
     let n = v.time_s.len();
     let stride = n.div_ceil(MAX_POINTS).max(1);
     let idx: Vec<usize> =
-        (0..n).step_by(stride).chain((n > 0 && (n - 1) % stride != 0).then(|| n - 1)).collect();
+        (0..n).step_by(stride).chain((n > 0 && !(n - 1).is_multiple_of(stride)).then(|| n - 1)).collect();
     let root = SVGBackend::new(path, (1400, 300 * cols.len() as u32 + 40)).into_drawing_area();
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(40);
@@ -165,7 +165,7 @@ fn panel(
 fn tick_label(y: f64, span: f64) -> String {
     if y == 0.0 {
         "0".to_owned()
-    } else if span < 1e-2 || span >= 1e6 {
+    } else if !(1e-2..1e6).contains(&span) {
         format!("{y:.2e}")
     } else {
         let digits = (2.0 - span.log10().floor()).clamp(0.0, 4.0) as usize;
