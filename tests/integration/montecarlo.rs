@@ -123,11 +123,11 @@ fn a_scenario_without_random_errors_is_refused_and_bad_counts_are_errors() {
     fails_with(&o, "--preset NAME");
     fails_with(
         &run(&["montecarlo", "turn180", "--preset", "chapter3", "--runs", "0"]),
-        "--runs: expected at least 1",
+        "--runs: expected at least 1 and at most 1000000 runs, found 0",
     );
     fails_with(
         &run(&["montecarlo", "turn180", "--preset", "chapter3", "--runs", "2", "--jobs", "0"]),
-        "--jobs: expected at least 1",
+        "--jobs: expected at least 1 and at most 1024 threads, found 0",
     );
     fails_with(&run(&["montecarlo", "turn180", "--preset", "nope", "--runs", "2"]), "unknown preset `nope`");
 }

@@ -44,7 +44,7 @@ envelope_<topic>_{position,velocity,attitude}.svg. The files are identical for a
 pub struct MonteCarloArgs {
     /// A built-in scenario (see `strapsim scenarios`) or a TOML file.
     pub scenario: String,
-    /// Number of runs (seeds S, S+1, ...).
+    /// Number of runs (seeds S, S+1, ...), at most 1000000.
     #[arg(long, value_name = "N")]
     pub runs: u64,
     /// Runs at a time, one thread each [default: the number of CPUs].
@@ -80,6 +80,11 @@ const RUN_COLUMNS: [&str; 10] = [
     "pitch_deg",
     "yaw_deg",
 ];
+
+/// The most runs (their metrics stay in memory, about 2 KiB a run and topic).
+const MAX_RUNS: u64 = 1_000_000;
+/// The most worker threads.
+const MAX_JOBS: usize = 1024;
 
 /// Sample paths kept for the plots (the first runs by seed).
 const PATHS: usize = 10;
@@ -274,12 +279,14 @@ impl Totals {
 
 pub fn run(a: &MonteCarloArgs) -> Result<()> {
     strapsim_bus::init();
-    if a.runs == 0 {
-        bail!("--runs: expected at least 1 run, found 0");
+    if !(1..=MAX_RUNS).contains(&a.runs) {
+        bail!("--runs: expected at least 1 and at most {MAX_RUNS} runs, found {}", a.runs);
     }
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = match a.jobs {
-        Some(0) => bail!("--jobs: expected at least 1, found 0"),
+        Some(j) if !(1..=MAX_JOBS).contains(&j) => {
+            bail!("--jobs: expected at least 1 and at most {MAX_JOBS} threads, found {j}")
+        }
         Some(j) => j,
         None => cpus,
     };
@@ -350,7 +357,7 @@ fn run_all(
     let mut totals = Totals {
         navs: navs.to_vec(),
         envelopes: navs.iter().map(|_| Envelope::default()).collect(),
-        runs: Vec::with_capacity(usize::try_from(runs).unwrap_or(0)),
+        runs: Vec::new(),
     };
     let window = 2 * jobs as u64;
     let next = AtomicU64::new(0);
