@@ -7,8 +7,9 @@
 //! - `chain`: a scenario's chain from that table, and its offline twin;
 //! - `replay`: recorded IMU logs as a source; `fitted`: recorded trajectories read for `truth --from-csv`;
 //! - `procs`: the processes of a live run; `scenario`: scenario files; `report`: JSON documents;
-//! - `figures`: the run report (plots and tables of a run folder);
-//! - `out`: standard output and error that never panic.
+//! - `figures`: the run report (plots and tables of a run folder); `envelope_plot`: the Monte
+//!   Carlo envelope plots (SVG);
+//! - `out`: standard output and error that never panic; `progress`: progress bars on a TTY.
 
 #[macro_use]
 mod out;
@@ -16,9 +17,11 @@ mod args;
 mod chain;
 pub mod cli;
 mod cmd;
+mod envelope_plot;
 mod figures;
 mod fitted;
 mod procs;
+mod progress;
 mod replay;
 mod report;
 pub mod scenario;
