@@ -222,3 +222,23 @@ fn allan_recovers_the_white_noise_and_random_walk_of_a_preset() {
         }
     }
 }
+
+#[test]
+fn a_record_that_is_not_static_is_analysed_with_a_warning_and_a_static_one_without() {
+    let d = dir("static-check");
+    let flight = d.arg("flight");
+    let o = strapsim(&["truth", "turn180", "--truth-out", &d.arg("t.csv"), "--imu-out", &flight]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o = strapsim(&["allan", &flight]);
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("does not look static (its gyro_"), "{err}");
+    assert!(err.contains("strapsim run static"), "{err}");
+    let run = d.arg("static");
+    let o =
+        strapsim(&["run", "static", "--offline", "--duration", "120", "--record", "imu/raw", "--out", &run]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o = strapsim(&["allan", &format!("{run}/imu_raw.csv")]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(!text(&o.stderr).contains("does not look static"), "{}", text(&o.stderr));
+}

@@ -61,6 +61,12 @@ pub fn run(args: &AllanArgs) -> Result<()> {
         samples,
         taus: args.taus,
     };
+    if let Some(why) = not_static(&record) {
+        note!(
+            "strapsim allan: warning: {path} does not look static ({why}); Allan variance identifies sensor \
+             noise only on a static record (e.g. `strapsim run static --offline --record imu/raw`)"
+        );
+    }
     let analyses = allan::analyze(record.columns, record.rate_hz, &args.taus, threads);
     let datasheet = args.units == UnitsArg::Datasheet;
     if let Some(plot) = &args.plot {
@@ -78,4 +84,27 @@ pub fn run(args: &AllanArgs) -> Result<()> {
         out!("{}", allan::text(&source, &analyses, datasheet));
     }
     Ok(())
+}
+
+/// Largest change between consecutive 1 s means that a static record shows: slow drifts
+/// (temperature, bias instability) change a 1 s mean far less; a turn or an acceleration more.
+const STATIC_STEP_RAD_S: f64 = 0.01;
+const STATIC_STEP_M_S2: f64 = 0.1;
+
+/// Why `record` is not a static record (a column whose 1 s means jump), if it is not.
+fn not_static(record: &input::Record) -> Option<String> {
+    let block = (record.rate_hz.round() as usize).max(1);
+    for c in &record.columns {
+        let means: Vec<f64> =
+            c.data.chunks_exact(block).map(|b| b.iter().sum::<f64>() / block as f64).collect();
+        let step = means.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+        let (limit, unit) = match c.kind {
+            allan::SensorKind::Gyro => (STATIC_STEP_RAD_S, "rad/s"),
+            allan::SensorKind::Accel => (STATIC_STEP_M_S2, "m/s²"),
+        };
+        if step > limit {
+            return Some(format!("its {} changes by {step:.3} {unit} between 1 s means", c.name));
+        }
+    }
+    None
 }
