@@ -24,8 +24,9 @@ pub struct ErrorStats {
     pub final_error: f64,
 }
 
+/// Running statistics of one error quantity, row by row: what [`ErrorStats`] reports.
 #[derive(Debug, Clone, Copy, Default)]
-struct Accumulator {
+pub struct Accumulator {
     n: u64,
     sum: f64,
     sum_sq: f64,
@@ -35,7 +36,8 @@ struct Accumulator {
 }
 
 impl Accumulator {
-    fn push(&mut self, e: f64, t: f64) {
+    /// Adds the error `e` at time `t` (s).
+    pub fn push(&mut self, e: f64, t: f64) {
         self.n += 1;
         self.sum += e;
         self.sum_sq += e * e;
@@ -46,7 +48,8 @@ impl Accumulator {
         self.last = e;
     }
 
-    fn finish(&self) -> ErrorStats {
+    /// The statistics of the errors added so far.
+    pub fn finish(&self) -> ErrorStats {
         if self.n == 0 {
             return ErrorStats::default();
         }

@@ -105,47 +105,6 @@ struct RunOut {
     topics: Vec<TopicRun>,
 }
 
-/// Statistics of the norm of the velocity error, as `compare` computes its quantities.
-#[derive(Debug, Default)]
-struct Acc {
-    n: u64,
-    sum: f64,
-    sum_sq: f64,
-    max_abs: f64,
-    max_t: f64,
-    last: f64,
-}
-
-impl Acc {
-    fn push(&mut self, e: f64, t: f64) {
-        self.n += 1;
-        self.sum += e;
-        self.sum_sq += e * e;
-        if e.abs() > self.max_abs || self.n == 1 {
-            self.max_abs = e.abs();
-            self.max_t = t;
-        }
-        self.last = e;
-    }
-
-    fn finish(&self) -> ErrorStats {
-        if self.n == 0 {
-            return ErrorStats::default();
-        }
-        let n = self.n as f64;
-        let (mse, mean) = (self.sum_sq / n, self.sum / n);
-        ErrorStats {
-            mse,
-            rmse: mse.sqrt(),
-            std: (mse - mean * mean).max(0.0).sqrt(),
-            mean,
-            max_abs: self.max_abs,
-            max_abs_time_s: self.max_t,
-            final_error: self.last,
-        }
-    }
-}
-
 /// Runs `base` with `seed` through the offline twin and measures every navigation topic.
 fn one_run(base: &Scenario, chain: &Chain, navs: &[Topic], seed: u64, step_ns: i64) -> Result<RunOut> {
     let mut scenario = base.clone();
@@ -181,7 +140,8 @@ fn one_run(base: &Scenario, chain: &Chain, navs: &[Topic], seed: u64, step_ns: i
 /// matched row of every interval of `step_ns`).
 fn measure(est: &[StateRow], truth: &[StateRow], step_ns: i64) -> TopicRun {
     let comparison = compare(est, truth);
-    let mut velocity = Acc::default();
+    // The norm of the velocity error, with the statistics `compare` gives its quantities.
+    let mut velocity = strapsim_analysis::metrics::Accumulator::default();
     let (mut times_ns, mut errors) = (Vec::new(), Vec::new());
     let mut last_bin = None;
     let (mut i, mut j) = (0, 0);
