@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use strapsim_analysis::latency::{Pacing as PacingStats, Summary};
-use strapsim_analysis::metrics::Comparison;
+use strapsim_analysis::metrics::{Comparison, ErrorStats};
 
 /// `strapsim.compare/1`: the error metrics of a nav file against a truth file (`strapsim
 /// compare --json`, and `ins_errors` of a run summary). Fields in alphabetical order, the order
@@ -38,6 +38,20 @@ pub struct MetricReport {
     pub std: f64,
 }
 
+impl From<&ErrorStats> for MetricReport {
+    fn from(s: &ErrorStats) -> Self {
+        MetricReport {
+            final_error: s.final_error,
+            max_abs: s.max_abs,
+            max_abs_time_s: s.max_abs_time_s,
+            mean: s.mean,
+            mse: s.mse,
+            rmse: s.rmse,
+            std: s.std,
+        }
+    }
+}
+
 impl CompareReport {
     pub const SCHEMA: &str = "strapsim.compare/1";
 
@@ -45,22 +59,7 @@ impl CompareReport {
         CompareReport {
             first_time_s: c.first_time_s,
             last_time_s: c.last_time_s,
-            metrics: c
-                .metrics
-                .iter()
-                .map(|(q, s)| {
-                    let m = MetricReport {
-                        final_error: s.final_error,
-                        max_abs: s.max_abs,
-                        max_abs_time_s: s.max_abs_time_s,
-                        mean: s.mean,
-                        mse: s.mse,
-                        rmse: s.rmse,
-                        std: s.std,
-                    };
-                    (q.clone(), m)
-                })
-                .collect(),
+            metrics: c.metrics.iter().map(|(q, s)| (q.clone(), MetricReport::from(s))).collect(),
             nav: nav.display().to_string(),
             rows_matched: c.rows_matched,
             rows_nav: c.rows_estimate,

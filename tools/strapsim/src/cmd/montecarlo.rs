@@ -460,23 +460,11 @@ struct TopicReport {
     metrics: BTreeMap<String, MetricReport>,
 }
 
-fn metric(s: &ErrorStats) -> MetricReport {
-    MetricReport {
-        final_error: s.final_error,
-        max_abs: s.max_abs,
-        max_abs_time_s: s.max_abs_time_s,
-        mean: s.mean,
-        mse: s.mse,
-        rmse: s.rmse,
-        std: s.std,
-    }
-}
-
 /// Every quantity of a topic run: `compare`'s and `velocity_m_s`.
 fn all_metrics(t: &TopicRun) -> BTreeMap<String, MetricReport> {
     let mut m: BTreeMap<String, MetricReport> =
-        t.comparison.metrics.iter().map(|(q, s)| (q.clone(), metric(s))).collect();
-    m.insert("velocity_m_s".into(), metric(&t.velocity));
+        t.comparison.metrics.iter().map(|(q, s)| (q.clone(), MetricReport::from(s))).collect();
+    m.insert("velocity_m_s".into(), MetricReport::from(&t.velocity));
     m
 }
 
