@@ -49,10 +49,12 @@ fn assert_same_files(a: &str, b: &str, files: &[&str]) {
 
 const DEMO_FILES: [&str; 5] = ["truth.csv", "imu_ideal.csv", "imu_raw.csv", "imu_clean.csv", "nav.csv"];
 
-/// The demo flight for 120 s at 20× real time (6 s of wall time), live and as its offline twin.
+/// The demo flight for 300 s at 20× real time (15 s of wall time), live and as its offline twin:
+/// long enough that every process of the run still exists after the pauses a test makes (a
+/// paced source catches up at once after a stop, so pauses do not lengthen the run).
 fn paced_demo(dir: &TempDir, name: &str) -> (Child, String) {
     let out = dir.arg("live");
-    let args = ["run", "demo", "--duration", "120", "--realtime", "--speed", "20", "--stall-timeout", "1"];
+    let args = ["run", "demo", "--duration", "300", "--realtime", "--speed", "20", "--stall-timeout", "1"];
     let child = strapsim()
         .args(args)
         .args(["--name", name, "--out", &out])
@@ -65,7 +67,7 @@ fn paced_demo(dir: &TempDir, name: &str) -> (Child, String) {
 
 fn offline_demo(dir: &TempDir) -> String {
     let twin = dir.arg("offline");
-    run_ok(&["run", "demo", "--duration", "120", "--offline", "--out", &twin]);
+    run_ok(&["run", "demo", "--duration", "300", "--offline", "--out", &twin]);
     twin
 }
 
@@ -76,7 +78,8 @@ fn a_tap_that_stops_reading_loses_samples_alone_and_the_chain_output_is_unchange
     let (mut launcher, live) = paced_demo(&dir, &name);
     let mut tap = spawn(&["record", "--run", &name, "--topic", "imu/ideal", "--out", &dir.arg("tap")]);
     wait_for_subscriber(&name, "imu/ideal", "record");
-    // The tap stops reading for a second: its buffer (1024 samples) fills in 0.5 s at 2 kHz.
+    // The tap stops reading for a second: its buffer (128 blocks, one sample each in real time)
+    // fills in 0.064 s at 2 kHz.
     run_kill(tap.id(), "-STOP");
     std::thread::sleep(Duration::from_secs(1));
     run_kill(tap.id(), "-CONT");
@@ -137,7 +140,7 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
         std::thread::sleep(Duration::from_millis(10));
     }
     // Each process in turn, in chain order; the denoiser long enough (its input buffer holds
-    // 0.5 s) for imu to wait past the stall limit (1 s), so that imu's publisher reports the wait
+    // 128 samples, 0.064 s) for imu to wait past the stall limit (1 s), so that imu's publisher reports the wait
     // and goes on waiting.
     for (stage, pause_ms) in [("truth", 300), ("imu", 300), ("denoise", 2500), ("ins", 300), ("record", 300)]
     {
