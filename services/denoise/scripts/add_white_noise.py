@@ -5,7 +5,7 @@ For the chapter-like SNR table (SPEC §7: the chapter had 4.2–5.5 dB before de
 the noise of each column has σ = rms(clean column over the first --over samples) · 10^(−snr_db/20),
 so that every column starts at about --snr-db dB over the table's rows. Fixed seed.
 
-    python3 services/denoise/scripts/add_white_noise.py /tmp/ideal.csv /tmp/raw.csv --snr-db 5
+    python3 services/denoise/scripts/add_white_noise.py runs/x/imu_ideal.csv runs/x/noisy.csv --snr-db 5
 """
 
 import argparse

@@ -3,16 +3,26 @@
 # (8.64 M rows x 6 sensor columns, 1.3 GB): wall time and peak RSS of each (GNU time -v), and the
 # largest relative difference of their octave ADEVs on that file.
 #
-#   python3 -m venv /tmp/at-venv && /tmp/at-venv/bin/pip install allantools numpy pandas
-#   PYTHON=/tmp/at-venv/bin/python tools/analysis/benches/allan_24h.sh [WORKDIR]
+#   tools/analysis/benches/allan_24h.sh [WORKDIR]
+#
+# The anchor runs on PYTHON if set, else on a venv the script makes once under
+# target/allan-venv (pip install allantools numpy pandas). WORKDIR defaults to target/allan-bench.
 #
 # The record is generated once by the allan_24h bench (fixed seeds, see allan_24h.rs). Run it on
 # an idle machine: both tools are timed as a user runs them, file already in the page cache.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-WORK=${1:-${TMPDIR:-/tmp}/strapsim-allan-bench}
-PYTHON=${PYTHON:-python3}
+WORK=${1:-target/allan-bench}
+if [ -z "${PYTHON:-}" ]; then
+    venv=target/allan-venv
+    if ! "$venv/bin/python" -c 'import allantools, numpy, pandas' 2>/dev/null; then
+        python3 -m venv "$venv"
+        "$venv/bin/pip" install -q --disable-pip-version-check allantools numpy pandas
+    fi
+    PYTHON="$PWD/$venv/bin/python"
+fi
 mkdir -p "$WORK"
+WORK=$(cd "$WORK" && pwd) # absolute: cargo runs the bench in its package folder
 CSV="$WORK/imu-24h.csv"
 cargo build --release --quiet
 cargo bench --quiet -p strapsim-analysis --bench allan_24h -- "$CSV" --generate-only
