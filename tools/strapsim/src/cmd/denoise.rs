@@ -193,11 +193,13 @@ fn sample_rate_hz(rows: &[ImuSample], path: &Path) -> Result<f64> {
     Ok(1.0 / ns_to_s(dt0))
 }
 
-fn column(rows: &[ImuSample], c: usize) -> Vec<f64> {
+/// Sensor column `c` of `rows` (gyro x, y, z, accel x, y, z).
+pub(crate) fn column(rows: &[ImuSample], c: usize) -> Vec<f64> {
     rows.iter().map(|s| if c < 3 { s.gyro_rad_s[c] } else { s.accel_m_s2[c - 3] }).collect()
 }
 
-fn columns(rows: &[ImuSample]) -> Vec<Vec<f64>> {
+/// The six sensor columns of `rows`.
+pub(crate) fn columns(rows: &[ImuSample]) -> Vec<Vec<f64>> {
     (0..6).map(|c| column(rows, c)).collect()
 }
 

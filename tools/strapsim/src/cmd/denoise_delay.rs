@@ -12,6 +12,8 @@
 use anyhow::{Result, anyhow};
 use strapsim_denoise::{ChannelStream, DenoiseConfig, DenoiseSettings, MethodKind};
 use strapsim_protocol::csv::IMU_SENSOR_COLUMNS;
+
+use crate::cmd::denoise::columns;
 use strapsim_protocol::{ImuSample, Stage};
 
 /// Samples of the ramp that measures a filter's lag.
@@ -72,10 +74,6 @@ fn reduction_db(s: &[f64], x: &[f64], y: &[f64], lag: usize) -> f64 {
     10.0 * (before / after).log10()
 }
 
-fn column(rows: &[ImuSample], c: usize) -> Vec<f64> {
-    rows.iter().map(|r| if c < 3 { r.gyro_rad_s[c] } else { r.accel_m_s2[c - 3] }).collect()
-}
-
 /// Mean of the finite values.
 fn mean(v: impl Iterator<Item = f64>) -> f64 {
     let (sum, n) = v.filter(|x| x.is_finite()).fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
@@ -84,8 +82,8 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 
 /// Prints the table for `raw` against `reference` (the same rows, checked by the caller).
 pub fn delay_table(rate_hz: f64, raw: &[ImuSample], reference: &[ImuSample]) -> Result<()> {
-    let refs: Vec<Vec<f64>> = (0..6).map(|c| column(reference, c)).collect();
-    let raws: Vec<Vec<f64>> = (0..6).map(|c| column(raw, c)).collect();
+    let refs = columns(reference);
+    let raws = columns(raw);
     outln!(
         "Live denoisers at {rate_hz} Hz on {} samples: delay (samples held, stamped in the header), lag \
          (how late a ramp comes out, samples), and noise reduction \
@@ -115,7 +113,7 @@ pub fn delay_table(rate_hz: f64, raw: &[ImuSample], reference: &[ImuSample]) -> 
         if out.len() != raw.len() {
             return Err(anyhow!("{name}: {} outputs for {} inputs", out.len(), raw.len()));
         }
-        let outs: Vec<Vec<f64>> = (0..6).map(|c| column(&out, c)).collect();
+        let outs = columns(&out);
         let lag_samples = ramp_lag(&config)?;
         let lag = (lag_samples.round().max(0.0) as usize).min(raw.len().saturating_sub(1));
         let at = |lag: usize, range: std::ops::Range<usize>| {
