@@ -28,8 +28,13 @@
 //! Not modelled: a vertical-channel damping loop (a free INS's height diverges: aiding is the
 //! user's filter's job), gravity anomalies, and alignment (the initial state is given).
 
+mod fast;
+pub mod reference;
+
+use nalgebra::{Quaternion, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use strapsim_nav::earth::{EarthFrame, PositionRates};
+use strapsim_nav::frame::Rotation;
 use strapsim_nav::{Body, Ned, State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavSample, NavState, SampleHeader};
 
@@ -89,17 +94,20 @@ pub struct Ins {
     t_ns: i64,
     seq: u64,
     /// Δθ and Δv of the previous sample.
-    prev_dtheta: Vec3<Body>,
-    prev_dv: Vec3<Body>,
+    prev_dtheta: [f64; 3],
+    prev_dv: [f64; 3],
     have_prev: bool,
     /// Velocity change of the previous step, for the mid-interval extrapolation.
-    prev_dv_n: Vec3<Ned>,
+    prev_dv_n: [f64; 3],
     /// Position rates at the current state, carried from the previous step's end (the
     /// mechanization uses φ̇ and λ̇).
     rates_now: PositionRates,
     /// Kahan compensation of (lat, lon, alt): per-step increments are ~1e-7 of the values, so
     /// plain addition would lose ~1e-10 m per step to rounding.
     pos_comp: [f64; 3],
+    /// sin and cos of latitude, and the radii terms, near the current position.
+    lat_trig: fast::LatTrig,
+    inv_radii: fast::InvRadii,
 }
 
 impl Ins {
@@ -113,12 +121,14 @@ impl Ins {
             state,
             t_ns: t0_ns,
             seq: 0,
-            prev_dtheta: Vec3::zero(),
-            prev_dv: Vec3::zero(),
+            prev_dtheta: [0.0; 3],
+            prev_dv: [0.0; 3],
             have_prev: false,
-            prev_dv_n: Vec3::zero(),
+            prev_dv_n: [0.0; 3],
             rates_now,
             pos_comp: [0.0; 3],
+            lat_trig: fast::LatTrig::at(state.pos.lat_rad),
+            inv_radii: fast::InvRadii::at(state.pos.lat_rad, state.pos.alt_m),
         }
     }
 
@@ -160,7 +170,11 @@ impl Ins {
         let time_s = imu.header.time_s();
         let state_time_s = strapsim_protocol::ns_to_s(self.t_ns);
         let seq = imu.header.seq;
-        if !imu.gyro_rad_s.iter().chain(&imu.accel_m_s2).all(|v| v.is_finite()) {
+        let [gx, gy, gz] = imu.gyro_rad_s;
+        let [ax, ay, az] = imu.accel_m_s2;
+        if !(gx + gy + gz + ax + ay + az).is_finite()
+            && !imu.gyro_rad_s.iter().chain(&imu.accel_m_s2).all(|v| v.is_finite())
+        {
             return Err(InsError::NonFinite { seq, time_s });
         }
         let t_end = match self.config.convention {
@@ -190,42 +204,76 @@ impl Ins {
         Ok(self.current())
     }
 
+    /// The default scheme on plain arrays (see [`fast`]): the equations of
+    /// [`reference::Ins`]'s default step, rounded differently by a few ulps per step.
     fn step_default(&mut self, dtheta: Vec3<Body>, dv: Vec3<Body>, dt: f64) {
         let held = self.config.convention == SampleConvention::Instantaneous;
-        let (p_theta, p_dv) =
-            if self.have_prev && !held { (self.prev_dtheta, self.prev_dv) } else { (dtheta, dv) };
-        let s = &self.state;
-        let v = s.vel_n;
+        let (dth, dvb) = (dtheta.to_array(), dv.to_array());
+        let (p_th, p_dv) = if self.have_prev && !held { (self.prev_dtheta, self.prev_dv) } else { (dth, dvb) };
+        let p = self.state.pos;
+        let v = self.state.vel_n.to_array();
+        let qw = self.state.att.quaternion().quaternion();
+        let q: fast::Q = [qw.w, qw.i, qw.j, qw.k];
+        let half_dt = 0.5 * dt;
 
         // Mid-interval position and velocity, extrapolated from the previous step.
-        let v_mid = v + 0.5 * self.prev_dv_n;
-        let h_mid = s.pos.alt_m - 0.5 * dt * v_mid.z();
-        let lat_mid = s.pos.lat_rad + 0.5 * dt * self.rates_now.lat_rad_s;
-        let mid = EarthFrame::at(lat_mid, h_mid);
+        let v_mid = fast::add(v, fast::scale(0.5, self.prev_dv_n));
+        let h_mid = p.alt_m - half_dt * v_mid[2];
+        let lat_mid = p.lat_rad + half_dt * self.rates_now.lat_rad_s;
+        let (s_mid, c_mid) = self.lat_trig.sin_cos(lat_mid);
+        let (inv_rm_h, inv_rn_h) = self.inv_radii.get(lat_mid, h_mid);
+        let mid = fast::Earth { sin_lat: s_mid, cos_lat: c_mid, inv_rm_h, inv_rn_h, inv_cos: 1.0 / c_mid };
         let w_ie = mid.omega_ie_n();
         let w_en = mid.omega_en_n(v_mid);
-        let g = mid.gravity_n();
-        let zeta: Vec3<Ned> = (w_ie + w_en) * dt;
+        let g = fast::gravity(s_mid, h_mid);
+        let zeta = fast::scale(dt, fast::add(w_ie, w_en));
 
         // Velocity: specific-force increment in the start-of-step body frame, then in n.
-        let dv_sf_b: Vec3<Body> = dv
-            + 0.5 * dtheta.cross(&dv)
-            + (p_theta.cross(&dv) + p_dv.cross(&dtheta)) / 12.0
-            + dtheta.cross(&dtheta.cross(&dv)) / 6.0;
-        let dv_sf_n0: Vec3<Ned> = s.att * dv_sf_b;
-        let dv_sf_n = dv_sf_n0 - 0.5 * zeta.cross(&dv_sf_n0);
-        let dv_n = dv_sf_n + (g - (2.0 * w_ie + w_en).cross(&v_mid)) * dt;
-        let v_new = v + dv_n;
+        let dv_sf_b = fast::add(
+            fast::add(
+                fast::add(dvb, fast::scale(0.5, fast::cross(dth, dvb))),
+                fast::scale(1.0 / 12.0, fast::add(fast::cross(p_th, dvb), fast::cross(p_dv, dth))),
+            ),
+            fast::scale(1.0 / 6.0, fast::cross(dth, fast::cross(dth, dvb))),
+        );
+        let dv_sf_n0 = fast::rotate(q, dv_sf_b);
+        let dv_sf_n = fast::sub(dv_sf_n0, fast::scale(0.5, fast::cross(zeta, dv_sf_n0)));
+        let coriolis = fast::cross(fast::add(fast::scale(2.0, w_ie), w_en), v_mid);
+        let dv_n = fast::add(dv_sf_n, fast::scale(dt, fast::sub([0.0, 0.0, g], coriolis)));
+        let v_new = fast::add(v, dv_n);
 
-        // Attitude: body-frame update with coning, then the nav frame's rotation.
-        let phi: Vec3<Body> = dtheta + p_theta.cross(&dtheta) / 12.0;
-        let att = s.att.then_rotate_source(phi).then_rotate_target(zeta);
+        // Attitude: body-frame update with coning and the nav frame's rotation, one
+        // renormalisation.
+        let phi = fast::add(dth, fast::scale(1.0 / 12.0, fast::cross(p_th, dth)));
+        let q_b = fast::exp_rotation(phi);
+        let minus_zeta = fast::scale(-1.0, zeta);
+        let q_n = fast::exp_tiny_rotation(minus_zeta).unwrap_or_else(|| fast::exp_rotation(minus_zeta));
+        // The attitude keeps the reference's operations (nalgebra's product and normalisation,
+        // twice): an ulp of attitude per step grows to 1e-12 of the velocity in 600 s.
+        let [bw, bx, by, bz] = q_b;
+        let [nw, nx, ny, nz] = q_n;
+        let q_body = UnitQuaternion::new_normalize(*qw * Quaternion::new(bw, bx, by, bz));
+        let q_new = UnitQuaternion::new_normalize(Quaternion::new(nw, nx, ny, nz) * q_body.into_inner());
 
-        self.advance_position(v, v_new, dt, &mid);
-        self.state.vel_n = v_new;
-        self.state.att = att;
-        self.prev_dtheta = dtheta;
-        self.prev_dv = dv;
+        // Trapezoidal position, the end rates at the end height and a predicted end latitude.
+        let now = self.rates_now;
+        let dh = -half_dt * (v[2] + v_new[2]);
+        let h_new = p.alt_m + dh;
+        let lat_pred = p.lat_rad + half_dt * (now.lat_rad_s + v_new[0] * self.inv_radii.get(lat_mid, h_new).0);
+        let (_, c_end) = self.lat_trig.sin_cos(lat_pred);
+        let (f_m, f_n) = self.inv_radii.get(lat_pred, h_new);
+        let (lat_rate, lon_rate) = (v_new[0] * f_m, v_new[1] * f_n / c_end);
+        let pos = &mut self.state.pos;
+        let c = &mut self.pos_comp;
+        kahan_add(&mut pos.lat_rad, &mut c[0], half_dt * (now.lat_rad_s + lat_rate));
+        kahan_add(&mut pos.lon_rad, &mut c[1], half_dt * (now.lon_rad_s + lon_rate));
+        kahan_add(&mut pos.alt_m, &mut c[2], dh);
+        self.rates_now = PositionRates { lat_rad_s: lat_rate, lon_rad_s: lon_rate, alt_m_s: -v_new[2] };
+
+        self.state.vel_n = Vec3::from_array(v_new);
+        self.state.att = Rotation::from_unit_quaternion(q_new);
+        self.prev_dtheta = dth;
+        self.prev_dv = dvb;
         self.have_prev = true;
         self.prev_dv_n = dv_n;
     }
