@@ -25,6 +25,13 @@
 //! gravity and the velocity change are `Vec3<Ned>`; the attitude is `Rotation<Body, Ned>`
 //! (C_nb), so a body vector enters n only through it.
 //!
+//! The default scheme's step computes on plain arrays with the Earth terms from cached anchors
+//! (sine and cosine of latitude rotated from an anchor latitude, the radii expanded around an
+//! anchor position: no `sin_cos`, square root or division by a radius per step but at
+//! re-anchoring), and with the attitude update in the reference's operations. [`reference`] keeps
+//! the one-call-per-equation implementation; `tests/reference.rs` bounds the difference (1e-12
+//! relative over the built-in scenarios; measured ≤ 1e-14).
+//!
 //! Not modelled: a vertical-channel damping loop (a free INS's height diverges: aiding is the
 //! user's filter's job), gravity anomalies, and alignment (the initial state is given).
 
@@ -209,7 +216,8 @@ impl Ins {
     fn step_default(&mut self, dtheta: Vec3<Body>, dv: Vec3<Body>, dt: f64) {
         let held = self.config.convention == SampleConvention::Instantaneous;
         let (dth, dvb) = (dtheta.to_array(), dv.to_array());
-        let (p_th, p_dv) = if self.have_prev && !held { (self.prev_dtheta, self.prev_dv) } else { (dth, dvb) };
+        let (p_th, p_dv) =
+            if self.have_prev && !held { (self.prev_dtheta, self.prev_dv) } else { (dth, dvb) };
         let p = self.state.pos;
         let v = self.state.vel_n.to_array();
         let qw = self.state.att.quaternion().quaternion();
@@ -242,14 +250,14 @@ impl Ins {
         let dv_n = fast::add(dv_sf_n, fast::scale(dt, fast::sub([0.0, 0.0, g], coriolis)));
         let v_new = fast::add(v, dv_n);
 
-        // Attitude: body-frame update with coning and the nav frame's rotation, one
-        // renormalisation.
+        // Attitude: body-frame update with coning, then the nav frame's rotation.
         let phi = fast::add(dth, fast::scale(1.0 / 12.0, fast::cross(p_th, dth)));
         let q_b = fast::exp_rotation(phi);
         let minus_zeta = fast::scale(-1.0, zeta);
         let q_n = fast::exp_tiny_rotation(minus_zeta).unwrap_or_else(|| fast::exp_rotation(minus_zeta));
-        // The attitude keeps the reference's operations (nalgebra's product and normalisation,
-        // twice): an ulp of attitude per step grows to 1e-12 of the velocity in 600 s.
+        // Both products and renormalisations are the reference's operations (nalgebra's), so
+        // the attitude keeps its bits: an ulp of attitude per step (one renormalisation instead
+        // of two, say) grows to 1e-12 of the velocity within 600 s.
         let [bw, bx, by, bz] = q_b;
         let [nw, nx, ny, nz] = q_n;
         let q_body = UnitQuaternion::new_normalize(*qw * Quaternion::new(bw, bx, by, bz));
@@ -259,7 +267,8 @@ impl Ins {
         let now = self.rates_now;
         let dh = -half_dt * (v[2] + v_new[2]);
         let h_new = p.alt_m + dh;
-        let lat_pred = p.lat_rad + half_dt * (now.lat_rad_s + v_new[0] * self.inv_radii.get(lat_mid, h_new).0);
+        let lat_pred =
+            p.lat_rad + half_dt * (now.lat_rad_s + v_new[0] * self.inv_radii.get(lat_mid, h_new).0);
         let (_, c_end) = self.lat_trig.sin_cos(lat_pred);
         let (f_m, f_n) = self.inv_radii.get(lat_pred, h_new);
         let (lat_rate, lon_rate) = (v_new[0] * f_m, v_new[1] * f_n / c_end);

@@ -191,4 +191,3 @@ impl Ins {
         self.rates_now = end;
     }
 }
-

@@ -45,8 +45,7 @@ struct Worst([f64; 4]);
 
 impl Worst {
     fn add(&mut self, a: &NavState, b: &NavState) {
-        let horizontal =
-            (a.lat_rad - b.lat_rad).abs().max((a.lon_rad - b.lon_rad).abs() * b.lat_rad.cos());
+        let horizontal = (a.lat_rad - b.lat_rad).abs().max((a.lon_rad - b.lon_rad).abs() * b.lat_rad.cos());
         let height = (a.alt_m - b.alt_m).abs() / (b.alt_m.abs() + 1.0);
         let dv = (0..3).map(|i| (a.vel_ned_m_s[i] - b.vel_ned_m_s[i]).powi(2)).sum::<f64>().sqrt();
         let speed = b.vel_ned_m_s.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -105,7 +104,9 @@ const DEMO_DURATION_S: f64 = 600.0;
 fn check(results: Vec<(String, Worst)>) {
     for (what, w) in &results {
         let [h, v, vel, att] = w.0;
-        eprintln!("{what}: horizontal {h:.2e} rad, height {v:.2e}, velocity {vel:.2e}, attitude {att:.2e} rad");
+        eprintln!(
+            "{what}: horizontal {h:.2e} rad, height {v:.2e}, velocity {vel:.2e}, attitude {att:.2e} rad"
+        );
     }
     for (what, w) in &results {
         assert!(w.0.iter().all(|&x| x <= BOUND), "{what}: {:?} exceeds {BOUND}", w.0);
