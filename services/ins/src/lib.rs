@@ -141,7 +141,16 @@ impl Ins {
 
     /// The current navigation sample (sequence number of the last output; 0 = initial state).
     pub fn current(&self) -> NavSample {
-        NavSample { header: SampleHeader::new(self.seq, self.t_ns), state: self.state.to_wire() }
+        // `State::to_wire`, written out so that it inlines into the step.
+        let s = &self.state;
+        let state = NavState {
+            lat_rad: s.pos.lat_rad,
+            lon_rad: s.pos.lon_rad,
+            alt_m: s.pos.alt_m,
+            vel_ned_m_s: s.vel_n.to_array(),
+            q_nb: s.att.to_wxyz(),
+        };
+        NavSample { header: SampleHeader::new(self.seq, self.t_ns), state }
     }
 
     pub fn state(&self) -> &State {
