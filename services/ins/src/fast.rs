@@ -74,8 +74,8 @@ pub(crate) fn exp_tiny_rotation(phi: V3) -> Option<Q> {
     Some([1.0 - a2 * (1.0 / 8.0), phi[0] * s_over_a, phi[1] * s_over_a, phi[2] * s_over_a])
 }
 
-/// Largest |Δφ| for which [`rotate_angle`]'s series is exact to the last bit (its first omitted
-/// terms are below 1e-24 of the kept ones).
+/// Largest |Δφ| for which [`rotate_angle`]'s series is exact to the last bit: its first omitted
+/// terms, d⁷/5040 and d⁸/40320, are below 1e-24 in absolute terms, far under an ulp of the result.
 const NEAR_RAD: f64 = 1.0 / 1024.0;
 
 /// sin(a + d), cos(a + d) from sin a, cos a and a small d (|d| ≤ [`NEAR_RAD`]), as
@@ -127,7 +127,7 @@ const RADII_NEAR_EPS: f64 = 1e-5;
 /// (`R_N = a/w`, `R_M = a(1−e²)/w³`, `w = √(1 − e² sin²φ)`), by the expansion
 /// `1/(R + h) = 1/(R₀ + h₀) · (1 − ε + ε² − ε³)`, `ε = (ΔR + Δh)/(R₀ + h₀)`, with ΔR to second order
 /// in Δφ: `d ln R_N/dφ = u = e² sin φ cos φ/w²`, `R_N″/R_N = u² + u′`,
-/// `u′ = e² (cos²φ − sin²φ)/w² + 2u²`, and for R_M three times u and u′. The step's
+/// `u′ = e² (cos²φ − sin²φ)/w² + 2u²`, and for R_M `m = 3u`, `R_M″/R_M = m² + 3u′`. The step's
 /// latitudes and heights move by ~1e-8 rad and centimetres, so a square root and two divisions
 /// happen at a re-anchoring (64 m away) instead of at every evaluation.
 #[derive(Debug, Clone, Copy)]
