@@ -6,7 +6,8 @@
 #   scripts/outputs.sh BIN OUTDIR
 #
 # Only deterministic outputs are kept: wall times, pids and CPU figures of run summaries are
-# removed from summary.json (the rest of it is compared), logs are not compared.
+# removed from summary.json and from the run reports (whose run name, which holds this shell's
+# pid, reads RUN there); the rest of them is compared, logs are not.
 set -euo pipefail
 bin=$(realpath "$1")
 out=$2
@@ -103,9 +104,22 @@ for off in range(64, len(b), size):
 open(p, "wb").write(bytes(b))
 EOF
 }
+# A report without its timing rows (Markdown and HTML table rows), its run name read as RUN.
+strip_report() {
+    python3 - "$@" <<'EOF'
+import re, sys
+name, paths = sys.argv[1], sys.argv[2:]
+timing = re.compile(r"^(\| |<tr><th>)(wall time|throughput|CPU )")
+for p in paths:
+    lines = open(p, encoding="utf-8").read().replace(name, "RUN").splitlines(True)
+    open(p, "w", encoding="utf-8").write("".join(l for l in lines if not timing.match(l)))
+EOF
+}
 for r in "$runs"/*; do
     rm -rf "$r/logs" "$r/summary.txt" "$r/pacing.json"
+    name=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["run"])' "$r/summary.json")
     strip "$r/summary.json"
+    [ -e "$r/report.md" ] && strip_report "$name" "$r/report.md" "$r/report.html"
     for f in "$r"/*.raw; do
         [ -e "$f" ] && mask_stamps "$f"
     done
