@@ -118,14 +118,46 @@ const STATE_COLUMNS: [&str; 11] = [
     "yaw_deg",
 ];
 
+/// Appends `v` in the protocol's float form: the shortest decimal that parses back to the same
+/// f64, laid out as ryu 1.x lays it out (`0.0`, `-0.0`, `25.0`, `0.00007106030663338073`,
+/// `-3.560081812200538e-6`, `1e16`, `1.7976931348623157e308`; non-finite values as `NaN`, `inf`,
+/// `-inf`), which is what every file written so far holds.
+///
+/// The digits come from zmij (Schubfach, the same shortest, correctly rounded digits as Ryū,
+/// about twice as fast); zmij writes the same layout but with a `+` in a positive exponent
+/// (`1e+16`), which is dropped here. The tests hold this to `ryu::Buffer::format` on millions of
+/// values.
+pub fn push_float(out: &mut Vec<u8>, v: f64) {
+    let mut b = zmij::Buffer::new();
+    let s = b.format(v).as_bytes();
+    let n = s.len();
+    // A positive exponent has 2 or 3 digits (the plain layout covers |v| < 1e16): `e+16`..`e+308`.
+    let plus = if n > 3 && s[n - 3] == b'+' {
+        n - 3
+    } else if n > 4 && s[n - 4] == b'+' {
+        n - 4
+    } else {
+        n
+    };
+    if plus < n {
+        out.extend_from_slice(&s[..plus]);
+        out.extend_from_slice(&s[plus + 1..]);
+    } else {
+        out.extend_from_slice(s);
+    }
+}
+
 fn push_f64(out: &mut Vec<u8>, v: f64) {
     out.push(b',');
-    let mut b = ryu::Buffer::new();
-    out.extend_from_slice(b.format(v).as_bytes());
+    push_float(out, v);
+}
+
+fn push_u64(out: &mut Vec<u8>, v: u64) {
+    out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
 }
 
 fn push_head(out: &mut Vec<u8>, seq: u64, sim_time_ns: i64) {
-    out.extend_from_slice(seq.to_string().as_bytes());
+    push_u64(out, seq);
     push_f64(out, ns_to_s(sim_time_ns));
 }
 
@@ -183,12 +215,19 @@ impl CsvRecord for StateRow {
     }
 }
 
-/// Writes records of one layout, header first.
+/// Rows are formatted straight into one buffer of this size and handed to the inner writer
+/// whenever it is nearly full (a `BufWriter` passes writes this large through without copying).
+const WRITE_CHUNK: usize = 1 << 20;
+
+/// Writes records of one layout, header first. Dropping it without [`CsvWriter::finish`] still
+/// writes the rows it holds (errors then go unreported).
 #[derive(Debug)]
 pub struct CsvWriter<W: Write> {
-    out: W,
+    /// `None` only after `finish` took it.
+    out: Option<W>,
     path: String,
-    line: Vec<u8>,
+    /// Rows not yet handed to `out`, each ending in `\n`.
+    buf: Vec<u8>,
 }
 
 impl CsvWriter<BufWriter<File>> {
@@ -200,21 +239,43 @@ impl CsvWriter<BufWriter<File>> {
     }
 }
 
+/// Whether a formatted row holds a non-finite value. Finite numbers are digits, '.', 'e', '-', ',':
+/// "NaN" and "inf" are the only letters. A branch-free fold, so it runs vectorised over the row.
+fn has_non_finite_text(row: &[u8]) -> bool {
+    row.iter().fold(false, |acc, &b| acc | (b == b'N') | (b == b'i'))
+}
+
 impl<W: Write> CsvWriter<W> {
     /// Wraps `out`; `name` appears in error messages.
-    pub fn new<T: CsvRecord>(mut out: W, name: String) -> Result<Self, CsvError> {
-        writeln!(out, "{}", T::HEADER).map_err(|source| CsvError::Io { path: name.clone(), source })?;
-        Ok(Self { out, path: name, line: Vec::with_capacity(256) })
+    pub fn new<T: CsvRecord>(out: W, name: String) -> Result<Self, CsvError> {
+        let mut buf = Vec::with_capacity(WRITE_CHUNK);
+        buf.extend_from_slice(T::HEADER.as_bytes());
+        buf.push(b'\n');
+        Ok(Self { out: Some(out), path: name, buf })
+    }
+
+    fn io_err(&self, source: io::Error) -> CsvError {
+        CsvError::Io { path: self.path.clone(), source }
+    }
+
+    /// Hands the buffered rows to the inner writer.
+    fn drain(&mut self) -> Result<(), CsvError> {
+        if let Some(out) = self.out.as_mut() {
+            let r = out.write_all(&self.buf);
+            self.buf.clear();
+            r.map_err(|e| self.io_err(e))?;
+        }
+        Ok(())
     }
 
     /// Writes one row; a NaN or infinite value is an error naming the row and the column (the
     /// row is not written).
     pub fn write<T: CsvRecord>(&mut self, record: &T) -> Result<(), CsvError> {
-        self.line.clear();
-        record.write_row(&mut self.line);
-        // Finite numbers are digits, '.', 'e', '-': "NaN" and "inf" are the only letters.
-        if self.line.iter().any(|&b| b == b'N' || b == b'i') {
-            let text = String::from_utf8_lossy(&self.line);
+        let start = self.buf.len();
+        record.write_row(&mut self.buf);
+        if has_non_finite_text(&self.buf[start..]) {
+            let text = String::from_utf8_lossy(&self.buf[start..]).into_owned();
+            self.buf.truncate(start);
             let cells: Vec<&str> = text.split(',').collect();
             let k = cells.iter().position(|c| c.contains(['N', 'i'])).unwrap_or(0);
             return Err(CsvError::NonFinite {
@@ -224,14 +285,28 @@ impl<W: Write> CsvWriter<W> {
                 value: cells.get(k).map_or(String::new(), |c| (*c).to_owned()),
             });
         }
-        self.line.push(b'\n');
-        self.out.write_all(&self.line).map_err(|source| CsvError::Io { path: self.path.clone(), source })
+        self.buf.push(b'\n');
+        if self.buf.len() > WRITE_CHUNK - 4096 {
+            self.drain()?;
+        }
+        Ok(())
     }
 
-    /// Flushes and returns the inner writer.
+    /// Writes what is buffered, flushes and returns the inner writer.
     pub fn finish(mut self) -> Result<W, CsvError> {
-        self.out.flush().map_err(|source| CsvError::Io { path: self.path.clone(), source })?;
-        Ok(self.out)
+        self.drain()?;
+        let mut out = self.out.take().expect("the writer is only taken here");
+        out.flush().map_err(|e| self.io_err(e))?;
+        Ok(out)
+    }
+}
+
+impl<W: Write> Drop for CsvWriter<W> {
+    fn drop(&mut self) {
+        if let Some(out) = self.out.as_mut() {
+            let _ = out.write_all(&self.buf);
+            let _ = out.flush();
+        }
     }
 }
 
@@ -435,6 +510,174 @@ mod tests {
 
     fn read_str<T: CsvRecord>(text: &str) -> Result<Vec<T>, CsvError> {
         CsvReader::<_, T>::new(text.as_bytes(), "t.csv".into())?.collect()
+    }
+
+    /// SplitMix64: a fixed-seed stream of 64-bit patterns for the formatter checks.
+    struct SplitMix(u64);
+    impl SplitMix {
+        fn next(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        }
+    }
+
+    /// Checks `push_float` against `ryu::Buffer::format` on `v`; returns the number of values checked.
+    fn same_as_ryu(v: f64, out: &mut Vec<u8>, ryu_buf: &mut ryu::Buffer) -> u64 {
+        out.clear();
+        push_float(out, v);
+        let want = ryu_buf.format(v);
+        assert_eq!(std::str::from_utf8(out).unwrap(), want, "bits {:#018x}", v.to_bits());
+        1
+    }
+
+    #[test]
+    fn float_text_is_ryus_on_millions_of_values() {
+        let mut out = Vec::new();
+        let mut r = ryu::Buffer::new();
+        let mut rng = SplitMix(2026);
+        let mut n = 0;
+        // Every bit pattern class: uniform random bits (all exponents, NaN payloads, ±inf).
+        for _ in 0..(1 << 24) {
+            n += same_as_ryu(f64::from_bits(rng.next()), &mut out, &mut r);
+        }
+        // Subnormals, both signs.
+        for _ in 0..(1 << 20) {
+            let b = rng.next();
+            n += same_as_ryu(f64::from_bits(b & 0x800f_ffff_ffff_ffff), &mut out, &mut r);
+        }
+        // Values like the recorded files hold: |v| from 1e-12 to 1e7 with full random mantissas
+        // (rates, specific forces, degrees, metres, errors), both signs.
+        for _ in 0..(1 << 22) {
+            let b = rng.next();
+            let exp = 1023 - 40 + (b >> 52) % 64; // 2^-40 .. 2^23
+            n += same_as_ryu(f64::from_bits((b & 0x800f_ffff_ffff_ffff) | (exp << 52)), &mut out, &mut r);
+        }
+        // Times on a 100 Hz / 1 kHz grid and the integers around the layout's limits.
+        for k in 0..2_000_000_i64 {
+            n += same_as_ryu(ns_to_s(k * 10_000_000), &mut out, &mut r);
+            n += same_as_ryu(ns_to_s(k * 1_000_000 + 7), &mut out, &mut r);
+            n += same_as_ryu(k as f64, &mut out, &mut r);
+            n += same_as_ryu(-(k as f64) * 0.5, &mut out, &mut r);
+        }
+        for k in 0..1_000_000_u64 {
+            n += same_as_ryu((1u64 << 53) as f64 - k as f64, &mut out, &mut r);
+            n += same_as_ryu(1e16 + (k as f64) * 2.0 - 1e6, &mut out, &mut r);
+            n += same_as_ryu(1e15 + k as f64 - 5e5, &mut out, &mut r);
+        }
+        // Powers of ten (where the layout switches between plain and exponent form), their
+        // neighbours, and the extremes.
+        for e in -330..=310 {
+            let p: f64 = format!("1e{e}").parse().unwrap();
+            for v in [p, p.next_up(), p.next_down(), 2.5 * p, 9.999999999999999 * p, 0.99999 * p] {
+                n += same_as_ryu(v, &mut out, &mut r);
+                n += same_as_ryu(-v, &mut out, &mut r);
+            }
+        }
+        for v in [
+            0.0,
+            -0.0,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            f64::EPSILON,
+            f64::from_bits(1),
+            f64::from_bits(0x000f_ffff_ffff_ffff),
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+            f64::from_bits(0xfff8_0000_dead_beef),
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.1 + 0.2,
+            1.0 / 3.0,
+            25.0,
+            -9.80665,
+            123456789012345680.0,
+            1e-5,
+            0.0001,
+            0.00001234,
+        ] {
+            n += same_as_ryu(v, &mut out, &mut r);
+        }
+        assert!(n > 29_000_000, "{n}");
+    }
+
+    #[test]
+    fn writer_rows_hold_the_same_text_as_before() {
+        // A row as the writer laid it out with ryu and `u64::to_string` (the text of every
+        // recorded file): seq, then ryu's form of each float.
+        let mut rng = SplitMix(7);
+        let mut w = CsvWriter::new::<ImuSample>(Vec::new(), "mem".into()).unwrap();
+        let mut want = format!("{IMU_HEADER}\n");
+        let mut r = ryu::Buffer::new();
+        for k in 0..50_000_u64 {
+            let seq = k * 977 + (rng.next() >> 40);
+            let t_ns = (seq as i64) * 10_000_000;
+            let mut v = [0.0; 7];
+            for x in &mut v {
+                let b = rng.next();
+                *x = f64::from_bits((b & 0x800f_ffff_ffff_ffff) | ((1023 - 30 + (b >> 52) % 40) << 52));
+            }
+            let s = ImuSample {
+                header: SampleHeader::new(seq, t_ns),
+                gyro_rad_s: [v[0], v[1], v[2]],
+                accel_m_s2: [v[3], v[4], v[5]],
+                temperature_c: v[6],
+            };
+            w.write(&s).unwrap();
+            want.push_str(&seq.to_string());
+            for x in std::iter::once(ns_to_s(t_ns)).chain(v) {
+                want.push(',');
+                want.push_str(r.format(x));
+            }
+            want.push('\n');
+        }
+        let got = w.finish().unwrap();
+        assert_eq!(String::from_utf8(got).unwrap(), want);
+    }
+
+    #[test]
+    fn writer_refuses_a_non_finite_row_and_keeps_the_others() {
+        let mut w = CsvWriter::new::<ImuSample>(Vec::new(), "mem.csv".into()).unwrap();
+        let ok = ImuSample { header: SampleHeader::new(0, 10_000_000), ..Default::default() };
+        w.write(&ok).unwrap();
+        let mut bad = ImuSample { header: SampleHeader::new(1, 20_000_000), ..Default::default() };
+        bad.accel_m_s2[1] = f64::NEG_INFINITY;
+        let err = w.write(&bad).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "mem.csv: row seq 1: accel_y_m_s2 is -inf, not a finite number (the row was not written)"
+        );
+        bad.accel_m_s2[1] = f64::NAN;
+        assert!(w.write(&bad).unwrap_err().to_string().contains("accel_y_m_s2 is NaN"));
+        let two = ImuSample { header: SampleHeader::new(2, 30_000_000), ..Default::default() };
+        w.write(&two).unwrap();
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        assert_eq!(
+            text,
+            format!("{IMU_HEADER}\n0,0.01,0.0,0.0,0.0,0.0,0.0,0.0,0.0\n2,0.03,0.0,0.0,0.0,0.0,0.0,0.0,0.0\n")
+        );
+    }
+
+    #[test]
+    fn a_dropped_writer_still_writes_its_rows() {
+        let dir = std::env::temp_dir().join(format!("strapsim-csv-drop-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("imu.csv");
+        {
+            let mut w = CsvWriter::create::<ImuSample>(&path).unwrap();
+            for k in 0..20_000 {
+                let s = ImuSample { header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000), ..Default::default() };
+                w.write(&s).unwrap();
+            }
+        }
+        let rows = read_all::<ImuSample>(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(rows.len(), 20_000);
+        assert_eq!(rows[19_999].header.seq, 19_999);
     }
 
     #[test]

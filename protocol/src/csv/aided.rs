@@ -177,7 +177,7 @@ const EKF_STATE_COLUMNS: [&str; 48] = [
 
 fn push_u32(out: &mut Vec<u8>, v: u32) {
     out.push(b',');
-    out.extend_from_slice(v.to_string().as_bytes());
+    out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
 }
 
 fn push3(out: &mut Vec<u8>, v: &[f64; 3]) {

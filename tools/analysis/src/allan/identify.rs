@@ -781,8 +781,14 @@ fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -
 
 /// Cholesky solve of the sub-system of `mask`; `None` if singular.
 fn solve_subset(g: &[[f64; COLS]; COLS], h: &[f64; COLS], mask: u32) -> Option<[f64; COLS]> {
-    let cols: Vec<usize> = (0..COLS).filter(|j| mask & (1 << j) != 0).collect();
-    let k = cols.len();
+    let mut cols = [0usize; COLS];
+    let mut k = 0;
+    for j in 0..COLS {
+        if mask & (1 << j) != 0 {
+            cols[k] = j;
+            k += 1;
+        }
+    }
     let mut l = [[0.0f64; COLS]; COLS];
     for i in 0..k {
         for j in 0..=i {
@@ -806,7 +812,7 @@ fn solve_subset(g: &[[f64; COLS]; COLS], h: &[f64; COLS], mask: u32) -> Option<[
         xs[i] = (y[i] - (i + 1..k).map(|t| l[t][i] * xs[t]).sum::<f64>()) / l[i][i];
     }
     let mut x = [0.0; COLS];
-    for (p, &c) in cols.iter().enumerate() {
+    for (p, &c) in cols[..k].iter().enumerate() {
         x[c] = xs[p];
     }
     Some(x)
@@ -876,12 +882,51 @@ fn basis_row(tau: f64, f0: Option<f64>, fs: Option<f64>) -> [f64; COLS] {
     ]
 }
 
-fn solve_candidate(pts: &[&AllanPoint], y: &[f64], sd: &[f64], f0: Option<f64>, fs: Option<f64>) -> Solved {
+/// The basis values of every point of a fit for each candidate cut-off and sinusoid frequency:
+/// they do not change between the passes and candidates of [`fit`], which would otherwise
+/// evaluate the cosine integrals of the bias term afresh for every combination.
+struct BasisTable {
+    f0s: Vec<Option<f64>>,
+    fss: Vec<Option<f64>>,
+    /// Per point: the quantization, random-walk, rate-random-walk and rate-ramp bases.
+    fixed: Vec<[f64; 4]>,
+    /// `bias[i][p]`: the bias basis of cut-off `f0s[i]` at point `p`.
+    bias: Vec<Vec<f64>>,
+    /// `sine[i][p]`: the sinusoid basis of frequency `fss[i]` at point `p` (0 for `None`).
+    sine: Vec<Vec<f64>>,
+}
+
+impl BasisTable {
+    fn new(pts: &[&AllanPoint], f0s: Vec<Option<f64>>, fss: Vec<Option<f64>>) -> Self {
+        let fixed = pts
+            .iter()
+            .map(|p| {
+                let r = basis_row(p.tau_s, None, None);
+                [r[0], r[1], r[3], r[4]]
+            })
+            .collect();
+        let bias = f0s.iter().map(|&f0| pts.iter().map(|p| bias_basis(f0, p.tau_s)).collect()).collect();
+        let sine = fss
+            .iter()
+            .map(|&fs| pts.iter().map(|p| fs.map_or(0.0, |f| sine_basis(f, p.tau_s))).collect())
+            .collect();
+        BasisTable { f0s, fss, fixed, bias, sine }
+    }
+
+    /// [`basis_row`] of point `p` with cut-off `f0s[i0]` and frequency `fss[is]`.
+    fn row(&self, p: usize, i0: usize, is: usize) -> [f64; COLS] {
+        let f = &self.fixed[p];
+        [f[0], f[1], self.bias[i0][p], f[2], f[3], self.sine[is][p]]
+    }
+}
+
+fn solve_candidate(table: &BasisTable, y: &[f64], sd: &[f64], i0: usize, is: usize) -> Solved {
+    let (f0, fs) = (table.f0s[i0], table.fss[is]);
     let mut g = [[0.0f64; COLS]; COLS];
     let mut h = [0.0f64; COLS];
     let mut bb = 0.0;
-    for ((p, &yi), &si) in pts.iter().zip(y).zip(sd) {
-        let row = basis_row(p.tau_s, f0, fs).map(|v| v / si);
+    for (p, (&yi, &si)) in y.iter().zip(sd).enumerate() {
+        let row = table.row(p, i0, is).map(|v| v / si);
         let b = yi / si;
         bb += b * b;
         for i in 0..COLS {
@@ -932,6 +977,7 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
     if pts.len() >= 8 {
         fss.extend(log_grid(0.2 / tau_max, 0.25 / tau_min, 6.0).into_iter().map(Some));
     }
+    let table = BasisTable::new(&pts, f0s, fss);
     let y: Vec<f64> = pts.iter().map(|p| p.adev * p.adev).collect();
     let mut model = y.clone();
     let mut best: Option<Solved> = None;
@@ -942,16 +988,17 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
             .zip(&model)
             .map(|((p, &yi), &mi)| 2.0 * p.err * if mi > 0.0 { mi } else { yi })
             .collect();
-        let plain = solve_candidate(&pts, &y, &sd, None, None);
+        // Index 0 of both grids is `None`: the plateau-only, sinusoid-free candidate.
+        let plain = solve_candidate(&table, &y, &sd, 0, 0);
         let dof = pts.len().saturating_sub(plain.mask.count_ones() as usize).max(1);
         let chi2 = (plain.rss / dof as f64).max(1.0);
         let mut pass_best = plain;
-        for &f0 in &f0s {
-            for &fs in &fss {
-                if f0.is_none() && fs.is_none() {
+        for i0 in 0..table.f0s.len() {
+            for is in 0..table.fss.len() {
+                if i0 == 0 && is == 0 {
                     continue;
                 }
-                let s = solve_candidate(&pts, &y, &sd, f0, fs);
+                let s = solve_candidate(&table, &y, &sd, i0, is);
                 if s.penalized(chi2) < pass_best.penalized(chi2) {
                     pass_best = s;
                 }

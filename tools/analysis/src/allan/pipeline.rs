@@ -1,5 +1,5 @@
 //! The whole analysis of a record: per column the curve, the line readings and the fit, columns
-//! in parallel.
+//! in parallel (integration, sums and fits alike).
 
 use std::sync::Mutex;
 
@@ -38,7 +38,7 @@ impl ColumnAnalysis {
 /// `integrate_columns`); then the sums of squared second differences are computed in tasks of
 /// 256 tiles of one column, shared out to the threads as they come free, and
 /// combined per column in tile order (so the result does not depend on the sharing); then the
-/// curves, readings and fits.
+/// curves, and the readings and fits of the columns shared out to the threads.
 pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: usize) -> Vec<ColumnAnalysis> {
     let count = columns.len();
     let threads = threads.max(1);
@@ -85,15 +85,36 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
         }
         work();
     });
-    columns
+    let curves: Vec<_> = columns
         .into_iter()
         .zip(means)
         .zip(ms.iter().zip(&sums))
         .map(|((col, mean), (ms, sums))| {
             let samples = col.data.len();
             drop(col.data);
-            let curve = curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums));
-            ColumnAnalysis::of_curve(col.name, col.kind, curve)
+            (col.name, col.kind, curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums)))
         })
-        .collect()
+        .collect();
+    // The fits (a few thousand candidate solves per column, independent of the record's length)
+    // run one column per task, shared out like the sums; each result goes to its column's slot.
+    let queue = Mutex::new(curves.into_iter().enumerate());
+    let done = Mutex::new(Vec::with_capacity(count));
+    let fit_work = || {
+        loop {
+            let Some((i, (name, kind, curve))) = queue.lock().expect("no panics while locked").next() else {
+                break;
+            };
+            let analysis = ColumnAnalysis::of_curve(name, kind, curve);
+            done.lock().expect("no panics while locked").push((i, analysis));
+        }
+    };
+    std::thread::scope(|s| {
+        for _ in 1..threads.min(count) {
+            s.spawn(fit_work);
+        }
+        fit_work();
+    });
+    let mut done = done.into_inner().expect("no panics while locked");
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().map(|(_, a)| a).collect()
 }

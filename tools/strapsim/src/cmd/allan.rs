@@ -61,7 +61,7 @@ pub fn run(args: &AllanArgs) -> Result<()> {
         samples,
         taus: args.taus,
     };
-    if let Some(why) = not_static(&record) {
+    if let Some(why) = not_static(&record, threads) {
         note!(
             "strapsim allan: warning: {path} does not look static ({why}); Allan variance identifies sensor \
              noise only on a static record (e.g. `strapsim run static --offline --record imu/raw`)"
@@ -91,10 +91,11 @@ pub fn run(args: &AllanArgs) -> Result<()> {
 const STATIC_STEP_RAD_S: f64 = 0.01;
 const STATIC_STEP_M_S2: f64 = 0.1;
 
-/// Why `record` is not a static record (a column whose 1 s means jump), if it is not.
-fn not_static(record: &input::Record) -> Option<String> {
+/// Why `record` is not a static record (a column whose 1 s means jump), if it is not: the first
+/// such column in file order. The columns are checked on up to `threads` threads.
+fn not_static(record: &input::Record, threads: usize) -> Option<String> {
     let block = (record.rate_hz.round() as usize).max(1);
-    for c in &record.columns {
+    let check = |c: &input::Column| {
         let means: Vec<f64> =
             c.data.chunks_exact(block).map(|b| b.iter().sum::<f64>() / block as f64).collect();
         let step = means.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
@@ -102,9 +103,18 @@ fn not_static(record: &input::Record) -> Option<String> {
             allan::SensorKind::Gyro => (STATIC_STEP_RAD_S, "rad/s"),
             allan::SensorKind::Accel => (STATIC_STEP_M_S2, "m/s²"),
         };
-        if step > limit {
-            return Some(format!("its {} changes by {step:.3} {unit} between 1 s means", c.name));
-        }
-    }
-    None
+        (step > limit).then(|| format!("its {} changes by {step:.3} {unit} between 1 s means", c.name))
+    };
+    let per = record.columns.len().div_ceil(threads.max(1)).max(1);
+    let found: Vec<Option<String>> = std::thread::scope(|s| {
+        let mut groups = record.columns.chunks(per);
+        let first = groups.next().unwrap_or(&[]);
+        let handles: Vec<_> =
+            groups.map(|g| s.spawn(move || g.iter().find_map(check))).collect();
+        let mut found = vec![first.iter().find_map(check)];
+        // A check cannot panic (sums and comparisons), so every thread returns.
+        found.extend(handles.into_iter().map(|h| h.join().unwrap_or(None)));
+        found
+    });
+    found.into_iter().flatten().next()
 }

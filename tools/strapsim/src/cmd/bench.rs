@@ -6,6 +6,9 @@
 //!   wake-ups), `ImuSample` payloads, no computation.
 //! - Chain: `strapsim run straight --rate 1000` with `--record nav --format raw`:
 //!   truth → ins → recorder as separate processes.
+//!
+//! `strapsim bench record`: the demo chain as fast as possible recording CSV (every topic, and
+//! the five topics without the IMU error terms), next to the same bare hop, medians of rounds.
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -26,6 +29,9 @@ use crate::report::RunSummary;
 pub enum BenchCommand {
     /// Live chain throughput (truth → ins → recorder) next to the bare iceoryx2 hop.
     Chain(ChainArgs),
+    /// The demo chain (truth → imu → denoise → ins → recorder) recording as CSV, every topic and
+    /// the five of the plain chain, next to the bare iceoryx2 hop; medians of several rounds.
+    Record(RecordBenchArgs),
     /// What consumers and signals cost a run: a tap that never reads, a lossless consumer that
     /// stops, a stopped stage, a killed launcher, Ctrl-C in every mode.
     Faults(FaultsArgs),
@@ -60,6 +66,7 @@ pub struct ChainArgs {
 pub fn run(c: &BenchCommand) -> Result<()> {
     match c {
         BenchCommand::Chain(a) => chain(a),
+        BenchCommand::Record(a) => record(a),
         BenchCommand::Faults(a) => faults(a),
         BenchCommand::HopSub { run } => hop_subscriber(run),
         BenchCommand::HopPub { run, rate, samples } => hop_publisher(run, *rate, *samples),
@@ -203,6 +210,84 @@ fn chain(a: &ChainArgs) -> Result<()> {
         );
     }
     let _ = std::fs::remove_dir_all(&out);
+    Ok(())
+}
+
+#[derive(Debug, Args)]
+pub struct RecordBenchArgs {
+    /// IMU samples per run (the demo runs at 100 Hz: 600 000 samples are 6000 s of flight).
+    #[arg(long, default_value_t = 600_000)]
+    pub samples: u64,
+    /// Rounds (each: the hop, then both recordings); the medians are printed.
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    /// Scratch folder for the runs.
+    #[arg(long, default_value = "runs")]
+    pub dir: PathBuf,
+}
+
+/// The topics of the demo chain without the error terms of the IMU model.
+const FIVE_TOPICS: &str = "truth,imu/ideal,imu/raw,imu/clean,nav";
+
+/// `strapsim bench record`: throughput of the demo chain writing CSV, against the bare hop.
+fn record(a: &RecordBenchArgs) -> Result<()> {
+    if a.rounds == 0 || a.samples < 100 {
+        bail!("--rounds must be at least 1 and --samples at least 100");
+    }
+    let samples = a.samples;
+    outln!(
+        "strapsim bench record: demo chain as fast as possible, {samples} samples, recording as CSV, {} rounds, this machine ({} cores)",
+        a.rounds,
+        cores()
+    );
+    let duration = (samples as f64 / 100.0).to_string();
+    let variants: [(&str, Option<&str>); 2] =
+        [("every topic (6 files)", None), ("truth, imu/ideal, imu/raw, imu/clean, nav", Some(FIVE_TOPICS))];
+    let mut hops = Vec::new();
+    let mut rates = vec![Vec::new(); variants.len()];
+    let mut rec_ns = vec![Vec::new(); variants.len()];
+    let mut rows = vec![0u64; variants.len()];
+    let id = std::process::id();
+    for k in 0..a.rounds {
+        hops.push(hop(samples, 1)?.0);
+        for (v, (_, topics)) in variants.iter().enumerate() {
+            let name = format!("bench-record-{id}-{k}-{v}");
+            let out = a.dir.join(&name);
+            let mut args = vec!["run", "demo", "-q", "--name", &name, "--duration", &duration, "--format", "csv"];
+            if let Some(t) = topics {
+                args.extend(["--record", t]);
+            }
+            let status = Command::new(std::env::current_exe()?)
+                .args(&args)
+                .arg("--out")
+                .arg(&out)
+                .stdout(Stdio::null())
+                .status()?;
+            if !status.success() {
+                bail!("the recording run failed (see {})", out.join("logs").display());
+            }
+            let s = RunSummary::read(&out)?;
+            rates[v].push(s.throughput_samples_per_s);
+            rows[v] = s.recorded.iter().map(|r| r.rows).sum();
+            if let Some(rec) = s.stages.iter().find(|st| st.name == "record") {
+                rec_ns[v].push(rec.cpu_s / rows[v].max(1) as f64 * 1e9);
+            }
+            let _ = std::fs::remove_dir_all(&out);
+        }
+    }
+    let hop = median(hops);
+    outln!("  bare iceoryx2 hop, one sample per loan: {hop:.0} samples/s (median)");
+    for (v, (label, _)) in variants.iter().enumerate() {
+        let rate = median(rates[v].clone());
+        let lo = rates[v].iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = rates[v].iter().copied().fold(0.0, f64::max);
+        outln!(
+            "  recording {label}: {rate:.0} samples/s (median; {lo:.0}–{hi:.0}), {:.2} of the hop; recorder {:.0} ns CPU per row ({} rows per run)",
+            rate / hop,
+            median(rec_ns[v].clone()),
+            rows[v]
+        );
+    }
     Ok(())
 }
 

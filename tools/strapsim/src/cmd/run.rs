@@ -333,16 +333,17 @@ fn run_live(spec: &ChainSpec<'_>, mut watch: Option<LiveProgress>) -> Result<(Ve
 fn count_rows(path: &Path, format: Format, topic: Topic) -> Result<u64> {
     Ok(match format {
         Format::Csv => {
-            let mut r = std::io::BufReader::with_capacity(1 << 16, std::fs::File::open(path)?);
+            let mut file = std::fs::File::open(path)?;
+            let mut buf = vec![0u8; 1 << 20];
             let mut lines = 0u64;
             loop {
-                let buf = std::io::BufRead::fill_buf(&mut r)?;
-                if buf.is_empty() {
-                    break;
-                }
-                lines += buf.iter().filter(|&&b| b == b'\n').count() as u64;
-                let n = buf.len();
-                std::io::BufRead::consume(&mut r, n);
+                let n = match std::io::Read::read(&mut file, &mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                    Err(e) => return Err(e.into()),
+                };
+                lines += count_newlines(&buf[..n]);
             }
             lines.saturating_sub(1)
         }
@@ -352,6 +353,25 @@ fn count_rows(path: &Path, format: Format, topic: Topic) -> Result<u64> {
             len / topic.payload().size() as u64
         }
     })
+}
+
+/// The number of `\n` in `bytes`: per 32-byte block into 32 byte-wide counters (at most 255
+/// blocks before they are summed), a loop the compiler turns into vector compares and adds.
+fn count_newlines(bytes: &[u8]) -> u64 {
+    let mut total = 0u64;
+    for chunk in bytes.chunks(255 * 32) {
+        let mut acc = [0u8; 32];
+        let blocks = chunk.chunks_exact(32);
+        let rest = blocks.remainder();
+        for block in blocks {
+            for (a, &b) in acc.iter_mut().zip(block) {
+                *a += u8::from(b == b'\n');
+            }
+        }
+        total += acc.iter().map(|&a| u64::from(a)).sum::<u64>();
+        total += rest.iter().filter(|&&b| b == b'\n').count() as u64;
+    }
+    total
 }
 
 /// Reads a recorded truth or nav file as rows; `None` if a stop was requested meanwhile.
@@ -511,4 +531,27 @@ fn write_summary(
     out!("{text}");
     note!("strapsim run: wrote {}", dir.display());
     Ok(summary_complete)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::count_newlines;
+
+    #[test]
+    fn newline_count_is_the_plain_count_at_every_length_and_density() {
+        let mut state = 12345u64;
+        let mut bytes = Vec::new();
+        for len in (0..300).chain([8159, 8160, 8161, 16320, 100_003]) {
+            for density in [0u64, 3, 64, 255] {
+                bytes.clear();
+                for _ in 0..len {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    let r = (state >> 33) as u8;
+                    bytes.push(if u64::from(r) < density { b'\n' } else { r | 1 });
+                }
+                let want = bytes.iter().filter(|&&b| b == b'\n').count() as u64;
+                assert_eq!(count_newlines(&bytes), want, "length {len}, density {density}");
+            }
+        }
+    }
 }
