@@ -7,8 +7,10 @@
 # - DWT: strapsim's offline and block-stream transforms vs PyWavelets on the same signal
 #   (cargo bench -p strapsim-denoise --bench denoise_throughput, which runs the anchor itself).
 # - Allan: `strapsim allan` vs allantools + pandas on a 24 h, 100 Hz IMU CSV, whole processes,
-#   wall time and peak RSS (tools/analysis/benches/allan_24h.sh).
+#   wall time and peak RSS, medians of 3 rounds run side by side (tools/analysis/benches/allan_24h.sh).
 # - Chain: the live chain as fast as possible vs the bare iceoryx2 hop (strapsim bench chain).
+# - Recording: the demo chain writing CSV (every topic, and the five without the IMU error
+#   terms) vs the bare hop, medians of 3 rounds (strapsim bench record).
 # - Latency: every hop of the demo chain at 1 kHz vs the bare hop (strapsim latency).
 # - INS steps/s and truth samples/s (no anchor: their goals are absolute rates; read them next
 #   to the anchors' times of the same run).
@@ -29,9 +31,10 @@ fi
 export PYTHON="$PWD/$venv/bin/python"
 echo "== anchors"
 "$PYTHON" - <<'PY'
-import allantools, numpy, pandas, pywt, sys
-print(f"python {sys.version.split()[0]}, PyWavelets {pywt.__version__}, numpy {numpy.__version__}, "
-      f"allantools {allantools.__version__ if hasattr(allantools, '__version__') else '?'}, pandas {pandas.__version__}")
+import sys
+from importlib.metadata import version
+print(f"python {sys.version.split()[0]}, PyWavelets {version('PyWavelets')}, numpy {version('numpy')}, "
+      f"allantools {version('allantools')}, pandas {version('pandas')}")
 PY
 echo "iceoryx2 $(grep -A1 '^name = "iceoryx2"$' Cargo.lock | sed -n 's/version = "\(.*\)"/\1/p')"
 echo "machine: $(nproc) cores, $(uname -r), load $(cut -d' ' -f1-3 /proc/loadavg)"
@@ -45,6 +48,9 @@ cargo bench --quiet -p strapsim-denoise --bench denoise_throughput
 echo "== chain vs bare iceoryx2 hop"
 "$bin" bench chain --samples 1000000 --dir target/bench-runs
 
+echo "== demo chain recording CSV vs bare iceoryx2 hop (3 rounds, medians)"
+"$bin" bench record --samples 600000 --rounds 3 --dir target/bench-runs
+
 echo "== latency vs bare hop (demo at 1 kHz, 20 s)"
 "$bin" latency demo --rate 1000 --duration 20 --out target/bench-runs/latency
 
@@ -53,20 +59,6 @@ cargo bench --quiet -p strapsim-ins --bench ins_steps
 cargo bench --quiet -p strapsim-truth --bench truth_samples
 
 if ! $quick; then
-    echo "== Allan 24 h vs allantools"
-    work=target/allan-bench
-    tools/analysis/benches/allan_24h.sh "$work"
-    "$PYTHON" - "$work" <<'PY'
-import re, sys
-def read(name):
-    t = open(f"{sys.argv[1]}/{name}.time").read()
-    wall = t.split("Elapsed (wall clock) time (h:mm:ss or m:ss):")[1].split()[0]
-    parts = [float(p) for p in wall.split(":")]
-    secs = sum(p * 60 ** i for i, p in enumerate(reversed(parts)))
-    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1))
-    return secs, rss
-s, a = read("strapsim"), read("allantools")
-print(f"allan 24 h: strapsim {s[0]:.2f} s / {s[1] // 1024} MB, allantools {a[0]:.2f} s / {a[1] // 1024} MB: "
-      f"{a[0] / s[0]:.1f}x faster (goal >= 10x), {s[1] / a[1]:.2f} of the memory (goal <= 0.25)")
-PY
+    echo "== Allan 24 h vs allantools (3 rounds, medians)"
+    tools/analysis/benches/allan_24h.sh target/allan-bench
 fi

@@ -21,6 +21,7 @@ use std::path::Path;
 use crate::{ImuSample, SampleHeader, ns_to_s, s_to_ns};
 
 pub mod aided;
+pub mod fastnum;
 pub use aided::{EKF_STATE_HEADER, GNSS_HEADER, IMU_ERRORS_HEADER};
 
 /// Header of an IMU file.
@@ -340,7 +341,11 @@ impl<T: CsvRecord> CsvReader<File, T> {
 impl<R: Read, T: CsvRecord> CsvReader<R, T> {
     /// Wraps `input`; `name` appears in error messages (`name:line: column: ...`).
     pub fn new(input: R, name: String) -> Result<Self, CsvError> {
-        let mut inner = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(input);
+        let mut inner = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .buffer_capacity(READ_BUFFER)
+            .from_reader(input);
         let mut record = csv::ByteRecord::new();
         let io_err =
             |e: csv::Error, path: &str| CsvError::Io { path: path.to_owned(), source: io::Error::other(e) };
@@ -388,17 +393,29 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
                 found: self.record.len(),
             });
         }
-        let cell = |i: usize| String::from_utf8_lossy(&self.record[i]).into_owned();
-        let seq_text = cell(0);
-        let seq = seq_text.trim().parse::<u64>().map_err(|_| {
-            self.field_err(line, "seq", format!("expected a non-negative integer, found `{seq_text}`"))
-        })?;
+        let seq = match plain_u64(&self.record[0]) {
+            Some(seq) => seq,
+            None => {
+                let seq_text = String::from_utf8_lossy(&self.record[0]).into_owned();
+                seq_text.trim().parse::<u64>().map_err(|_| {
+                    self.field_err(line, "seq", format!("expected a non-negative integer, found `{seq_text}`"))
+                })?
+            }
+        };
         self.values.clear();
         for (i, column) in T::COLUMNS.iter().enumerate().skip(1) {
-            let text = std::str::from_utf8(&self.record[i]).map_err(|_| {
-                self.field_err(line, column, "expected a number, found bytes that are not UTF-8".into())
-            })?;
-            let v = parse_finite(text).map_err(|m| self.field_err(line, column, m))?;
+            let cell = &self.record[i];
+            // The writer's form takes the exact fast parser; anything else (blanks, `+`, `.5`,
+            // NaN, errors) the standard one, with its messages.
+            let v = match fastnum::parse(cell) {
+                Some((v, len)) if len == cell.len() => v,
+                _ => {
+                    let text = std::str::from_utf8(cell).map_err(|_| {
+                        self.field_err(line, column, "expected a number, found bytes that are not UTF-8".into())
+                    })?;
+                    parse_finite(text).map_err(|m| self.field_err(line, column, m))?
+                }
+            };
             self.values.push(v);
         }
         // A repeated seq is named as such whatever its time: the likeliest cause is a row written
@@ -461,6 +478,18 @@ impl<R: Read, T: CsvRecord> Iterator for CsvReader<R, T> {
         }
         r
     }
+}
+
+/// Bytes the CSV reader asks its input for at a time.
+const READ_BUFFER: usize = 1 << 18;
+
+/// A cell of 1 to 19 ASCII digits as its u64 (what `str::parse::<u64>` gives for it); `None`
+/// for anything else, which the general path then reads.
+fn plain_u64(cell: &[u8]) -> Option<u64> {
+    if cell.is_empty() || cell.len() > 19 || !cell.iter().all(u8::is_ascii_digit) {
+        return None;
+    }
+    Some(cell.iter().fold(0u64, |n, &d| n * 10 + u64::from(d - b'0')))
 }
 
 /// Parses a finite f64 with Rust's float syntax (surrounding blanks allowed).
@@ -701,6 +730,63 @@ mod tests {
         }
         assert_eq!(back[0].header.sim_time_ns, 30_000_000);
         assert_eq!(back[0].header.seq, 3);
+    }
+
+    #[test]
+    fn reader_gives_the_written_bits_of_random_rows() {
+        let mut rng = SplitMix(11);
+        let mut w = CsvWriter::new::<StateRow>(Vec::new(), "mem".into()).unwrap();
+        let mut rows = Vec::new();
+        for k in 0..100_000_u64 {
+            let mut v = [0.0; 9];
+            for x in &mut v {
+                let b = rng.next();
+                // All magnitudes the layouts meet, and zeros, both signs.
+                *x = if b % 17 == 0 {
+                    0.0
+                } else {
+                    f64::from_bits((b & 0x800f_ffff_ffff_ffff) | ((1023 - 60 + (b >> 52) % 90) << 52))
+                };
+            }
+            let r = StateRow {
+                seq: k * 4 + (rng.next() >> 62),
+                sim_time_ns: (k as i64 + 1) * 10_000_000,
+                lat_deg: v[0],
+                lon_deg: v[1],
+                alt_m: v[2],
+                vel_ned_m_s: [v[3], v[4], v[5]],
+                roll_deg: v[6],
+                pitch_deg: v[7],
+                yaw_deg: v[8],
+            };
+            w.write(&r).unwrap();
+            rows.push(r);
+        }
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        let back: Vec<StateRow> = read_str(&text).unwrap();
+        assert_eq!(back.len(), rows.len());
+        for (a, b) in back.iter().zip(&rows) {
+            assert_eq!((a.seq, a.sim_time_ns), (b.seq, b.sim_time_ns));
+            let bits = |r: &StateRow| {
+                [r.lat_deg, r.lon_deg, r.alt_m, r.vel_ned_m_s[0], r.vel_ned_m_s[1], r.vel_ned_m_s[2]]
+                    .into_iter()
+                    .chain([r.roll_deg, r.pitch_deg, r.yaw_deg])
+                    .map(f64::to_bits)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(a), bits(b), "seq {}", b.seq);
+        }
+    }
+
+    #[test]
+    fn reader_accepts_blanks_and_a_plus_sign_in_seq() {
+        let text = format!("{IMU_HEADER}\n 7,0.01,0,0,0,0,0,0,25\n+8 ,0.02,0,0,0,0,0,0,25\n9,0.03, 1.5 ,0,0,0,0,0,25\n");
+        let rows: Vec<ImuSample> = read_str(&text).unwrap();
+        assert_eq!(rows.iter().map(|r| r.header.seq).collect::<Vec<_>>(), [7, 8, 9]);
+        assert_eq!(rows[2].gyro_rad_s[0], 1.5);
+        let text = format!("{IMU_HEADER}\n12345678901234567890123,0.01,0,0,0,0,0,0,25\n");
+        let err = read_str::<ImuSample>(&text).unwrap_err().to_string();
+        assert_eq!(err, "t.csv:2: seq: expected a non-negative integer, found `12345678901234567890123`");
     }
 
     #[test]

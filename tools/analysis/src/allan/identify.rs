@@ -760,14 +760,18 @@ const CUTOFF_PENALTY: f64 = 4.0;
 const SINE_PENALTY: f64 = 9.0;
 
 /// The best feasible subset solution of the normal equations `g x = h` (columns scaled to unit
-/// diagonal), `bb` = bᵀb: (x, residual sum of squares, mask).
+/// diagonal), `bb` = bᵀb: (x, residual sum of squares, mask). Every subset of the usable
+/// columns is solved (by [`SubsetSolver`], the same arithmetic as [`solve_subset`] per mask) and
+/// the subsets are compared in mask order; the first with the smallest residual wins.
 fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -> ([f64; COLS], f64, u32) {
+    let mut solver = SubsetSolver::new(g, h, usable);
+    solver.extend(0, 0, 0);
     let mut best = ([0.0; COLS], bb, 0u32);
     for mask in 1u32..(1 << COLS) {
         if mask & !usable != 0 {
             continue;
         }
-        if let Some(x) = solve_subset(g, h, mask)
+        if let Some(x) = solver.solutions[mask as usize]
             && (0..COLS).all(|j| mask & (1 << j) == 0 || x[j] > 0.0)
         {
             let rss = bb - (0..COLS).map(|j| x[j] * h[j]).sum::<f64>();
@@ -777,6 +781,86 @@ fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -
         }
     }
     best
+}
+
+/// Solves the sub-systems of every subset of the usable columns, walking the subsets as a tree
+/// of their sorted column lists: row `i` of a subset's Cholesky factor and of its forward
+/// substitution depend only on its first `i + 1` columns, so a subset reuses its parent's rows
+/// and adds one; only the back substitution is its own. Each value is computed by the same
+/// operations in the same order as [`solve_subset`] computes it for that mask, so the solutions
+/// are the same bits; a singular leading block makes that subset and every extension of it
+/// singular, as there.
+struct SubsetSolver<'a> {
+    g: &'a [[f64; COLS]; COLS],
+    h: &'a [f64; COLS],
+    usable: u32,
+    l: [[f64; COLS]; COLS],
+    y: [f64; COLS],
+    cols: [usize; COLS],
+    /// The solution of each mask; `None`: singular or not visited (unusable columns).
+    solutions: [Option<[f64; COLS]>; 1 << COLS],
+}
+
+impl<'a> SubsetSolver<'a> {
+    fn new(g: &'a [[f64; COLS]; COLS], h: &'a [f64; COLS], usable: u32) -> Self {
+        SubsetSolver {
+            g,
+            h,
+            usable,
+            l: [[0.0; COLS]; COLS],
+            y: [0.0; COLS],
+            cols: [0; COLS],
+            solutions: [None; 1 << COLS],
+        }
+    }
+
+    /// Visits every subset `mask ∪ {c, …}` with `c ≥ from`, `mask` holding `k` columns whose
+    /// rows are in place.
+    fn extend(&mut self, k: usize, mask: u32, from: usize) {
+        for c in from..COLS {
+            if self.usable & (1 << c) == 0 {
+                continue;
+            }
+            self.cols[k] = c;
+            if !self.add_row(k) {
+                continue;
+            }
+            let m = mask | (1 << c);
+            self.solutions[m as usize] = Some(self.back_substitute(k + 1));
+            self.extend(k + 1, m, c + 1);
+        }
+    }
+
+    /// Row `i` of the factor and of the forward substitution; false if the block is singular.
+    fn add_row(&mut self, i: usize) -> bool {
+        let (g, cols) = (self.g, self.cols);
+        for j in 0..=i {
+            let s: f64 = g[cols[i]][cols[j]] - (0..j).map(|t| self.l[i][t] * self.l[j][t]).sum::<f64>();
+            if i == j {
+                if s <= 1e-12 * g[cols[i]][cols[i]].max(f64::MIN_POSITIVE) {
+                    return false;
+                }
+                self.l[i][i] = s.sqrt();
+            } else {
+                self.l[i][j] = s / self.l[j][j];
+            }
+        }
+        self.y[i] = (self.h[cols[i]] - (0..i).map(|t| self.l[i][t] * self.y[t]).sum::<f64>()) / self.l[i][i];
+        true
+    }
+
+    /// The solution of the first `k` columns, scattered to their places.
+    fn back_substitute(&self, k: usize) -> [f64; COLS] {
+        let mut xs = [0.0; COLS];
+        for i in (0..k).rev() {
+            xs[i] = (self.y[i] - (i + 1..k).map(|t| self.l[t][i] * xs[t]).sum::<f64>()) / self.l[i][i];
+        }
+        let mut x = [0.0; COLS];
+        for (p, &c) in self.cols[..k].iter().enumerate() {
+            x[c] = xs[p];
+        }
+        x
+    }
 }
 
 /// Cholesky solve of the sub-system of `mask`; `None` if singular.
@@ -1044,5 +1128,79 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
         sinusoid,
         points: pts.len(),
         chi2_per_dof: if dof > 0 { s.rss / dof as f64 } else { 0.0 },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{COLS, nnls_normal, solve_subset};
+
+    /// The subset search as one Cholesky solve per mask: what [`nnls_normal`] must equal.
+    fn nnls_reference(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -> ([f64; COLS], f64, u32) {
+        let mut best = ([0.0; COLS], bb, 0u32);
+        for mask in 1u32..(1 << COLS) {
+            if mask & !usable != 0 {
+                continue;
+            }
+            if let Some(x) = solve_subset(g, h, mask)
+                && (0..COLS).all(|j| mask & (1 << j) == 0 || x[j] > 0.0)
+            {
+                let rss = bb - (0..COLS).map(|j| x[j] * h[j]).sum::<f64>();
+                if rss < best.1 {
+                    best = (x, rss, mask);
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn subset_tree_gives_the_bits_of_one_solve_per_subset() {
+        let mut state = 99u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let mut singular_seen = 0;
+        for case in 0..3000 {
+            // Normal equations of a random design of 8–30 rows, scaled to unit diagonal; some
+            // with a column repeated (singular subsets), some with unusable columns.
+            let rows = 8 + case % 23;
+            let mut a: Vec<[f64; COLS]> = (0..rows).map(|_| std::array::from_fn(|_| next())).collect();
+            if case % 5 == 0 {
+                for r in &mut a {
+                    r[4] = r[1];
+                }
+            }
+            let b: Vec<f64> = (0..rows).map(|_| next()).collect();
+            let mut g = [[0.0; COLS]; COLS];
+            let mut h = [0.0; COLS];
+            for (r, &bi) in a.iter().zip(&b) {
+                for i in 0..COLS {
+                    h[i] += r[i] * bi;
+                    for j in 0..COLS {
+                        g[i][j] += r[i] * r[j];
+                    }
+                }
+            }
+            let scale: [f64; COLS] = std::array::from_fn(|j| g[j][j].sqrt());
+            for i in 0..COLS {
+                for j in 0..COLS {
+                    g[i][j] /= scale[i] * scale[j];
+                }
+                h[i] /= scale[i];
+            }
+            let bb: f64 = b.iter().map(|x| x * x).sum();
+            let usable = if case % 7 == 0 { 0b101101 } else { (1 << COLS) - 1 };
+            if solve_subset(&g, &h, usable).is_none() {
+                singular_seen += 1;
+            }
+            let (x, rss, mask) = nnls_normal(&g, &h, bb, usable);
+            let (xr, rssr, maskr) = nnls_reference(&g, &h, bb, usable);
+            assert_eq!(mask, maskr, "case {case}");
+            assert_eq!(rss.to_bits(), rssr.to_bits(), "case {case}");
+            assert_eq!(x.map(f64::to_bits), xr.map(f64::to_bits), "case {case}");
+        }
+        assert!(singular_seen > 100, "{singular_seen}");
     }
 }

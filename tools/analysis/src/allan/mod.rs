@@ -48,7 +48,6 @@
 //!   the line readings on its flanks (see [`identify`]). The fit has the sinusoid (eq. 3.25)
 //!   and the exact bias-instability curve (eq. 3.24).
 
-mod fastnum;
 mod identify;
 pub mod input;
 mod pipeline;
@@ -65,6 +64,7 @@ pub use plot::{PlotUnits, svg};
 pub use report::{SCHEMA, Source, json, text};
 pub use units::{SensorKind, Unit};
 
+use strapsim_protocol::csv::fastnum;
 use std::fmt;
 use std::str::FromStr;
 

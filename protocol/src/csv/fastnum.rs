@@ -12,9 +12,10 @@
 //! and the caller uses a general parser: the fast path never decides a value the general parser
 //! would decide differently, it only declines.
 //!
-//! Why not the `fast-float2` crate: it was the reader's parser before this module, and with it
-//! the 24 h benchmark (`benches/allan_24h.sh`) took 1.33–1.78 s against 1.05–1.16 s with this
-//! one, alternating runs on the same machine: below the 10× over allantools. The tests
+//! Used by the protocol's [`CsvReader`](super::CsvReader) and by the Allan reader of
+//! strapsim-analysis. Why not the `fast-float2` crate: it was the Allan reader's parser before
+//! this module, and with it the 24 h benchmark (`tools/analysis/benches/allan_24h.sh`) took
+//! 1.33–1.78 s against 1.05–1.16 s with this one, alternating runs on the same machine. The tests
 //! below hold this module to the standard library's bits on more than 2 M inputs.
 
 /// Range of decimal exponents `q` covered by [`POW5`] (values from about 1e-64 to 1e50).
