@@ -398,7 +398,11 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
             None => {
                 let seq_text = String::from_utf8_lossy(&self.record[0]).into_owned();
                 seq_text.trim().parse::<u64>().map_err(|_| {
-                    self.field_err(line, "seq", format!("expected a non-negative integer, found `{seq_text}`"))
+                    self.field_err(
+                        line,
+                        "seq",
+                        format!("expected a non-negative integer, found `{seq_text}`"),
+                    )
                 })?
             }
         };
@@ -411,7 +415,11 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
                 Some((v, len)) if len == cell.len() => v,
                 _ => {
                     let text = std::str::from_utf8(cell).map_err(|_| {
-                        self.field_err(line, column, "expected a number, found bytes that are not UTF-8".into())
+                        self.field_err(
+                            line,
+                            column,
+                            "expected a number, found bytes that are not UTF-8".into(),
+                        )
                     })?;
                     parse_finite(text).map_err(|m| self.field_err(line, column, m))?
                 }
@@ -699,7 +707,10 @@ mod tests {
         {
             let mut w = CsvWriter::create::<ImuSample>(&path).unwrap();
             for k in 0..20_000 {
-                let s = ImuSample { header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000), ..Default::default() };
+                let s = ImuSample {
+                    header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000),
+                    ..Default::default()
+                };
                 w.write(&s).unwrap();
             }
         }
@@ -742,7 +753,7 @@ mod tests {
             for x in &mut v {
                 let b = rng.next();
                 // All magnitudes the layouts meet, and zeros, both signs.
-                *x = if b % 17 == 0 {
+                *x = if b.is_multiple_of(17) {
                     0.0
                 } else {
                     f64::from_bits((b & 0x800f_ffff_ffff_ffff) | ((1023 - 60 + (b >> 52) % 90) << 52))
@@ -780,7 +791,9 @@ mod tests {
 
     #[test]
     fn reader_accepts_blanks_and_a_plus_sign_in_seq() {
-        let text = format!("{IMU_HEADER}\n 7,0.01,0,0,0,0,0,0,25\n+8 ,0.02,0,0,0,0,0,0,25\n9,0.03, 1.5 ,0,0,0,0,0,25\n");
+        let text = format!(
+            "{IMU_HEADER}\n 7,0.01,0,0,0,0,0,0,25\n+8 ,0.02,0,0,0,0,0,0,25\n9,0.03, 1.5 ,0,0,0,0,0,25\n"
+        );
         let rows: Vec<ImuSample> = read_str(&text).unwrap();
         assert_eq!(rows.iter().map(|r| r.header.seq).collect::<Vec<_>>(), [7, 8, 9]);
         assert_eq!(rows[2].gyro_rad_s[0], 1.5);

@@ -1136,7 +1136,12 @@ mod tests {
     use super::{COLS, nnls_normal, solve_subset};
 
     /// The subset search as one Cholesky solve per mask: what [`nnls_normal`] must equal.
-    fn nnls_reference(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -> ([f64; COLS], f64, u32) {
+    fn nnls_reference(
+        g: &[[f64; COLS]; COLS],
+        h: &[f64; COLS],
+        bb: f64,
+        usable: u32,
+    ) -> ([f64; COLS], f64, u32) {
         let mut best = ([0.0; COLS], bb, 0u32);
         for mask in 1u32..(1 << COLS) {
             if mask & !usable != 0 {
@@ -1162,12 +1167,12 @@ mod tests {
             ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         let mut singular_seen = 0;
-        for case in 0..3000 {
+        for case in 0..3000_usize {
             // Normal equations of a random design of 8–30 rows, scaled to unit diagonal; some
             // with a column repeated (singular subsets), some with unusable columns.
             let rows = 8 + case % 23;
             let mut a: Vec<[f64; COLS]> = (0..rows).map(|_| std::array::from_fn(|_| next())).collect();
-            if case % 5 == 0 {
+            if case.is_multiple_of(5) {
                 for r in &mut a {
                     r[4] = r[1];
                 }
@@ -1191,7 +1196,7 @@ mod tests {
                 h[i] /= scale[i];
             }
             let bb: f64 = b.iter().map(|x| x * x).sum();
-            let usable = if case % 7 == 0 { 0b101101 } else { (1 << COLS) - 1 };
+            let usable = if case.is_multiple_of(7) { 0b101101 } else { (1 << COLS) - 1 };
             if solve_subset(&g, &h, usable).is_none() {
                 singular_seen += 1;
             }

@@ -64,9 +64,9 @@ pub use plot::{PlotUnits, svg};
 pub use report::{SCHEMA, Source, json, text};
 pub use units::{SensorKind, Unit};
 
-use strapsim_protocol::csv::fastnum;
 use std::fmt;
 use std::str::FromStr;
+use strapsim_protocol::csv::fastnum;
 
 /// Which cluster sizes `m` (τ = m τ0) to evaluate. Every set keeps `1 ≤ m ≤ (N − 1)/2`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

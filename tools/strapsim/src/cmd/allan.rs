@@ -109,8 +109,7 @@ fn not_static(record: &input::Record, threads: usize) -> Option<String> {
     let found: Vec<Option<String>> = std::thread::scope(|s| {
         let mut groups = record.columns.chunks(per);
         let first = groups.next().unwrap_or(&[]);
-        let handles: Vec<_> =
-            groups.map(|g| s.spawn(move || g.iter().find_map(check))).collect();
+        let handles: Vec<_> = groups.map(|g| s.spawn(move || g.iter().find_map(check))).collect();
         let mut found = vec![first.iter().find_map(check)];
         // A check cannot panic (sums and comparisons), so every thread returns.
         found.extend(handles.into_iter().map(|h| h.join().unwrap_or(None)));

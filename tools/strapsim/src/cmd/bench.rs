@@ -253,7 +253,8 @@ fn record(a: &RecordBenchArgs) -> Result<()> {
         for (v, (_, topics)) in variants.iter().enumerate() {
             let name = format!("bench-record-{id}-{k}-{v}");
             let out = a.dir.join(&name);
-            let mut args = vec!["run", "demo", "-q", "--name", &name, "--duration", &duration, "--format", "csv"];
+            let mut args =
+                vec!["run", "demo", "-q", "--name", &name, "--duration", &duration, "--format", "csv"];
             if let Some(t) = topics {
                 args.extend(["--record", t]);
             }
@@ -262,6 +263,7 @@ fn record(a: &RecordBenchArgs) -> Result<()> {
                 .arg("--out")
                 .arg(&out)
                 .stdout(Stdio::null())
+                .stderr(Stdio::null())
                 .status()?;
             if !status.success() {
                 bail!("the recording run failed (see {})", out.join("logs").display());
