@@ -763,15 +763,28 @@ const SINE_PENALTY: f64 = 9.0;
 /// diagonal), `bb` = bᵀb: (x, residual sum of squares, mask). Every subset of the usable
 /// columns is solved (by [`SubsetSolver`], the same arithmetic as [`solve_subset`] per mask) and
 /// the subsets are compared in mask order; the first with the smallest residual wins.
+#[cfg(test)]
 fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -> ([f64; COLS], f64, u32) {
     let mut solver = SubsetSolver::new(g, h, usable);
     solver.extend(0, 0, 0);
+    best_subset(&solver.solutions, h, bb, usable)
+}
+
+/// The first subset in mask order with positive coefficients and the smallest residual sum of
+/// squares, among the solved ones (`None`: singular); (x, rss, mask), mask 0 if none is better
+/// than x = 0.
+fn best_subset(
+    solutions: &[Option<[f64; COLS]>; 1 << COLS],
+    h: &[f64; COLS],
+    bb: f64,
+    usable: u32,
+) -> ([f64; COLS], f64, u32) {
     let mut best = ([0.0; COLS], bb, 0u32);
     for mask in 1u32..(1 << COLS) {
         if mask & !usable != 0 {
             continue;
         }
-        if let Some(x) = solver.solutions[mask as usize]
+        if let Some(x) = solutions[mask as usize]
             && (0..COLS).all(|j| mask & (1 << j) == 0 || x[j] > 0.0)
         {
             let rss = bb - (0..COLS).map(|j| x[j] * h[j]).sum::<f64>();
@@ -783,57 +796,22 @@ fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -
     best
 }
 
-/// Solves the sub-systems of every subset of the usable columns, walking the subsets as a tree
-/// of their sorted column lists: row `i` of a subset's Cholesky factor and of its forward
-/// substitution depend only on its first `i + 1` columns, so a subset reuses its parent's rows
-/// and adds one; only the back substitution is its own. Each value is computed by the same
-/// operations in the same order as [`solve_subset`] computes it for that mask, so the solutions
-/// are the same bits; a singular leading block makes that subset and every extension of it
-/// singular, as there.
-struct SubsetSolver<'a> {
-    g: &'a [[f64; COLS]; COLS],
-    h: &'a [f64; COLS],
-    usable: u32,
+/// The Cholesky rows and forward substitution of the leading columns of a subset (columns in
+/// increasing order): row `i` of both depends only on the first `i + 1` columns.
+#[derive(Debug, Clone, Copy)]
+struct Factor {
     l: [[f64; COLS]; COLS],
     y: [f64; COLS],
     cols: [usize; COLS],
-    /// The solution of each mask; `None`: singular or not visited (unusable columns).
-    solutions: [Option<[f64; COLS]>; 1 << COLS],
 }
 
-impl<'a> SubsetSolver<'a> {
-    fn new(g: &'a [[f64; COLS]; COLS], h: &'a [f64; COLS], usable: u32) -> Self {
-        SubsetSolver {
-            g,
-            h,
-            usable,
-            l: [[0.0; COLS]; COLS],
-            y: [0.0; COLS],
-            cols: [0; COLS],
-            solutions: [None; 1 << COLS],
-        }
-    }
+impl Factor {
+    const EMPTY: Factor = Factor { l: [[0.0; COLS]; COLS], y: [0.0; COLS], cols: [0; COLS] };
 
-    /// Visits every subset `mask ∪ {c, …}` with `c ≥ from`, `mask` holding `k` columns whose
-    /// rows are in place.
-    fn extend(&mut self, k: usize, mask: u32, from: usize) {
-        for c in from..COLS {
-            if self.usable & (1 << c) == 0 {
-                continue;
-            }
-            self.cols[k] = c;
-            if !self.add_row(k) {
-                continue;
-            }
-            let m = mask | (1 << c);
-            self.solutions[m as usize] = Some(self.back_substitute(k + 1));
-            self.extend(k + 1, m, c + 1);
-        }
-    }
-
-    /// Row `i` of the factor and of the forward substitution; false if the block is singular.
-    fn add_row(&mut self, i: usize) -> bool {
-        let (g, cols) = (self.g, self.cols);
+    /// Row `i` (column `cols[i]`) of the factor and of the forward substitution; false if the
+    /// block is singular. The operations of [`solve_subset`] for that row, in its order.
+    fn add_row(&mut self, g: &[[f64; COLS]; COLS], h: &[f64; COLS], i: usize) -> bool {
+        let cols = self.cols;
         for j in 0..=i {
             let s: f64 = g[cols[i]][cols[j]] - (0..j).map(|t| self.l[i][t] * self.l[j][t]).sum::<f64>();
             if i == j {
@@ -845,7 +823,7 @@ impl<'a> SubsetSolver<'a> {
                 self.l[i][j] = s / self.l[j][j];
             }
         }
-        self.y[i] = (self.h[cols[i]] - (0..i).map(|t| self.l[i][t] * self.y[t]).sum::<f64>()) / self.l[i][i];
+        self.y[i] = (h[cols[i]] - (0..i).map(|t| self.l[i][t] * self.y[t]).sum::<f64>()) / self.l[i][i];
         true
     }
 
@@ -860,6 +838,51 @@ impl<'a> SubsetSolver<'a> {
             x[c] = xs[p];
         }
         x
+    }
+}
+
+/// Solves the sub-systems of every subset of the usable columns, walking the subsets as a tree
+/// of their sorted column lists: a subset reuses its parent's [`Factor`] rows and adds one; only
+/// the back substitution is its own. Each value is computed by the same operations in the same
+/// order as [`solve_subset`] computes it for that mask, so the solutions are the same bits; a
+/// singular leading block makes that subset and every extension of it singular, as there.
+struct SubsetSolver<'a> {
+    g: &'a [[f64; COLS]; COLS],
+    h: &'a [f64; COLS],
+    usable: u32,
+    factor: Factor,
+    /// The solution of each mask; `None`: singular or not visited (unusable columns).
+    solutions: [Option<[f64; COLS]>; 1 << COLS],
+    /// The factor of each visited subset without the last column (the sinusoid's), which
+    /// [`PassSolver`] extends by that column per candidate frequency.
+    factors: [Option<Factor>; 1 << (COLS - 1)],
+}
+
+impl<'a> SubsetSolver<'a> {
+    fn new(g: &'a [[f64; COLS]; COLS], h: &'a [f64; COLS], usable: u32) -> Self {
+        let mut factors = [None; 1 << (COLS - 1)];
+        factors[0] = Some(Factor::EMPTY);
+        SubsetSolver { g, h, usable, factor: Factor::EMPTY, solutions: [None; 1 << COLS], factors }
+    }
+
+    /// Visits every subset `mask ∪ {c, …}` with `c ≥ from`, `mask` holding `k` columns whose
+    /// rows are in place.
+    fn extend(&mut self, k: usize, mask: u32, from: usize) {
+        for c in from..COLS {
+            if self.usable & (1 << c) == 0 {
+                continue;
+            }
+            self.factor.cols[k] = c;
+            if !self.factor.add_row(self.g, self.h, k) {
+                continue;
+            }
+            let m = mask | (1 << c);
+            self.solutions[m as usize] = Some(self.factor.back_substitute(k + 1));
+            if let Some(f) = self.factors.get_mut(m as usize) {
+                *f = Some(self.factor);
+            }
+            self.extend(k + 1, m, c + 1);
+        }
     }
 }
 
@@ -1004,22 +1027,18 @@ impl BasisTable {
     }
 }
 
-fn solve_candidate(table: &BasisTable, y: &[f64], sd: &[f64], i0: usize, is: usize) -> Solved {
-    let (f0, fs) = (table.f0s[i0], table.fss[is]);
-    let mut g = [[0.0f64; COLS]; COLS];
-    let mut h = [0.0f64; COLS];
-    let mut bb = 0.0;
-    for (p, (&yi, &si)) in y.iter().zip(sd).enumerate() {
-        let row = table.row(p, i0, is).map(|v| v / si);
-        let b = yi / si;
-        bb += b * b;
-        for i in 0..COLS {
-            h[i] += row[i] * b;
-            for j in 0..COLS {
-                g[i][j] += row[i] * row[j];
-            }
-        }
-    }
+/// Column of the bias-instability basis (the cut-off's) and of the sinusoid's.
+const BIAS: usize = 2;
+const SINE: usize = 5;
+/// The columns no candidate changes: quantization, random walk, rate random walk, rate ramp.
+const FIXED: [usize; 4] = [0, 1, 3, 4];
+
+/// Scales the columns of the normal equations to unit diagonal: (scaled g, scaled h, scales,
+/// usable columns). Unusable columns (zero or non-finite diagonal) get zeros.
+fn scaled(
+    mut g: [[f64; COLS]; COLS],
+    mut h: [f64; COLS],
+) -> ([[f64; COLS]; COLS], [f64; COLS], [f64; COLS], u32) {
     let scale: [f64; COLS] = std::array::from_fn(|j| g[j][j].sqrt());
     let usable = scale
         .iter()
@@ -1036,8 +1055,206 @@ fn solve_candidate(table: &BasisTable, y: &[f64], sd: &[f64], i0: usize, is: usi
         }
         h[i] = if usable & (1 << i) != 0 { h[i] / scale[i] } else { 0.0 };
     }
+    (g, h, scale, usable)
+}
+
+/// The candidate `(f0s[i0], fss[is])` solved from scratch: the normal equations summed over the
+/// points, scaled, and every subset solved. [`PassSolver::solve`] gives the same bits.
+#[cfg(test)]
+fn solve_candidate(table: &BasisTable, y: &[f64], sd: &[f64], i0: usize, is: usize) -> Solved {
+    let (f0, fs) = (table.f0s[i0], table.fss[is]);
+    let mut g = [[0.0f64; COLS]; COLS];
+    let mut h = [0.0f64; COLS];
+    let mut bb = 0.0;
+    for (p, (&yi, &si)) in y.iter().zip(sd).enumerate() {
+        let row = table.row(p, i0, is).map(|v| v / si);
+        let b = yi / si;
+        bb += b * b;
+        for i in 0..COLS {
+            h[i] += row[i] * b;
+            for j in 0..COLS {
+                g[i][j] += row[i] * row[j];
+            }
+        }
+    }
+    let (g, h, scale, usable) = scaled(g, h);
     let (x, rss, mask) = nnls_normal(&g, &h, bb, usable);
     Solved { f0, fs, x, rss, mask, scale, g }
+}
+
+/// The candidates of one pass of [`fit`] (one set of weights), solved with what they share:
+/// the sums of the normal equations over the points are kept per column pair, so a candidate
+/// only adds the pair of its cut-off and frequency (the fixed columns' pairs once per pass, the
+/// cut-off's once per cut-off, the frequency's once per frequency); and every subset without the
+/// sinusoid column depends on the cut-off alone, so its solution and factor are computed once
+/// per cut-off and a candidate only extends the factors by the sinusoid's row. Each sum and
+/// solution is the one [`solve_candidate`] computes for that candidate, to the bit: each sum
+/// accumulates the same products over the points in the same order, and the subsets' factors
+/// are built row by row as there.
+struct PassSolver<'a> {
+    table: &'a BasisTable,
+    /// The weight of each point.
+    sd: &'a [f64],
+    /// Per point: the fixed columns' basis over the weight (other columns 0), and `y / sd`.
+    rows: Vec<([f64; COLS], f64)>,
+    bb: f64,
+    /// The sums of the fixed columns' pairs, and their h.
+    g: [[f64; COLS]; COLS],
+    h: [f64; COLS],
+    /// The cut-off in place: its column over the weight per point, its sums with the fixed
+    /// columns and itself (index [`BIAS`]), and its h.
+    i0: Option<usize>,
+    bias_rows: Vec<f64>,
+    bias_g: [f64; COLS],
+    bias_h: f64,
+    /// The subsets of the columns before the sinusoid's, for that cut-off.
+    solutions: [Option<[f64; COLS]>; 1 << COLS],
+    factors: [Option<Factor>; 1 << (COLS - 1)],
+    /// Per frequency, filled on first use.
+    sine: Vec<Option<SineSums>>,
+}
+
+/// A frequency's column over the weight per point, its sums with the fixed columns and itself
+/// (index [`SINE`]), and its h.
+type SineSums = (Vec<f64>, [f64; COLS], f64);
+
+impl<'a> PassSolver<'a> {
+    fn new(table: &'a BasisTable, y: &[f64], sd: &'a [f64]) -> Self {
+        let mut rows = Vec::with_capacity(y.len());
+        let mut bb = 0.0;
+        let mut g = [[0.0f64; COLS]; COLS];
+        let mut h = [0.0f64; COLS];
+        for (p, (&yi, &si)) in y.iter().zip(sd).enumerate() {
+            let full = table.row(p, 0, 0).map(|v| v / si);
+            let mut row = [0.0; COLS];
+            for j in FIXED {
+                row[j] = full[j];
+            }
+            let b = yi / si;
+            bb += b * b;
+            for i in FIXED {
+                h[i] += row[i] * b;
+                for j in FIXED {
+                    g[i][j] += row[i] * row[j];
+                }
+            }
+            rows.push((row, b));
+        }
+        PassSolver {
+            table,
+            sd,
+            rows,
+            bb,
+            g,
+            h,
+            i0: None,
+            bias_rows: Vec::new(),
+            bias_g: [0.0; COLS],
+            bias_h: 0.0,
+            solutions: [None; 1 << COLS],
+            factors: [None; 1 << (COLS - 1)],
+            sine: vec![None; table.fss.len()],
+        }
+    }
+
+    /// Puts cut-off `i0` in place: its sums, and the subsets without the sinusoid.
+    fn set_cutoff(&mut self, i0: usize) {
+        if self.i0 == Some(i0) {
+            return;
+        }
+        self.i0 = Some(i0);
+        self.bias_rows.clear();
+        let mut bias_g = [0.0f64; COLS];
+        let mut bias_h = 0.0;
+        for (p, (row, b)) in self.rows.iter().enumerate() {
+            let r2 = self.table.bias[i0][p] / self.sd[p];
+            bias_h += r2 * b;
+            for j in FIXED {
+                bias_g[j] += r2 * row[j];
+            }
+            bias_g[BIAS] += r2 * r2;
+            self.bias_rows.push(r2);
+        }
+        self.bias_g = bias_g;
+        self.bias_h = bias_h;
+        let (g, h) = self.sums(None, 0.0);
+        let (g, h, _, usable) = scaled(g, h);
+        let mut tree = SubsetSolver::new(&g, &h, usable & ((1 << SINE) - 1));
+        tree.extend(0, 0, 0);
+        self.solutions = tree.solutions;
+        self.factors = tree.factors;
+    }
+
+    /// Fills in frequency `is`'s sums if not yet done.
+    fn set_frequency(&mut self, is: usize) {
+        if self.sine[is].is_some() {
+            return;
+        }
+        let mut r5s = Vec::with_capacity(self.rows.len());
+        let mut sine_g = [0.0f64; COLS];
+        let mut sine_h = 0.0;
+        for (p, (row, b)) in self.rows.iter().enumerate() {
+            let r5 = self.table.sine[is][p] / self.sd[p];
+            sine_h += r5 * b;
+            for j in FIXED {
+                sine_g[j] += r5 * row[j];
+            }
+            sine_g[SINE] += r5 * r5;
+            r5s.push(r5);
+        }
+        self.sine[is] = Some((r5s, sine_g, sine_h));
+    }
+
+    /// The unscaled normal equations of the cut-off in place and, if given, a frequency (its
+    /// sums and the sum of its products with the cut-off's column).
+    fn sums(
+        &self,
+        sine: Option<&(Vec<f64>, [f64; COLS], f64)>,
+        cross: f64,
+    ) -> ([[f64; COLS]; COLS], [f64; COLS]) {
+        let (mut g, mut h) = (self.g, self.h);
+        for j in FIXED {
+            g[BIAS][j] = self.bias_g[j];
+            g[j][BIAS] = self.bias_g[j];
+        }
+        g[BIAS][BIAS] = self.bias_g[BIAS];
+        h[BIAS] = self.bias_h;
+        if let Some((_, sine_g, sine_h)) = sine {
+            for j in FIXED {
+                g[SINE][j] = sine_g[j];
+                g[j][SINE] = sine_g[j];
+            }
+            g[SINE][SINE] = sine_g[SINE];
+            g[SINE][BIAS] = cross;
+            g[BIAS][SINE] = cross;
+            h[SINE] = *sine_h;
+        }
+        (g, h)
+    }
+
+    /// The candidate `(f0s[i0], fss[is])`.
+    fn solve(&mut self, i0: usize, is: usize) -> Solved {
+        self.set_cutoff(i0);
+        self.set_frequency(is);
+        let sine = self.sine[is].as_ref().expect("set above");
+        let cross = self.bias_rows.iter().zip(&sine.0).fold(0.0, |acc, (r2, r5)| acc + r2 * r5);
+        let (g, h) = self.sums(Some(sine), cross);
+        let (g, h, scale, usable) = scaled(g, h);
+        let mut solutions = self.solutions;
+        if usable & (1 << SINE) != 0 {
+            for (t, factor) in self.factors.iter().enumerate() {
+                let Some(factor) = factor else { continue };
+                let k = t.count_ones() as usize;
+                let mut f = *factor;
+                f.cols[k] = SINE;
+                if f.add_row(&g, &h, k) {
+                    solutions[t | (1 << SINE)] = Some(f.back_substitute(k + 1));
+                }
+            }
+        }
+        let (x, rss, mask) = best_subset(&solutions, &h, self.bb, usable);
+        Solved { f0: self.table.f0s[i0], fs: self.table.fss[is], x, rss, mask, scale, g }
+    }
 }
 
 /// Joint weighted NNLS fit of σ²(τ) = 3Q²/τ² + N²/τ + B²·b(f0, τ) + K²τ/3 + R²τ²/2 + Ω0²·s(f, τ)
@@ -1073,7 +1290,8 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
             .map(|((p, &yi), &mi)| 2.0 * p.err * if mi > 0.0 { mi } else { yi })
             .collect();
         // Index 0 of both grids is `None`: the plateau-only, sinusoid-free candidate.
-        let plain = solve_candidate(&table, &y, &sd, 0, 0);
+        let mut pass = PassSolver::new(&table, &y, &sd);
+        let plain = pass.solve(0, 0);
         let dof = pts.len().saturating_sub(plain.mask.count_ones() as usize).max(1);
         let chi2 = (plain.rss / dof as f64).max(1.0);
         let mut pass_best = plain;
@@ -1082,7 +1300,7 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
                 if i0 == 0 && is == 0 {
                     continue;
                 }
-                let s = solve_candidate(&table, &y, &sd, i0, is);
+                let s = pass.solve(i0, is);
                 if s.penalized(chi2) < pass_best.penalized(chi2) {
                     pass_best = s;
                 }
@@ -1133,7 +1351,7 @@ pub fn fit(curve: &AllanCurve) -> NoiseFit {
 
 #[cfg(test)]
 mod tests {
-    use super::{COLS, nnls_normal, solve_subset};
+    use super::{BasisTable, COLS, PassSolver, nnls_normal, solve_candidate, solve_subset};
 
     /// The subset search as one Cholesky solve per mask: what [`nnls_normal`] must equal.
     fn nnls_reference(
@@ -1207,5 +1425,57 @@ mod tests {
             assert_eq!(x.map(f64::to_bits), xr.map(f64::to_bits), "case {case}");
         }
         assert!(singular_seen > 100, "{singular_seen}");
+    }
+
+    #[test]
+    fn pass_solver_gives_the_bits_of_each_candidate_solved_alone() {
+        let mut state = 7u64;
+        let mut unit = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut compared = 0;
+        for case in 0..40_usize {
+            let points = 6 + case % 20;
+            let (n0, ns) = (1 + case % 9, 1 + (case * 7) % 11);
+            // Basis values spanning decades like the real ones (positive), the first cut-off
+            // a plateau (constant), the first frequency absent (zeros); some cases with a
+            // column that repeats another (singular subsets).
+            let fixed: Vec<[f64; 4]> =
+                (0..points).map(|_| std::array::from_fn(|_| 10f64.powf(unit() * 8.0 - 4.0))).collect();
+            let mut bias: Vec<Vec<f64>> =
+                (0..n0).map(|_| (0..points).map(|_| 10f64.powf(unit() * 4.0 - 3.0)).collect()).collect();
+            bias[0] = vec![0.21; points];
+            let mut sine: Vec<Vec<f64>> =
+                (0..ns).map(|_| (0..points).map(|_| unit() * unit()).collect()).collect();
+            sine[0] = vec![0.0; points];
+            if case.is_multiple_of(4) && ns > 1 {
+                sine[1] = fixed.iter().map(|f| f[1]).collect();
+            }
+            let table = BasisTable {
+                f0s: (0..n0).map(|i| (i > 0).then_some(i as f64)).collect(),
+                fss: (0..ns).map(|i| (i > 0).then_some(i as f64)).collect(),
+                fixed,
+                bias,
+                sine,
+            };
+            let y: Vec<f64> = (0..points).map(|_| 10f64.powf(unit() * 6.0 - 3.0)).collect();
+            let sd: Vec<f64> = y.iter().map(|v| v * (0.05 + unit())).collect();
+            let mut pass = PassSolver::new(&table, &y, &sd);
+            for i0 in 0..n0 {
+                for is in 0..ns {
+                    let a = pass.solve(i0, is);
+                    let b = solve_candidate(&table, &y, &sd, i0, is);
+                    assert_eq!(a.mask, b.mask, "case {case} ({i0}, {is})");
+                    assert_eq!(a.rss.to_bits(), b.rss.to_bits(), "case {case} ({i0}, {is})");
+                    assert_eq!(a.x.map(f64::to_bits), b.x.map(f64::to_bits), "case {case} ({i0}, {is})");
+                    assert_eq!(a.scale.map(f64::to_bits), b.scale.map(f64::to_bits));
+                    assert_eq!(a.g.map(|r| r.map(f64::to_bits)), b.g.map(|r| r.map(f64::to_bits)));
+                    assert_eq!((a.f0, a.fs), (b.f0, b.fs));
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 500, "{compared}");
     }
 }
