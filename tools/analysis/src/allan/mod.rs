@@ -48,7 +48,6 @@
 //!   the line readings on its flanks (see [`identify`]). The fit has the sinusoid (eq. 3.25)
 //!   and the exact bias-instability curve (eq. 3.24).
 
-mod fastnum;
 mod identify;
 pub mod input;
 mod pipeline;
@@ -67,6 +66,7 @@ pub use units::{SensorKind, Unit};
 
 use std::fmt;
 use std::str::FromStr;
+use strapsim_protocol::csv::fastnum;
 
 /// Which cluster sizes `m` (τ = m τ0) to evaluate. Every set keeps `1 ≤ m ≤ (N − 1)/2`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
