@@ -19,3 +19,5 @@ mod recorded;
 mod replay;
 mod report;
 mod stages;
+#[cfg(feature = "zenoh")]
+mod zenoh;

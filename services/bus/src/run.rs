@@ -337,6 +337,9 @@ pub enum SinkEvent<'a> {
     Sample { inlet: usize, sample: &'a AnySample },
     /// The liveness tick (every [`crate::LIVENESS_TICK`]), before the upstream checks.
     Tick,
+    /// Every inlet was drained once after a wake-up and `received` samples came (a consumer
+    /// that batches its output sends the batch here).
+    Drained { received: u64 },
 }
 
 /// The sink process loop: drains `inlets` in their order whenever one may have data, handing
@@ -388,6 +391,16 @@ pub fn run_sink<E: From<BusError>>(
             received += n;
             if stop || error.is_some() {
                 return Ok(Flow::Stop);
+            }
+        }
+        if received > 0 {
+            match on(SinkEvent::Drained { received }) {
+                Ok(Flow::Stop) => return Ok(Flow::Stop),
+                Ok(_) => {}
+                Err(e) => {
+                    error = Some(e);
+                    return Ok(Flow::Stop);
+                }
             }
         }
         Ok(Flow::after_drain(received, inlets.iter().all(|i| i.has_ended())))

@@ -285,3 +285,65 @@ pub fn num(x: f64) -> String {
         format!("{x}")
     }
 }
+
+/// How a Zenoh bridge process reaches the other side: exactly one of `--connect`, `--listen`,
+/// `--zenoh-config`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Args)]
+pub struct LinkArgs {
+    /// Zenoh: connect to this endpoint, `tcp/HOST:PORT` (repeat or comma-separate for several);
+    /// the session reconnects while it is down.
+    #[arg(long, value_name = "ENDPOINT", value_delimiter = ',')]
+    pub connect: Vec<String>,
+    /// Zenoh: listen on this endpoint, `tcp/HOST:PORT`, for the other side to connect.
+    #[arg(long, value_name = "ENDPOINT", value_delimiter = ',')]
+    pub listen: Vec<String>,
+    /// Zenoh: a JSON5 configuration file, used as it is (instead of --connect/--listen, which
+    /// make a peer without multicast scouting or gossip).
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<std::path::PathBuf>,
+}
+
+impl LinkArgs {
+    pub fn is_empty(&self) -> bool {
+        self.connect.is_empty() && self.listen.is_empty() && self.zenoh_config.is_none()
+    }
+
+    pub fn argv(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if !self.connect.is_empty() {
+            v.extend(["--connect".into(), self.connect.join(",")]);
+        }
+        if !self.listen.is_empty() {
+            v.extend(["--listen".into(), self.listen.join(",")]);
+        }
+        if let Some(f) = &self.zenoh_config {
+            v.extend(["--zenoh-config".into(), f.display().to_string()]);
+        }
+        v
+    }
+
+    /// The link these arguments name.
+    #[cfg(feature = "zenoh")]
+    pub fn link(&self) -> anyhow::Result<strapsim_bridge::Link> {
+        use strapsim_bridge::Link;
+        let given = [!self.connect.is_empty(), !self.listen.is_empty(), self.zenoh_config.is_some()];
+        match given.iter().filter(|&&g| g).count() {
+            0 => anyhow::bail!(
+                "name the other side: --connect tcp/HOST:PORT, --listen tcp/HOST:PORT or --zenoh-config FILE"
+            ),
+            1 => {}
+            _ => anyhow::bail!("give one of --connect, --listen and --zenoh-config, not several"),
+        }
+        let link = if let Some(f) = &self.zenoh_config {
+            Link::ConfigFile(f.clone())
+        } else if !self.connect.is_empty() {
+            Link::Connect(self.connect.clone())
+        } else {
+            Link::Listen(self.listen.clone())
+        };
+        // Endpoints are checked here, before anything is opened.
+        let flag = if self.connect.is_empty() { "--listen" } else { "--connect" };
+        link.entries().map_err(|e| anyhow::anyhow!("{flag}: {e}"))?;
+        Ok(link)
+    }
+}

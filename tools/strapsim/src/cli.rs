@@ -44,6 +44,10 @@ pub enum Command {
     Report(cmd::report::ReportArgs),
     /// Record topics of a live run to files (attach at any time).
     Record(cmd::record::RecordArgs),
+    /// Bridge a run's topics to Zenoh (keys strapsim/v1/<run>/<topic>), or with --from-zenoh
+    /// Zenoh keys into a local run: beyond one machine.
+    #[cfg(feature = "zenoh")]
+    Bridge(cmd::bridge::BridgeArgs),
     /// Publish a recorded or real IMU log (protocol CSV, raw, EuRoC) as a live source of a run.
     Replay(cmd::replay::ReplayArgs),
     /// List the live runs and topics on this machine.
@@ -80,6 +84,8 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Report(a) => cmd::report::run(&a),
         Command::Record(a) => cmd::record::run(&a),
         Command::Replay(a) => cmd::replay::run(&a),
+        #[cfg(feature = "zenoh")]
+        Command::Bridge(a) => cmd::bridge::run(&a),
         Command::Topics => cmd::topics::run(),
         Command::Bench(c) => cmd::bench::run(&c),
         Command::Denoise(a) => cmd::denoise::run(&a),
@@ -168,6 +174,8 @@ mod tests {
             format: FormatArg::Raw,
             from_start: true,
             lossless: false,
+            zenoh: false,
+            link: Default::default(),
             wait: WaitArgs::default(),
         };
         match parse(&rec.argv()) {

@@ -203,6 +203,19 @@ pub struct ChainSpec<'a> {
     pub pacing_out: Option<PathBuf>,
     /// The stages' stall limit, s.
     pub stall_timeout_s: f64,
+    /// Further chain members the launcher starts (the Zenoh bridge): counted by the start
+    /// barrier of the topics they read, watched like the stages.
+    pub extra: &'a [Extra],
+}
+
+/// A chain member besides the stages, the recorder and the probe.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extra {
+    pub name: &'static str,
+    /// Its `strapsim` arguments.
+    pub argv: Vec<String>,
+    /// The topics it subscribes to as a chain member.
+    pub reads: Vec<Topic>,
 }
 
 impl ChainSpec<'_> {
@@ -211,6 +224,7 @@ impl ChainSpec<'_> {
         self.chain.readers(topic)
             + usize::from(self.recorded.contains(&topic))
             + usize::from(self.probed.contains(&topic))
+            + self.extra.iter().filter(|e| e.reads.contains(&topic)).count()
     }
 }
 
@@ -225,9 +239,14 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             format: c.format,
             from_start: true,
             lossless: false,
+            zenoh: false,
+            link: Default::default(),
             wait: c.wait,
         };
         specs.push(("record", rec.argv()));
+    }
+    for e in c.extra {
+        specs.push((e.name, e.argv.clone()));
     }
     let (sources, stages): (Vec<_>, Vec<_>) = c.chain.members.iter().partition(|m| m.is_source());
     for m in stages.into_iter().chain(sources) {

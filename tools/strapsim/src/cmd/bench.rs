@@ -45,6 +45,19 @@ pub enum BenchCommand {
         #[arg(long)]
         samples: u64,
     },
+    /// The bare Zenoh hop's publisher (for `latency --via zenoh`): `samples` nav samples put on
+    /// `strapsim/v1/<run>/nav` at `rate`, one put each, once a subscriber matches.
+    #[cfg(feature = "zenoh")]
+    ZenohPub {
+        #[arg(long)]
+        run: String,
+        #[arg(long, value_name = "ENDPOINT")]
+        connect: String,
+        #[arg(long)]
+        rate: f64,
+        #[arg(long)]
+        samples: u64,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -63,6 +76,8 @@ pub fn run(c: &BenchCommand) -> Result<()> {
         BenchCommand::Faults(a) => faults(a),
         BenchCommand::HopSub { run } => hop_subscriber(run),
         BenchCommand::HopPub { run, rate, samples } => hop_publisher(run, *rate, *samples),
+        #[cfg(feature = "zenoh")]
+        BenchCommand::ZenohPub { run, connect, rate, samples } => zenoh_publisher(run, connect, *rate, *samples),
     }
 }
 
@@ -143,6 +158,42 @@ pub fn hop_publisher(run: &str, rate: f64, samples: u64) -> Result<()> {
         })?;
     }
     p.end_of_stream(samples, 0)?;
+    Ok(())
+}
+
+/// `strapsim bench zenoh-pub`: `samples` nav samples paced at `rate`, one put each, publish
+/// stamp set just before the put.
+#[cfg(feature = "zenoh")]
+pub fn zenoh_publisher(run: &str, connect: &str, rate: f64, samples: u64) -> Result<()> {
+    use strapsim_bridge::{Delivery, Link, Outlet};
+    use strapsim_protocol::{NavSample, Sample};
+    strapsim_bus::init();
+    let link = Link::Connect(vec![connect.to_owned()]);
+    link.entries()?;
+    let session = link.open()?;
+    let mut out = Outlet::declare(&session, run, Topic::NAV, Delivery::Lossless, 1)?;
+    while !out.matching() {
+        if strapsim_bus::stop_requested() {
+            bail!("stopped by a termination signal");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let period = 1e9 / rate;
+    let pacer = Pacer::new(Monotonic, mono_ns() + 5 * period as u64, 1.0, Duration::from_micros(100));
+    for k in 0..samples {
+        let t = (k as f64 * period) as i64;
+        if pacer.wait(t).is_none() {
+            bail!("stopped by a termination signal");
+        }
+        let now = mono_ns();
+        let s = NavSample {
+            header: SampleHeader { origin_mono_ns: now, publish_mono_ns: now, ..SampleHeader::new(k, t) },
+            ..Default::default()
+        };
+        out.push(&s.into_any())?;
+    }
+    out.push(&NavSample::end_of_stream(samples, 0).into_any())?;
+    strapsim_bridge::close(session)?;
     Ok(())
 }
 

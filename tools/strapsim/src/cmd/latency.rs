@@ -52,6 +52,21 @@ pub struct LatencyArgs {
     /// Run folder for logs and pacing statistics [default: runs/latency-<pid>].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// What to measure: the chain over iceoryx2 against the bare iceoryx2 hop, or `zenoh`: the
+    /// Zenoh bridge's hop against a bare Zenoh put → subscriber on loopback, and the lossless
+    /// throughput across the bridge.
+    #[arg(long, value_enum, default_value_t = Via::Iceoryx2)]
+    pub via: Via,
+    /// --via zenoh: samples of the throughput run.
+    #[arg(long, default_value_t = 1_000_000, value_name = "N")]
+    pub throughput_samples: u64,
+}
+
+/// The transport `strapsim latency` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Via {
+    Iceoryx2,
+    Zenoh,
 }
 
 /// The bare hop: a paced publisher process (`strapsim bench hop-pub`) and a subscriber here.
@@ -108,6 +123,12 @@ fn baseline(
 }
 
 pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
+    if args.via == Via::Zenoh {
+        #[cfg(feature = "zenoh")]
+        return crate::cmd::latency_zenoh::run(args, args.throughput_samples);
+        #[cfg(not(feature = "zenoh"))]
+        bail!("--via zenoh: this strapsim was built without its `zenoh` feature");
+    }
     strapsim_bus::init();
     let name = args.scenario.clone().unwrap_or_else(|| "straight".into());
     let overrides =
@@ -154,6 +175,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         pace: PaceArgs { realtime: true, speed: 1.0 },
         pacing_out: Some(pacing_path.clone()),
         stall_timeout_s: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        extra: &[],
     };
     let mut children = procs::spawn_chain(&spec)?;
     if let Some(cpu) = args.pins.cpu_of("probe") {
@@ -189,6 +211,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
                     tracker.push(refs[inlet].topic(), sample.header(), mono_ns());
                     Ok(if tracker.all_ended() { Flow::Stop } else { Flow::Continue })
                 }
+                SinkEvent::Drained { .. } => Ok(Flow::Continue),
             }
         })?;
         if let Some(i) = failed {

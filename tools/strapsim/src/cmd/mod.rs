@@ -2,6 +2,8 @@
 
 pub mod allan;
 pub mod bench;
+#[cfg(feature = "zenoh")]
+pub mod bridge;
 pub mod compare;
 pub mod denoise;
 pub mod denoise_delay;
@@ -10,6 +12,8 @@ pub mod gnss;
 pub mod imu;
 pub mod ins;
 pub mod latency;
+#[cfg(feature = "zenoh")]
+pub mod latency_zenoh;
 pub mod montecarlo;
 pub mod protocol;
 pub mod record;

@@ -6,9 +6,9 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use strapsim_bus::{Bus, LOSSLESS_PREFIX, chain_port};
 use strapsim_protocol::Topic;
-use strapsim_record::{LiveOptions, Start, record_live};
+use strapsim_record::{LiveOptions, Start, TopicSummary, record_live};
 
-use crate::args::{FormatArg, WaitArgs, parse_topic, topics_argv};
+use crate::args::{FormatArg, LinkArgs, WaitArgs, parse_topic, topics_argv};
 
 #[derive(Debug, Clone, PartialEq, Args)]
 pub struct RecordArgs {
@@ -16,7 +16,7 @@ pub struct RecordArgs {
     #[arg(long)]
     pub run: String,
     /// Topics to record, comma separated.
-    #[arg(long, value_delimiter = ',', value_parser = parse_topic, required = true)]
+    #[arg(long, alias = "topics", value_delimiter = ',', value_parser = parse_topic, required = true)]
     pub topic: Vec<Topic>,
     /// Folder to write `<topic>.csv` (or `.raw`) into.
     #[arg(long)]
@@ -32,6 +32,14 @@ pub struct RecordArgs {
     /// samples are dropped for it alone and it reports the gaps.
     #[arg(long, conflicts_with = "from_start")]
     pub lossless: bool,
+    /// Record the run's topics from Zenoh (keys `strapsim/v1/<RUN>/<topic>`, put there by
+    /// `strapsim bridge` on another machine or process) instead of from this machine's shared
+    /// memory; needs --connect, --listen or --zenoh-config. Whether nothing is lost is the
+    /// sending bridge's choice (`bridge --lossless`); --from-start makes any gap an error.
+    #[arg(long, conflicts_with = "lossless")]
+    pub zenoh: bool,
+    #[command(flatten)]
+    pub link: LinkArgs,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -53,6 +61,10 @@ impl RecordArgs {
         if self.lossless {
             v.push("--lossless".into());
         }
+        if self.zenoh {
+            v.push("--zenoh".into());
+        }
+        v.extend(self.link.argv());
         v.extend(self.wait.argv());
         v
     }
@@ -62,8 +74,10 @@ pub fn run(a: &RecordArgs) -> Result<()> {
     if a.topic.is_empty() {
         bail!("--topic: name at least one topic (truth, imu/ideal, imu/raw, imu/clean, nav)");
     }
-    let bus = Bus::new(&a.run, "record")?;
-    let opts = LiveOptions {
+    if !a.zenoh && !a.link.is_empty() {
+        bail!("--connect, --listen and --zenoh-config are for --zenoh (recording from Zenoh)");
+    }
+    let mut opts = LiveOptions {
         topics: a.topic.clone(),
         dir: a.out.clone(),
         format: a.format.into(),
@@ -77,7 +91,13 @@ pub fn run(a: &RecordArgs) -> Result<()> {
         },
         strategy: a.wait.strategy(),
     };
-    let summaries = record_live(&bus, &opts).with_context(|| format!("recording run {}", a.run))?;
+    let summaries = if a.zenoh {
+        opts.port_name = String::new();
+        record_zenoh(a, &opts)?
+    } else {
+        let bus = Bus::new(&a.run, "record")?;
+        record_live(&bus, &opts).with_context(|| format!("recording run {}", a.run))?
+    };
     let mut incomplete = Vec::new();
     for s in &summaries {
         note!(
@@ -108,4 +128,54 @@ pub fn run(a: &RecordArgs) -> Result<()> {
         bail!("the stream of {} did not end", incomplete.join(", "));
     }
     Ok(())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn record_zenoh(_: &RecordArgs, _: &LiveOptions) -> Result<Vec<TopicSummary>> {
+    bail!("--zenoh: this strapsim was built without its `zenoh` feature")
+}
+
+/// Records the run's topics as they arrive from Zenoh, with the recorder's writers (so the
+/// files are those a local recorder writes).
+#[cfg(feature = "zenoh")]
+fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>> {
+    use strapsim_bridge::Intake;
+    strapsim_bus::init();
+    let link = a.link.link()?;
+    std::fs::create_dir_all(&opts.dir).with_context(|| format!("cannot create {}", opts.dir.display()))?;
+    let mut recs = Vec::with_capacity(opts.topics.len());
+    for &t in &opts.topics {
+        recs.push(strapsim_record::recorder(&opts.dir, t, opts.format, opts.start)?);
+    }
+    let session = link.open()?;
+    let intake = Intake::declare(&session, &a.run, &opts.topics)?;
+    note!(
+        "strapsim record: Zenoh {} ({link})",
+        (0..opts.topics.len()).map(|i| intake.key(i)).collect::<Vec<_>>().join(", ")
+    );
+    let result = (|| -> Result<()> {
+        while !recs.iter().all(|r| r.is_ended()) {
+            if strapsim_bus::stop_requested() {
+                return Ok(());
+            }
+            let Some(arrived) = intake.recv_timeout(strapsim_bus::LIVENESS_TICK) else { continue };
+            let rec = &mut recs[arrived.inlet];
+            let samples = arrived.samples.with_context(|| format!("key {}", intake.key(arrived.inlet)))?;
+            for s in &samples {
+                if rec.is_ended() {
+                    break;
+                }
+                rec.push_any(s).with_context(|| format!("key {}", intake.key(arrived.inlet)))?;
+            }
+        }
+        Ok(())
+    })();
+    drop(intake);
+    let _ = strapsim_bridge::close(session);
+    let mut summaries = Vec::with_capacity(recs.len());
+    for r in recs {
+        summaries.push(r.finish_boxed()?);
+    }
+    result.with_context(|| format!("recording run {} from Zenoh", a.run))?;
+    Ok(summaries)
 }

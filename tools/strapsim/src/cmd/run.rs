@@ -13,7 +13,7 @@ use strapsim_protocol::csv::{CsvReader, StateRow};
 use strapsim_protocol::{NavSample, Topic, TruthSample};
 use strapsim_record::{Format, TopicSummary, topic_path};
 
-use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArgs, parse_topic};
+use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs, WaitArgs, parse_topic};
 use crate::chain::{Chain, run_offline};
 use crate::procs::{self, ChainSpec};
 use crate::progress::{Progress, Unit};
@@ -52,6 +52,14 @@ pub struct RunArgs {
     pub stall_timeout: f64,
     #[command(flatten)]
     pub replay: RunReplayArgs,
+    /// Bridge these topics to Zenoh (keys `strapsim/v1/<RUN>/<topic>`) with a lossless
+    /// `strapsim bridge` process of the run, a chain member like the recorder: the run starts
+    /// once a Zenoh subscriber of every key is there, and fails naming the bridge if one stays
+    /// away longer than --stall-timeout. Needs --connect, --listen or --zenoh-config.
+    #[arg(long, value_delimiter = ',', value_parser = parse_topic, value_name = "TOPICS")]
+    pub bridge: Option<Vec<Topic>>,
+    #[command(flatten)]
+    pub link: LinkArgs,
 }
 
 /// A recorded IMU log instead of the scenario's truth and IMU stages.
@@ -171,6 +179,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             );
         }
     }
+    let extra = bridge_member(a, &run, &chain)?;
     let dir = a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&run));
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs)
@@ -204,6 +213,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             pace: a.pace,
             pacing_out: pacing_out.clone(),
             stall_timeout_s: a.stall_timeout,
+            extra: &extra,
         };
         let watch = LiveProgress::new(&scenario, &dir, &recorded, format)?;
         let (stages, ended) = run_live(&spec, watch)?;
@@ -250,6 +260,47 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
 }
 
 /// "interrupted by SIGINT".
+/// The bridge process `--bridge` asks for (none without it).
+fn bridge_member(a: &RunArgs, run: &str, chain: &Chain) -> Result<Vec<procs::Extra>> {
+    let Some(topics) = &a.bridge else {
+        if !a.link.is_empty() {
+            bail!("--connect, --listen and --zenoh-config are for --bridge");
+        }
+        return Ok(Vec::new());
+    };
+    if a.offline {
+        bail!("--bridge bridges the live chain; it has no meaning with --offline");
+    }
+    for t in topics {
+        if !chain.topics.contains(t) {
+            bail!("--bridge: this scenario's chain has no `{t}` topic (it has {})", Chain::join(&chain.topics));
+        }
+    }
+    bridge_argv(a, run, topics).map(|argv| vec![procs::Extra { name: "bridge", argv, reads: topics.clone() }])
+}
+
+#[cfg(feature = "zenoh")]
+fn bridge_argv(a: &RunArgs, run: &str, topics: &[Topic]) -> Result<Vec<String>> {
+    a.link.link()?;
+    let b = crate::cmd::bridge::BridgeArgs {
+        run: run.to_owned(),
+        topics: topics.to_vec(),
+        zenoh_run: None,
+        link: a.link.clone(),
+        lossless: true,
+        from_zenoh: false,
+        expect: Vec::new(),
+        stall_timeout: a.stall_timeout,
+        wait: a.wait,
+    };
+    Ok(b.argv())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn bridge_argv(_: &RunArgs, _: &str, _: &[Topic]) -> Result<Vec<String>> {
+    bail!("--bridge: this strapsim was built without its `zenoh` feature")
+}
+
 fn interruption() -> String {
     format!("interrupted by {}", strapsim_bus::stop_signal().map_or("a stop request", procs::signal_name))
 }

@@ -1,0 +1,337 @@
+//! `strapsim bridge`: a run's topics to Zenoh (keys `strapsim/v1/<run>/<topic>`), or with
+//! `--from-zenoh` Zenoh keys into a local run. The pure parts (keys, encoding, frames, gap
+//! accounting) and the Zenoh ports are in strapsim-bridge; this is the process around them.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use strapsim_bridge::{Arrival, Delivery, GapCounter, Intake, Outlet};
+use strapsim_bus::{
+    Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, Inlet, LIVENESS_TICK, Publisher, SinkEvent, SinkOptions,
+    chain_port, run_sink, stop_requested,
+};
+use strapsim_protocol::{AnySample, Sample, Topic, with_payload};
+
+use crate::args::{LinkArgs, WaitArgs, expect_argv, parse_expect, parse_topic, topics_argv};
+
+#[derive(Debug, Clone, PartialEq, Args)]
+pub struct BridgeArgs {
+    /// The local run.
+    #[arg(long)]
+    pub run: String,
+    /// Topics to bridge, comma separated (e.g. `nav,imu/raw`).
+    #[arg(long, alias = "topic", value_delimiter = ',', value_parser = parse_topic, required = true)]
+    pub topics: Vec<Topic>,
+    /// The run name in the Zenoh keys `strapsim/v1/<RUN>/<topic>` [default: --run]: with
+    /// --from-zenoh, a remote run fed into a local run of another name.
+    #[arg(long, value_name = "RUN")]
+    pub zenoh_run: Option<String>,
+    #[command(flatten)]
+    pub link: LinkArgs,
+    /// Be a lossless member of the run's chain (port `chain/bridge`, counted by the start
+    /// barrier like the recorder): waits for a Zenoh subscriber of every key before it
+    /// subscribes, puts with congestion control Block, and holds the chain while the other side
+    /// is slow or gone; fails after --stall-timeout without a Zenoh subscriber. Without it the
+    /// bridge is a tap: it never holds the chain, puts with congestion control Drop, and reports
+    /// the samples that went out while no subscriber was there.
+    #[arg(long)]
+    pub lossless: bool,
+    /// The other direction: subscribe to the keys of --run on Zenoh and publish them into the
+    /// local run of the same name, checking sequence numbers (gaps are reported).
+    #[arg(long)]
+    pub from_zenoh: bool,
+    /// --from-zenoh: chain subscribers to wait for on each topic before the first sample,
+    /// e.g. `imu/raw=1` [default: 1 per topic].
+    #[arg(long, value_name = "TOPIC=N", value_delimiter = ',', value_parser = parse_expect)]
+    pub expect: Vec<(Topic, usize)>,
+    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    pub stall_timeout: f64,
+    #[command(flatten)]
+    pub wait: WaitArgs,
+}
+
+impl BridgeArgs {
+    /// The arguments of `strapsim bridge` for these options (for the launcher).
+    pub fn argv(&self) -> Vec<String> {
+        let mut v = vec!["bridge".into(), "--run".into(), self.run.clone()];
+        v.extend(["--topics".into(), topics_argv(&self.topics)]);
+        if let Some(r) = &self.zenoh_run {
+            v.extend(["--zenoh-run".into(), r.clone()]);
+        }
+        v.extend(self.link.argv());
+        if self.lossless {
+            v.push("--lossless".into());
+        }
+        if self.from_zenoh {
+            v.push("--from-zenoh".into());
+        }
+        if !self.expect.is_empty() {
+            v.extend(["--expect".into(), expect_argv(&self.expect)]);
+        }
+        v.extend(["--stall-timeout".into(), self.stall_timeout.to_string()]);
+        v.extend(self.wait.argv());
+        v
+    }
+
+    fn key_run(&self) -> &str {
+        self.zenoh_run.as_deref().unwrap_or(&self.run)
+    }
+}
+
+pub fn run(a: &BridgeArgs) -> Result<()> {
+    if !(a.stall_timeout.is_finite() && (0.001..=86_400.0).contains(&a.stall_timeout)) {
+        bail!("--stall-timeout: expected a time in [0.001, 86400] s, found {}", a.stall_timeout);
+    }
+    let mut topics = a.topics.clone();
+    topics.dedup();
+    for (t, _) in &a.expect {
+        if !topics.contains(t) {
+            bail!("--expect {t}=...: `{t}` is not one of --topics");
+        }
+    }
+    for run in [a.run.as_str(), a.key_run()] {
+        strapsim_bridge::wire::key(run, topics[0]).with_context(|| format!("--run {run}"))?;
+    }
+    let link = a.link.link()?;
+    if a.from_zenoh {
+        if a.lossless {
+            bail!(
+                "--lossless is the sending side's choice (it puts with congestion control Block); --from-zenoh publishes every sample that arrives"
+            );
+        }
+        from_zenoh(a, &topics, &link)
+    } else {
+        if !a.expect.is_empty() {
+            bail!("--expect is for --from-zenoh (the bridge to Zenoh subscribes, it does not publish)");
+        }
+        to_zenoh(a, &topics, &link)
+    }
+}
+
+/// Whether every outlet has a Zenoh subscriber; waits up to `timeout` (None: until a
+/// termination signal) for them. Returns the first outlet still without one.
+fn wait_for_matching(outlets: &[Outlet], timeout: Option<Duration>) -> Result<Option<usize>, BusError> {
+    let start = Instant::now();
+    loop {
+        match outlets.iter().position(|o| !o.matching()) {
+            None => return Ok(None),
+            Some(i) if timeout.is_some_and(|t| start.elapsed() >= t) => return Ok(Some(i)),
+            Some(_) => {}
+        }
+        if stop_requested() {
+            return Err(BusError::Stopped);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// iceoryx2 → Zenoh.
+fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
+    strapsim_bus::init();
+    let delivery = if a.lossless { Delivery::Lossless } else { Delivery::Tap };
+    let session = link.open()?;
+    let mut outlets = topics
+        .iter()
+        .map(|&t| Outlet::declare(&session, a.key_run(), t, delivery, strapsim_bridge::wire::MAX_FRAME))
+        .collect::<Result<Vec<_>, _>>()?;
+    if a.lossless {
+        // Subscribed only once the other side listens: the chain does not start before, so
+        // the remote side gets every sample from the first.
+        if outlets.iter().any(|o| !o.matching()) {
+            note!(
+                "strapsim bridge: waiting for a Zenoh subscriber of {} ({link})",
+                outlets.iter().map(|o| o.key()).collect::<Vec<_>>().join(", ")
+            );
+        }
+        wait_for_matching(&outlets, None)?;
+    }
+    let bus = Bus::new(&a.run, "bridge")?;
+    let port = if a.lossless { chain_port("bridge") } else { "bridge".to_owned() };
+    let inlets = topics.iter().map(|&t| bus.inlet(t, &port, true)).collect::<Result<Vec<_>, _>>()?;
+    note!(
+        "strapsim bridge: {} -> Zenoh {} ({link}, {})",
+        topics.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", "),
+        outlets.iter().map(|o| o.key()).collect::<Vec<_>>().join(", "),
+        if a.lossless { "lossless: congestion control Block" } else { "tap: congestion control Drop" },
+    );
+    let refs: Vec<&dyn Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
+    let stall = Duration::from_secs_f64(a.stall_timeout);
+    // Tap: where each key's subscriber went away (the seq of the next sample, and since when).
+    let mut absent: Vec<Option<u64>> = outlets.iter().map(|o| (!o.matching()).then_some(0)).collect();
+    let opts = SinkOptions { strategy: a.wait.strategy(), check_upstream: true };
+    let result = run_sink(&refs, &opts, |event| -> Result<Flow> {
+        match event {
+            SinkEvent::Sample { inlet, sample } => {
+                let out = &mut outlets[inlet];
+                if a.lossless && !out.matching() {
+                    out.flush()?;
+                    note!(
+                        "strapsim bridge: key {}: the Zenoh subscriber went away; holding the chain at seq {} for up to {:.1} s",
+                        out.key(),
+                        sample.header().seq,
+                        stall.as_secs_f64()
+                    );
+                    if wait_for_matching(std::slice::from_ref(out), Some(stall))?.is_some() {
+                        bail!(
+                            "bridge: key {}: no Zenoh subscriber for {:.1} s (--stall-timeout); a lossless bridge cannot deliver seq {} of {} (the last sample put: {})",
+                            out.key(),
+                            stall.as_secs_f64(),
+                            sample.header().seq,
+                            out.topic(),
+                            out.last_seq.map_or("none".into(), |s| format!("seq {s}"))
+                        );
+                    }
+                    note!(
+                        "strapsim bridge: key {}: a Zenoh subscriber is back; going on at seq {}",
+                        out.key(),
+                        sample.header().seq
+                    );
+                }
+                if !a.lossless {
+                    note_presence(out, &mut absent[inlet], sample.header().seq);
+                }
+                out.push(sample)?;
+                if sample.header().is_end_of_stream() {
+                    out.flush()?;
+                }
+            }
+            SinkEvent::Drained { .. } => {
+                for o in outlets.iter_mut() {
+                    o.flush()?;
+                }
+            }
+            SinkEvent::Tick => {}
+        }
+        Ok(Flow::Continue)
+    });
+    let flushed = outlets.iter_mut().try_for_each(|o| o.flush());
+    for (o, gone) in outlets.iter().zip(&absent) {
+        let missed = match (gone, o.last_seq) {
+            (Some(from), Some(last)) if !o.matching() => {
+                format!(", no Zenoh subscriber from seq {from} to the end (seq {last})")
+            }
+            _ => String::new(),
+        };
+        note!("strapsim bridge: {}: {} samples in {} frames -> {}{missed}", o.topic(), o.samples, o.frames, o.key());
+    }
+    // Closing drains what the session still queues onto the link.
+    strapsim_bridge::close(session)?;
+    result.with_context(|| format!("bridging run {}", a.run))?;
+    flushed?;
+    Ok(())
+}
+
+/// Tap: reports a key's Zenoh subscriber going away and coming back (what was put meanwhile
+/// reached nobody: the other side sees it as a gap or a late start).
+fn note_presence(out: &Outlet, absent: &mut Option<u64>, seq: u64) {
+    match (out.matching(), *absent) {
+        (false, None) => {
+            *absent = Some(seq);
+            note!("strapsim bridge: key {}: no Zenoh subscriber from seq {seq} (tap: going on)", out.key());
+        }
+        (true, Some(from)) => {
+            *absent = None;
+            note!(
+                "strapsim bridge: key {}: a Zenoh subscriber is back at seq {seq}; {} samples (seq {from}..{seq}) reached nobody",
+                out.key(),
+                seq - from
+            );
+        }
+        _ => {}
+    }
+}
+
+/// A publisher of any payload type (the topic's, checked by the caller).
+trait AnyPublisher {
+    fn send_any(&mut self, s: &AnySample) -> Result<(), BusError>;
+    fn flush(&mut self) -> Result<(), BusError>;
+    fn wait_for_subscribers(&self, expected: usize) -> Result<(), BusError>;
+}
+
+impl<T: Sample> AnyPublisher for Publisher<T> {
+    fn send_any(&mut self, s: &AnySample) -> Result<(), BusError> {
+        let s = T::from_any(s).expect("the intake checked the payload type of the key");
+        self.send(*s)
+    }
+    fn flush(&mut self) -> Result<(), BusError> {
+        Publisher::flush(self)
+    }
+    fn wait_for_subscribers(&self, expected: usize) -> Result<(), BusError> {
+        Publisher::wait_for_subscribers(self, expected, None)
+    }
+}
+
+/// Zenoh → iceoryx2.
+fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
+    let bus = Bus::new(&a.run, "bridge")?;
+    strapsim_bus::check_shm(topics)?;
+    let mut pubs: Vec<Box<dyn AnyPublisher>> = Vec::with_capacity(topics.len());
+    for &t in topics {
+        pubs.push(with_payload!(t.payload(), T => {
+            Box::new(bus.publisher::<T>(t, DEFAULT_NOTIFY_BATCH)?) as Box<dyn AnyPublisher>
+        }));
+    }
+    for (p, &t) in pubs.iter().zip(topics) {
+        let n = a.expect.iter().find(|(e, _)| *e == t).map_or(1, |(_, n)| *n);
+        p.wait_for_subscribers(n)?;
+    }
+    // Subscribed on Zenoh only once the local readers are there: a lossless sender waits for
+    // this subscriber, so nothing queues up before.
+    let session = link.open()?;
+    let intake = Intake::declare(&session, a.key_run(), topics)?;
+    note!(
+        "strapsim bridge: Zenoh {} ({link}) -> {}",
+        (0..topics.len()).map(|i| intake.key(i)).collect::<Vec<_>>().join(", "),
+        topics.iter().map(|t| t.as_str()).collect::<Vec<_>>().join(", ")
+    );
+    let mut gaps: Vec<GapCounter> = topics.iter().map(|_| GapCounter::from_start()).collect();
+    let mut ended = vec![false; topics.len()];
+    let result = (|| -> Result<()> {
+        while !ended.iter().all(|&e| e) {
+            if stop_requested() {
+                return Err(BusError::Stopped.into());
+            }
+            let Some(arrived) = intake.recv_timeout(LIVENESS_TICK) else { continue };
+            let i = arrived.inlet;
+            let samples = arrived.samples.with_context(|| format!("key {}", intake.key(i)))?;
+            for s in &samples {
+                let seq = s.header().seq;
+                match gaps[i].observe(seq) {
+                    Arrival::InOrder => {}
+                    Arrival::After(gap) => note!("strapsim bridge: key {}: {gap}", intake.key(i)),
+                    Arrival::Stale { expected } => {
+                        note!(
+                            "strapsim bridge: key {}: seq {seq} when {expected} was due (a repeated sample or a restarted sender): dropped",
+                            intake.key(i)
+                        );
+                        continue;
+                    }
+                }
+                if ended[i] {
+                    continue;
+                }
+                pubs[i].send_any(s)?;
+                if s.header().is_end_of_stream() {
+                    ended[i] = true;
+                }
+            }
+            pubs[i].flush()?;
+        }
+        Ok(())
+    })();
+    for (i, g) in gaps.iter().enumerate() {
+        note!(
+            "strapsim bridge: {}: {} samples from {}{}{}",
+            topics[i],
+            g.received,
+            intake.key(i),
+            if g.lost > 0 { format!(", LOST {} samples in {} gaps", g.lost, g.gaps) } else { String::new() },
+            if ended[i] { "" } else { ", stream did not end" }
+        );
+    }
+    drop(intake);
+    let _ = strapsim_bridge::close(session);
+    result.with_context(|| format!("bridging into run {}", a.run))
+}

@@ -1,0 +1,267 @@
+//! `strapsim latency --via zenoh`: the bridge hop against the bare Zenoh hop, over the same
+//! loopback in the same invocation, and the lossless throughput across the bridge.
+//!
+//! 1. Bare Zenoh: a paced publisher process (`strapsim bench zenoh-pub`) puts one `nav`
+//!    sample per period (congestion control Block, express), this process subscribes: the
+//!    latency is receive time − the sample's publish stamp.
+//! 2. The bridge hop: the scenario's chain in real time with a lossless `strapsim bridge` of
+//!    `nav` (`run --bridge`), this process subscribed to its key: receive time − the `ins`
+//!    stage's publish stamp, i.e. iceoryx2 to the bridge, the bridge, and Zenoh.
+//! 3. Throughput: the same chain as fast as possible; nav samples received per second between
+//!    the first and the last arrival.
+//!
+//! Every session is a peer on an explicit `tcp/127.0.0.1:PORT` endpoint (a free port): this
+//! process listens, the publishers connect; no scouting.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use strapsim_analysis::latency::{Distribution, Summary};
+use strapsim_bridge::{Arrival, GapCounter, Intake, Link};
+use strapsim_bus::{mono_ns, stop_requested};
+use strapsim_protocol::Topic;
+
+use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs};
+use crate::chain::Chain;
+use crate::cmd::latency::LatencyArgs;
+use crate::procs::{self, ChainSpec, Extra};
+use crate::scenario::Scenario;
+
+/// A listening endpoint on a loopback port that was free a moment ago.
+fn loopback_endpoint() -> Result<String> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    Ok(format!("tcp/127.0.0.1:{port}"))
+}
+
+/// Receives `nav` of run `run` on `intake` until its end of stream, calling `on` with each
+/// data sample's publish stamp and receive time; `poll` is called on every idle wait and may
+/// fail. Returns the gap accounting.
+fn receive(
+    intake: &Intake,
+    mut on: impl FnMut(u64, u64),
+    mut poll: impl FnMut() -> Result<()>,
+) -> Result<GapCounter> {
+    let mut gaps = GapCounter::from_start();
+    loop {
+        if stop_requested() {
+            bail!("stopped by a termination signal");
+        }
+        let Some(frame) = intake.recv_timeout(Duration::from_millis(100)) else {
+            poll()?;
+            continue;
+        };
+        let now = mono_ns();
+        for s in frame.samples.with_context(|| format!("key {}", intake.key(0)))? {
+            let h = *s.header();
+            if let Arrival::After(gap) = gaps.observe(h.seq) {
+                bail!("key {}: {gap}", intake.key(0));
+            }
+            if h.is_end_of_stream() {
+                return Ok(gaps);
+            }
+            on(h.publish_mono_ns, now);
+        }
+    }
+}
+
+/// The bare Zenoh hop: `samples` puts at `rate` from a publisher process.
+fn bare(samples: u64, rate: f64) -> Result<Distribution> {
+    let run = format!("lat-zenoh-hop-{}", std::process::id());
+    let ep = loopback_endpoint()?;
+    let session = Link::Listen(vec![ep.clone()]).open()?;
+    let intake = Intake::declare(&session, &run, &[Topic::NAV])?;
+    let mut publisher = Command::new(std::env::current_exe()?)
+        .args(["bench", "zenoh-pub", "--run", &run, "--connect", &ep, "--rate", &rate.to_string()])
+        .args(["--samples", &samples.to_string()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .context("cannot start the bare Zenoh publisher")?;
+    let mut hop = Distribution::new();
+    let result = receive(
+        &intake,
+        |published, now| hop.record(now as i64 - published as i64),
+        || match publisher.try_wait()? {
+            Some(s) if !s.success() => bail!("the bare Zenoh publisher failed ({s})"),
+            _ => Ok(()),
+        },
+    );
+    if result.is_err() {
+        let _ = publisher.kill();
+    }
+    let status = publisher.wait()?;
+    result?;
+    if !status.success() {
+        bail!("the bare Zenoh publisher failed ({status})");
+    }
+    drop(intake);
+    strapsim_bridge::close(session)?;
+    Ok(hop)
+}
+
+/// The chain with a lossless bridge of `nav` to this process; `paced`: in real time, else as
+/// fast as possible. Returns (bridge hop latencies, nav samples, seconds from the first to the
+/// last arrival).
+fn bridged(args: &LatencyArgs, scenario: &Scenario, dir: &Path, paced: bool) -> Result<(Distribution, u64, f64)> {
+    let chain = Chain::of(scenario)?;
+    if !chain.topics.contains(&Topic::NAV) {
+        bail!("scenario {}: its chain has no `nav` topic to bridge", scenario.name);
+    }
+    let run = format!("lat-zenoh-{}-{}", if paced { "rt" } else { "afap" }, std::process::id());
+    let logs = dir.join(format!("logs-{}", if paced { "realtime" } else { "throughput" }));
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let scenario_path = dir.join("scenario.toml");
+    std::fs::write(&scenario_path, &scenario.text)?;
+    let ep = loopback_endpoint()?;
+    let session = Link::Listen(vec![ep.clone()]).open()?;
+    let intake = Intake::declare(&session, &run, &[Topic::NAV])?;
+    let bridge = crate::cmd::bridge::BridgeArgs {
+        run: run.clone(),
+        topics: vec![Topic::NAV],
+        zenoh_run: None,
+        link: LinkArgs { connect: vec![ep], ..LinkArgs::default() },
+        lossless: true,
+        from_zenoh: false,
+        expect: Vec::new(),
+        stall_timeout: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        wait: args.wait,
+    };
+    let extra = [Extra { name: "bridge", argv: bridge.argv(), reads: vec![Topic::NAV] }];
+    let spec = ChainSpec {
+        run: &run,
+        scenario_path: &scenario_path,
+        logs: &logs,
+        chain: &chain,
+        recorded: &[],
+        record_dir: dir,
+        format: FormatArg::Raw,
+        probed: &[],
+        overrides: Overrides::default(),
+        wait: args.wait,
+        pins: &args.pins,
+        pace: PaceArgs { realtime: paced, speed: 1.0 },
+        pacing_out: None,
+        stall_timeout_s: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        extra: &extra,
+    };
+    let mut children = procs::spawn_chain(&spec)?;
+    let mut hop = Distribution::new();
+    let (mut first, mut last) = (None, Instant::now());
+    let result = receive(
+        &intake,
+        |published, now| {
+            hop.record(now as i64 - published as i64);
+            first.get_or_insert_with(Instant::now);
+            last = Instant::now();
+        },
+        || match procs::poll(&mut children) {
+            Some(i) => Err(procs::fail_run(&run, &mut children, Some(i))),
+            None => Ok(()),
+        },
+    );
+    let gaps = match result {
+        Ok(g) => g,
+        Err(e) => {
+            if !procs::all_ended(&children) {
+                let _ = procs::fail_run(&run, &mut children, None);
+            }
+            return Err(e);
+        }
+    };
+    let wait_start = Instant::now();
+    while !procs::all_ended(&children) {
+        if let Some(i) = procs::poll(&mut children) {
+            return Err(procs::fail_run(&run, &mut children, Some(i)));
+        }
+        if wait_start.elapsed() > Duration::from_secs(10) || stop_requested() {
+            return Err(procs::fail_run(&run, &mut children, None));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    drop(intake);
+    strapsim_bridge::close(session)?;
+    let seconds = first.map_or(0.0, |f| (last - f).as_secs_f64());
+    Ok((hop, gaps.received.saturating_sub(1), seconds))
+}
+
+/// `strapsim.latency-zenoh/1`.
+#[derive(Debug, Serialize)]
+struct ZenohLatencyReport {
+    schema: &'static str,
+    scenario: String,
+    rate_hz: f64,
+    duration_s: f64,
+    bare_zenoh: Summary,
+    bridge_hop: Summary,
+    p50_ratio: f64,
+    p99_ratio: f64,
+    throughput_samples: u64,
+    throughput_s: f64,
+    throughput_samples_per_s: f64,
+}
+
+pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
+    strapsim_bus::init();
+    let name = args.scenario.clone().unwrap_or_else(|| "straight".into());
+    let overrides =
+        Overrides { rate: Some(args.rate), duration: Some(args.duration), ..Overrides::default() };
+    let scenario = Scenario::load_with(&name, &overrides)?;
+    let samples = scenario.generator()?.planned_samples();
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("latency-zenoh-{}", std::process::id())));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+
+    let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
+    note!("strapsim latency: baseline: {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz", args.rate);
+    let bare = bare(base_n, args.rate)?;
+    note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
+    let (hop, _, _) = bridged(args, &scenario, &dir, true)?;
+    let fast = Scenario::load_with(
+        &name,
+        &Overrides { rate: Some(args.rate), duration: Some(throughput_samples as f64 / args.rate), ..Overrides::default() },
+    )?;
+    note!("strapsim latency: throughput: the same chain as fast as possible, {throughput_samples} samples");
+    let (_, n, seconds) = bridged(args, &fast, &dir, false)?;
+
+    let (b, h) = (bare.summary(), hop.summary());
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+    let report = ZenohLatencyReport {
+        schema: "strapsim.latency-zenoh/1",
+        scenario: scenario.name.clone(),
+        rate_hz: args.rate,
+        duration_s: args.duration,
+        bare_zenoh: b,
+        bridge_hop: h,
+        p50_ratio: ratio(h.p50_us, b.p50_us),
+        p99_ratio: ratio(h.p99_us, b.p99_us),
+        throughput_samples: n,
+        throughput_s: seconds,
+        throughput_samples_per_s: if seconds > 0.0 { n as f64 / seconds } else { 0.0 },
+    };
+    crate::report::write_json(&dir.join("latency_zenoh.json"), &report)?;
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let row = |name: &str, s: &Summary| {
+            format!(
+                "{name:<44} {:>6} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}\n",
+                s.count, s.p50_us, s.p90_us, s.p99_us, s.p999_us, s.max_us
+            )
+        };
+        let mut t = format!(
+            "scenario {} at {} Hz, {} s; latencies in µs\n{:<44} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+            report.scenario, args.rate, args.duration, "hop", "n", "p50", "p90", "p99", "p99.9", "max"
+        );
+        t += &row("bare Zenoh put → subscriber (loopback)", &b);
+        t += &row("bridge: ins publish → bridge → Zenoh → here", &h);
+        t += &format!("bridge / bare: p50 {:.2}×, p99 {:.2}×\n", report.p50_ratio, report.p99_ratio);
+        t += &format!(
+            "throughput, lossless across the bridge: {:.0} samples/s ({} nav samples in {:.3} s)\n",
+            report.throughput_samples_per_s, n, seconds
+        );
+        out!("{t}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
