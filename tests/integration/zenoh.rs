@@ -107,6 +107,142 @@ fn a_remote_imu_feeds_a_local_chain_through_the_bridge_from_zenoh() {
 }
 
 #[test]
+fn a_lossless_bridge_whose_remote_side_is_killed_fails_the_run_naming_the_bridge() {
+    let dir = TempDir::new("zenoh-kill-lossless");
+    let ep = endpoint();
+    let name = run_name("zenoh-kl");
+    let mut rec = spawn(&["record", "--zenoh", "--run", &name, "--topics", "nav", "--listen", &ep, "--out", &dir.arg("remote")]);
+    let local = dir.arg("local");
+    // Paced: 30 s of samples, so the run is still going when the remote side dies.
+    let mut launcher = strapsim()
+        .args(["run", "straight", "--rate", "200", "--duration", "30", "--realtime", "--record", "nav"])
+        .args(["--name", &name, "--out", &local, "--bridge", "nav", "--connect", &ep, "--stall-timeout", "1"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
+    rec.kill().unwrap();
+    rec.wait().unwrap();
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(60));
+    let err = read_stderr(&mut launcher);
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("stage `bridge` (pid "), "{err}");
+    assert!(err.contains("no Zenoh subscriber for 1.0 s (--stall-timeout); a lossless bridge cannot deliver seq"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_no_topics_left(&name);
+}
+
+#[test]
+fn a_tap_bridge_goes_on_when_the_remote_side_dies_and_reports_the_gap_when_it_is_back() {
+    let dir = TempDir::new("zenoh-kill-tap");
+    let ep = endpoint();
+    let name = run_name("zenoh-kt");
+    let local = dir.arg("local");
+    let mut launcher = strapsim()
+        .args(["run", "straight", "--rate", "200", "--duration", "15", "--realtime", "--record", "nav"])
+        .args(["--name", &name, "--out", &local])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // A tap started by hand; it listens, the remote side connects (and reconnects).
+    let mut bridge = spawn(&["bridge", "--run", &name, "--topics", "nav", "--listen", &ep]);
+    let remote = |d: &str| {
+        spawn(&["record", "--zenoh", "--run", &name, "--topics", "nav", "--connect", &ep, "--out", &dir.arg(d)])
+    };
+    let mut first = remote("first");
+    wait_for_bytes(&dir.path("first").join("nav.csv"), 20_000);
+    first.kill().unwrap();
+    first.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut second = remote("second");
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(60));
+    assert!(status.success(), "the chain goes on without the remote side: {}", read_stderr(&mut launcher));
+    let log = finish("bridge", &mut bridge);
+    assert!(log.contains("tap: congestion control Drop"), "{log}");
+    assert!(log.contains("no Zenoh subscriber from seq"), "{log}");
+    assert!(log.contains("a Zenoh subscriber is back at seq"), "{log}");
+    assert!(log.contains("reached nobody"), "{log}");
+    let err = finish("the second remote recorder", &mut second);
+    assert!(err.contains("nav: ") && err.contains(", attached after "), "{err}");
+    // The local recording is complete: 15 s at 200 Hz and the initial state.
+    assert!(succeeds_summary(&dir.path("local")), "the run is complete");
+    assert_no_topics_left(&name);
+}
+
+fn succeeds_summary(dir: &Path) -> bool {
+    let s = summary(dir);
+    s["complete"].as_bool() == Some(true) && s["recorded"][0]["rows"].as_u64() == Some(3001)
+}
+
+/// The Python with `iceoryx2` and `eclipse-zenoh`: `STRAPSIM_PYTHON` (set by .ci/run, which
+/// installs both); without it the test says it did not run (in CI its absence is a failure).
+fn python() -> Option<String> {
+    match std::env::var("STRAPSIM_PYTHON") {
+        Ok(p) if !p.is_empty() => Some(p),
+        _ if std::env::var_os("CI").is_some() => panic!("CI must set STRAPSIM_PYTHON"),
+        _ => {
+            eprintln!("STRAPSIM_PYTHON is not set: the Python Zenoh consumer was not exercised (run .ci/run)");
+            None
+        }
+    }
+}
+
+#[test]
+fn the_python_zenoh_consumer_receives_every_sample_with_contiguous_sequence_numbers() {
+    let Some(py) = python() else { return };
+    let dir = TempDir::new("zenoh-python");
+    let ep = endpoint();
+    let name = run_name("zenoh-py");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/zenoh_consumer.py");
+    let mut consumer = std::process::Command::new(py)
+        .args([script, &name, "--topics", "nav,imu/raw", "--listen", &ep, "--from-start"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let o = run(&[
+        "run", "demo", "--duration", "120", "--name", &name, "--out", &dir.arg("run"), "--record", "nav",
+        "--bridge", "nav,imu/raw", "--connect", &ep,
+    ]);
+    succeeds(&o);
+    let status = wait_with_limit(&mut consumer, Duration::from_secs(120));
+    let mut out = String::new();
+    std::io::Read::read_to_string(consumer.stdout.as_mut().unwrap(), &mut out).unwrap();
+    let err = read_stderr(&mut consumer);
+    assert!(status.success(), "{out}{err}");
+    assert!(out.contains("nav: 12001 samples, seq 0..12000, contiguous, end of stream"), "{out}");
+    assert!(out.contains("imu/raw: 12000 samples, seq 0..11999, contiguous, end of stream"), "{out}");
+}
+
+#[test]
+fn the_rust_zenoh_example_follows_a_bridged_run() {
+    let dir = TempDir::new("zenoh-example");
+    let ep = endpoint();
+    let name = run_name("zenoh-ex");
+    let exe = std::env::current_exe().unwrap();
+    let example = exe.parent().and_then(|d| d.parent()).unwrap().join("examples").join("zenoh_nav");
+    let mut child = std::process::Command::new(example)
+        .args([&name, &ep])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the example is built with the tests");
+    let o = run(&[
+        "run", "straight", "--duration", "20", "--name", &name, "--out", &dir.arg("run"), "--record", "nav",
+        "--bridge", "nav", "--listen", &ep,
+    ]);
+    succeeds(&o);
+    let status = wait_with_limit(&mut child, Duration::from_secs(60));
+    let mut out = String::new();
+    std::io::Read::read_to_string(child.stdout.as_mut().unwrap(), &mut out).unwrap();
+    assert!(status.success(), "{out}{}", read_stderr(&mut child));
+    assert!(out.contains("t =   20.000 s"), "{out}");
+    assert!(out.contains("nav samples: 2001, lost: 0 in 0 gaps"), "{out}");
+}
+
+#[test]
 fn bad_bridge_arguments_are_refused_before_anything_opens() {
     let e = run_err(&["bridge", "--run", "r", "--topics", "nav"]);
     assert!(e.contains("name the other side: --connect tcp/HOST:PORT"), "{e}");
