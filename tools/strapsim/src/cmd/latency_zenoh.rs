@@ -105,8 +105,15 @@ fn bare(samples: u64, rate: f64) -> Result<Distribution> {
 /// The chain with a lossless bridge of `nav` to this process; `paced`: in real time, else as
 /// fast as possible. Returns (bridge hop latencies, nav samples, seconds from the first to the
 /// last arrival).
-fn bridged(args: &LatencyArgs, scenario: &Scenario, dir: &Path, paced: bool) -> Result<(Distribution, u64, f64)> {
-    let chain = Chain::of(scenario)?;
+fn bridged(
+    args: &LatencyArgs,
+    name: &str,
+    overrides: Overrides,
+    dir: &Path,
+    paced: bool,
+) -> Result<(Distribution, u64, f64)> {
+    let scenario = Scenario::load_with(name, &overrides)?;
+    let chain = Chain::of(&scenario)?;
     if !chain.topics.contains(&Topic::NAV) {
         bail!("scenario {}: its chain has no `nav` topic to bridge", scenario.name);
     }
@@ -139,7 +146,7 @@ fn bridged(args: &LatencyArgs, scenario: &Scenario, dir: &Path, paced: bool) -> 
         record_dir: dir,
         format: FormatArg::Raw,
         probed: &[],
-        overrides: Overrides::default(),
+        overrides,
         wait: args.wait,
         pins: &args.pins,
         pace: PaceArgs { realtime: paced, speed: 1.0 },
@@ -217,13 +224,11 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
     note!("strapsim latency: baseline: {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz", args.rate);
     let bare = bare(base_n, args.rate)?;
     note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
-    let (hop, _, _) = bridged(args, &scenario, &dir, true)?;
-    let fast = Scenario::load_with(
-        &name,
-        &Overrides { rate: Some(args.rate), duration: Some(throughput_samples as f64 / args.rate), ..Overrides::default() },
-    )?;
+    let (hop, _, _) = bridged(args, &name, overrides, &dir, true)?;
+    let fast =
+        Overrides { rate: Some(args.rate), duration: Some(throughput_samples as f64 / args.rate), ..overrides };
     note!("strapsim latency: throughput: the same chain as fast as possible, {throughput_samples} samples");
-    let (_, n, seconds) = bridged(args, &fast, &dir, false)?;
+    let (_, n, seconds) = bridged(args, &name, fast, &dir, false)?;
 
     let (b, h) = (bare.summary(), hop.summary());
     let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
