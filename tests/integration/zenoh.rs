@@ -54,12 +54,33 @@ fn a_lossless_bridge_recorded_from_zenoh_gives_the_local_recorders_files() {
     let local = dir.arg("local");
     // The remote side listens; the run's bridge connects (and retries until it can).
     let mut rec = spawn(&[
-        "record", "--zenoh", "--run", &name, "--topics", "nav,imu/raw", "--listen", &ep, "--out", &remote,
+        "record",
+        "--zenoh",
+        "--run",
+        &name,
+        "--topics",
+        "nav,imu/raw",
+        "--listen",
+        &ep,
+        "--out",
+        &remote,
         "--from-start",
     ]);
     let o = run(&[
-        "run", "demo", "--duration", "120", "--name", &name, "--out", &local, "--record", "nav,imu/raw",
-        "--bridge", "nav,imu/raw", "--connect", &ep,
+        "run",
+        "demo",
+        "--duration",
+        "120",
+        "--name",
+        &name,
+        "--out",
+        &local,
+        "--record",
+        "nav,imu/raw",
+        "--bridge",
+        "nav,imu/raw",
+        "--connect",
+        &ep,
     ]);
     succeeds(&o);
     let err = finish("record --zenoh", &mut rec);
@@ -70,7 +91,7 @@ fn a_lossless_bridge_recorded_from_zenoh_gives_the_local_recorders_files() {
     }
     let log = std::fs::read_to_string(dir.path("local").join("logs").join("bridge.log")).unwrap();
     assert!(log.contains("lossless: congestion control Block"), "{log}");
-    assert!(log.contains(&format!("nav: 12002 samples in")), "{log}");
+    assert!(log.contains("nav: 12002 samples in"), "{log}");
     assert_no_topics_left(&name);
 }
 
@@ -87,12 +108,33 @@ fn a_remote_imu_feeds_a_local_chain_through_the_bridge_from_zenoh() {
     let mut ins = spawn(&["stage", "ins", "--scenario", "demo", "--run", &there, "--expect", "nav=1"]);
     let mut denoise = spawn(&["stage", "denoise", "--scenario", "demo", "--run", &there]);
     let mut bridge = spawn(&[
-        "bridge", "--from-zenoh", "--run", &there, "--zenoh-run", &here, "--topics", "imu/raw", "--listen", &ep,
+        "bridge",
+        "--from-zenoh",
+        "--run",
+        &there,
+        "--zenoh-run",
+        &here,
+        "--topics",
+        "imu/raw",
+        "--listen",
+        &ep,
     ]);
     let local = dir.arg("here");
     let o = run(&[
-        "run", "demo", "--duration", "120", "--name", &here, "--out", &local, "--record", "nav", "--bridge",
-        "imu/raw", "--connect", &ep,
+        "run",
+        "demo",
+        "--duration",
+        "120",
+        "--name",
+        &here,
+        "--out",
+        &local,
+        "--record",
+        "nav",
+        "--bridge",
+        "imu/raw",
+        "--connect",
+        &ep,
     ]);
     succeeds(&o);
     let err = finish("bridge --from-zenoh", &mut bridge);
@@ -111,7 +153,18 @@ fn a_lossless_bridge_whose_remote_side_is_killed_fails_the_run_naming_the_bridge
     let dir = TempDir::new("zenoh-kill-lossless");
     let ep = endpoint();
     let name = run_name("zenoh-kl");
-    let mut rec = spawn(&["record", "--zenoh", "--run", &name, "--topics", "nav", "--listen", &ep, "--out", &dir.arg("remote")]);
+    let mut rec = spawn(&[
+        "record",
+        "--zenoh",
+        "--run",
+        &name,
+        "--topics",
+        "nav",
+        "--listen",
+        &ep,
+        "--out",
+        &dir.arg("remote"),
+    ]);
     let local = dir.arg("local");
     // Paced: 30 s of samples, so the run is still going when the remote side dies.
     let mut launcher = strapsim()
@@ -128,7 +181,10 @@ fn a_lossless_bridge_whose_remote_side_is_killed_fails_the_run_naming_the_bridge
     let err = read_stderr(&mut launcher);
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(err.contains("stage `bridge` (pid "), "{err}");
-    assert!(err.contains("no Zenoh subscriber for 1.0 s (--stall-timeout); a lossless bridge cannot deliver seq"), "{err}");
+    assert!(
+        err.contains("no Zenoh subscriber for 1.0 s (--stall-timeout); a lossless bridge cannot deliver seq"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
     assert_no_topics_left(&name);
 }
@@ -149,7 +205,18 @@ fn a_tap_bridge_goes_on_when_the_remote_side_dies_and_reports_the_gap_when_it_is
     // A tap started by hand; it listens, the remote side connects (and reconnects).
     let mut bridge = spawn(&["bridge", "--run", &name, "--topics", "nav", "--listen", &ep]);
     let remote = |d: &str| {
-        spawn(&["record", "--zenoh", "--run", &name, "--topics", "nav", "--connect", &ep, "--out", &dir.arg(d)])
+        spawn(&[
+            "record",
+            "--zenoh",
+            "--run",
+            &name,
+            "--topics",
+            "nav",
+            "--connect",
+            &ep,
+            "--out",
+            &dir.arg(d),
+        ])
     };
     let mut first = remote("first");
     wait_for_bytes(&dir.path("first").join("nav.csv"), 20_000);
@@ -183,7 +250,9 @@ fn python() -> Option<String> {
         Ok(p) if !p.is_empty() => Some(p),
         _ if std::env::var_os("CI").is_some() => panic!("CI must set STRAPSIM_PYTHON"),
         _ => {
-            eprintln!("STRAPSIM_PYTHON is not set: the Python Zenoh consumer was not exercised (run .ci/run)");
+            eprintln!(
+                "STRAPSIM_PYTHON is not set: the Python Zenoh consumer was not exercised (run .ci/run)"
+            );
             None
         }
     }
@@ -203,8 +272,20 @@ fn the_python_zenoh_consumer_receives_every_sample_with_contiguous_sequence_numb
         .spawn()
         .unwrap();
     let o = run(&[
-        "run", "demo", "--duration", "120", "--name", &name, "--out", &dir.arg("run"), "--record", "nav",
-        "--bridge", "nav,imu/raw", "--connect", &ep,
+        "run",
+        "demo",
+        "--duration",
+        "120",
+        "--name",
+        &name,
+        "--out",
+        &dir.arg("run"),
+        "--record",
+        "nav",
+        "--bridge",
+        "nav,imu/raw",
+        "--connect",
+        &ep,
     ]);
     succeeds(&o);
     let status = wait_with_limit(&mut consumer, Duration::from_secs(120));
@@ -230,8 +311,20 @@ fn the_rust_zenoh_example_follows_a_bridged_run() {
         .spawn()
         .expect("the example is built with the tests");
     let o = run(&[
-        "run", "straight", "--duration", "20", "--name", &name, "--out", &dir.arg("run"), "--record", "nav",
-        "--bridge", "nav", "--listen", &ep,
+        "run",
+        "straight",
+        "--duration",
+        "20",
+        "--name",
+        &name,
+        "--out",
+        &dir.arg("run"),
+        "--record",
+        "nav",
+        "--bridge",
+        "nav",
+        "--listen",
+        &ep,
     ]);
     succeeds(&o);
     let status = wait_with_limit(&mut child, Duration::from_secs(60));
@@ -251,12 +344,21 @@ fn bad_bridge_arguments_are_refused_before_anything_opens() {
     let e = run_err(&["bridge", "--run", "r", "--topics", "nav", "--listen", "tcp/127.0.0.1:0"]);
     assert!(e.contains("--listen: endpoint `tcp/127.0.0.1:0`"), "{e}");
     let e = run_err(&[
-        "bridge", "--run", "r", "--topics", "nav", "--connect", "tcp/127.0.0.1:9", "--listen", "tcp/127.0.0.1:9",
+        "bridge",
+        "--run",
+        "r",
+        "--topics",
+        "nav",
+        "--connect",
+        "tcp/127.0.0.1:9",
+        "--listen",
+        "tcp/127.0.0.1:9",
     ]);
     assert!(e.contains("give one of --connect, --listen and --zenoh-config"), "{e}");
     let e = run_err(&["bridge", "--run", "a/b", "--topics", "nav", "--connect", "tcp/127.0.0.1:9"]);
     assert!(e.contains("`a/b` is not a valid run name"), "{e}");
-    let e = run_err(&["record", "--run", "r", "--topic", "nav", "--out", "x", "--connect", "tcp/127.0.0.1:9"]);
+    let e =
+        run_err(&["record", "--run", "r", "--topic", "nav", "--out", "x", "--connect", "tcp/127.0.0.1:9"]);
     assert!(e.contains("are for --zenoh"), "{e}");
     let e = run_err(&["run", "straight", "--bridge", "imu/raw", "--connect", "tcp/127.0.0.1:9"]);
     assert!(e.contains("--bridge: this scenario's chain has no `imu/raw` topic"), "{e}");

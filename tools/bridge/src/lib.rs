@@ -36,9 +36,9 @@ use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
 pub use link::{Link, LinkError, close};
+pub use wire::{Arrival, FrameBuilder, Gap, GapCounter, WireError};
 /// The Zenoh crate this bridge is built on (its `Session` is what [`Link::open`] returns).
 pub use zenoh;
-pub use wire::{Arrival, FrameBuilder, Gap, GapCounter, WireError};
 
 /// How the bridge delivers a topic (see the crate docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,7 +92,10 @@ pub struct Outlet {
 
 impl core::fmt::Debug for Outlet {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Outlet").field("key", &self.key).field("samples", &self.samples).finish_non_exhaustive()
+        f.debug_struct("Outlet")
+            .field("key", &self.key)
+            .field("samples", &self.samples)
+            .finish_non_exhaustive()
     }
 }
 

@@ -13,11 +13,13 @@
 //!   extra header: the sequence number is the first field of every sample's header, so a
 //!   receiver sees every gap. A frame's length is a multiple of the sample size.
 
-use strapsim_protocol::{AnySample, PayloadKind, PROTOCOL_VERSION, Topic, is_valid_run_name, with_payload};
+use strapsim_protocol::{AnySample, PROTOCOL_VERSION, PayloadKind, Topic, is_valid_run_name, with_payload};
 use zerocopy::FromBytes;
 
 #[cfg(target_endian = "big")]
-compile_error!("the bridge sends the in-memory bytes of the samples, which the protocol defines as little endian");
+compile_error!(
+    "the bridge sends the in-memory bytes of the samples, which the protocol defines as little endian"
+);
 
 /// The first two chunks of every key: the key scheme and its version.
 pub const KEY_PREFIX: &str = "strapsim/v1";
@@ -81,9 +83,11 @@ pub fn parse_encoding(s: &str) -> Result<PayloadKind, WireError> {
     let bad = || WireError::Encoding { found: s.to_owned() };
     let rest = s.strip_prefix(MIME).and_then(|r| r.strip_prefix(';')).ok_or_else(bad)?;
     let (type_name, version) = rest.split_once(";protocol=").ok_or_else(bad)?;
-    let kind = PayloadKind::ALL.iter().copied().find(|k| k.type_name() == type_name).ok_or_else(|| {
-        WireError::UnknownType { found: s.to_owned(), type_name: type_name.to_owned() }
-    })?;
+    let kind = PayloadKind::ALL
+        .iter()
+        .copied()
+        .find(|k| k.type_name() == type_name)
+        .ok_or_else(|| WireError::UnknownType { found: s.to_owned(), type_name: type_name.to_owned() })?;
     if version != PROTOCOL_VERSION.to_string() {
         return Err(WireError::Version { found: s.to_owned(), version: version.to_owned() });
     }

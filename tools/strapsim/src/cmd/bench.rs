@@ -77,7 +77,9 @@ pub fn run(c: &BenchCommand) -> Result<()> {
         BenchCommand::HopSub { run } => hop_subscriber(run),
         BenchCommand::HopPub { run, rate, samples } => hop_publisher(run, *rate, *samples),
         #[cfg(feature = "zenoh")]
-        BenchCommand::ZenohPub { run, connect, rate, samples } => zenoh_publisher(run, connect, *rate, *samples),
+        BenchCommand::ZenohPub { run, connect, rate, samples } => {
+            zenoh_publisher(run, connect, *rate, *samples)
+        }
     }
 }
 

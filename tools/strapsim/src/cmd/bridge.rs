@@ -214,7 +214,13 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
             }
             _ => String::new(),
         };
-        note!("strapsim bridge: {}: {} samples in {} frames -> {}{missed}", o.topic(), o.samples, o.frames, o.key());
+        note!(
+            "strapsim bridge: {}: {} samples in {} frames -> {}{missed}",
+            o.topic(),
+            o.samples,
+            o.frames,
+            o.key()
+        );
     }
     // Closing drains what the session still queues onto the link.
     strapsim_bridge::close(session)?;

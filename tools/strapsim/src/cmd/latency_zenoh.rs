@@ -217,16 +217,25 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         Overrides { rate: Some(args.rate), duration: Some(args.duration), ..Overrides::default() };
     let scenario = Scenario::load_with(&name, &overrides)?;
     let samples = scenario.generator()?.planned_samples();
-    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("latency-zenoh-{}", std::process::id())));
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("latency-zenoh-{}", std::process::id())));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
 
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
-    note!("strapsim latency: baseline: {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz", args.rate);
+    note!(
+        "strapsim latency: baseline: {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz",
+        args.rate
+    );
     let bare = bare(base_n, args.rate)?;
     note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
     let (hop, _, _) = bridged(args, &name, overrides, &dir, true)?;
-    let fast =
-        Overrides { rate: Some(args.rate), duration: Some(throughput_samples as f64 / args.rate), ..overrides };
+    let fast = Overrides {
+        rate: Some(args.rate),
+        duration: Some(throughput_samples as f64 / args.rate),
+        ..overrides
+    };
     note!("strapsim latency: throughput: the same chain as fast as possible, {throughput_samples} samples");
     let (_, n, seconds) = bridged(args, &name, fast, &dir, false)?;
 

@@ -273,7 +273,10 @@ fn bridge_member(a: &RunArgs, run: &str, chain: &Chain) -> Result<Vec<procs::Ext
     }
     for t in topics {
         if !chain.topics.contains(t) {
-            bail!("--bridge: this scenario's chain has no `{t}` topic (it has {})", Chain::join(&chain.topics));
+            bail!(
+                "--bridge: this scenario's chain has no `{t}` topic (it has {})",
+                Chain::join(&chain.topics)
+            );
         }
     }
     bridge_argv(a, run, topics).map(|argv| vec![procs::Extra { name: "bridge", argv, reads: topics.clone() }])
