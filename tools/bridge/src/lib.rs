@@ -61,10 +61,13 @@ impl Delivery {
 /// What went wrong bridging.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
+    /// The session could not be configured or opened.
     #[error(transparent)]
     Link(#[from] LinkError),
+    /// A key, encoding or frame is wrong.
     #[error(transparent)]
     Wire(#[from] WireError),
+    /// Zenoh refused an operation on a key.
     #[error("key {key}: {what}: {message}")]
     Zenoh { key: String, what: &'static str, message: String },
 }

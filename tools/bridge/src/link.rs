@@ -23,18 +23,24 @@ pub enum Link {
 /// What is wrong with a link.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
+    /// An endpoint that is not `tcp/HOST:PORT`.
     #[error(
         "endpoint `{0}`: expected tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447; this build has the TCP transport only)"
     )]
     Endpoint(String),
+    /// `--connect` or `--listen` with an empty list.
     #[error("name at least one endpoint")]
     NoEndpoint,
+    /// A configuration file Zenoh cannot read or parse.
     #[error("{path}: {message}")]
     ConfigFile { path: String, message: String },
+    /// A configuration key Zenoh refuses.
     #[error("Zenoh configuration key {key} = {value}: {message}")]
     ConfigKey { key: &'static str, value: String, message: String },
+    /// Closing the session failed.
     #[error("closing the Zenoh session: {0}")]
     Close(String),
+    /// Opening the session failed (e.g. the listening port is taken).
     #[error("opening the Zenoh session ({link}): {message}")]
     Open { link: String, message: String },
 }

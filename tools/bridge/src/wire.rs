@@ -33,20 +33,27 @@ pub const MAX_FRAME: usize = 32;
 /// What is wrong with a key, an encoding or a frame.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum WireError {
+    /// A run name that cannot be a key chunk (nor a run name anywhere else).
     #[error("`{0}` is not a valid run name (1-64 characters of A-Z a-z 0-9 _ . -)")]
     RunName(String),
+    /// A key outside the scheme, or naming no known topic.
     #[error("key `{0}`: expected `{KEY_PREFIX}/<run>/<topic>` with a known topic")]
     Key(String),
+    /// An encoding that is not the bridge's.
     #[error("encoding `{found}`: expected `{MIME};<payload type>;protocol=<version>`")]
     Encoding { found: String },
+    /// An encoding naming a payload type this protocol does not have.
     #[error("encoding `{found}`: payload type `{type_name}` is not one of the protocol's")]
     UnknownType { found: String, type_name: String },
+    /// Samples of another protocol version (their layout may differ).
     #[error(
         "encoding `{found}`: protocol version {version}, this strapsim speaks version {PROTOCOL_VERSION}"
     )]
     Version { found: String, version: String },
+    /// A key whose samples are not of its topic's payload type.
     #[error("key {key}: carries {found}, the topic's payload type is {expected}")]
     WrongType { key: String, found: &'static str, expected: &'static str },
+    /// A frame that is not a whole number of samples, or too many.
     #[error(
         "frame of {len} bytes: expected 1 to {MAX_FRAME} samples of {size} bytes ({type_name}), a multiple of {size}"
     )]
