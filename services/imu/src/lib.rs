@@ -47,6 +47,7 @@
 //! | the TOML-level config, read by those rows | [`spec`] |
 //! | the unit factors, the conversion table | [`units`] (`docs/imu-units.md`) |
 //! | validation, presets + overrides | [`ImuConfig::from_spec`], [`presets`] |
+//! | calibration files and their compensation (`strapsim calibrate`) | [`calibration`] |
 //!
 //! # Declaring a quantity, adding a preset
 //!
@@ -83,6 +84,7 @@
 //! - Time-varying misalignment (body flexure), magnetometers, time-stamp jitter and latency.
 //! - Clipping inside an interval: the range clips the interval average.
 
+pub mod calibration;
 pub mod config;
 pub mod model;
 pub mod presets;
@@ -92,6 +94,7 @@ pub mod rng;
 pub mod spec;
 pub mod units;
 
+pub use calibration::{Calibration, Compensation, TriadCalibration};
 pub use config::{
     AccelConfig, GyroConfig, ImuConfig, Quantization, REFERENCE_TEMPERATURE_C, TemperatureProfile,
     TriadConfig, Vibration,

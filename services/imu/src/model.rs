@@ -41,6 +41,7 @@
 
 use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, Stage, StageError, flags};
 
+use crate::calibration::Compensation;
 use crate::config::{ImuConfig, Quantization, REFERENCE_TEMPERATURE_C, TemperatureProfile, TriadConfig};
 use crate::process::{GaussMarkov, RandomWalk};
 use crate::rng::{BANK_LANES, StreamBank, Term, Triad, Xoshiro256pp, Ziggurat};
@@ -753,17 +754,28 @@ impl ImuErrorModel {
 /// model applied to it (same `seq` and time; the SATURATED flag only on the measured one).
 /// Checks that samples arrive at the model's rate (within 1 ns), as the noise terms' discrete
 /// forms assume.
+///
+/// With a [`Compensation`] ([`ImuStage::with_compensation`]) the measured sample is compensated
+/// with a calibration before it is emitted (a calibrated sensor); the error terms stay those of
+/// the sensor model.
 #[derive(Debug, Clone)]
 pub struct ImuStage {
     model: ImuErrorModel,
     period_ns: f64,
     last_ns: Option<i64>,
+    compensation: Option<Compensation>,
 }
 
 impl ImuStage {
     pub fn new(cfg: &ImuConfig, seed: u64, sample_rate_hz: f64) -> Result<Self, ModelError> {
         let model = ImuErrorModel::new(cfg, seed, sample_rate_hz)?;
-        Ok(ImuStage { period_ns: 1e9 / sample_rate_hz, model, last_ns: None })
+        Ok(ImuStage { period_ns: 1e9 / sample_rate_hz, model, last_ns: None, compensation: None })
+    }
+
+    /// The stage emitting compensated samples (see [`crate::calibration`]).
+    pub fn with_compensation(mut self, compensation: Compensation) -> Self {
+        self.compensation = Some(compensation);
+        self
     }
 
     /// Saturation counts so far (for the run's report).
@@ -793,7 +805,10 @@ impl Stage for ImuStage {
             }
         }
         self.last_ns = Some(t);
-        let (raw, errors) = self.model.process_with_errors(input);
+        let (mut raw, errors) = self.model.process_with_errors(input);
+        if let Some(c) = &mut self.compensation {
+            raw = c.apply(&raw).map_err(|e| format!("imu: sample at t = {} s: {e}", strapsim_protocol::ns_to_s(t)))?;
+        }
         emit(Either::First(raw));
         emit(Either::Second(errors));
         Ok(())

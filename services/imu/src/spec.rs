@@ -328,4 +328,8 @@ pub struct ImuSpec {
     /// `[accel]`, read by [`quantities::TRIAD`].
     #[serde(default, deserialize_with = "table::<_, Accel>")]
     pub accel: Option<Table>,
+    /// A calibration file (`strapsim calibrate --out`) whose compensation the `imu` stage
+    /// applies to its output (see [`crate::calibration`]); a relative path is taken from the
+    /// working directory. Not part of the error model: [`crate::ImuConfig::from_spec`] ignores it.
+    pub calibration: Option<Value<String>>,
 }
