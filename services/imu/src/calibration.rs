@@ -40,9 +40,10 @@
 //! misalignment_rad = [[..], [..], [..]]
 //! ```
 //!
-//! Every key is optional (a key not given is zero). The tables `[procedure]`, `[uncertainty]`
-//! and `[[temperature]]` (what `strapsim calibrate` ran, the 1σ of every value, the estimates
-//! at each temperature) are for the reader: the compensation does not use them.
+//! Every key is optional (a key not given is zero). The tables `[procedure]`, `[uncertainty]`,
+//! `[truth]` and `[[temperature]]` (what `strapsim calibrate` ran, the 1σ of every value, the
+//! model's values, the estimates at each temperature) are for the reader: the compensation does
+//! not use them.
 
 use serde::Deserialize;
 use strapsim_config::{ConfigError, Source, Value, num};
@@ -140,6 +141,8 @@ struct CalibrationFile {
     procedure: Option<toml::Value>,
     #[allow(dead_code)]
     uncertainty: Option<toml::Value>,
+    #[allow(dead_code)]
+    truth: Option<toml::Value>,
     #[allow(dead_code)]
     temperature: Option<toml::Value>,
 }

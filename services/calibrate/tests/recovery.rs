@@ -1,0 +1,109 @@
+//! The calibration recovers the model's errors: exactly from a noise-free IMU, and within its
+//! stated uncertainty from the chapter3 and adis16465 presets over many seeds.
+
+use std::collections::BTreeMap;
+
+use strapsim_calibrate::{Procedure, calibrate};
+use strapsim_imu::ImuConfig;
+
+fn procedure() -> Procedure {
+    Procedure::new(vec![-20.0, 0.0, 20.0, 40.0], [10.0f64, 50.0, 100.0].map(f64::to_radians).to_vec(), 60.0)
+}
+
+#[test]
+fn a_noise_free_imu_is_recovered_exactly_with_its_temperature_polynomials() {
+    // Every deterministic term the calibration estimates, cubic in temperature, no noise.
+    let mut cfg = ImuConfig::default();
+    let t = &mut cfg.gyro.triad;
+    t.bias = [1e-4, -2e-4, 3e-5];
+    t.bias_run_to_run = [1e-4, 0.0, 2e-5];
+    t.scale_factor = [0.0294, 0.0137, -0.0162];
+    t.misalignment = [[0.0, 4e-5, -3e-4], [2.7e-4, 0.0, 1e-4], [-1.7e-4, 1.7e-4, 0.0]];
+    t.bias_temp_poly = [[8.6e-5, 0.0, 0.0], [3.1e-4, 0.0, 0.0], [-3.05e-4, 8.7e-6, 0.0]];
+    t.scale_factor_temp_poly = [[1.8e-3, 1.2e-5, 1.8e-7], [-1.4e-3, -9.5e-6, -1.4e-7], [1.1e-3, 7.1e-6, 1.1e-7]];
+    cfg.gyro.g_sensitivity = [[6.4e-8, 2e-8, 0.0], [0.0, 9.5e-8, -1e-8], [3e-8, 0.0, 6.2e-8]];
+    let a = &mut cfg.accel.triad;
+    a.bias = [1.0e-2, 9.9e-3, -9.6e-3];
+    a.bias_run_to_run = [1e-3, 1e-3, 0.0];
+    a.scale_factor = [0.0021, 0.0008, -0.0002];
+    a.misalignment = [[0.0, 3.3e-4, 3.3e-4], [-2.5e-4, 0.0, -2.5e-4], [2.8e-4, 2.8e-4, 0.0]];
+    a.bias_temp_poly = [[-2.9e-4, -7.8e-6, 4.1e-7], [6.5e-4, 1.8e-5, 0.0], [-7.6e-3, -1.6e-5, 1.8e-6]];
+    a.scale_factor_temp_poly = [[5.9e-4, 4.0e-6, 5.9e-8], [-4.7e-4, -3.2e-6, -4.7e-8], [3.6e-4, 2.4e-6, 3.5e-8]];
+    let r = calibrate(&cfg, 11, &procedure()).unwrap();
+    // The run-to-run draw is part of the unit's bias.
+    assert_ne!(r.truth.gyro.bias, cfg.gyro.triad.bias);
+    for c in r.checks() {
+        assert!((c.estimate.value - c.truth).abs() < 1e-9, "{} at {} °C: {} vs {}", c.name, c.temperature_c, c.estimate.value, c.truth);
+    }
+    let flat = |c: &strapsim_imu::Calibration| -> Vec<f64> {
+        let mut v = Vec::new();
+        for t in [&c.gyro, &c.accel] {
+            v.extend(t.bias);
+            v.extend(t.scale_factor);
+            v.extend(t.bias_temp_poly.iter().flatten());
+            v.extend(t.scale_factor_temp_poly.iter().flatten());
+            v.extend(t.misalignment.iter().flatten());
+        }
+        v.extend(c.g_sensitivity.iter().flatten());
+        v
+    };
+    for (k, (e, t)) in flat(&r.calibration).iter().zip(flat(&r.truth)).enumerate() {
+        assert!((e - t).abs() < 1e-9, "number {k}: {e} vs {t}");
+    }
+    // The file reads back as the compensation of the unit.
+    let back = strapsim_imu::Calibration::parse("cal.toml", &r.to_toml("test", 11)).unwrap();
+    for (e, t) in flat(&back).iter().zip(flat(&r.calibration)) {
+        assert!((e - t).abs() <= 1e-15 * t.abs(), "{e} vs {t}");
+    }
+}
+
+#[test]
+fn the_presets_are_recovered_within_the_stated_uncertainty_over_ten_seeds() {
+    // Per preset and kind of quantity (gyro bias, accel misalignment, ...), over 10 seeds and
+    // 4 temperatures: at least 95 % of the estimates within 3σ of the model's value, and the
+    // rms of (estimate − true)/σ between 0.5 and 1.5 (the σ neither understated nor so
+    // generous that the check says nothing).
+    for preset in ["chapter3", "adis16465"] {
+        let cfg = ImuConfig::preset(preset).unwrap();
+        let mut by_kind: BTreeMap<String, (usize, usize, f64)> = BTreeMap::new();
+        for seed in 1..=10u64 {
+            let r = calibrate(&cfg, seed, &procedure()).unwrap();
+            for c in r.checks() {
+                assert!(c.estimate.sigma > 0.0 && c.estimate.sigma.is_finite(), "{preset} {}: {:?}", c.name, c.estimate);
+                let kind = c.name.rsplit_once(' ').unwrap().0.to_owned();
+                let e = by_kind.entry(kind).or_default();
+                e.0 += 1;
+                e.1 += usize::from(c.z().abs() <= 3.0);
+                e.2 += c.z() * c.z();
+            }
+        }
+        assert_eq!(by_kind.len(), 7, "{by_kind:?}");
+        for (kind, (n, within, z2)) in by_kind {
+            let rms = (z2 / n as f64).sqrt();
+            assert!(within as f64 >= 0.95 * n as f64, "{preset} {kind}: only {within} of {n} within 3σ");
+            assert!((0.5..=1.5).contains(&rms), "{preset} {kind}: rms z {rms:.2}");
+        }
+    }
+}
+
+#[test]
+fn bad_procedures_are_errors_that_say_what_to_change() {
+    let cfg = ImuConfig::preset("adis16465").unwrap();
+    let mut p = procedure();
+    p.rates_rad_s = vec![150f64.to_radians()];
+    let e = calibrate(&cfg, 1, &p).unwrap_err().to_string();
+    assert!(e.contains("150 deg/s would clip: the gyro range is ±125 deg/s"), "{e}");
+    let mut p = procedure();
+    p.poly_order = 4;
+    let e = calibrate(&cfg, 1, &p).unwrap_err().to_string();
+    assert!(e.starts_with("polynomial order: expected 0..=3"), "{e}");
+    let mut p = procedure();
+    p.temperatures_c = vec![20.0, 20.0];
+    p.poly_order = 1;
+    let e = calibrate(&cfg, 1, &p).unwrap_err().to_string();
+    assert!(e.contains("20 °C is given twice"), "{e}");
+    let mut p = procedure();
+    p.hold_s = 0.01;
+    let e = calibrate(&cfg, 1, &p).unwrap_err().to_string();
+    assert!(e.contains("less than two samples per position"), "{e}");
+}
