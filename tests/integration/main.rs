@@ -4,6 +4,7 @@
 mod aided;
 mod allan;
 mod bad_input;
+mod calibrate;
 mod chapter;
 mod common;
 mod consumers;

@@ -180,13 +180,14 @@ impl CalibrationResult {
             );
             for c in checks.iter().filter(|c| c.name.starts_with(triad)) {
                 let (unit, f) = display_unit(&c.name);
+                let sigma = c.estimate.sigma / f;
                 s += &format!(
                     "{:>8}  {:<26} {:>14} {:>14} {:>12} {:>7}\n",
-                    g6(c.temperature_c),
+                    c.temperature_c,
                     format!("{} {unit}", &c.name[triad.len() + 1..]),
-                    g6(c.estimate.value / f),
-                    g6(c.truth / f),
-                    g6(c.estimate.sigma / f),
+                    to_sigma(c.estimate.value / f, sigma),
+                    to_sigma(c.truth / f, sigma),
+                    g6(sigma),
                     z_text(c.z())
                 );
             }
@@ -310,6 +311,19 @@ fn display_unit(name: &str) -> (&'static str, f64) {
 
 fn z_text(z: f64) -> String {
     if z.is_finite() { format!("{z:.2}") } else { "inf".to_owned() }
+}
+
+/// `x` with the decimals that show `sigma` to two significant digits (six significant digits
+/// for σ = 0), so that an estimate and the true value beside it differ where σ says they may.
+fn to_sigma(x: f64, sigma: f64) -> String {
+    if !(sigma > 0.0 && sigma.is_finite()) || x.abs() / sigma > 1e12 {
+        return g6(x);
+    }
+    let decimals = (1 - sigma.log10().floor() as i32).max(0) as usize;
+    if decimals > 12 {
+        return g6(x);
+    }
+    format!("{x:.decimals$}")
 }
 
 /// Six significant digits, fixed-point where that reads well.

@@ -59,6 +59,9 @@ pub enum Command {
     Allan(cmd::allan::AllanArgs),
     /// Apply an IMU error model (a config file or a preset) to an ideal IMU CSV.
     Imu(cmd::imu::ImuArgs),
+    /// Simulate the laboratory calibration of an IMU (six positions, rate table, temperatures):
+    /// bias, scale factor, misalignment by least squares, thermal fits, a calibration file.
+    Calibrate(cmd::calibrate::CalibrateArgs),
     /// List the built-in IMU presets with their key figures, or print one as a file.
     Presets(cmd::imu::PresetsArgs),
     /// The wire protocol.
@@ -86,6 +89,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Command::Compare(a) => cmd::compare::run(&a),
         Command::Allan(a) => cmd::allan::run(&a),
         Command::Imu(a) => cmd::imu::run(&a),
+        Command::Calibrate(a) => cmd::calibrate::run(&a),
         Command::Presets(a) => cmd::imu::run_presets(&a),
         Command::Protocol(a) => cmd::protocol::run(&a),
     }?;

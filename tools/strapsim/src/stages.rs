@@ -15,7 +15,7 @@ use strapsim_bus::{Bus, Pacing, Wiring, run_source, run_stage};
 use strapsim_denoise::DenoiseConfig;
 use strapsim_ekf::{Ekf, EkfConfig, EkfSpec, EkfStage, ReceiverModel, SensorModel};
 use strapsim_gnss::{GnssConfig, GnssSpec, Receiver, Schedule};
-use strapsim_imu::{ImuConfig, ImuStage};
+use strapsim_imu::{Calibration, Compensation, ImuConfig, ImuStage};
 use strapsim_ins::{Ins, InsConfig, SampleConvention, Scheme};
 use strapsim_protocol::{AnySample, Driver, NavState, Ports, Source, SourceDriver, Stage, Topic, ns_to_s};
 
@@ -214,8 +214,13 @@ fn build_truth(s: &Scenario, _: Option<&str>) -> Result<Built> {
 fn build_imu(s: &Scenario, _: Option<&str>) -> Result<Built> {
     let spec = s.imu_spec()?;
     let cfg = ImuConfig::from_spec(&s.source(), &spec, "imu")?;
-    let stage = ImuStage::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
+    let mut stage = ImuStage::new(&cfg, s.seed, s.trajectory.imu_rate_hz)
         .with_context(|| format!("[imu] of scenario {}", s.name))?;
+    if let Some(path) = &spec.calibration {
+        let cal = Calibration::read(std::path::Path::new(path.get_ref()))
+            .map_err(|e| s.source().error(path, "imu.calibration", e))?;
+        stage = stage.with_compensation(Compensation::new(cal));
+    }
     Ok(Built::stage(stage))
 }
 

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow, bail};
 use strapsim_imu::units::{DEG, DEG_H, DEG_SQRT_H, G0, M_S_SQRT_H, UG};
-use strapsim_imu::{ImuConfig, ImuStage, PRESETS, TriadConfig, presets};
+use strapsim_config::Source;
+use strapsim_imu::{Calibration, Compensation, ImuConfig, ImuSpec, ImuStage, PRESETS, TriadConfig, presets};
 use strapsim_protocol::csv::CsvWriter;
 use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, Stage, ns_to_s};
 
@@ -21,7 +22,13 @@ file to start from. Every number has a range (docs/imu-units.md, Ranges); a numb
 it is an error naming the range in the unit of its key.
 
 The sample rate is taken from the first two rows' time_s (or --rate); every row must follow at
-that period. Output rows keep the input's seq and time_s; temperature_c is the profile's.")]
+that period. Output rows keep the input's seq and time_s; temperature_c is the profile's.
+
+--calibration FILE (or `calibration = \"FILE\"` in the config, or in a scenario's [imu] table)
+compensates the output with a calibration file of `strapsim calibrate`, at each sample's
+temperature: f^ = (I + S_a + M_a)^-1 (y_a - b_a), w^ = (I + S_g + M_g)^-1 (y_g - b_g - G f^).
+A relative path is taken from the working directory. --errors-out still writes the sensor's
+own error terms.")]
 pub struct ImuArgs {
     /// Ideal IMU CSV (protocol layout, e.g. from `strapsim truth --imu-out`).
     #[arg(required_unless_present = "live")]
@@ -44,6 +51,10 @@ pub struct ImuArgs {
     /// Also write the error terms of every sample (the `imu/errors` layout) here.
     #[arg(long)]
     pub errors_out: Option<PathBuf>,
+    /// Compensate the output with this calibration file (`strapsim calibrate --out`); replaces
+    /// the config file's `calibration` key.
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
     /// The scenario whose `[imu]` table and seed the live stage uses (imu/ideal → imu/raw).
     #[arg(long, required_if_eq("live", "true"))]
     pub scenario: Option<String>,
@@ -74,11 +85,23 @@ pub fn run(a: &ImuArgs) -> Result<()> {
         inputs.push(("--config", c.as_path()));
     }
     crate::args::ensure_distinct(&inputs, &[("--out", out)])?;
+    if let Some(c) = &a.calibration {
+        inputs.push(("--calibration", c.as_path()));
+    }
+    let mut calibration = a.calibration.as_ref().map(|c| Calibration::read(c).map_err(|e| anyhow!(e))).transpose()?;
     let (cfg, source) = match (&a.config, &a.preset) {
         (Some(path), _) => {
             let text =
                 std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            (ImuConfig::parse(&path.display().to_string(), &text)?, path.display().to_string())
+            let file = path.display().to_string();
+            let src = Source::new(&file, &text);
+            let spec: ImuSpec = src.parse()?;
+            if let (None, Some(c)) = (&calibration, &spec.calibration) {
+                let cal = Calibration::read(std::path::Path::new(c.get_ref()))
+                    .map_err(|e| src.error(c, "calibration", e))?;
+                calibration = Some(cal);
+            }
+            (ImuConfig::from_spec(&src, &spec, "")?, file)
         }
         (None, Some(name)) => (
             ImuConfig::preset(name).ok_or_else(|| anyhow!(presets::unknown(name)))?,
@@ -105,6 +128,9 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     };
     let rows = std::iter::once(Ok(first)).chain(second.map(Ok)).chain(reader);
     let mut stage = ImuStage::new(&cfg, a.seed, rate)?;
+    if let Some(cal) = calibration {
+        stage = stage.with_compensation(Compensation::new(cal));
+    }
     let mut w = CsvWriter::create::<ImuSample>(out)?;
     let mut errors = a.errors_out.as_deref().map(CsvWriter::create::<ImuErrorsSample>).transpose()?;
     // The outputs of one step (the sample and its errors), written once the step is done.

@@ -2,6 +2,7 @@
 
 pub mod allan;
 pub mod bench;
+pub mod calibrate;
 pub mod compare;
 pub mod denoise;
 pub mod denoise_delay;
