@@ -20,10 +20,15 @@ fn a_calibrated_chapter3_sensor_navigates_better_than_the_raw_one() {
     let cal = dir.arg("cal.toml");
     // The scenario's seed, so that the calibrated unit is the one that flies.
     let table = run_ok(&["calibrate", "--preset", "chapter3", "--seed", "3", "--out", &cal]);
-    assert!(table.contains("Gyro (estimated at each temperature") && table.contains("Accelerometer"), "{table}");
+    assert!(
+        table.contains("Gyro (estimated at each temperature") && table.contains("Accelerometer"),
+        "{table}"
+    );
     assert!(table.contains("132 of 132 estimates within 3 sigma"), "{table}");
     let file = std::fs::read_to_string(&cal).unwrap();
-    for key in ["[gyro]\nbias_rad_s = [", "scale_factor_temp_poly_ppm", "[uncertainty.accel]", "[[temperature]]"] {
+    for key in
+        ["[gyro]\nbias_rad_s = [", "scale_factor_temp_poly_ppm", "[uncertainty.accel]", "[[temperature]]"]
+    {
         assert!(file.contains(key), "{key} missing from\n{file}");
     }
     let scenario = dir.write("chapter3-straight-cal.toml", &with_calibration(&cal));
@@ -60,7 +65,8 @@ fn calibration_files_that_cannot_be_used_are_errors_at_their_key() {
     let s = dir.write("s2.toml", &with_calibration(&bad));
     let err = run_err(&["run", &s, "--offline", "--out", &dir.arg("r")]);
     assert!(err.contains("bad.toml:2:1: gyro.bias_deg_h: unknown field `bias_deg_h`"), "{err}");
-    let err = run_err(&["calibrate", "--preset", "adis16465", "--rates-deg-s", "200", "--out", &dir.arg("c.toml")]);
+    let err =
+        run_err(&["calibrate", "--preset", "adis16465", "--rates-deg-s", "200", "--out", &dir.arg("c.toml")]);
     assert!(err.contains("200 deg/s would clip"), "{err}");
 }
 
@@ -92,7 +98,10 @@ fn strapsim_imu_applies_a_calibration_file() {
     let (ideal, raw, comp) = (rows(&ideal), rows(&raw), rows(&comp));
     assert_eq!((ideal.len(), comp.len()), (2000, 2000));
     let worst = |a: &[Vec<f64>]| {
-        a.iter().zip(&ideal).flat_map(|(r, i)| r.iter().zip(i).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max)
+        a.iter()
+            .zip(&ideal)
+            .flat_map(|(r, i)| r.iter().zip(i).map(|(x, y)| (x - y).abs()))
+            .fold(0.0, f64::max)
     };
     assert!(worst(&raw) > 1e-3, "the raw IMU has errors: {}", worst(&raw));
     assert!(worst(&comp) < 1e-9, "compensated: {}", worst(&comp));

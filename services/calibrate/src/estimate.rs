@@ -43,7 +43,12 @@ pub struct TemperatureEstimate {
 /// `2σ²(τ/T)²(T/τ − 1 + e^{−T/τ})` for D = 0), and the rate random walk K from 0 at the
 /// record's start (`K²(a + T/2)` for an earlier block from a, `K²(a + T/3)` on the diagonal).
 /// The positions are consecutive blocks of `hold_s` from t = 0.
-pub fn position_noise_covariance(t: &TriadConfig, axis: usize, positions: usize, hold_s: f64) -> Vec<Vec<f64>> {
+pub fn position_noise_covariance(
+    t: &TriadConfig,
+    axis: usize,
+    positions: usize,
+    hold_s: f64,
+) -> Vec<Vec<f64>> {
     let big_t = hold_s;
     let n2 = t.white_noise[axis] * t.white_noise[axis];
     let (sb, tau) = (t.bias_instability[axis], t.bias_instability_tau_s[axis]);
@@ -134,7 +139,11 @@ fn fit_triad(
 }
 
 /// The estimates of one temperature's record of the IMU `cfg`, each position held `hold_s`.
-pub fn estimate_at(rec: &TemperatureRecord, cfg: &ImuConfig, hold_s: f64) -> Result<TemperatureEstimate, CalibrateError> {
+pub fn estimate_at(
+    rec: &TemperatureRecord,
+    cfg: &ImuConfig,
+    hold_s: f64,
+) -> Result<TemperatureEstimate, CalibrateError> {
     let (gyro, g_sensitivity, gdof) = fit_triad(rec, true, &cfg.gyro.triad, hold_s)?;
     let (accel, _, adof) = fit_triad(rec, false, &cfg.accel.triad, hold_s)?;
     Ok(TemperatureEstimate {
@@ -163,7 +172,8 @@ pub fn fit_poly(temps: &[f64], values: &[Estimate], order: usize) -> [Estimate; 
     let weighted = values.iter().all(|v| v.sigma > 0.0 && v.sigma.is_finite());
     let w: Vec<f64> = values.iter().map(|v| 1.0 / (v.sigma * v.sigma)).collect();
     let mut out = [Estimate::default(); 4];
-    let fit = if weighted { lsq::solve(&rows, &y, Some(&w), false) } else { lsq::solve(&rows, &y, None, false) };
+    let fit =
+        if weighted { lsq::solve(&rows, &y, Some(&w), false) } else { lsq::solve(&rows, &y, None, false) };
     let Some(fit) = fit else { return out };
     let scale = if weighted && fit.dof > 0 {
         let chi2: f64 = fit.residuals.iter().zip(&w).map(|(r, w)| r * r * w).sum();

@@ -48,6 +48,9 @@
 //! turning positions biases the accelerometer estimates), vibration, the noise terms
 //! themselves (that is `strapsim allan`).
 
+// Matrix rows and columns are indexed as the equations write them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod estimate;
 pub mod lsq;
 pub mod procedure;
@@ -84,7 +87,8 @@ pub struct CalibrationResult {
 /// Runs the procedure on the IMU of `cfg` (seed `seed`) and estimates its calibration.
 pub fn calibrate(cfg: &ImuConfig, seed: u64, p: &Procedure) -> Result<CalibrationResult, CalibrateError> {
     let records = procedure::simulate(cfg, seed, p)?;
-    let per_temperature = records.iter().map(|r| estimate::estimate_at(r, cfg, p.hold_s)).collect::<Result<Vec<_>, _>>()?;
+    let per_temperature =
+        records.iter().map(|r| estimate::estimate_at(r, cfg, p.hold_s)).collect::<Result<Vec<_>, _>>()?;
     let (calibration, sigma) = estimate::combine(&per_temperature, p.poly_order);
     let (gb, ab) = procedure::realized_constant_bias(cfg, seed, p.sample_rate_hz)?;
     let truth_triad = |t: &strapsim_imu::TriadConfig, bias: [f64; 3]| strapsim_imu::TriadCalibration {
@@ -133,7 +137,13 @@ impl CalibrationResult {
                 out.push(Check { temperature_c: t, name, estimate: est, truth });
             };
             for (triad, est, bias, sf, mis) in [
-                ("gyro", &e.gyro, e.truth.gyro_bias_rad_s, e.truth.gyro_scale_factor, self.truth.gyro.misalignment),
+                (
+                    "gyro",
+                    &e.gyro,
+                    e.truth.gyro_bias_rad_s,
+                    e.truth.gyro_scale_factor,
+                    self.truth.gyro.misalignment,
+                ),
                 (
                     "accel",
                     &e.accel,
@@ -150,7 +160,11 @@ impl CalibrationResult {
                 }
                 for i in 0..3 {
                     for j in (0..3).filter(|&j| j != i) {
-                        push(format!("{triad} misalignment {}{}", AXES[i], AXES[j]), est.misalignment[i][j], mis[i][j]);
+                        push(
+                            format!("{triad} misalignment {}{}", AXES[i], AXES[j]),
+                            est.misalignment[i][j],
+                            mis[i][j],
+                        );
                     }
                 }
             }
@@ -199,17 +213,43 @@ impl CalibrationResult {
                 "\n{title} temperature polynomials, order {} in dT = T - 25 C: value(T) = c0 + c1 dT + c2 dT^2 + c3 dT^3\n",
                 self.procedure.poly_order
             );
-            s += &format!("{:<10} {:<5} {:>14} {:>14} {:>12}\n", "term", "coef", "estimated", "true", "1sigma");
+            s += &format!(
+                "{:<10} {:<5} {:>14} {:>14} {:>12}\n",
+                "term", "coef", "estimated", "true", "1sigma"
+            );
             for i in 0..3 {
                 for (name, unit, f, c0, c0s, c0t, cs, css, cst) in [
-                    ("bias", bu, bf, est.bias[i], sig.bias[i], tru.bias[i], est.bias_temp_poly[i], sig.bias_temp_poly[i], tru.bias_temp_poly[i]),
                     (
-                        "scale", "ppm", 1e-6, est.scale_factor[i], sig.scale_factor[i], tru.scale_factor[i],
-                        est.scale_factor_temp_poly[i], sig.scale_factor_temp_poly[i], tru.scale_factor_temp_poly[i],
+                        "bias",
+                        bu,
+                        bf,
+                        est.bias[i],
+                        sig.bias[i],
+                        tru.bias[i],
+                        est.bias_temp_poly[i],
+                        sig.bias_temp_poly[i],
+                        tru.bias_temp_poly[i],
+                    ),
+                    (
+                        "scale",
+                        "ppm",
+                        1e-6,
+                        est.scale_factor[i],
+                        sig.scale_factor[i],
+                        tru.scale_factor[i],
+                        est.scale_factor_temp_poly[i],
+                        sig.scale_factor_temp_poly[i],
+                        tru.scale_factor_temp_poly[i],
                     ),
                 ] {
                     let label = format!("{name} {}", AXES[i]);
-                    s += &format!("{label:<10} {:<5} {:>14} {:>14} {:>12}  {unit}\n", "c0", g6(c0 / f), g6(c0t / f), g6(c0s / f));
+                    s += &format!(
+                        "{label:<10} {:<5} {:>14} {:>14} {:>12}  {unit}\n",
+                        "c0",
+                        g6(c0 / f),
+                        g6(c0t / f),
+                        g6(c0s / f)
+                    );
                     for k in 0..self.procedure.poly_order {
                         s += &format!(
                             "{label:<10} {:<5} {:>14} {:>14} {:>12}  {unit}/C^{}\n",
@@ -242,7 +282,8 @@ impl CalibrationResult {
         s += "#   (scale factor error, total factor 1 + s). M: rows = sensors, off-diagonal, rad. G: (rad/s)/(m/s^2).\n";
         s += "# `[imu] calibration = \"THIS_FILE\"` (or `strapsim imu --calibration`) applies\n";
         s += "#   f^ = (I + S_a + M_a)^-1 (y_a - b_a),  w^ = (I + S_g + M_g)^-1 (y_g - b_g - G f^)\n";
-        s += "# [uncertainty.*]: the 1sigma of each number; [truth.*]: the model's values; [[temperature]]:\n";
+        s +=
+            "# [uncertainty.*]: the 1sigma of each number; [truth.*]: the model's values; [[temperature]]:\n";
         s += "# the estimates at each temperature. Only [gyro] and [accel] are used by the compensation.\n";
         s += &format!("reference_temperature_c = {}\n\n", n(strapsim_imu::REFERENCE_TEMPERATURE_C));
         s += "[procedure]\n";
@@ -275,7 +316,10 @@ impl CalibrationResult {
                 s += &format!("{name}_scale_factor_ppm = {}\n", fmt3(&v(&t.scale_factor, 1e6)));
                 s += &format!("{name}_scale_factor_sigma_ppm = {}\n", fmt3(&sg(&t.scale_factor, 1e6)));
                 s += &format!("{name}_scale_factor_true_ppm = {}\n", fmt3(&sft.map(|x| x * 1e6)));
-                s += &format!("{name}_misalignment_rad = {}\n", fmt33(&t.misalignment.map(|r| r.map(|x| x.value))));
+                s += &format!(
+                    "{name}_misalignment_rad = {}\n",
+                    fmt33(&t.misalignment.map(|r| r.map(|x| x.value)))
+                );
                 s += &format!(
                     "{name}_misalignment_sigma_rad = {}\n",
                     fmt33(&t.misalignment.map(|r| r.map(|x| x.sigma)))

@@ -61,7 +61,7 @@ pub fn solve(x: &[Vec<f64>], y: &[f64], w: Option<&[f64]>, scale_by_residuals: b
     // Reject near-dependence: the scaled normal matrix's condition.
     let eig = ztz.symmetric_eigenvalues();
     let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
-    if !(lo > 1e-12 * hi) {
+    if lo.is_nan() || lo <= 1e-12 * hi {
         return None;
     }
     let gamma = &inv * (z.transpose() * &ym);
@@ -104,7 +104,8 @@ mod tests {
         assert!((f.sigma(0) - (s2 * (1.0 / n + xbar * xbar / sxx)).sqrt()).abs() < 1e-15);
         assert_eq!(f.dof, 4);
         // With independent errors of variance s², the sandwich is the same covariance.
-        let sigma: Vec<Vec<f64>> = (0..6).map(|i| (0..6).map(|j| if i == j { s2 } else { 0.0 }).collect()).collect();
+        let sigma: Vec<Vec<f64>> =
+            (0..6).map(|i| (0..6).map(|j| if i == j { s2 } else { 0.0 }).collect()).collect();
         let c = f.sandwich(&rows, &sigma);
         for a in 0..2 {
             for b in 0..2 {

@@ -51,13 +51,19 @@ impl Procedure {
     pub fn check(&self, cfg: &ImuConfig) -> Result<(), CalibrateError> {
         let bad = |m: String| Err(CalibrateError::Procedure(m));
         if !(self.lat_rad.is_finite() && self.lat_rad.abs() <= core::f64::consts::FRAC_PI_2) {
-            return bad(format!("latitude: expected a latitude in [-90, 90] deg, found {}", self.lat_rad.to_degrees()));
+            return bad(format!(
+                "latitude: expected a latitude in [-90, 90] deg, found {}",
+                self.lat_rad.to_degrees()
+            ));
         }
         if !(self.alt_m.is_finite() && (-1e4..=1e5).contains(&self.alt_m)) {
             return bad(format!("altitude: expected a height in [-10000, 100000] m, found {}", self.alt_m));
         }
         if !(self.sample_rate_hz.is_finite() && (1.0..=1e5).contains(&self.sample_rate_hz)) {
-            return bad(format!("sample rate: expected a rate in [1, 100000] Hz, found {}", self.sample_rate_hz));
+            return bad(format!(
+                "sample rate: expected a rate in [1, 100000] Hz, found {}",
+                self.sample_rate_hz
+            ));
         }
         if !(self.hold_s.is_finite() && self.hold_s > 0.0 && self.hold_s <= 1e5) {
             return bad(format!("hold: expected a duration in (0, 100000] s, found {}", self.hold_s));
@@ -261,7 +267,11 @@ pub fn noise_seed(seed: u64, t: usize) -> u64 {
 
 /// The constant biases (fixed + run-to-run) the model draws for `seed`: what the calibrated
 /// unit has.
-pub fn realized_constant_bias(cfg: &ImuConfig, seed: u64, rate_hz: f64) -> Result<([f64; 3], [f64; 3]), CalibrateError> {
+pub fn realized_constant_bias(
+    cfg: &ImuConfig,
+    seed: u64,
+    rate_hz: f64,
+) -> Result<([f64; 3], [f64; 3]), CalibrateError> {
     let mut m = ImuErrorModel::new(cfg, seed, rate_hz)?;
     let s = ImuSample { header: SampleHeader::new(0, (1e9 / rate_hz).round() as i64), ..Default::default() };
     let (_, e) = m.step_with_errors(&s, strapsim_imu::REFERENCE_TEMPERATURE_C);
@@ -394,8 +404,9 @@ mod tests {
                 let (s, c) = (r * t).sin_cos();
                 // C(t) = C0 R_z(rt); v_b = C(t)ᵀ w_n.
                 let rz = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
-                let ct: [[f64; 3]; 3] =
-                    core::array::from_fn(|i| core::array::from_fn(|j| (0..3).map(|l| c0[i][l] * rz[l][j]).sum()));
+                let ct: [[f64; 3]; 3] = core::array::from_fn(|i| {
+                    core::array::from_fn(|j| (0..3).map(|l| c0[i][l] * rz[l][j]).sum())
+                });
                 for i in 0..3 {
                     avg[i] += (ct[0][i] * w_n[0] + ct[1][i] * w_n[1] + ct[2][i] * w_n[2]) / m as f64;
                 }

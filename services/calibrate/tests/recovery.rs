@@ -20,7 +20,8 @@ fn a_noise_free_imu_is_recovered_exactly_with_its_temperature_polynomials() {
     t.scale_factor = [0.0294, 0.0137, -0.0162];
     t.misalignment = [[0.0, 4e-5, -3e-4], [2.7e-4, 0.0, 1e-4], [-1.7e-4, 1.7e-4, 0.0]];
     t.bias_temp_poly = [[8.6e-5, 0.0, 0.0], [3.1e-4, 0.0, 0.0], [-3.05e-4, 8.7e-6, 0.0]];
-    t.scale_factor_temp_poly = [[1.8e-3, 1.2e-5, 1.8e-7], [-1.4e-3, -9.5e-6, -1.4e-7], [1.1e-3, 7.1e-6, 1.1e-7]];
+    t.scale_factor_temp_poly =
+        [[1.8e-3, 1.2e-5, 1.8e-7], [-1.4e-3, -9.5e-6, -1.4e-7], [1.1e-3, 7.1e-6, 1.1e-7]];
     cfg.gyro.g_sensitivity = [[6.4e-8, 2e-8, 0.0], [0.0, 9.5e-8, -1e-8], [3e-8, 0.0, 6.2e-8]];
     let a = &mut cfg.accel.triad;
     a.bias = [1.0e-2, 9.9e-3, -9.6e-3];
@@ -28,12 +29,20 @@ fn a_noise_free_imu_is_recovered_exactly_with_its_temperature_polynomials() {
     a.scale_factor = [0.0021, 0.0008, -0.0002];
     a.misalignment = [[0.0, 3.3e-4, 3.3e-4], [-2.5e-4, 0.0, -2.5e-4], [2.8e-4, 2.8e-4, 0.0]];
     a.bias_temp_poly = [[-2.9e-4, -7.8e-6, 4.1e-7], [6.5e-4, 1.8e-5, 0.0], [-7.6e-3, -1.6e-5, 1.8e-6]];
-    a.scale_factor_temp_poly = [[5.9e-4, 4.0e-6, 5.9e-8], [-4.7e-4, -3.2e-6, -4.7e-8], [3.6e-4, 2.4e-6, 3.5e-8]];
+    a.scale_factor_temp_poly =
+        [[5.9e-4, 4.0e-6, 5.9e-8], [-4.7e-4, -3.2e-6, -4.7e-8], [3.6e-4, 2.4e-6, 3.5e-8]];
     let r = calibrate(&cfg, 11, &procedure()).unwrap();
     // The run-to-run draw is part of the unit's bias.
     assert_ne!(r.truth.gyro.bias, cfg.gyro.triad.bias);
     for c in r.checks() {
-        assert!((c.estimate.value - c.truth).abs() < 1e-9, "{} at {} °C: {} vs {}", c.name, c.temperature_c, c.estimate.value, c.truth);
+        assert!(
+            (c.estimate.value - c.truth).abs() < 1e-9,
+            "{} at {} °C: {} vs {}",
+            c.name,
+            c.temperature_c,
+            c.estimate.value,
+            c.truth
+        );
     }
     let flat = |c: &strapsim_imu::Calibration| -> Vec<f64> {
         let mut v = Vec::new();
@@ -69,7 +78,12 @@ fn the_presets_are_recovered_within_the_stated_uncertainty_over_ten_seeds() {
         for seed in 1..=10u64 {
             let r = calibrate(&cfg, seed, &procedure()).unwrap();
             for c in r.checks() {
-                assert!(c.estimate.sigma > 0.0 && c.estimate.sigma.is_finite(), "{preset} {}: {:?}", c.name, c.estimate);
+                assert!(
+                    c.estimate.sigma > 0.0 && c.estimate.sigma.is_finite(),
+                    "{preset} {}: {:?}",
+                    c.name,
+                    c.estimate
+                );
                 let kind = c.name.rsplit_once(' ').unwrap().0.to_owned();
                 let e = by_kind.entry(kind).or_default();
                 e.0 += 1;

@@ -154,7 +154,13 @@ struct Reader<'a, 's> {
 }
 
 impl Reader<'_, '_> {
-    fn axes(&self, v: &Option<Value<[f64; 3]>>, key: &str, scale: f64, max: f64) -> Result<[f64; 3], ConfigError> {
+    fn axes(
+        &self,
+        v: &Option<Value<[f64; 3]>>,
+        key: &str,
+        scale: f64,
+        max: f64,
+    ) -> Result<[f64; 3], ConfigError> {
         let Some(v) = v else { return Ok([0.0; 3]) };
         let a = *v.get_ref();
         if a.iter().any(|x| !(x.is_finite() && x.abs() <= max)) {
@@ -162,7 +168,12 @@ impl Reader<'_, '_> {
             return Err(self.src.error(
                 v,
                 format!("{}.{key}", self.table),
-                format!("expected finite numbers in [-{}, {}], found [{}]", num(max), num(max), found.join(", ")),
+                format!(
+                    "expected finite numbers in [-{}, {}], found [{}]",
+                    num(max),
+                    num(max),
+                    found.join(", ")
+                ),
             ));
         }
         Ok(a.map(|x| x * scale))
@@ -183,7 +194,11 @@ impl Reader<'_, '_> {
             return Err(self.src.error(
                 v,
                 key,
-                format!("expected three rows of three finite numbers in [-{}, {}], found {m:?}", num(max), num(max)),
+                format!(
+                    "expected three rows of three finite numbers in [-{}, {}], found {m:?}",
+                    num(max),
+                    num(max)
+                ),
             ));
         }
         if off_diagonal && (0..3).any(|i| m[i][i] != 0.0) {
@@ -255,7 +270,13 @@ impl Calibration {
                 &g.scale_factor_temp_poly_ppm,
                 &g.misalignment_rad,
             )?,
-            g_sensitivity: gr.matrix(&g.g_sensitivity_rad_s_per_m_s2, "g_sensitivity_rad_s_per_m_s2", 1.0, 1.0, false)?,
+            g_sensitivity: gr.matrix(
+                &g.g_sensitivity_rad_s_per_m_s2,
+                "g_sensitivity_rad_s_per_m_s2",
+                1.0,
+                1.0,
+                false,
+            )?,
             accel: ar.triad(
                 &a.bias_m_s2,
                 "bias_m_s2",
@@ -286,7 +307,10 @@ impl Calibration {
         s += &line("bias_rad_s", &fmt3(&g.bias));
         s += &line("bias_temp_poly_rad_s", &fmt33(&g.bias_temp_poly));
         s += &line("scale_factor_ppm", &fmt3(&g.scale_factor.map(|x| x * 1e6)));
-        s += &line("scale_factor_temp_poly_ppm", &fmt33(&g.scale_factor_temp_poly.map(|r| r.map(|x| x * 1e6))));
+        s += &line(
+            "scale_factor_temp_poly_ppm",
+            &fmt33(&g.scale_factor_temp_poly.map(|r| r.map(|x| x * 1e6))),
+        );
         s += &line("misalignment_rad", &fmt33(&g.misalignment));
         s += &line("g_sensitivity_rad_s_per_m_s2", &fmt33(&self.g_sensitivity));
         let a = &self.accel;
@@ -294,7 +318,10 @@ impl Calibration {
         s += &line("bias_m_s2", &fmt3(&a.bias));
         s += &line("bias_temp_poly_m_s2", &fmt33(&a.bias_temp_poly));
         s += &line("scale_factor_ppm", &fmt3(&a.scale_factor.map(|x| x * 1e6)));
-        s += &line("scale_factor_temp_poly_ppm", &fmt33(&a.scale_factor_temp_poly.map(|r| r.map(|x| x * 1e6))));
+        s += &line(
+            "scale_factor_temp_poly_ppm",
+            &fmt33(&a.scale_factor_temp_poly.map(|r| r.map(|x| x * 1e6))),
+        );
         s += &line("misalignment_rad", &fmt33(&a.misalignment));
         s
     }
@@ -436,12 +463,20 @@ mod tests {
         let text = format!("reference_temperature_c = 25.0\n\n{}", cal.to_toml_tables(""));
         let back = Calibration::parse("cal.toml", &text).unwrap();
         // Biases and matrices in SI read back to the bit; scale factors go through ppm.
-        assert_eq!((back.gyro.bias, back.gyro.misalignment, back.g_sensitivity), (cal.gyro.bias, cal.gyro.misalignment, cal.g_sensitivity));
-        assert_eq!((back.accel.bias_temp_poly, back.accel.misalignment), (cal.accel.bias_temp_poly, cal.accel.misalignment));
+        assert_eq!(
+            (back.gyro.bias, back.gyro.misalignment, back.g_sensitivity),
+            (cal.gyro.bias, cal.gyro.misalignment, cal.g_sensitivity)
+        );
+        assert_eq!(
+            (back.accel.bias_temp_poly, back.accel.misalignment),
+            (cal.accel.bias_temp_poly, cal.accel.misalignment)
+        );
         let flat = |c: &Calibration| -> Vec<f64> {
             [c.gyro, c.accel]
                 .iter()
-                .flat_map(|t| t.scale_factor.into_iter().chain(t.scale_factor_temp_poly.into_iter().flatten()))
+                .flat_map(|t| {
+                    t.scale_factor.into_iter().chain(t.scale_factor_temp_poly.into_iter().flatten())
+                })
                 .collect()
         };
         for (b, c) in flat(&back).iter().zip(flat(&cal)) {
@@ -464,7 +499,10 @@ mod tests {
                 "[accel]\nscale_factor_ppm = [0, 0, 9e5]\n",
                 "cal.toml:2:20: accel.scale_factor_ppm: expected finite numbers in [-500000, 500000], found",
             ),
-            ("reference_temperature_c = 20\n", "cal.toml:1:27: reference_temperature_c: the polynomials are in"),
+            (
+                "reference_temperature_c = 20\n",
+                "cal.toml:1:27: reference_temperature_c: the polynomials are in",
+            ),
         ];
         for (text, want) in cases {
             let e = Calibration::parse("cal.toml", text).unwrap_err().to_string();

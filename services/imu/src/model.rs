@@ -807,7 +807,9 @@ impl Stage for ImuStage {
         self.last_ns = Some(t);
         let (mut raw, errors) = self.model.process_with_errors(input);
         if let Some(c) = &mut self.compensation {
-            raw = c.apply(&raw).map_err(|e| format!("imu: sample at t = {} s: {e}", strapsim_protocol::ns_to_s(t)))?;
+            raw = c
+                .apply(&raw)
+                .map_err(|e| format!("imu: sample at t = {} s: {e}", strapsim_protocol::ns_to_s(t)))?;
         }
         emit(Either::First(raw));
         emit(Either::Second(errors));

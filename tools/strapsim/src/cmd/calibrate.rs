@@ -39,7 +39,13 @@ pub struct CalibrateArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Chamber temperatures, °C, in the order they are run.
-    #[arg(long, value_name = "C,C,...", value_delimiter = ',', allow_hyphen_values = true, default_value = "-20,0,20,40")]
+    #[arg(
+        long,
+        value_name = "C,C,...",
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "-20,0,20,40"
+    )]
     pub temperatures: Vec<f64>,
     /// How long each position is held, s.
     #[arg(long, value_name = "S", default_value_t = 60.0)]
@@ -68,7 +74,8 @@ pub struct CalibrateArgs {
 fn imu_config(a: &CalibrateArgs) -> Result<(ImuConfig, String)> {
     match (&a.imu_config, a.preset) {
         (Some(path), _) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
             let file = path.display().to_string();
             let src = Source::new(&file, &text);
             let spec: ImuSpec = src.parse()?;

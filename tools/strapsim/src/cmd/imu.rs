@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow, bail};
-use strapsim_imu::units::{DEG, DEG_H, DEG_SQRT_H, G0, M_S_SQRT_H, UG};
 use strapsim_config::Source;
+use strapsim_imu::units::{DEG, DEG_H, DEG_SQRT_H, G0, M_S_SQRT_H, UG};
 use strapsim_imu::{Calibration, Compensation, ImuConfig, ImuSpec, ImuStage, PRESETS, TriadConfig, presets};
 use strapsim_protocol::csv::CsvWriter;
 use strapsim_protocol::{Either, ImuErrorsSample, ImuSample, Stage, ns_to_s};
@@ -88,7 +88,8 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     if let Some(c) = &a.calibration {
         inputs.push(("--calibration", c.as_path()));
     }
-    let mut calibration = a.calibration.as_ref().map(|c| Calibration::read(c).map_err(|e| anyhow!(e))).transpose()?;
+    let mut calibration =
+        a.calibration.as_ref().map(|c| Calibration::read(c).map_err(|e| anyhow!(e))).transpose()?;
     let (cfg, source) = match (&a.config, &a.preset) {
         (Some(path), _) => {
             let text =
