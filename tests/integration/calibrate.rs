@@ -47,6 +47,15 @@ fn a_calibrated_chapter3_sensor_navigates_better_than_the_raw_one() {
         );
         rmse.push([get("horizontal_m", "rmse"), get("down_m", "rmse"), get("attitude_deg", "rmse")]);
     }
+    // The live chain (the imu stage as a process of its own) compensates the same way.
+    let live = dir.arg("live");
+    let name = crate::common::run_name("calibrate");
+    run_ok(&["run", &scenario, "--record", "nav", "--out", &live, "--name", &name, "-q"]);
+    let read = |p: String| std::fs::read(p).unwrap();
+    assert!(
+        read(format!("{live}/nav.csv")) == read(dir.arg("cal/nav.csv")),
+        "live and offline nav.csv differ"
+    );
     // The compensated run removes the chapter3 biases and 3 % scale factors: every error is at
     // least ten times smaller.
     for (k, q) in ["horizontal", "down", "attitude"].iter().enumerate() {

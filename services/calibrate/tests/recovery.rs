@@ -75,8 +75,8 @@ fn the_presets_are_recovered_within_the_stated_uncertainty_over_ten_seeds() {
     for preset in ["chapter3", "adis16465"] {
         let cfg = ImuConfig::preset(preset).unwrap();
         let mut by_kind: BTreeMap<String, (usize, usize, f64)> = BTreeMap::new();
-        for seed in 1..=10u64 {
-            let r = calibrate(&cfg, seed, &procedure()).unwrap();
+        let results: Vec<_> = (1..=10u64).map(|seed| calibrate(&cfg, seed, &procedure()).unwrap()).collect();
+        for r in &results {
             for c in r.checks() {
                 assert!(
                     c.estimate.sigma > 0.0 && c.estimate.sigma.is_finite(),
@@ -92,6 +92,30 @@ fn the_presets_are_recovered_within_the_stated_uncertainty_over_ten_seeds() {
             }
         }
         assert_eq!(by_kind.len(), 7, "{by_kind:?}");
+        // The temperature polynomials and the combined misalignment: within 3σ as well.
+        let (mut n, mut within) = (0, 0);
+        for r in &results {
+            let (e, s, t) = (&r.calibration, &r.sigma, &r.truth);
+            for (e, s, t) in [(&e.gyro, &s.gyro, &t.gyro), (&e.accel, &s.accel, &t.accel)] {
+                let values = |c: &strapsim_imu::TriadCalibration| -> Vec<f64> {
+                    let mut v = Vec::new();
+                    v.extend(c.bias);
+                    v.extend(c.scale_factor);
+                    v.extend(c.bias_temp_poly.iter().flatten());
+                    v.extend(c.scale_factor_temp_poly.iter().flatten());
+                    v.extend(
+                        (0..3)
+                            .flat_map(|i| (0..3).filter(move |&j| j != i).map(move |j| c.misalignment[i][j])),
+                    );
+                    v
+                };
+                for ((e, s), t) in values(e).iter().zip(values(s)).zip(values(t)) {
+                    n += 1;
+                    within += usize::from((e - t).abs() <= 3.0 * s);
+                }
+            }
+        }
+        assert!(within as f64 >= 0.95 * n as f64, "{preset} polynomials: only {within} of {n} within 3σ");
         for (kind, (n, within, z2)) in by_kind {
             let rms = (z2 / n as f64).sqrt();
             assert!(within as f64 >= 0.95 * n as f64, "{preset} {kind}: only {within} of {n} within 3σ");

@@ -32,6 +32,9 @@
 //!   and imu/errors, 1:1, no delay); it sets
 //!   [`strapsim_protocol::flags::SATURATED`] on clipped samples, and
 //!   [`ImuStage::saturation`] gives the counts for the run's report.
+//! - Calibration: [`ImuSpec::calibration`] names a calibration file ([`Calibration::read`]);
+//!   [`ImuStage::with_compensation`] makes the stage emit the compensated sensor (see
+//!   [`calibration`]). `strapsim calibrate` (the `strapsim-calibrate` crate) writes such files.
 //!
 //! # Where each part of SPEC §4 lives
 //!

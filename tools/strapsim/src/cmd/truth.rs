@@ -43,8 +43,9 @@ RANGES (a value outside its range is an error that names it, its line and the ra
     lat_deg [-89, 89], lon_deg [-180, 180], alt_m [-1000, 100000], altitude_change_m [-1e6, 1e6];
     body_rates_deg_s [-3600, 3600], accel_m_s2 [-10000, 10000]; roll/pitch/ramp times (0, 10000] s.
 
-STAGE TABLES: [imu] (an error model: preset = \"NAME\" and overrides), [denoise], [ins]
-(scheme), [gnss], [ekf]; see the README. [ins.NAME] runs a second INS, the process ins.NAME,
+STAGE TABLES: [imu] (an error model: preset = \"NAME\" and overrides; calibration = \"FILE\"
+compensates its output with a file of `strapsim calibrate`), [denoise], [ins] (scheme), [gnss],
+[ekf]; see the README. [ins.NAME] runs a second INS, the process ins.NAME,
 next to the one the chain has: it integrates `input` (default imu/NAME) and publishes nav/NAME
 (nav_NAME.csv), e.g. navigation without denoising next to it:
     [ins.raw]
