@@ -87,8 +87,10 @@ pub struct CalibrationResult {
 /// Runs the procedure on the IMU of `cfg` (seed `seed`) and estimates its calibration.
 pub fn calibrate(cfg: &ImuConfig, seed: u64, p: &Procedure) -> Result<CalibrationResult, CalibrateError> {
     let records = procedure::simulate(cfg, seed, p)?;
-    let per_temperature =
-        records.iter().map(|r| estimate::estimate_at(r, cfg, p.hold_s)).collect::<Result<Vec<_>, _>>()?;
+    let per_temperature = records
+        .iter()
+        .map(|r| estimate::estimate_at(r, cfg, p.samples_per_position() as f64 / p.sample_rate_hz))
+        .collect::<Result<Vec<_>, _>>()?;
     let (calibration, sigma) = estimate::combine(&per_temperature, p.poly_order);
     let (gb, ab) = procedure::realized_constant_bias(cfg, seed, p.sample_rate_hz)?;
     let truth_triad = |t: &strapsim_imu::TriadConfig, bias: [f64; 3]| strapsim_imu::TriadCalibration {
@@ -287,7 +289,7 @@ impl CalibrationResult {
         s += "# the estimates at each temperature. Only [gyro] and [accel] are used by the compensation.\n";
         s += &format!("reference_temperature_c = {}\n\n", n(strapsim_imu::REFERENCE_TEMPERATURE_C));
         s += "[procedure]\n";
-        s += &format!("imu = {:?}\n", imu);
+        s += &format!("imu = {}\n", toml_string(imu));
         s += &format!("seed = {seed}\n");
         s += &format!("lat_deg = {}\nalt_m = {}\n", n(p.lat_rad.to_degrees()), n(p.alt_m));
         s += &format!("temperatures_c = {}\n", list(&p.temperatures_c));
@@ -336,6 +338,21 @@ impl CalibrationResult {
         }
         s
     }
+}
+
+/// `text` as a TOML basic string.
+fn toml_string(text: &str) -> String {
+    let mut s = String::from("\"");
+    for c in text.chars() {
+        match c {
+            '"' => s.push_str("\\\""),
+            '\\' => s.push_str("\\\\"),
+            c if c.is_control() => s.push_str(&format!("\\u{:04X}", c as u32)),
+            c => s.push(c),
+        }
+    }
+    s.push('"');
+    s
 }
 
 /// The unit a quantity is printed in, and its SI factor.

@@ -60,7 +60,7 @@ fn a_noise_free_imu_is_recovered_exactly_with_its_temperature_polynomials() {
         assert!((e - t).abs() < 1e-9, "number {k}: {e} vs {t}");
     }
     // The file reads back as the compensation of the unit.
-    let back = strapsim_imu::Calibration::parse("cal.toml", &r.to_toml("test", 11)).unwrap();
+    let back = strapsim_imu::Calibration::parse("cal.toml", &r.to_toml("imu \"a\\b\"\t.toml", 11)).unwrap();
     for (e, t) in flat(&back).iter().zip(flat(&r.calibration)) {
         assert!((e - t).abs() <= 1e-15 * t.abs(), "{e} vs {t}");
     }

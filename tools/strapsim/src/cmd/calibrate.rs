@@ -110,6 +110,12 @@ pub fn run(a: &CalibrateArgs) -> Result<()> {
     if let Some(o) = a.order {
         p.poly_order = o;
     }
+    if cfg.accel.lever_arm_m != [[0.0; 3]; 3] {
+        note!(
+            "strapsim calibrate: note: the IMU has accelerometer lever arms, which the calibration does not \
+             estimate: their centripetal term on the rate table biases the accelerometer estimates"
+        );
+    }
     let r = calibrate(&cfg, a.seed, &p)?;
     outln!(
         "strapsim calibrate: {source}, seed {}, {} positions x {} s at {} C, {} Hz\n",
