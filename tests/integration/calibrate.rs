@@ -115,3 +115,44 @@ fn strapsim_imu_applies_a_calibration_file() {
     assert!(worst(&raw) > 1e-3, "the raw IMU has errors: {}", worst(&raw));
     assert!(worst(&comp) < 1e-9, "compensated: {}", worst(&comp));
 }
+
+#[test]
+fn a_noise_free_adis16465_compensated_navigates_as_the_ideal_imu() {
+    // The demo with the adis16465's misalignment (a 0.0167° rotation of both triads) and its
+    // noise terms zeroed: compensated, the INS error is the ideal IMU's (the mechanization's own
+    // error), to far below a millimetre; raw, the misalignment alone costs metres.
+    let dir = TempDir::new("calibrate-nf");
+    let demo = include_str!("../../scenarios/demo.toml");
+    let imu = |calibration: &str, misalignment: &str| {
+        format!(
+            "[imu]\npreset = \"adis16465\"\n{calibration}\
+             [imu.gyro]\narw_deg_sqrt_h = 0\nbias_instability_deg_h = 0\n{misalignment}\
+             [imu.accel]\nbias_instability_ug = 0\nvrw_m_s_sqrt_h = 0\n{misalignment}"
+        )
+    };
+    let table = "[imu]\npreset = \"adis16465\"\n";
+    assert!(demo.contains(table));
+    let imu_cfg = dir.write(
+        "imu.toml",
+        "preset = \"adis16465\"\n[gyro]\narw_deg_sqrt_h = 0\nbias_instability_deg_h = 0\n\
+         [accel]\nbias_instability_ug = 0\nvrw_m_s_sqrt_h = 0\n",
+    );
+    let cal = dir.arg("cal.toml");
+    run_ok(&["calibrate", "--imu-config", &imu_cfg, "--seed", "2026", "--out", &cal]);
+    let zero = "misalignment_deg = [[0, 0, 0], [0, 0, 0], [0, 0, 0]]\n";
+    let mut h = Vec::new();
+    for (name, t) in [
+        ("raw", imu("", "")),
+        ("cal", imu(&format!("calibration = {cal:?}\n"), "")),
+        ("ideal", imu("", zero)),
+    ] {
+        let s = dir.write(&format!("{name}.scenario.toml"), &demo.replace(table, &t));
+        let out = dir.arg(name);
+        run_ok(&["run", &s, "--offline", "--duration", "120", "--record", "nav,truth", "--out", &out, "-q"]);
+        let m = metrics(&format!("{out}/nav.csv"), &format!("{out}/truth.csv"));
+        h.push(m["metrics"]["horizontal_m"]["rmse"].as_f64().unwrap());
+    }
+    eprintln!("horizontal rmse: raw {:e} m, calibrated {:e} m, ideal {:e} m", h[0], h[1], h[2]);
+    assert!(h[0] > 1.0, "raw: {}", h[0]);
+    assert!((h[1] - h[2]).abs() < 1e-6, "calibrated {} vs ideal {}", h[1], h[2]);
+}

@@ -145,3 +145,49 @@ fn bad_procedures_are_errors_that_say_what_to_change() {
     let e = calibrate(&cfg, 1, &p).unwrap_err().to_string();
     assert!(e.contains("less than two samples per position"), "{e}");
 }
+
+#[test]
+fn a_noise_free_adis16465_compensated_is_the_ideal_imu() {
+    // The adis16465's deterministic part is its skew-symmetric misalignment (a small rotation
+    // of both triads) and nothing else: with its noise terms zeroed, calibration then
+    // compensation must give the ideal IMU back, in every attitude and at any rate.
+    use strapsim_imu::{Compensation, ImuErrorModel};
+    use strapsim_protocol::{ImuSample, SampleHeader};
+    let mut cfg = ImuConfig::preset("adis16465").unwrap();
+    for t in [&mut cfg.gyro.triad, &mut cfg.accel.triad] {
+        t.white_noise = [0.0; 3];
+        t.bias_instability = [0.0; 3];
+        t.rate_random_walk = [0.0; 3];
+        assert!(t.misalignment[0][1] != 0.0 && t.misalignment[0][1] == -t.misalignment[1][0]);
+    }
+    let r = calibrate(&cfg, 2026, &procedure()).unwrap();
+    for (e, t) in [(&r.calibration.gyro, &r.truth.gyro), (&r.calibration.accel, &r.truth.accel)] {
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((e.misalignment[i][j] - t.misalignment[i][j]).abs() < 1e-12, "{i}{j}");
+            }
+            assert!(e.bias[i].abs() < 1e-12 && e.scale_factor[i].abs() < 1e-12, "{e:?}");
+        }
+    }
+    let mut model = ImuErrorModel::new(&cfg, 2026, 100.0).unwrap();
+    let mut comp = Compensation::new(r.calibration.clone());
+    let mut worst = (0.0f64, 0.0f64);
+    for k in 0..200u64 {
+        let a = k as f64 * 0.37;
+        let ideal = ImuSample {
+            header: SampleHeader::new(k, (k as i64 + 1) * 10_000_000),
+            gyro_rad_s: [1.5 * a.sin(), -0.7 * a.cos(), 0.2 * (2.0 * a).sin()],
+            accel_m_s2: [3.0 * a.cos(), 2.0 * a.sin(), -9.8 + (3.0 * a).cos()],
+            temperature_c: 25.0,
+        };
+        let raw = model.step(&ideal, 25.0);
+        let back = comp.apply(&raw).unwrap();
+        for i in 0..3 {
+            worst.0 = worst.0.max((raw.gyro_rad_s[i] - ideal.gyro_rad_s[i]).abs());
+            worst.1 = worst.1.max((back.gyro_rad_s[i] - ideal.gyro_rad_s[i]).abs());
+            worst.1 = worst.1.max((back.accel_m_s2[i] - ideal.accel_m_s2[i]).abs());
+        }
+    }
+    assert!(worst.0 > 1e-4, "the raw gyro is misaligned: {}", worst.0);
+    assert!(worst.1 < 1e-12, "compensated: {}", worst.1);
+}
