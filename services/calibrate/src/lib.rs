@@ -41,6 +41,18 @@
 //! misalignment and G as weighted means. The result is a [`strapsim_imu::Calibration`], whose
 //! file the `imu` stage applies as compensation.
 //!
+//! # Significance ([`significance`])
+//!
+//! A number of the calibration is compensated only where it is significant against its 1σ:
+//! `|value| ≥ k·σ` with k = [`Procedure::min_significance`] (default
+//! [`DEFAULT_MIN_SIGNIFICANCE`] = 3; 0 keeps every estimate). The others are written as 0 in
+//! `[gyro]`/`[accel]`, listed in `[significance] dropped`, and kept in `[estimated.*]`. A term
+//! the unit does not have (the adis16465's constant bias, scale factor and g-sensitivity) is
+//! estimated as the in-run noise of the session (its Gauss–Markov bias, mostly): compensating
+//! it would fix that noise into every later run as a constant error. k = 3 drops a term that is
+//! truly zero with probability 99.7 % and keeps one of 5σ or more nearly always; a real term
+//! between 0 and 3σ is lost, which costs at most what keeping the noise would.
+//!
 //! # Not estimated
 //!
 //! g²-sensitivity (zero in these positions: f has one non-zero component), lever arms (the rate
@@ -54,12 +66,14 @@
 pub mod estimate;
 pub mod lsq;
 pub mod procedure;
+pub mod significance;
 
 use strapsim_config::units::{DEG_H, DEG_H_G, MG};
 use strapsim_imu::{Calibration, ImuConfig, ModelError};
 
 pub use estimate::{Estimate, TemperatureEstimate, TriadEstimate};
 pub use procedure::{Position, Procedure, TemperatureRecord, TrueTerms};
+pub use significance::{DEFAULT_MIN_SIGNIFICANCE, Term};
 
 /// Why a calibration cannot run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -76,9 +90,16 @@ pub enum CalibrateError {
 pub struct CalibrationResult {
     pub procedure: Procedure,
     pub per_temperature: Vec<TemperatureEstimate>,
+    /// The compensation: `estimated` with the numbers that are not significant (|value| <
+    /// `procedure.min_significance`·σ) set to 0.
     pub calibration: Calibration,
-    /// The 1σ of every number of `calibration`.
+    /// Every estimate, significant or not.
+    pub estimated: Calibration,
+    /// The 1σ of every number of `estimated`.
     pub sigma: Calibration,
+    /// The numbers below 3σ or below `min_significance`·σ, in file order (`dropped` says which
+    /// were set to 0).
+    pub insignificant: Vec<Term>,
     /// The model's values: the unit's constant biases (fixed + the run-to-run draw), the
     /// config's scale factors, misalignments, g-sensitivity and temperature polynomials.
     pub truth: Calibration,
@@ -91,7 +112,8 @@ pub fn calibrate(cfg: &ImuConfig, seed: u64, p: &Procedure) -> Result<Calibratio
         .iter()
         .map(|r| estimate::estimate_at(r, cfg, p.samples_per_position() as f64 / p.sample_rate_hz))
         .collect::<Result<Vec<_>, _>>()?;
-    let (calibration, sigma) = estimate::combine(&per_temperature, p.poly_order);
+    let (estimated, sigma) = estimate::combine(&per_temperature, p.poly_order);
+    let (calibration, insignificant) = significance::apply(&estimated, &sigma, p.min_significance);
     let (gb, ab) = procedure::realized_constant_bias(cfg, seed, p.sample_rate_hz)?;
     let truth_triad = |t: &strapsim_imu::TriadConfig, bias: [f64; 3]| strapsim_imu::TriadCalibration {
         bias,
@@ -105,7 +127,15 @@ pub fn calibrate(cfg: &ImuConfig, seed: u64, p: &Procedure) -> Result<Calibratio
         g_sensitivity: cfg.gyro.g_sensitivity,
         accel: truth_triad(&cfg.accel.triad, ab),
     };
-    Ok(CalibrationResult { procedure: p.clone(), per_temperature, calibration, sigma, truth })
+    Ok(CalibrationResult {
+        procedure: p.clone(),
+        per_temperature,
+        calibration,
+        estimated,
+        sigma,
+        insignificant,
+        truth,
+    })
 }
 
 /// One estimated quantity beside the model's value.
@@ -208,8 +238,8 @@ impl CalibrationResult {
                 );
             }
             let (est, sig, tru, bu, bf) = match triad {
-                "gyro" => (&self.calibration.gyro, &self.sigma.gyro, &self.truth.gyro, "deg/h", DEG_H),
-                _ => (&self.calibration.accel, &self.sigma.accel, &self.truth.accel, "mg", MG),
+                "gyro" => (&self.estimated.gyro, &self.sigma.gyro, &self.truth.gyro, "deg/h", DEG_H),
+                _ => (&self.estimated.accel, &self.sigma.accel, &self.truth.accel, "mg", MG),
             };
             s += &format!(
                 "\n{title} temperature polynomials, order {} in dT = T - 25 C: value(T) = c0 + c1 dT + c2 dT^2 + c3 dT^3\n",
@@ -268,6 +298,11 @@ impl CalibrationResult {
         }
         let within = checks.iter().filter(|c| c.z().abs() <= 3.0).count();
         s += &format!("{within} of {} estimates within 3 sigma of the model's value\n", checks.len());
+        let dropped = self.insignificant.iter().filter(|t| t.dropped).count();
+        s += &format!(
+            "{dropped} numbers of the calibration below {} sigma written as 0 (min_significance)\n",
+            self.procedure.min_significance
+        );
         s
     }
 
@@ -298,7 +333,16 @@ impl CalibrationResult {
         s += &format!("rates_deg_s = {}\n", list(&rates));
         s += &format!("sample_rate_hz = {}\npoly_order = {}\n", n(p.sample_rate_hz), p.poly_order);
         s += &format!("positions_per_temperature = {}\n\n", p.positions().len());
+        s += "[significance]\n";
+        s += "# A number is compensated where |estimate| >= min_significance x 1sigma; `dropped` are written\n";
+        s += "# as 0 in [gyro] and [accel] (their estimates are in [estimated.*]).\n";
+        s += &format!("min_significance = {}\n", n(p.min_significance));
+        let dropped: Vec<String> =
+            self.insignificant.iter().filter(|t| t.dropped).map(|t| toml_string(&t.name)).collect();
+        s += &format!("dropped = [{}]\n\n", dropped.join(", "));
         s += &self.calibration.to_toml_tables("");
+        s += "\n";
+        s += &self.estimated.to_toml_tables("estimated.");
         s += "\n";
         s += &self.sigma.to_toml_tables("uncertainty.");
         s += "\n";

@@ -24,6 +24,9 @@ pub struct Procedure {
     pub sample_rate_hz: f64,
     /// The order of the temperature polynomials (0..=3, below the number of temperatures).
     pub poly_order: usize,
+    /// k: a number of the calibration is compensated only where |value| ≥ k·1σ, else written
+    /// as 0 (0 keeps every estimate). See [`crate::significance`].
+    pub min_significance: f64,
 }
 
 impl Procedure {
@@ -39,6 +42,7 @@ impl Procedure {
             rates_rad_s,
             sample_rate_hz: 100.0,
             poly_order,
+            min_significance: crate::DEFAULT_MIN_SIGNIFICANCE,
         }
     }
 
@@ -92,6 +96,12 @@ impl Procedure {
                 (self.temperatures_c.len() - 1).min(3),
                 self.temperatures_c.len(),
                 self.poly_order
+            ));
+        }
+        if !(self.min_significance.is_finite() && (0.0..=100.0).contains(&self.min_significance)) {
+            return bad(format!(
+                "minimum significance: expected a number of sigma in [0, 100], found {}",
+                self.min_significance
             ));
         }
         let range = cfg.gyro.triad.range.iter().fold(f64::INFINITY, |m, r| m.min(*r));

@@ -191,3 +191,52 @@ fn a_noise_free_adis16465_compensated_is_the_ideal_imu() {
     assert!(worst.0 > 1e-4, "the raw gyro is misaligned: {}", worst.0);
     assert!(worst.1 < 1e-12, "compensated: {}", worst.1);
 }
+
+#[test]
+fn on_the_adis16465_the_insignificant_terms_are_dropped_and_the_misalignment_kept() {
+    // The adis16465 has no constant bias, scale factor or g-sensitivity: their estimates are the
+    // session's in-run noise, below 3σ, and are written as 0; its 0.0167° misalignment is
+    // hundreds of σ and is kept.
+    let cfg = ImuConfig::preset("adis16465").unwrap();
+    for seed in [1u64, 2, 3, 2026] {
+        let r = calibrate(&cfg, seed, &procedure()).unwrap();
+        assert_eq!(r.procedure.min_significance, 3.0);
+        for (c, e, s, name) in [
+            (&r.calibration.gyro, &r.estimated.gyro, &r.sigma.gyro, "gyro"),
+            (&r.calibration.accel, &r.estimated.accel, &r.sigma.accel, "accel"),
+        ] {
+            let unit = if name == "gyro" { "rad_s" } else { "m_s2" };
+            for i in 0..3 {
+                assert_ne!(e.bias[i], 0.0);
+                assert!(e.bias[i].abs() < 3.0 * s.bias[i], "seed {seed} {name} bias {i}");
+                assert_eq!((c.bias[i], c.scale_factor[i]), (0.0, 0.0), "seed {seed} {name} {i}");
+                let dropped = r.insignificant.iter().find(|t| t.name == format!("{name}.bias_{unit}[{i}]"));
+                assert!(dropped.is_some_and(|t| t.dropped), "seed {seed} {name} bias {i}: {dropped:?}");
+                for j in (0..3).filter(|&j| j != i) {
+                    assert!(e.misalignment[i][j].abs() > 100.0 * s.misalignment[i][j], "seed {seed}");
+                    assert_eq!(c.misalignment[i][j], e.misalignment[i][j], "seed {seed} {name} {i}{j}");
+                }
+            }
+            assert_eq!(c.bias_temp_poly, [[0.0; 3]; 3], "seed {seed} {name}");
+        }
+        assert_eq!(r.calibration.g_sensitivity, [[0.0; 3]; 3], "seed {seed}");
+        // The file says what was dropped and reads back as the compensation.
+        let text = r.to_toml("preset adis16465", seed);
+        assert!(text.contains("\nmin_significance = 3.0\ndropped = [\"gyro.bias_rad_s[0]\", "), "{text}");
+        assert!(
+            text.contains("\n[estimated.gyro]\nbias_rad_s = [") && text.contains("\n[estimated.accel]\n")
+        );
+        let back = strapsim_imu::Calibration::parse("cal.toml", &text).unwrap();
+        assert_eq!(back.gyro.bias, [0.0; 3]);
+        assert_eq!(back.accel.misalignment, r.calibration.accel.misalignment);
+    }
+    // k = 0 keeps every estimate.
+    let mut p = procedure();
+    p.min_significance = 0.0;
+    let r = calibrate(&cfg, 2026, &p).unwrap();
+    assert_eq!(r.calibration, r.estimated);
+    assert!(!r.insignificant.is_empty() && r.insignificant.iter().all(|t| !t.dropped));
+    p.min_significance = -1.0;
+    let e = calibrate(&cfg, 2026, &p).unwrap_err().to_string();
+    assert!(e.starts_with("minimum significance: expected a number of sigma in [0, 100], found -1"), "{e}");
+}

@@ -40,10 +40,11 @@
 //! misalignment_rad = [[..], [..], [..]]
 //! ```
 //!
-//! Every key is optional (a key not given is zero). The tables `[procedure]`, `[uncertainty]`,
-//! `[truth]` and `[[temperature]]` (what `strapsim calibrate` ran, the 1σ of every value, the
-//! model's values, the estimates at each temperature) are for the reader: the compensation does
-//! not use them.
+//! Every key is optional (a key not given is zero). The tables `[procedure]`, `[significance]`,
+//! `[estimated]`, `[uncertainty]`, `[truth]` and `[[temperature]]` (what `strapsim calibrate`
+//! ran, which estimates were not significant against their 1σ and so are 0 in `[gyro]`/`[accel]`,
+//! every estimate, the 1σ of each, the model's values, the estimates at each temperature) are
+//! for the reader: the compensation does not use them.
 
 use serde::Deserialize;
 use strapsim_config::{ConfigError, Source, Value, num};
@@ -145,6 +146,10 @@ struct CalibrationFile {
     truth: Option<toml::Value>,
     #[allow(dead_code)]
     temperature: Option<toml::Value>,
+    #[allow(dead_code)]
+    significance: Option<toml::Value>,
+    #[allow(dead_code)]
+    estimated: Option<toml::Value>,
 }
 
 /// Reads the keys of one triad table.

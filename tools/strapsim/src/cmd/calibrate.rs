@@ -22,6 +22,10 @@ Estimates per temperature, by least squares on the position means, in the model'
 bias, scale factor, misalignment, and the gyro g-sensitivity G, with 1-sigma uncertainties
 (the larger of the residuals' and the noise terms' covariance of the estimate). Then bias(T)
 and scale(T) as polynomials of --order in dT = T - 25 C; misalignment and G as weighted means.
+A number is compensated only where |estimate| >= --min-significance x its 1 sigma (default 3):
+a term the unit does not have is estimated as the session's in-run noise, and compensating it
+would add that noise as a constant error to every run. The others are written as 0, listed in
+[significance] dropped (their estimates in [estimated.*]), and named in a warning.
 
 Prints one table per triad (estimated, true, 1 sigma, z = (estimated - true)/sigma) and writes
 the calibration file (--out): [gyro] and [accel] as the compensation uses them, plus the
@@ -65,6 +69,10 @@ pub struct CalibrateArgs {
     /// Order of the temperature polynomials (default: min(3, temperatures - 1)).
     #[arg(long, value_name = "N")]
     pub order: Option<usize>,
+    /// Compensate a number only where |estimate| >= K x its 1 sigma; the others are written as 0
+    /// (listed in the file's [significance] dropped). 0 keeps every estimate.
+    #[arg(long, value_name = "K", default_value_t = strapsim_calibrate::DEFAULT_MIN_SIGNIFICANCE)]
+    pub min_significance: f64,
     /// The calibration file to write (TOML).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
@@ -110,6 +118,7 @@ pub fn run(a: &CalibrateArgs) -> Result<()> {
     if let Some(o) = a.order {
         p.poly_order = o;
     }
+    p.min_significance = a.min_significance;
     if cfg.accel.lever_arm_m != [[0.0; 3]; 3] {
         note!(
             "strapsim calibrate: note: the IMU has accelerometer lever arms, which the calibration does not \
@@ -126,6 +135,26 @@ pub fn run(a: &CalibrateArgs) -> Result<()> {
         p.sample_rate_hz
     );
     out!("{}", r.table());
+    // One warning per key: each index with its |estimate|/sigma.
+    let mut i = 0;
+    while i < r.insignificant.len() {
+        let key = |t: &strapsim_calibrate::Term| t.name.split('[').next().unwrap_or_default().to_owned();
+        let (k, dropped) = (key(&r.insignificant[i]), r.insignificant[i].dropped);
+        let mut items = Vec::new();
+        while i < r.insignificant.len()
+            && key(&r.insignificant[i]) == k
+            && r.insignificant[i].dropped == dropped
+        {
+            let t = &r.insignificant[i];
+            items.push(format!("{} {:.2}", &t.name[k.len()..], t.significance()));
+            i += 1;
+        }
+        note!(
+            "strapsim calibrate: warning: {k}: not significant (|estimate|/1sigma: {}): {}",
+            items.join(", "),
+            if dropped { "written as 0" } else { "kept (--min-significance is lower)" }
+        );
+    }
     std::fs::write(&a.out, r.to_toml(&source, a.seed))
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     note!("strapsim calibrate: wrote {}", a.out.display());
