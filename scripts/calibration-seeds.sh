@@ -46,3 +46,6 @@ done | tee seeds.txt
 awk 'NR > 0 { for (i = 2; i <= 7; i++) m[i] += $i; n++ }
      END { printf "%-6s %12.2f %12.2f %12.2f %12.2f %12.4f %12.4f\n", "mean", m[2]/n, m[3]/n, m[4]/n, m[5]/n, m[6]/n, m[7]/n }' seeds.txt
 awk '{ b += ($3 < $2) } END { printf "calibrated horizontal RMSE smaller in %d of %d seeds\n", b, NR }' seeds.txt
+awk '{ d = $3 - $2; s += d; s2 += d * d; a = $7 - $6; t += a; t2 += a * a }
+     END { n = NR; printf "calibrated - raw, mean over seeds (+- its standard error): horizontal %.1f +- %.1f m, attitude %.4f +- %.4f deg\n",
+           s/n, sqrt((s2/n - (s/n)^2) / (n - 1)), t/n, sqrt((t2/n - (t/n)^2) / (n - 1)) }' seeds.txt

@@ -73,8 +73,8 @@ fn visit(c: &mut Calibration, f: &mut dyn FnMut(String, f64, &mut f64)) {
 /// a number that is exactly 0 (a polynomial coefficient above the fitted order) is not listed.
 pub fn apply(estimated: &Calibration, sigma: &Calibration, k: f64) -> (Calibration, Vec<Term>) {
     let mut sigmas = Vec::new();
-    visit(&mut sigma.clone(), &mut |_, f, s| sigmas.push(*s * f));
-    let mut out = estimated.clone();
+    visit(&mut { *sigma }, &mut |_, f, s| sigmas.push(*s * f));
+    let mut out = *estimated;
     let mut terms = Vec::new();
     let mut n = 0;
     visit(&mut out, &mut |name, f, v| {
@@ -122,7 +122,7 @@ mod tests {
         assert!((t[2].value - 2.0).abs() < 1e-12 && (t[2].sigma - 1.0).abs() < 1e-12, "ppm: {:?}", t[2]);
         // k = 0 keeps everything and still lists what is below 3σ; k = 6 drops the 5σ bias too.
         let (c, t) = apply(&e, &s, 0.0);
-        assert_eq!((c, t.len(), t.iter().any(|t| t.dropped)), (e.clone(), 3, false));
+        assert_eq!((c, t.len(), t.iter().any(|t| t.dropped)), (e, 3, false));
         let (c, _) = apply(&e, &s, 6.0);
         assert_eq!(c.gyro.bias, [0.0; 3]);
     }

@@ -170,7 +170,7 @@ fn a_noise_free_adis16465_compensated_is_the_ideal_imu() {
         }
     }
     let mut model = ImuErrorModel::new(&cfg, 2026, 100.0).unwrap();
-    let mut comp = Compensation::new(r.calibration.clone());
+    let mut comp = Compensation::new(r.calibration);
     let mut worst = (0.0f64, 0.0f64);
     for k in 0..200u64 {
         let a = k as f64 * 0.37;
