@@ -32,6 +32,9 @@
 //!   and imu/errors, 1:1, no delay); it sets
 //!   [`strapsim_protocol::flags::SATURATED`] on clipped samples, and
 //!   [`ImuStage::saturation`] gives the counts for the run's report.
+//! - Calibration: [`ImuSpec::calibration`] names a calibration file ([`Calibration::read`]);
+//!   [`ImuStage::with_compensation`] makes the stage emit the compensated sensor (see
+//!   [`calibration`]). `strapsim calibrate` (the `strapsim-calibrate` crate) writes such files.
 //!
 //! # Where each part of SPEC §4 lives
 //!
@@ -47,6 +50,7 @@
 //! | the TOML-level config, read by those rows | [`spec`] |
 //! | the unit factors, the conversion table | [`units`] (`docs/imu-units.md`) |
 //! | validation, presets + overrides | [`ImuConfig::from_spec`], [`presets`] |
+//! | calibration files and their compensation (`strapsim calibrate`) | [`calibration`] |
 //!
 //! # Declaring a quantity, adding a preset
 //!
@@ -83,6 +87,7 @@
 //! - Time-varying misalignment (body flexure), magnetometers, time-stamp jitter and latency.
 //! - Clipping inside an interval: the range clips the interval average.
 
+pub mod calibration;
 pub mod config;
 pub mod model;
 pub mod presets;
@@ -92,6 +97,7 @@ pub mod rng;
 pub mod spec;
 pub mod units;
 
+pub use calibration::{Calibration, Compensation, TriadCalibration};
 pub use config::{
     AccelConfig, GyroConfig, ImuConfig, Quantization, REFERENCE_TEMPERATURE_C, TemperatureProfile,
     TriadConfig, Vibration,

@@ -4,6 +4,7 @@ pub mod allan;
 pub mod bench;
 #[cfg(feature = "zenoh")]
 pub mod bridge;
+pub mod calibrate;
 pub mod compare;
 pub mod denoise;
 pub mod denoise_delay;
