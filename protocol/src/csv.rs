@@ -218,7 +218,9 @@ impl CsvRecord for StateRow {
 
 /// Rows are formatted straight into one buffer of this size and handed to the inner writer
 /// whenever it is nearly full (a `BufWriter` passes writes this large through without copying).
-const WRITE_CHUNK: usize = 1 << 20;
+/// 64 KiB, as the `BufWriter` of a file before: a live recording reaches its file in chunks of
+/// this size, so a consumer following the file (or a test waiting for rows) sees it grow.
+const WRITE_CHUNK: usize = 1 << 16;
 
 /// Writes records of one layout, header first. Dropping it without [`CsvWriter::finish`] still
 /// writes the rows it holds (errors then go unreported).

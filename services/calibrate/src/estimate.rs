@@ -160,6 +160,9 @@ pub fn estimate_at(
 /// estimates: weighted by 1/σ² (unweighted where a σ is 0: a noise-free record), the
 /// covariance `(XᵀWX)⁻¹` scaled by the reduced χ² where that exceeds 1 (scatter beyond the
 /// stated σ widens the uncertainty; a fit through every point keeps the propagated one).
+/// Where the powers of ΔT are too close to collinear for `order` (temperatures close together
+/// far from 25 °C), the highest order that can be solved is fitted instead: its higher
+/// coefficients are 0, never a made-up bias.
 pub fn fit_poly(temps: &[f64], values: &[Estimate], order: usize) -> [Estimate; 4] {
     let rows: Vec<Vec<f64>> = temps
         .iter()
@@ -174,7 +177,9 @@ pub fn fit_poly(temps: &[f64], values: &[Estimate], order: usize) -> [Estimate; 
     let mut out = [Estimate::default(); 4];
     let fit =
         if weighted { lsq::solve(&rows, &y, Some(&w), false) } else { lsq::solve(&rows, &y, None, false) };
-    let Some(fit) = fit else { return out };
+    let Some(fit) = fit else {
+        return if order > 0 { fit_poly(temps, values, order - 1) } else { out };
+    };
     let scale = if weighted && fit.dof > 0 {
         let chi2: f64 = fit.residuals.iter().zip(&w).map(|(r, w)| r * r * w).sum();
         (chi2 / fit.dof as f64).max(1.0)

@@ -84,8 +84,13 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
     if !(a.stall_timeout.is_finite() && (0.001..=86_400.0).contains(&a.stall_timeout)) {
         bail!("--stall-timeout: expected a time in [0.001, 86400] s, found {}", a.stall_timeout);
     }
-    let mut topics = a.topics.clone();
-    topics.dedup();
+    let mut topics: Vec<Topic> = Vec::with_capacity(a.topics.len());
+    for t in &a.topics {
+        if topics.contains(t) {
+            bail!("--topics: `{t}` is given twice");
+        }
+        topics.push(*t);
+    }
     for (t, _) in &a.expect {
         if !topics.contains(t) {
             bail!("--expect {t}=...: `{t}` is not one of --topics");
@@ -159,14 +164,16 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
     let refs: Vec<&dyn Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
     let stall = Duration::from_secs_f64(a.stall_timeout);
     // Tap: where each key's subscriber went away (the seq of the next sample, and since when).
-    let mut absent: Vec<Option<u64>> = outlets.iter().map(|o| (!o.matching()).then_some(0)).collect();
+    // A tap joins at whatever seq the run is at: the first sample's seq starts the record.
+    let mut absent: Vec<Option<u64>> = vec![None; outlets.len()];
     let opts = SinkOptions { strategy: a.wait.strategy(), check_upstream: true };
     let result = run_sink(&refs, &opts, |event| -> Result<Flow> {
         match event {
             SinkEvent::Sample { inlet, sample } => {
                 let out = &mut outlets[inlet];
+                // Lossless: the frame being filled is held (not put to nobody) until a
+                // subscriber is back.
                 if a.lossless && !out.matching() {
-                    out.flush()?;
                     note!(
                         "strapsim bridge: key {}: the Zenoh subscriber went away; holding the chain at seq {} for up to {:.1} s",
                         out.key(),
@@ -198,7 +205,9 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                 }
             }
             SinkEvent::Drained { .. } => {
-                for o in outlets.iter_mut() {
+                // Lossless: an outlet without a subscriber keeps its frame; the next sample
+                // (or the end) waits for the subscriber before anything is put.
+                for o in outlets.iter_mut().filter(|o| !a.lossless || o.matching()) {
                     o.flush()?;
                 }
             }
@@ -206,7 +215,22 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
         }
         Ok(Flow::Continue)
     });
-    let flushed = outlets.iter_mut().try_for_each(|o| o.flush());
+    // Lossless: what is still held goes out only to a subscriber (within --stall-timeout).
+    let held = if a.lossless && result.is_ok() {
+        match wait_for_matching(&outlets, Some(stall))? {
+            Some(i) => Err(anyhow::anyhow!(
+                "bridge: key {}: no Zenoh subscriber for {:.1} s (--stall-timeout) at the end of the run; a lossless bridge cannot deliver the last frame of {} (up to seq {})",
+                outlets[i].key(),
+                stall.as_secs_f64(),
+                outlets[i].topic(),
+                outlets[i].last_seq.map_or("none".into(), |s| s.to_string())
+            )),
+            None => Ok(()),
+        }
+    } else {
+        Ok(())
+    };
+    let flushed = held.and_then(|()| outlets.iter_mut().try_for_each(|o| o.flush()).map_err(Into::into));
     for (o, gone) in outlets.iter().zip(&absent) {
         let missed = match (gone, o.last_seq) {
             (Some(from), Some(last)) if !o.matching() => {
@@ -242,7 +266,7 @@ fn note_presence(out: &Outlet, absent: &mut Option<u64>, seq: u64) {
             note!(
                 "strapsim bridge: key {}: a Zenoh subscriber is back at seq {seq}; {} samples (seq {from}..{seq}) reached nobody",
                 out.key(),
-                seq - from
+                seq.saturating_sub(from)
             );
         }
         _ => {}

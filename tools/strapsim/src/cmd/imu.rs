@@ -53,7 +53,7 @@ pub struct ImuArgs {
     pub errors_out: Option<PathBuf>,
     /// Compensate the output with this calibration file (`strapsim calibrate --out`); replaces
     /// the config file's `calibration` key.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "live")]
     pub calibration: Option<PathBuf>,
     /// The scenario whose `[imu]` table and seed the live stage uses (imu/ideal → imu/raw).
     #[arg(long, required_if_eq("live", "true"))]
@@ -84,10 +84,14 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     if let Some(c) = &a.config {
         inputs.push(("--config", c.as_path()));
     }
-    crate::args::ensure_distinct(&inputs, &[("--out", out)])?;
     if let Some(c) = &a.calibration {
         inputs.push(("--calibration", c.as_path()));
     }
+    let mut outputs = vec![("--out", out.as_path())];
+    if let Some(e) = &a.errors_out {
+        outputs.push(("--errors-out", e.as_path()));
+    }
+    crate::args::ensure_distinct(&inputs, &outputs)?;
     let mut calibration =
         a.calibration.as_ref().map(|c| Calibration::read(c).map_err(|e| anyhow!(e))).transpose()?;
     let (cfg, source) = match (&a.config, &a.preset) {
