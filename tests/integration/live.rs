@@ -87,6 +87,73 @@ fn live_and_offline_runs_write_byte_identical_files() {
 }
 
 #[test]
+fn standalone_live_stages_take_their_seed_flags() {
+    // `imu --live --seed` and `gnss --live --seed` used to run on the scenario's seed.
+    let dir = TempDir::new("live-seed");
+    let name = run_name("live-seed");
+    let live = dir.arg("live");
+    let common = ["--live", "--run", &name, "--duration", "3"];
+    let mut truth = strapsim()
+        .args(["truth", "aided", "--expect", "imu/ideal=1,truth=1"])
+        .args(common)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut imu = strapsim()
+        .args(["imu", "--scenario", "aided", "--seed", "7", "--expect", "imu/raw=1"])
+        .args(common)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut gnss = strapsim()
+        .args(["gnss", "--scenario", "aided", "--seed", "7", "--live", "--run", &name, "--expect", "gnss=1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rec = run(&["record", "--run", &name, "--topic", "imu/raw,gnss", "--out", &live, "--from-start"]);
+    for (stage, child) in [("truth", &mut truth), ("imu", &mut imu), ("gnss", &mut gnss)] {
+        let status = wait_with_limit(child, Duration::from_secs(120));
+        assert!(status.success(), "{stage}: {}", read_stderr(child));
+    }
+    assert!(rec.status.success(), "record: {}", String::from_utf8_lossy(&rec.stderr));
+    let offline = dir.arg("offline");
+    run_ok(&[
+        "run",
+        "aided",
+        "--offline",
+        "--seed",
+        "7",
+        "--duration",
+        "3",
+        "--record",
+        "imu/raw,gnss",
+        "--out",
+        &offline,
+    ]);
+    let default_seed = dir.arg("default-seed");
+    run_ok(&[
+        "run",
+        "aided",
+        "--offline",
+        "--duration",
+        "3",
+        "--record",
+        "imu/raw,gnss",
+        "--out",
+        &default_seed,
+    ]);
+    for f in ["imu_raw.csv", "gnss.csv"] {
+        let a = std::fs::read(Path::new(&live).join(f)).unwrap();
+        let b = std::fs::read(Path::new(&offline).join(f)).unwrap();
+        let c = std::fs::read(Path::new(&default_seed).join(f)).unwrap();
+        assert!(a.len() > 200, "{f} is nearly empty");
+        assert!(a == b, "{f}: the live stage with --seed 7 differs from `run --offline --seed 7`");
+        assert!(b != c, "{f}: seed 7 and the scenario's seed give the same file");
+    }
+    assert_no_topics_left(&name);
+}
+
+#[test]
 fn two_runs_at_the_same_time_keep_their_samples_apart() {
     let dir = TempDir::new("two-runs");
     let (a, b) = (dir.arg("a"), dir.arg("b"));

@@ -54,7 +54,7 @@ pub fn run(a: &EkfArgs) -> Result<()> {
             "ekf",
             &a.scenario,
             &a.live,
-            Overrides::default(),
+            Overrides { seed: a.seed, ..Overrides::default() },
         )?);
     }
     let (Some(imu_path), Some(gnss_path), Some(init_path), Some(out)) =

@@ -61,7 +61,7 @@ pub fn run(a: &GnssArgs) -> Result<()> {
             "gnss",
             scenario,
             &a.live,
-            Overrides::default(),
+            Overrides { seed: a.seed, ..Overrides::default() },
         )?);
     }
     let (Some(truth_path), Some(out)) = (&a.truth, &a.out) else {

@@ -39,9 +39,10 @@ pub struct ImuArgs {
     /// A built-in preset (see `strapsim presets`).
     #[arg(long)]
     pub preset: Option<String>,
-    /// Seed of the random streams (run-to-run biases and every noise term).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of the random streams (run-to-run biases and every noise term) [default: 0; live:
+    /// the scenario's].
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Sample rate, Hz (default: from the first two rows).
     #[arg(long)]
     pub rate: Option<f64>,
@@ -74,7 +75,8 @@ pub struct PresetsArgs {
 pub fn run(a: &ImuArgs) -> Result<()> {
     if a.live.live {
         let Some(scenario) = &a.scenario else { bail!("--live needs --scenario") };
-        let overrides = Overrides { rate: a.rate, duration: a.duration, ..Overrides::default() };
+        let overrides =
+            Overrides { rate: a.rate, duration: a.duration, seed: a.seed, ..Overrides::default() };
         return crate::cmd::stage::run(&StageArgs::from_live("imu", scenario, &a.live, overrides)?);
     }
     let (Some(ideal), Some(out)) = (&a.ideal, &a.out) else {
@@ -132,7 +134,8 @@ pub fn run(a: &ImuArgs) -> Result<()> {
         }
     };
     let rows = std::iter::once(Ok(first)).chain(second.map(Ok)).chain(reader);
-    let mut stage = ImuStage::new(&cfg, a.seed, rate)?;
+    let seed = a.seed.unwrap_or(0);
+    let mut stage = ImuStage::new(&cfg, seed, rate)?;
     if let Some(cal) = calibration {
         stage = stage.with_compensation(Compensation::new(cal));
     }
@@ -160,7 +163,7 @@ pub fn run(a: &ImuArgs) -> Result<()> {
         "strapsim imu: {} samples at {rate} Hz ({} s), {source}, seed {} -> {}; {sat}",
         sat.samples,
         ns_to_s((sat.samples as f64 * 1e9 / rate).round() as i64),
-        a.seed,
+        seed,
         out.display()
     );
     Ok(())
