@@ -157,9 +157,44 @@ fn push_u64(out: &mut Vec<u8>, v: u64) {
     out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
 }
 
+/// Appends `,` and `ns_to_s(ns)` in the protocol's float form, straight from the integer where
+/// that form is plain decimal digits: from 1 ms to 10^15 ns (11.6 days) the shortest decimal of
+/// `ns / 1e9` (one correctly rounded division) is `ns / 1e9` itself with its trailing zeros
+/// trimmed (it has at most 15 significant digits, and two decimals of at most 15 digits never
+/// round to the same f64), and ryu lays such a value out as `12.34`, `0.001`, `100.0`. Other
+/// times go through [`push_float`]. Tested against ryu.
+fn push_time(out: &mut Vec<u8>, ns: i64) {
+    const NS_MIN: i64 = 1_000_000;
+    const NS_END: i64 = 1_000_000_000_000_000;
+    out.push(b',');
+    if !(NS_MIN..NS_END).contains(&ns) {
+        push_float(out, ns_to_s(ns));
+        return;
+    }
+    let (whole, frac) = ((ns / 1_000_000_000) as u64, (ns % 1_000_000_000) as u32);
+    out.extend_from_slice(itoa::Buffer::new().format(whole).as_bytes());
+    out.push(b'.');
+    if frac == 0 {
+        out.push(b'0');
+        return;
+    }
+    // The fraction's digits without its trailing zeros, zero-padded on the left to `n`.
+    let (mut f, mut n) = (frac, 9);
+    while f % 10 == 0 {
+        f /= 10;
+        n -= 1;
+    }
+    let mut digits = [b'0'; 9];
+    for d in digits[..n].iter_mut().rev() {
+        *d = b'0' + (f % 10) as u8;
+        f /= 10;
+    }
+    out.extend_from_slice(&digits[..n]);
+}
+
 fn push_head(out: &mut Vec<u8>, seq: u64, sim_time_ns: i64) {
     push_u64(out, seq);
-    push_f64(out, ns_to_s(sim_time_ns));
+    push_time(out, sim_time_ns);
 }
 
 impl CsvRecord for ImuSample {
@@ -217,10 +252,14 @@ impl CsvRecord for StateRow {
 }
 
 /// Rows are formatted straight into one buffer of this size and handed to the inner writer
-/// whenever it is nearly full (a `BufWriter` passes writes this large through without copying).
-/// 64 KiB, as the `BufWriter` of a file before: a live recording reaches its file in chunks of
-/// this size, so a consumer following the file (or a test waiting for rows) sees it grow.
+/// whenever it is nearly full: a live recording reaches its file in chunks of about 64 KiB, so a
+/// consumer following the file (or a test waiting for rows) sees it grow.
 const WRITE_CHUNK: usize = 1 << 16;
+/// Rows are handed over once more than this is buffered (the longest row is far shorter than
+/// the margin, so the buffer never grows).
+const DRAIN_AT: usize = WRITE_CHUNK - 4096;
+/// Capacity of the `BufWriter` of a file: below every chunk [`CsvWriter`] hands it.
+const PASS_THROUGH: usize = 4096;
 
 /// Writes records of one layout, header first. Dropping it without [`CsvWriter::finish`] still
 /// writes the rows it holds (errors then go unreported).
@@ -238,7 +277,9 @@ impl CsvWriter<BufWriter<File>> {
     pub fn create<T: CsvRecord>(path: &Path) -> Result<Self, CsvError> {
         let name = path.display().to_string();
         let file = File::create(path).map_err(|source| CsvError::Io { path: name.clone(), source })?;
-        Self::new::<T>(BufWriter::with_capacity(1 << 16, file), name)
+        // The rows reach the `BufWriter` in chunks larger than its buffer, which it hands to the
+        // file without copying them (it only buffers writes smaller than its capacity).
+        Self::new::<T>(BufWriter::with_capacity(PASS_THROUGH, file), name)
     }
 }
 
@@ -289,7 +330,7 @@ impl<W: Write> CsvWriter<W> {
             });
         }
         self.buf.push(b'\n');
-        if self.buf.len() > WRITE_CHUNK - 4096 {
+        if self.buf.len() > DRAIN_AT {
             self.drain()?;
         }
         Ok(())
@@ -642,6 +683,39 @@ mod tests {
             n += same_as_ryu(v, &mut out, &mut r);
         }
         assert!(n > 29_000_000, "{n}");
+    }
+
+    #[test]
+    fn time_text_is_ryus_of_the_time_in_seconds() {
+        let mut out = Vec::new();
+        let mut r = ryu::Buffer::new();
+        let mut check = |ns: i64| {
+            out.clear();
+            push_time(&mut out, ns);
+            let want = format!(",{}", r.format(ns_to_s(ns)));
+            assert_eq!(std::str::from_utf8(&out).unwrap(), want, "ns {ns}");
+        };
+        let mut rng = SplitMix(16);
+        // Every grid the chains run on, far out, and random times of every magnitude (both
+        // sides of the integer path's limits, 1 ms and 10^15 ns, and negative times).
+        for k in 0..3_000_000_i64 {
+            check(k * 10_000_000);
+            check(k * 1_000_000);
+            check(k * 2_500_000 + 1_000_000_000_000);
+            check(k * 10_000_000 + 999_000_000_000_000 - 15_000_000_000);
+        }
+        for _ in 0..3_000_000 {
+            let b = rng.next();
+            check((b >> (b % 64)) as i64);
+            check(-((b >> 20) as i64));
+        }
+        for ns in
+            [0, 1, 9_999, 10_000, 999_999, 1_000_000, 1_000_001, 999_999_999_999_999, i64::MAX, i64::MIN]
+        {
+            for d in -3..=3 {
+                check(ns.saturating_add(d));
+            }
+        }
     }
 
     #[test]

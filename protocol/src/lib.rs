@@ -184,6 +184,10 @@ pub trait Sample:
     fn into_any(self) -> AnySample;
     /// The sample inside `any`, if it is of this type.
     fn from_any(any: &AnySample) -> Option<&Self>;
+    /// `samples` as a block of any payload type.
+    fn block(samples: &[Self]) -> AnyBlock<'_>;
+    /// The samples of `block`, if they are of this type.
+    fn from_block(block: AnyBlock<'_>) -> Option<&[Self]>;
 
     /// The first floating-point field that is NaN or infinite (its [`describe`] name, e.g.
     /// `state.vel_ned_m_s`), with its value.
@@ -304,6 +308,41 @@ macro_rules! payloads {
             }
         }
 
+        /// Samples of one payload type, borrowed: a block of a topic as it sits in shared memory,
+        /// for consumers of topics of several types that take whole blocks (no copy per sample,
+        /// one dispatch per block).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnyBlock<'a> {
+            $($kind(&'a [$ty]),)+
+        }
+
+        impl AnyBlock<'_> {
+            pub fn kind(&self) -> PayloadKind {
+                match self {
+                    $(AnyBlock::$kind(_) => PayloadKind::$kind,)+
+                }
+            }
+
+            /// Number of samples.
+            pub fn len(&self) -> usize {
+                match self {
+                    $(AnyBlock::$kind(b) => b.len(),)+
+                }
+            }
+
+            pub fn is_empty(&self) -> bool {
+                self.len() == 0
+            }
+
+            /// Hands every sample, copied into an [`AnySample`], to `f` until it returns true;
+            /// returns whether it did.
+            pub fn any_until(&self, mut f: impl FnMut(&AnySample) -> bool) -> bool {
+                match self {
+                    $(AnyBlock::$kind(b) => b.iter().any(|s| f(&AnySample::$kind(*s))),)+
+                }
+            }
+        }
+
         $(
             impl Sample for $ty {
                 const TYPE_NAME: &'static str = $name;
@@ -326,6 +365,16 @@ macro_rules! payloads {
                 fn from_any(any: &AnySample) -> Option<&Self> {
                     match any {
                         AnySample::$kind(s) => Some(s),
+                        #[allow(unreachable_patterns)]
+                        _ => None,
+                    }
+                }
+                fn block(samples: &[Self]) -> AnyBlock<'_> {
+                    AnyBlock::$kind(samples)
+                }
+                fn from_block(block: AnyBlock<'_>) -> Option<&[Self]> {
+                    match block {
+                        AnyBlock::$kind(b) => Some(b),
                         #[allow(unreachable_patterns)]
                         _ => None,
                     }

@@ -4,8 +4,8 @@
 //! names; times in s; the integer codes (`fix_quality`, `satellites`, `content`, `updated`) as
 //! integers.
 
-use super::{CsvRecord, push_f64, push_head};
-use crate::{EkfStateSample, GnssSample, ImuErrorsSample, SampleHeader, ns_to_s, s_to_ns};
+use super::{CsvRecord, push_f64, push_head, push_time};
+use crate::{EkfStateSample, GnssSample, ImuErrorsSample, SampleHeader, s_to_ns};
 
 pub const GNSS_HEADER: &str = concat!(
     "seq,time_s,valid_time_s,fix_quality,satellites,content,lat_deg,lon_deg,alt_m",
@@ -203,7 +203,7 @@ impl CsvRecord for GnssSample {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.header.seq, self.header.sim_time_ns);
-        push_f64(out, ns_to_s(self.valid_time_ns));
+        push_time(out, self.valid_time_ns);
         push_u32(out, self.fix_quality);
         push_u32(out, self.satellites);
         push_u32(out, self.content);
@@ -302,7 +302,7 @@ impl CsvRecord for EkfStateSample {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.header.seq, self.header.sim_time_ns);
-        push_f64(out, ns_to_s(self.valid_time_ns));
+        push_time(out, self.valid_time_ns);
         push_u32(out, self.fix_quality);
         push_u32(out, self.updated);
         for t in [

@@ -51,7 +51,8 @@ pub use delivery::{DEFAULT_STALL_TIMEOUT, LOSSLESS_PREFIX, NodeInfo, Policy, Rec
 pub use error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError, WaitError};
 pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subscriber, node_name};
 pub use run::{
-    Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_sink, run_source, run_stage,
+    BlockSinkEvent, Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_block_sink,
+    run_sink, run_source, run_stage,
 };
 pub use topics::{SubscriberInfo, TopicInfo, list_topics};
 pub use waiting::{Flow, WaitStrategy};

@@ -11,7 +11,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample as IoxSample;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use strapsim_protocol::{AnySample, Sample, Topic, service_name, with_payload};
+use strapsim_protocol::{AnyBlock, AnySample, Sample, Topic, service_name, with_payload};
 
 use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receivers, Sending};
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
@@ -485,14 +485,33 @@ impl<T: Sample> Subscriber<T> {
         mut f: impl FnMut(&T) -> Result<bool, E>,
     ) -> Result<(u64, bool), E> {
         let mut n = 0;
+        let (_, stopped) = self.drain_blocks_with(reset, |block| -> Result<bool, E> {
+            for sample in block {
+                n += 1;
+                if f(sample)? {
+                    return Ok(true);
+                }
+            }
+            Ok(false)
+        })?;
+        Ok((n, stopped))
+    }
+
+    /// [`Subscriber::drain_with`] a block at a time: `f` gets each received block's samples
+    /// in place in shared memory and returns true to stop after it. Returns (samples in the
+    /// blocks handed to `f`, stopped early).
+    pub fn drain_blocks_with<E: From<BusError>>(
+        &self,
+        reset: bool,
+        mut f: impl FnMut(&[T]) -> Result<bool, E>,
+    ) -> Result<(u64, bool), E> {
+        let mut n = 0;
         loop {
             let notified = if reset { self.clear_wakeups() } else { 0 };
             while let Some(block) = self.receive()? {
-                for sample in block.payload() {
-                    n += 1;
-                    if f(sample)? {
-                        return Ok((n, true));
-                    }
+                n += block.payload().len() as u64;
+                if f(block.payload())? {
+                    return Ok((n, true));
                 }
             }
             if notified == 0 {
@@ -537,6 +556,14 @@ pub trait Inlet {
     /// memory); `f` returns true to stop early. Returns (samples received, stopped early).
     /// `reset`: see [`Subscriber::drain_with`].
     fn drain_any(&self, reset: bool, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError>;
+    /// Receives every available block into `f`, its samples in place in shared memory; `f`
+    /// returns true to stop after that block. Returns (samples in the blocks handed to `f`,
+    /// stopped early). `reset`: see [`Subscriber::drain_with`].
+    fn drain_blocks(
+        &self,
+        reset: bool,
+        f: &mut dyn FnMut(AnyBlock<'_>) -> bool,
+    ) -> Result<(u64, bool), BusError>;
     /// See [`Subscriber::check_upstream`].
     fn check_upstream(&self) -> Result<(), BusError>;
     /// Whether the end-of-stream marker has been received.
@@ -554,6 +581,14 @@ impl<T: Sample> Inlet for Subscriber<T> {
 
     fn drain_any(&self, reset: bool, f: &mut dyn FnMut(&AnySample) -> bool) -> Result<(u64, bool), BusError> {
         self.drain_with(reset, |s| Ok::<_, BusError>(f(&s.into_any())))
+    }
+
+    fn drain_blocks(
+        &self,
+        reset: bool,
+        f: &mut dyn FnMut(AnyBlock<'_>) -> bool,
+    ) -> Result<(u64, bool), BusError> {
+        self.drain_blocks_with(reset, |b| Ok::<_, BusError>(f(T::block(b))))
     }
 
     fn check_upstream(&self) -> Result<(), BusError> {

@@ -10,7 +10,7 @@
 use std::time::Duration;
 
 use strapsim_protocol::{
-    AnySample, DriveError, Driver, PayloadKind, Ports, Sample, Source, SourceDriver, Stage, Topic,
+    AnyBlock, AnySample, DriveError, Driver, PayloadKind, Ports, Sample, Source, SourceDriver, Stage, Topic,
     with_payload,
 };
 
@@ -342,6 +342,18 @@ pub enum SinkEvent<'a> {
     Drained { received: u64 },
 }
 
+/// What [`run_block_sink`] hands its callback: [`SinkEvent`] with whole blocks.
+#[derive(Debug, Clone, Copy)]
+pub enum BlockSinkEvent<'a> {
+    /// A block of `inlets[inlet]` as it was published (end-of-stream markers included), its
+    /// samples in place in shared memory.
+    Block { inlet: usize, samples: AnyBlock<'a> },
+    /// The liveness tick (every [`crate::LIVENESS_TICK`]), before the upstream checks.
+    Tick,
+    /// Every inlet was drained once after a wake-up and `received` samples came.
+    Drained { received: u64 },
+}
+
 /// The sink process loop: drains `inlets` in their order whenever one may have data, handing
 /// every sample to `on`, until every inlet's end of stream has arrived or `on` returns
 /// [`Flow::Stop`]. A termination signal ends it with [`BusError::Stopped`].
@@ -350,12 +362,34 @@ pub fn run_sink<E: From<BusError>>(
     opts: &SinkOptions,
     mut on: impl FnMut(SinkEvent<'_>) -> Result<Flow, E>,
 ) -> Result<(), E> {
+    run_block_sink(inlets, opts, |event| match event {
+        BlockSinkEvent::Block { inlet, samples } => {
+            let mut flow = Ok(Flow::Continue);
+            samples.any_until(|sample| {
+                flow = on(SinkEvent::Sample { inlet, sample });
+                !matches!(flow, Ok(Flow::Continue | Flow::Progress))
+            });
+            flow
+        }
+        BlockSinkEvent::Tick => on(SinkEvent::Tick),
+        BlockSinkEvent::Drained { received } => on(SinkEvent::Drained { received }),
+    })
+}
+
+/// [`run_sink`] a block at a time: `on` gets each block of samples in place (one call per
+/// block rather than per sample, and no copy), and [`Flow::Stop`] ends the loop after that
+/// block.
+pub fn run_block_sink<E: From<BusError>>(
+    inlets: &[&dyn Inlet],
+    opts: &SinkOptions,
+    mut on: impl FnMut(BlockSinkEvent<'_>) -> Result<Flow, E>,
+) -> Result<(), E> {
     let listeners: Vec<&Listener> = inlets.iter().filter_map(|i| i.listener()).collect();
     let mut error: Option<E> = None;
     let mut stop = false;
     let result = wait_loop(&listeners, opts.strategy, |wake| {
         if wake == Wake::Tick {
-            match on(SinkEvent::Tick) {
+            match on(BlockSinkEvent::Tick) {
                 Ok(Flow::Stop) => return Ok(Flow::Stop),
                 Ok(_) => {}
                 Err(e) => {
@@ -376,25 +410,27 @@ pub fn run_sink<E: From<BusError>>(
             if inlet.has_ended() {
                 continue;
             }
-            let (n, _) =
-                inlet.drain_any(reset, &mut |sample| match on(SinkEvent::Sample { inlet: k, sample }) {
-                    Ok(Flow::Stop) => {
-                        stop = true;
-                        true
-                    }
-                    Ok(_) => false,
-                    Err(e) => {
-                        error = Some(e);
-                        true
-                    }
-                })?;
+            let (n, _) = inlet.drain_blocks(reset, &mut |samples| match on(BlockSinkEvent::Block {
+                inlet: k,
+                samples,
+            }) {
+                Ok(Flow::Stop) => {
+                    stop = true;
+                    true
+                }
+                Ok(_) => false,
+                Err(e) => {
+                    error = Some(e);
+                    true
+                }
+            })?;
             received += n;
             if stop || error.is_some() {
                 return Ok(Flow::Stop);
             }
         }
         if received > 0 {
-            match on(SinkEvent::Drained { received }) {
+            match on(BlockSinkEvent::Drained { received }) {
                 Ok(Flow::Stop) => return Ok(Flow::Stop),
                 Ok(_) => {}
                 Err(e) => {

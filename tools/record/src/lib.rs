@@ -10,12 +10,12 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use strapsim_bus::{Bus, BusError, Flow, Inlet, SinkEvent, SinkOptions, WaitStrategy, run_sink};
+use strapsim_bus::{BlockSinkEvent, Bus, BusError, Flow, Inlet, SinkOptions, WaitStrategy, run_block_sink};
 use strapsim_protocol::csv::{CsvError, CsvWriter, StateRow};
 use strapsim_protocol::raw::{RawError, RawWriter};
 use strapsim_protocol::{
-    AnySample, EkfStateSample, GnssSample, ImuErrorsSample, ImuSample, NavSample, PayloadKind, Sample,
-    SeqCheck, SeqError, Topic, TruthSample, with_payload,
+    AnyBlock, AnySample, EkfStateSample, GnssSample, ImuErrorsSample, ImuSample, NavSample, PayloadKind,
+    Sample, SeqCheck, SeqError, Topic, TruthSample, with_payload,
 };
 
 /// File format of a recording.
@@ -203,6 +203,9 @@ pub trait AnyRecorder: core::fmt::Debug {
     /// Records one sample (of this recorder's payload type); returns whether it was the end
     /// of the stream.
     fn push_any(&mut self, s: &AnySample) -> Result<bool, RecordError>;
+    /// Records a block of samples (of this recorder's payload type) up to the end of the stream;
+    /// returns whether it came.
+    fn push_block(&mut self, b: AnyBlock<'_>) -> Result<bool, RecordError>;
     fn is_ended(&self) -> bool;
     /// Flushes the file and summarizes.
     fn finish_boxed(self: Box<Self>) -> Result<TopicSummary, RecordError>;
@@ -213,8 +216,19 @@ impl<T: Recordable> AnyRecorder for TopicRecorder<T> {
         self.topic
     }
     fn push_any(&mut self, s: &AnySample) -> Result<bool, RecordError> {
-        let s = T::from_any(s).ok_or(RecordError::PayloadType { topic: self.topic, found: s.kind() })?;
+        let s =
+            T::from_any(s).ok_or_else(|| RecordError::PayloadType { topic: self.topic, found: s.kind() })?;
         self.push(s)
+    }
+    fn push_block(&mut self, b: AnyBlock<'_>) -> Result<bool, RecordError> {
+        let samples = T::from_block(b)
+            .ok_or_else(|| RecordError::PayloadType { topic: self.topic, found: b.kind() })?;
+        for s in samples {
+            if self.push(s)? {
+                return Ok(true);
+            }
+        }
+        Ok(false)
     }
     fn is_ended(&self) -> bool {
         self.ended
@@ -261,9 +275,9 @@ pub fn record_live(bus: &Bus, opts: &LiveOptions) -> Result<Vec<TopicSummary>, R
     }
     let inlet_refs: Vec<&dyn Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
     let sink = SinkOptions { strategy: opts.strategy, check_upstream: true };
-    let result = run_sink(&inlet_refs, &sink, |event| -> Result<Flow, RecordError> {
-        if let SinkEvent::Sample { inlet, sample } = event {
-            recs[inlet].push_any(sample)?;
+    let result = run_block_sink(&inlet_refs, &sink, |event| -> Result<Flow, RecordError> {
+        if let BlockSinkEvent::Block { inlet, samples } = event {
+            recs[inlet].push_block(samples)?;
         }
         Ok(Flow::Continue)
     });
