@@ -121,6 +121,16 @@ impl core::fmt::Display for Stall {
     }
 }
 
+/// Retries of a send blocked on a full chain or lossless buffer that iceoryx2 spends yielding
+/// before each further retry sleeps [`BLOCKED_RETRY_SLEEP`].
+pub const BLOCKED_SPIN_RETRIES: u64 = 16;
+/// How long a blocked send sleeps between retries after [`BLOCKED_SPIN_RETRIES`]: iceoryx2
+/// itself yields ~10 000 times first, and on a machine with fewer cores than the chain has
+/// processes those yields take CPU time from the very consumer being waited for (profiled:
+/// ~40 % of the upstream stages' CPU in an as-fast-as-possible run that records CSV). A full
+/// buffer holds thousands of samples, so the consumer never runs dry meanwhile.
+pub const BLOCKED_RETRY_SLEEP: Duration = Duration::from_micros(50);
+
 /// How long a tap's full buffer holds up the end-of-stream marker: a tap that reads at all gets
 /// the end of its stream; one that stopped reading does not hold the publisher longer.
 pub const TAP_END_GRACE: Duration = Duration::from_secs(1);
@@ -248,6 +258,9 @@ pub(crate) fn handler(
                 // A SIGKILLed subscriber would block the publisher forever: clean up dead nodes.
                 if info.elapsed_time >= LIVENESS_TICK && info.retries.is_multiple_of(20) {
                     cleanup_dead_nodes();
+                }
+                if info.retries >= BLOCKED_SPIN_RETRIES {
+                    std::thread::sleep(BLOCKED_RETRY_SLEEP);
                 }
                 BackpressureAction::Retry
             }
