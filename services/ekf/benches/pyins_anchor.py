@@ -30,7 +30,7 @@ from pyins import filters, inertial_sensor, measurements, strapdown
 DEG = math.pi / 180
 
 
-def main():
+def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run", help="a strapsim run folder (imu_clean.csv, gnss.csv, nav_aided.csv)")
     p.add_argument("--imu", default="imu_clean.csv")
@@ -52,7 +52,7 @@ def main():
     p.add_argument("--time-step", type=float, default=0.1, help="pyins covariance step, s")
     p.add_argument("--bias-noise-scale", type=float, default=1.0,
                    help="multiplies the bias walk densities (strapsim's [ekf] bias_noise_scale)")
-    a = p.parse_args()
+    a = p.parse_args(argv)
     run = a.run.rstrip("/")
 
     imu = pd.read_csv(f"{run}/{a.imu}")
