@@ -298,7 +298,7 @@ mod tests {
         assert_eq!(m.gyro.bias_tau_s, [100.0; 3]);
         assert!((m.gyro.bias_psd[0] - 2.0 * g.bias_instability[0].powi(2) / 100.0).abs() < 1e-30);
         assert!((m.gyro.bias_sigma0[0] / g.bias_instability[0] - 1.0).abs() < 1e-4);
-        // The accelerometer misalignment (0.0167° per off-diagonal entry) at 1 g: ~4 mg, far
+        // The accelerometer misalignment (0.0167° per off-diagonal entry) at 1 g: ~0.4 mg, far
         // above the 3.6 µg instability: a random walk started with that σ.
         assert_eq!(m.accel.bias_tau_s, [f64::INFINITY; 3]);
         let want = 2f64.sqrt() * 0.0167 * DEG * G0;

@@ -58,15 +58,15 @@
 //! | bias initial σ | `√(σ_c² + σ_B²)`, σ_c the constant part: fixed bias, run-to-run σ, temperature bias at the profile's extreme ΔT, and scale factor and misalignment at the steady input (Earth rate for the gyro, 1 g for the accelerometer) and g-sensitivity at 1 g, added in quadrature |
 //!
 //! The constant part is what a bias-only filter sees of those errors on a level, steady
-//! vehicle: with the ADIS16465's ±0.05° accelerometer misalignment that is ~4 mg, a thousand
-//! times its 3.6 µg instability, so its accelerometer bias is a random walk started at ~4 mg
-//! while its gyro bias stays a Gauss–Markov state of σ_B = 2 °/h, τ = 100 s. The filter's
-//! bias estimates are therefore to be compared with the systematic error of `imu/errors`
-//! (`gyro_error_rad_s`, `accel_error_m_s2`), which is the bias when there is no scale factor,
-//! misalignment or g-sensitivity. Those errors also make the bias-equivalent error follow the
-//! input (misalignment × a roll rate, × a change of specific force), which a Gauss–Markov or
-//! random-walk state of the datasheet's σ_B cannot follow: `[ekf] bias_noise_scale`
-//! multiplies the bias densities for that, `gyro_bias_noise_scale` and
+//! vehicle: with the ADIS16465's ±0.05° accelerometer misalignment that is ~0.4 mg
+//! (4·10⁻³ m/s²), a hundred times its 3.6 µg instability, so its accelerometer bias is a random
+//! walk started at ~0.4 mg while its gyro bias stays a Gauss–Markov state of σ_B = 2 °/h,
+//! τ = 100 s. The filter's bias estimates are therefore to be compared with the systematic
+//! error of `imu/errors` (`gyro_error_rad_s`, `accel_error_m_s2`), which is the bias when
+//! there is no scale factor, misalignment or g-sensitivity. Those errors also make the
+//! bias-equivalent error follow the input (misalignment × a roll rate, × a change of specific
+//! force), which a Gauss–Markov or random-walk state of the datasheet's σ_B cannot follow:
+//! `[ekf] bias_noise_scale` multiplies the bias densities for that, `gyro_bias_noise_scale` and
 //! `accel_bias_noise_scale` those of one triad (the `aided` scenario takes 5 and 10, the least
 //! its 20-seed Monte Carlo finds consistent). `gyro_bias_sigma_deg_h` and `accel_bias_sigma_ug`
 //! replace the initial σ. Quantization noise
