@@ -50,6 +50,9 @@ def main(argv=None):
     p.add_argument("--accel-instability-ug", type=float, default=3.6)
     p.add_argument("--tau-s", type=float, default=100.0)
     p.add_argument("--time-step", type=float, default=0.1, help="pyins covariance step, s")
+    p.add_argument("--reexpress-covariance", action="store_true",
+                   help="pyins's filter with its covariance re-expressed after each closed-loop "
+                        "correction (pyins_heading_step.py, case h)")
     p.add_argument("--bias-noise-scale", type=float, default=1.0,
                    help="multiplies the bias walk densities (strapsim's [ekf] bias_noise_scale)")
     a = p.parse_args(argv)
@@ -100,7 +103,11 @@ def main(argv=None):
         bias_walk=walk(accel_instab))
 
     start = time.perf_counter()
-    result = filters.run_feedback_filter(
+    run_filter = filters.run_feedback_filter
+    if a.reexpress_covariance:
+        from pyins_heading_step import reexpressing_filter
+        run_filter = reexpressing_filter()
+    result = run_filter(
         initial, a.pos_sd, a.vel_sd, a.level_sd, a.azimuth_sd, increments, gyro_model,
         accel_model, measurements=obs, time_step=a.time_step)
     wall = time.perf_counter() - start
