@@ -53,8 +53,13 @@ const DEMO_FILES: [&str; 5] = ["truth.csv", "imu_ideal.csv", "imu_raw.csv", "imu
 /// long enough that every process of the run still exists after the pauses a test makes (a
 /// paced source catches up at once after a stop, so pauses do not lengthen the run).
 fn paced_demo(dir: &TempDir, name: &str) -> (Child, String) {
+    paced_demo_at(dir, name, "20")
+}
+
+/// [`paced_demo`] at `speed` × real time (300 s of scenario: 15 s of wall time at 20×).
+fn paced_demo_at(dir: &TempDir, name: &str, speed: &str) -> (Child, String) {
     let out = dir.arg("live");
-    let args = ["run", "demo", "--duration", "300", "--realtime", "--speed", "20", "--stall-timeout", "1"];
+    let args = ["run", "demo", "--duration", "300", "--realtime", "--speed", speed, "--stall-timeout", "1"];
     let child = strapsim()
         .args(args)
         .args(["--name", name, "--out", &out])
@@ -133,7 +138,10 @@ fn a_lossless_consumer_that_stops_reading_fails_the_run_naming_it() {
 fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
     let dir = TempDir::new("sigstop");
     let name = run_name("sigstop");
-    let (mut launcher, live) = paced_demo(&dir, &name);
+    // 30 s of wall time: the pauses below take 4 s, and a loaded machine (the whole test suite
+    // on 2 cores) may take many seconds to start the five processes; every stage must still be
+    // running when its turn comes.
+    let (mut launcher, live) = paced_demo_at(&dir, &name, "10");
     let start = Instant::now();
     while children(launcher.id()).len() < 5 {
         assert!(start.elapsed() < Duration::from_secs(30), "the chain did not start");
@@ -151,7 +159,13 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
             if let Some((pid, _)) = found {
                 break pid;
             }
-            assert!(start.elapsed() < Duration::from_secs(30), "no {stage} process");
+            if let Some(status) = launcher.try_wait().unwrap() {
+                panic!(
+                    "the run ended ({status}) before {stage} could be stopped: {}",
+                    read_stderr(&mut launcher)
+                );
+            }
+            assert!(start.elapsed() < Duration::from_secs(60), "no {stage} process");
             std::thread::sleep(Duration::from_millis(10));
         };
         run_kill(pid, "-STOP");
