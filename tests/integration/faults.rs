@@ -143,8 +143,11 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
     // running when its turn comes.
     let (mut launcher, live) = paced_demo_at(&dir, &name, "10");
     let start = Instant::now();
-    while children(launcher.id()).len() < 5 {
-        assert!(start.elapsed() < Duration::from_secs(30), "the chain did not start");
+    // Until the chain flows: a process stopped while it still creates its services sees the
+    // interrupted system call as an error.
+    let nav = Path::new(&live).join("nav.csv");
+    while children(launcher.id()).len() < 5 || !has_rows(&nav) {
+        assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
         std::thread::sleep(Duration::from_millis(10));
     }
     // Each process in turn, in chain order; the denoiser long enough (its input buffer holds
