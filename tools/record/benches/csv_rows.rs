@@ -8,9 +8,11 @@
 //! Run: `cargo bench -p strapsim-record --bench csv_rows`
 
 use std::hint::black_box;
+use std::path::Path;
 
+use strapsim_imu::rng::Xoshiro256pp;
 use strapsim_protocol::{ImuSample, NavSample, NavState, SampleHeader, Topic, TruthSample};
-use strapsim_record::{Format, Start, TopicRecorder};
+use strapsim_record::{Format, Recordable, Start, TopicRecorder};
 
 const ROWS: u64 = 200_000;
 
@@ -22,20 +24,23 @@ fn cpu_s() -> f64 {
     t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
-/// SplitMix64: fixed-seed values.
-struct Rng(u64);
+/// Fixed-seed values uniform in [-1, 1).
+struct Rng(Xoshiro256pp);
 impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [-1, 1).
     fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        2.0 * self.0.uniform() - 1.0
     }
+}
+
+/// CPU time per row of recording `rows` alone into a fresh file of `topic`.
+fn time_topic<T: Recordable>(dir: &Path, topic: Topic, rows: &[T]) -> f64 {
+    let t = cpu_s();
+    let mut rec = TopicRecorder::<T>::create(dir, topic, Format::Csv, Start::FromFirst).expect("creates");
+    for s in rows {
+        black_box(rec.push(s).expect("writes"));
+    }
+    rec.finish().expect("flushes");
+    (cpu_s() - t) / rows.len() as f64
 }
 
 fn imu(k: u64, r: &mut Rng) -> ImuSample {
@@ -70,7 +75,7 @@ fn state(r: &mut Rng) -> NavState {
 fn main() {
     let dir = std::env::temp_dir().join(format!("strapsim-bench-csv-rows-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("a temporary folder");
-    let mut r = Rng(2026);
+    let mut r = Rng(Xoshiro256pp::from_key(2026));
     let truth: Vec<TruthSample> = (0..ROWS)
         .map(|k| TruthSample { header: SampleHeader::new(k, k as i64 * 10_000_000), state: state(&mut r) })
         .collect();
@@ -82,22 +87,8 @@ fn main() {
     let mut best = [f64::INFINITY; 3];
     for _ in 0..5 {
         // Each payload type alone.
-        let t = cpu_s();
-        let mut rec = TopicRecorder::<TruthSample>::create(&dir, Topic::TRUTH, Format::Csv, Start::FromFirst)
-            .expect("creates");
-        for s in &truth {
-            black_box(rec.push(s).expect("writes"));
-        }
-        rec.finish().expect("flushes");
-        best[0] = best[0].min((cpu_s() - t) / ROWS as f64);
-        let t = cpu_s();
-        let mut rec = TopicRecorder::<ImuSample>::create(&dir, Topic::IMU_RAW, Format::Csv, Start::FromFirst)
-            .expect("creates");
-        for s in &imus[1] {
-            black_box(rec.push(s).expect("writes"));
-        }
-        rec.finish().expect("flushes");
-        best[1] = best[1].min((cpu_s() - t) / ROWS as f64);
+        best[0] = best[0].min(time_topic(&dir, Topic::TRUTH, &truth));
+        best[1] = best[1].min(time_topic(&dir, Topic::IMU_RAW, &imus[1]));
         // The five topics interleaved, as the live recorder drains them (blocks of 32).
         let t = cpu_s();
         let mut tr = TopicRecorder::<TruthSample>::create(&dir, Topic::TRUTH, Format::Csv, Start::FromFirst)
