@@ -6,11 +6,13 @@
 //!     cargo run --release --example zenoh_nav -- flight1 tcp/127.0.0.1:7447
 //!
 //! Its session is a peer that connects to the one endpoint (no multicast scouting, no gossip,
-//! listening nowhere): `strapsim_bridge::Link::Connect`.
+//! listening nowhere): `strapsim_bridge::Link::Connect`. It ends with an error when the
+//! bridge goes away before the end of the stream (its liveliness token is gone) or when nav
+//! stays silent for 30 s once it flowed (`strapsim_bridge::DEFAULT_IDLE_LIMIT`).
 
 use std::time::Duration;
 
-use strapsim_bridge::{Arrival, GapCounter, Intake, Link};
+use strapsim_bridge::{Arrival, DEFAULT_IDLE_LIMIT, GapCounter, Intake, Link, Received};
 use strapsim_protocol::{NavSample, Sample, Topic};
 
 fn main() -> Result<(), Box<dyn core::error::Error>> {
@@ -19,12 +21,14 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
         return Err("usage: zenoh_nav RUN tcp/HOST:PORT".into());
     };
     let session = Link::Connect(vec![endpoint]).open()?;
-    let intake = Intake::declare(&session, &run, &[Topic::NAV])?;
+    let mut intake = Intake::declare(&session, &run, &[Topic::NAV])?;
     println!("following {}", intake.key(0));
     let mut gaps = GapCounter::from_any();
     let mut next_print_ns = 0;
     'frames: loop {
-        let Some(frame) = intake.recv_timeout(Duration::from_millis(200)) else { continue };
+        let Some(Received::Frame(frame)) = intake.next(Duration::from_millis(200), DEFAULT_IDLE_LIMIT)? else {
+            continue;
+        };
         for any in frame.samples? {
             let nav = NavSample::from_any(&any).ok_or("a nav key carries nav samples")?;
             let h = nav.header();

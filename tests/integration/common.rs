@@ -9,6 +9,53 @@ pub fn strapsim() -> Command {
     Command::new(env!("CARGO_BIN_EXE_strapsim"))
 }
 
+/// A child process that is stopped when the handle is dropped (a failing assertion unwinds
+/// through it): SIGTERM, which every strapsim process handles like a Ctrl-C (a launcher stops
+/// its stages), then SIGKILL if it has not ended within 5 s; then it is reaped. Derefs to the
+/// `Child`.
+pub struct Proc(Child);
+
+impl Proc {
+    /// Starts `cmd` under the guard.
+    pub fn spawn(cmd: &mut Command) -> Proc {
+        Proc(cmd.spawn().expect("the process starts"))
+    }
+}
+
+impl std::ops::Deref for Proc {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Proc {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if !matches!(self.0.try_wait(), Ok(None)) {
+            return;
+        }
+        let pid = self.0.id().to_string();
+        // A stopped process (SIGSTOP in a test) handles SIGTERM only once continued.
+        let _ = Command::new("kill").args(["-TERM", &pid]).status();
+        let _ = Command::new("kill").args(["-CONT", &pid]).status();
+        let start = Instant::now();
+        while matches!(self.0.try_wait(), Ok(None)) {
+            if start.elapsed() > Duration::from_secs(5) {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
 /// Runs `strapsim` with `args`, returning its output.
 pub fn run(args: &[&str]) -> Output {
     strapsim().args(args).output().expect("strapsim starts")
@@ -134,16 +181,12 @@ pub fn wait_with_limit(child: &mut Child, limit: Duration) -> std::process::Exit
 
 /// Starts `straight` at 1 kHz for `duration_s`, recording nav as raw into `out`, and returns
 /// once nav samples are being written (the chain flows).
-pub fn start_flowing_run(name: &str, out: &str, duration_s: u32, stderr: Stdio) -> Child {
+pub fn start_flowing_run(name: &str, out: &str, duration_s: u32, stderr: Stdio) -> Proc {
     let d = duration_s.to_string();
     let args = ["run", "straight", "--rate", "1000", "--duration", &d, "--record", "nav", "--format", "raw"];
-    let launcher = strapsim()
-        .args(args)
-        .args(["--name", name, "--out", out])
-        .stdout(Stdio::null())
-        .stderr(stderr)
-        .spawn()
-        .unwrap();
+    let launcher = Proc::spawn(
+        strapsim().args(args).args(["--name", name, "--out", out]).stdout(Stdio::null()).stderr(stderr),
+    );
     let nav = Path::new(out).join("nav.raw");
     let start = Instant::now();
     while std::fs::metadata(&nav).map_or(0, |m| m.len()) < 100_000 {

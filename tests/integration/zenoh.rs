@@ -18,8 +18,9 @@ fn endpoint() -> String {
     format!("tcp/127.0.0.1:{}", free_port())
 }
 
-fn spawn(args: &[&str]) -> Child {
-    strapsim().args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap()
+/// `strapsim ARGS`, its stderr piped; stopped if the test fails before it ends.
+fn spawn(args: &[&str]) -> Proc {
+    Proc::spawn(strapsim().args(args).stdout(Stdio::null()).stderr(Stdio::piped()))
 }
 
 fn finish(name: &str, child: &mut Child) -> String {
@@ -167,13 +168,13 @@ fn a_lossless_bridge_whose_remote_side_is_killed_fails_the_run_naming_the_bridge
     ]);
     let local = dir.arg("local");
     // Paced: 30 s of samples, so the run is still going when the remote side dies.
-    let mut launcher = strapsim()
-        .args(["run", "straight", "--rate", "200", "--duration", "30", "--realtime", "--record", "nav"])
-        .args(["--name", &name, "--out", &local, "--bridge", "nav", "--connect", &ep, "--stall-timeout", "1"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launcher = Proc::spawn(
+        strapsim()
+            .args(["run", "straight", "--rate", "200", "--duration", "30", "--realtime", "--record", "nav"])
+            .args(["--name", &name, "--out", &local, "--bridge", "nav", "--connect", &ep, "--stall-timeout", "1"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+    );
     wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
     rec.kill().unwrap();
     rec.wait().unwrap();
@@ -195,13 +196,13 @@ fn a_tap_bridge_goes_on_when_the_remote_side_dies_and_reports_the_gap_when_it_is
     let ep = endpoint();
     let name = run_name("zenoh-kt");
     let local = dir.arg("local");
-    let mut launcher = strapsim()
-        .args(["run", "straight", "--rate", "200", "--duration", "15", "--realtime", "--record", "nav"])
-        .args(["--name", &name, "--out", &local])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launcher = Proc::spawn(
+        strapsim()
+            .args(["run", "straight", "--rate", "200", "--duration", "15", "--realtime", "--record", "nav"])
+            .args(["--name", &name, "--out", &local])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+    );
     // A tap started by hand; it listens, the remote side connects (and reconnects).
     let mut bridge = spawn(&["bridge", "--run", &name, "--topics", "nav", "--listen", &ep]);
     let remote = |d: &str| {
@@ -265,12 +266,12 @@ fn the_python_zenoh_consumer_receives_every_sample_with_contiguous_sequence_numb
     let ep = endpoint();
     let name = run_name("zenoh-py");
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/zenoh_consumer.py");
-    let mut consumer = std::process::Command::new(py)
-        .args([script, &name, "--topics", "nav,imu/raw", "--listen", &ep, "--from-start"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut consumer = Proc::spawn(
+        std::process::Command::new(py)
+            .args([script, &name, "--topics", "nav,imu/raw", "--listen", &ep, "--from-start"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    );
     let o = run(&[
         "run",
         "demo",
@@ -304,12 +305,9 @@ fn the_rust_zenoh_example_follows_a_bridged_run() {
     let name = run_name("zenoh-ex");
     let exe = std::env::current_exe().unwrap();
     let example = exe.parent().and_then(|d| d.parent()).unwrap().join("examples").join("zenoh_nav");
-    let mut child = std::process::Command::new(example)
-        .args([&name, &ep])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("the example is built with the tests");
+    let mut child = Proc::spawn(
+        std::process::Command::new(example).args([&name, &ep]).stdout(Stdio::piped()).stderr(Stdio::piped()),
+    );
     let o = run(&[
         "run",
         "straight",
@@ -364,4 +362,247 @@ fn bad_bridge_arguments_are_refused_before_anything_opens() {
     assert!(e.contains("--bridge: this scenario's chain has no `imu/raw` topic"), "{e}");
     let e = run_err(&["bridge", "--run", "r", "--topics", "nav", "--zenoh-config", "no/such.json5"]);
     assert!(e.contains("no/such.json5: "), "{e}");
+}
+
+/// A file for a child's stderr, read while the child runs.
+fn log_file(dir: &TempDir, name: &str) -> (std::path::PathBuf, Stdio) {
+    let path = dir.path(name);
+    let file = std::fs::File::create(&path).unwrap();
+    (path, Stdio::from(file))
+}
+
+/// Waits until the text of `path` contains `what` (a guard against hanging, not a timing check).
+fn wait_for_line(path: &Path, what: &str, limit: Duration) {
+    let start = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        if text.contains(what) {
+            return;
+        }
+        assert!(start.elapsed() < limit, "{} never said `{what}`:\n{text}", path.display());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn receivers_fail_naming_the_key_when_the_sender_is_killed_before_the_end_of_stream() {
+    let dir = TempDir::new("zenoh-sender-killed");
+    let (ep_rec, ep_in) = (endpoint(), endpoint());
+    let here = run_name("zenoh-sk");
+    let there = run_name("zenoh-sk-there");
+    // The two receivers listen, each on its own endpoint; an idle limit far beyond the guards
+    // below, so that only the sender's liveliness can end them.
+    let (rec_log, rec_err) = log_file(&dir, "record.log");
+    let mut rec = Proc::spawn(
+        strapsim()
+            .args(["record", "--zenoh", "--run", &here, "--topics", "nav", "--listen", &ep_rec])
+            .args(["--out", &dir.arg("remote"), "--idle-timeout-s", "3600"])
+            .stdout(Stdio::null())
+            .stderr(rec_err),
+    );
+    let there_out = dir.arg("there");
+    let mut local = spawn(&["record", "--run", &there, "--topic", "nav", "--out", &there_out]);
+    let (in_log, in_err) = log_file(&dir, "from-zenoh.log");
+    let mut into = Proc::spawn(
+        strapsim()
+            .args(["bridge", "--from-zenoh", "--run", &there, "--zenoh-run", &here, "--topics", "nav"])
+            .args(["--listen", &ep_in, "--idle-timeout-s", "3600"])
+            .stdout(Stdio::null())
+            .stderr(in_err),
+    );
+    let mut launcher = Proc::spawn(
+        strapsim()
+            .args(["run", "straight", "--rate", "200", "--duration", "600", "--realtime", "--record", "nav"])
+            .args(["--name", &here, "--out", &dir.arg("local")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    // A tap of the run, linked to both receivers.
+    let mut tap = spawn(&["bridge", "--run", &here, "--topics", "nav", "--connect", &format!("{ep_rec},{ep_in}")]);
+    let key = format!("key strapsim/v1/{here}/nav");
+    wait_for_line(&rec_log, &format!("{key}: the sender is there (strapsim/v1/{here}/@live/nav)"), Duration::from_secs(60));
+    wait_for_line(&in_log, &format!("{key}: the sender is there"), Duration::from_secs(60));
+    wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
+    run_kill(tap.id(), "-KILL");
+    tap.wait().unwrap();
+    let gone = format!(
+        "{key}: the sender went away before the end of the stream (its liveliness token strapsim/v1/{here}/@live/nav is gone); the last seq received: "
+    );
+    for (name, child, log) in [("record --zenoh", &mut rec, &rec_log), ("bridge --from-zenoh", &mut into, &in_log)] {
+        let status = wait_with_limit(child, Duration::from_secs(120));
+        let err = std::fs::read_to_string(log).unwrap();
+        assert_eq!(status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(&gone), "{name}: {err}");
+        assert!(!err.contains("nothing arrived") && !err.contains("panicked"), "{name}: {err}");
+    }
+    // What arrived is in the file, up to the last seq named, in whole rows.
+    let err = std::fs::read_to_string(&rec_log).unwrap();
+    let last: u64 = err.split(&gone).nth(1).unwrap().split_whitespace().next().unwrap().parse().unwrap();
+    let csv = std::fs::read_to_string(dir.path("remote").join("nav.csv")).unwrap();
+    assert!(csv.ends_with('\n'), "the recording ends in a whole row");
+    assert!(csv.lines().count() > 10 && last > 10, "{last}");
+    // The chain does not wait for a tap: stop it.
+    run_kill(launcher.id(), "-INT");
+    wait_with_limit(&mut launcher, Duration::from_secs(30));
+    wait_with_limit(&mut local, Duration::from_secs(30));
+    assert_no_topics_left(&here);
+    assert_no_topics_left(&there);
+}
+
+/// A peer's Zenoh configuration for loopback: one endpoint, no scouting, and a lease and a
+/// Block wait long enough for a receiver that the test stops with SIGSTOP.
+fn patient_config(dir: &TempDir, name: &str, listen: Option<&str>, connect: Option<&str>) -> String {
+    let list = |e: Option<&str>| e.map_or("[]".to_owned(), |e| format!("[\"{e}\"]"));
+    dir.write(
+        name,
+        &format!(
+            r#"{{
+  mode: "peer",
+  listen: {{ endpoints: {} }},
+  connect: {{ endpoints: {} }},
+  scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+  transport: {{ link: {{ tx: {{ lease: 600000, queue: {{ congestion_control: {{ block: {{ wait_before_close: 600000000 }} }} }} }} }} }},
+}}"#,
+            list(listen),
+            list(connect)
+        ),
+    )
+}
+
+#[test]
+fn a_taps_end_of_stream_is_not_dropped_when_the_link_is_full() {
+    let dir = TempDir::new("zenoh-tap-eos");
+    let ep = endpoint();
+    let name = run_name("zenoh-eos");
+    let recv = patient_config(&dir, "recv.json5", Some(&ep), None);
+    let send = patient_config(&dir, "send.json5", None, Some(&ep));
+    let (rec_log, rec_err) = log_file(&dir, "record.log");
+    let mut rec = Proc::spawn(
+        strapsim()
+            .args(["record", "--zenoh", "--run", &name, "--topics", "nav", "--zenoh-config", &recv])
+            .args(["--out", &dir.arg("remote")])
+            .stdout(Stdio::null())
+            .stderr(rec_err),
+    );
+    let (tap_log, tap_err) = log_file(&dir, "bridge.log");
+    let mut tap = Proc::spawn(
+        strapsim()
+            .args(["bridge", "--run", &name, "--topics", "nav", "--zenoh-config", &send])
+            .stdout(Stdio::null())
+            .stderr(tap_err),
+    );
+    wait_for_line(&rec_log, "the sender is there", Duration::from_secs(60));
+    // 1 M nav samples as fast as possible: 120 MB, far more than the link's buffers hold.
+    let mut launcher = Proc::spawn(
+        strapsim()
+            .args(["run", "straight", "--rate", "1000", "--duration", "1000", "--record", "nav"])
+            .args(["--format", "raw", "--name", &name, "--out", &dir.arg("local")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    // Samples reach the receiver (its subscription is in place); then it stops reading.
+    wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
+    run_kill(rec.id(), "-STOP");
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(300));
+    assert!(status.success(), "{}", read_stderr(&mut launcher));
+    // The tap reaches the end of stream with the link full, and waits for room.
+    wait_for_line(&tap_log, "putting the end of stream", Duration::from_secs(120));
+    run_kill(rec.id(), "-CONT");
+    let status = wait_with_limit(&mut rec, Duration::from_secs(120));
+    let err = std::fs::read_to_string(&rec_log).unwrap();
+    assert!(status.success(), "the receiver gets the end of stream: {err}");
+    assert!(err.contains(", MISSED "), "the link was full, the tap dropped samples: {err}");
+    assert!(!err.contains("did not end"), "{err}");
+    let status = wait_with_limit(&mut tap, Duration::from_secs(60));
+    assert!(status.success(), "{}", std::fs::read_to_string(&tap_log).unwrap());
+    assert_no_topics_left(&name);
+}
+
+#[test]
+fn a_silent_link_ends_a_receiver_after_its_idle_timeout() {
+    let dir = TempDir::new("zenoh-idle");
+    let name = run_name("zenoh-idle");
+    // Nobody sends: with --idle-timeout-s the wait for the first sample is bounded too.
+    let o = run(&[
+        "record",
+        "--zenoh",
+        "--run",
+        &name,
+        "--topics",
+        "nav",
+        "--listen",
+        &endpoint(),
+        "--out",
+        &dir.arg("remote"),
+        "--idle-timeout-s",
+        "0.5",
+    ]);
+    fails_with(
+        &o,
+        &format!(
+            "key strapsim/v1/{name}/nav: nothing arrived for 0.5 s (the idle timeout) since the receiver subscribed; no sample was received"
+        ),
+    );
+    let e = run_err(&["record", "--run", "r", "--topic", "nav", "--out", &dir.arg("x"), "--idle-timeout-s", "1"]);
+    assert!(e.contains("--idle-timeout-s is for --zenoh"), "{e}");
+    let e = run_err(&["bridge", "--run", "r", "--topics", "nav", "--connect", "tcp/127.0.0.1:9", "--idle-timeout-s", "1"]);
+    assert!(e.contains("--idle-timeout-s is for --from-zenoh"), "{e}");
+    let e = run_err(&[
+        "bridge",
+        "--from-zenoh",
+        "--run",
+        "r",
+        "--topics",
+        "nav",
+        "--connect",
+        "tcp/127.0.0.1:9",
+        "--idle-timeout-s",
+        "-1",
+    ]);
+    assert!(e.contains("--idle-timeout-s: expected a time in [0.001, 86400] s, found -1"), "{e}");
+}
+
+/// The CPUs process `pid` may run on (`/proc/PID/status`), if it still runs.
+fn cpus_allowed(pid: u32) -> Option<String> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|c| c.trim().to_owned())
+}
+
+#[test]
+fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
+    let dir = TempDir::new("zenoh-latency-pin");
+    let mut latency = Proc::spawn(
+        strapsim()
+            .args(["latency", "--via", "zenoh", "--rate", "200", "--duration", "3", "--baseline-samples", "400"])
+            .args(["--throughput-samples", "2000", "--pin", "bridge=1,probe=0", "--json", "--out", &dir.arg("lat")])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    );
+    // Every child that puts on Zenoh (the bare hop's publisher, the bridge) is seen on CPU 1, not
+    // where this process (the probe, CPU 0) runs and its children would inherit.
+    let mut pinned: Vec<&str> = Vec::new();
+    let start = Instant::now();
+    while latency.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
+        for (pid, args) in children(latency.id()) {
+            let what = if args.contains("bench zenoh-pub") {
+                "zenoh-pub"
+            } else if args.contains(" bridge ") {
+                "bridge"
+            } else {
+                continue;
+            };
+            if !pinned.contains(&what) && cpus_allowed(pid).as_deref() == Some("1") {
+                pinned.push(what);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let status = wait_with_limit(&mut latency, Duration::from_secs(300));
+    let mut out = String::new();
+    std::io::Read::read_to_string(latency.stdout.as_mut().unwrap(), &mut out).unwrap();
+    assert!(status.success(), "{}", read_stderr(&mut latency));
+    pinned.sort();
+    assert_eq!(pinned, ["bridge", "zenoh-pub"]);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(report["pins"], serde_json::json!([{"process": "bridge", "cpu": 1}, {"process": "probe", "cpu": 0}]));
 }

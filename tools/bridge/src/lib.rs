@@ -22,14 +22,36 @@
 //!
 //! Every put is `express` (sent at once, not held for Zenoh's batching): the bridge makes its
 //! own frames of up to [`wire::MAX_FRAME`] samples, as many as it drained in one go.
+//!
+//! The frame holding a stream's end-of-stream marker is put with `CongestionControl::Block`
+//! in both modes, so that a tap's receiver learns that the stream ended even when the link was
+//! full: that put waits for room on the link up to Zenoh's
+//! `transport/link/tx/queue/congestion_control/block/wait_before_close`, which
+//! [`Link::open_sender`] sets to the bridge's stall timeout; a link still full then is closed
+//! by Zenoh, and the receiver sees the sender go away.
+//!
+//! # A receiver never waits for a sender that is gone
+//!
+//! Every [`Outlet`] holds a Zenoh liveliness token on [`wire::live_key`]
+//! (`strapsim/v1/<run>/@live/<topic>`) for as long as its session is open. An [`Intake`]
+//! follows the tokens of its keys (a liveliness subscriber with history, so a sender that was
+//! there before the intake counts too). When the token of a sender it has heard from goes away
+//! before that key's end of stream (the sender process died, or the link broke), the intake
+//! hands out what had arrived before and then fails with [`BridgeError::SenderGone`], naming
+//! the key and the last seq received. Zenoh delivers a link's data before it declares the
+//! link's tokens gone, and a session that closes sends what it queues before it closes; an
+//! outlet's token therefore has to be dropped only after its session is closed
+//! ([`close`]): an explicit undeclaration travels at Zenoh's control priority and could
+//! overtake frames still queued. [`IdleLimit`] bounds how long a key may stay silent while its
+//! sender is, as far as Zenoh knows, alive.
 
 pub mod link;
 pub mod wire;
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use strapsim_protocol::{AnySample, Topic};
 use zenoh::Wait;
@@ -70,6 +92,24 @@ pub enum BridgeError {
     /// Zenoh refused an operation on a key.
     #[error("key {key}: {what}: {message}")]
     Zenoh { key: String, what: &'static str, message: String },
+    /// The sender of a key went away (its liveliness token is gone) before the key's end of
+    /// stream.
+    #[error(
+        "key {key}: the sender went away before the end of the stream (its liveliness token {token} is gone); {}",
+        last_received(*last_seq)
+    )]
+    SenderGone { key: String, token: String, last_seq: Option<u64> },
+    /// Nothing arrived on a key for longer than the idle limit.
+    #[error(
+        "key {key}: nothing arrived for {seconds:.1} s (the idle timeout) {}; {}",
+        if last_seq.is_some() { "before the end of the stream" } else { "since the receiver subscribed" },
+        last_received(*last_seq)
+    )]
+    Idle { key: String, seconds: f64, last_seq: Option<u64> },
+}
+
+fn last_received(seq: Option<u64>) -> String {
+    seq.map_or("no sample was received".into(), |s| format!("the last seq received: {s}"))
 }
 
 fn zerr<'a>(key: &'a str, what: &'static str) -> impl FnOnce(zenoh::Error) -> BridgeError + 'a {
@@ -80,7 +120,11 @@ fn zerr<'a>(key: &'a str, what: &'static str) -> impl FnOnce(zenoh::Error) -> Br
 pub struct Outlet {
     topic: Topic,
     key: String,
+    delivery: Delivery,
+    session: zenoh::Session,
     publisher: zenoh::pubsub::Publisher<'static>,
+    /// Held while the outlet exists: receivers see the sender go away when it does.
+    _token: zenoh::liveliness::LivelinessToken,
     frame: FrameBuilder,
     /// Whether a subscriber of the key exists (kept by a matching listener).
     matching: Arc<AtomicBool>,
@@ -104,7 +148,8 @@ impl core::fmt::Debug for Outlet {
 
 impl Outlet {
     /// A publisher of `topic` of run `run` on key `strapsim/v1/<run>/<topic>`, putting frames of
-    /// up to `frame_max` samples.
+    /// up to `frame_max` samples, and its liveliness token on `strapsim/v1/<run>/@live/<topic>`
+    /// (drop the outlet only after closing the session, see the crate docs).
     pub fn declare(
         session: &zenoh::Session,
         run: &str,
@@ -129,10 +174,19 @@ impl Outlet {
             .map_err(zerr(&key, "declaring the matching listener"))?;
         let now = publisher.matching_status().wait().map_err(zerr(&key, "matching status"))?.matching();
         matching.fetch_or(now, Ordering::Relaxed);
+        let live = wire::live_key(run, topic)?;
+        let token = session
+            .liveliness()
+            .declare_token(live.clone())
+            .wait()
+            .map_err(zerr(&live, "declaring the liveliness token"))?;
         Ok(Outlet {
             topic,
             key,
+            delivery,
+            session: session.clone(),
             publisher,
+            _token: token,
             matching,
             _matching_listener: listener,
             frame: FrameBuilder::new(topic.payload(), frame_max),
@@ -150,12 +204,35 @@ impl Outlet {
         &self.key
     }
 
-    /// Adds a sample to the frame, and puts the frame once it is full.
+    /// Adds a sample to the frame, and puts the frame once it is full or holds the end of
+    /// stream (that frame with `CongestionControl::Block` whatever the delivery, see the crate
+    /// docs).
     pub fn push(&mut self, sample: &AnySample) -> Result<(), BridgeError> {
         self.last_seq = Some(sample.header().seq);
         self.samples += 1;
-        if self.frame.push(sample) {
+        let full = self.frame.push(sample);
+        if sample.header().is_end_of_stream() {
+            self.flush_end()?;
+        } else if full {
             self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Puts the frame that holds the end of stream so that it is not dropped.
+    fn flush_end(&mut self) -> Result<(), BridgeError> {
+        if self.delivery == Delivery::Lossless {
+            return self.flush();
+        }
+        if let Some(bytes) = self.frame.take() {
+            self.session
+                .put(self.key.clone(), bytes)
+                .encoding(self.publisher.encoding().clone())
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .wait()
+                .map_err(zerr(&self.key, "putting the end of stream"))?;
+            self.frames += 1;
         }
         Ok(())
     }
@@ -184,13 +261,66 @@ pub struct Arrived {
     pub samples: Result<Vec<AnySample>, WireError>,
 }
 
+/// What an [`Intake`] hands out.
+#[derive(Debug)]
+pub enum Received {
+    /// A frame.
+    Frame(Arrived),
+    /// The sender of topic `inlet` is there (its liveliness token appeared; once per key).
+    Sender { inlet: usize },
+}
+
+/// What the intake's Zenoh callbacks queue, in the order Zenoh delivers it.
+enum Event {
+    Frame(Arrived),
+    Live { inlet: usize, alive: bool },
+}
+
+/// How long a key of an [`Intake`] may stay silent before its end of stream.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdleLimit {
+    /// Longest time without a frame once the key's first frame has arrived.
+    pub limit: Duration,
+    /// Whether the limit also bounds the wait for the first frame (from the intake's
+    /// declaration); otherwise that wait is unbounded.
+    pub before_first: bool,
+}
+
+/// The idle limit of a receiver that is not given one: 30 s after the first frame, longer than
+/// any pause of a live run (a lossless bridge holds a chain for at most its stall timeout,
+/// 5 s by default), unbounded before it.
+pub const DEFAULT_IDLE_LIMIT: IdleLimit = IdleLimit { limit: Duration::from_secs(30), before_first: false };
+
+/// What an intake knows of one key.
+#[derive(Debug, Clone, Default)]
+struct Stream {
+    /// The sender's liveliness token was seen.
+    heard: bool,
+    /// The sender's liveliness token went away.
+    gone: bool,
+    ended: bool,
+    last_seq: Option<u64>,
+}
+
 /// The topics of a run taken from Zenoh: one subscriber per key, every frame decoded (encoding
-/// and length checked) into one bounded queue in arrival order. A full queue blocks Zenoh's
-/// receiving side, which is the backpressure a lossless sender's `Block` waits on.
+/// and length checked) into one bounded queue in arrival order, together with the senders'
+/// liveliness (see the crate docs). A full queue blocks Zenoh's receiving side, which is the
+/// backpressure a lossless sender's `Block` waits on.
 pub struct Intake {
     topics: Vec<Topic>,
     keys: Vec<String>,
-    rx: Receiver<Arrived>,
+    live_keys: Vec<String>,
+    rx: Receiver<Event>,
+    streams: Vec<Stream>,
+    /// Per key, when its last frame reached the Zenoh callback: ns since `since` plus 1 (0:
+    /// none yet). Stamped before the frame queues, so a frame still in the queue counts.
+    stamps: Arc<Vec<AtomicU64>>,
+    since: Instant,
+    /// When [`Intake::next`] last returned.
+    last_call: Instant,
+    /// Silence is counted from here at the earliest: the last time this process came back
+    /// after being away for long (silence while it did not ask is not the sender's).
+    quiet_from: Instant,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
@@ -204,28 +334,59 @@ impl core::fmt::Debug for Intake {
 pub const INTAKE_QUEUE: usize = 256;
 
 impl Intake {
-    /// Subscribes to `strapsim/v1/<run>/<topic>` for every topic.
+    /// Subscribes to `strapsim/v1/<run>/<topic>` for every topic, and to the liveliness of
+    /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history).
     pub fn declare(session: &zenoh::Session, run: &str, topics: &[Topic]) -> Result<Intake, BridgeError> {
-        let (tx, rx) = sync_channel::<Arrived>(INTAKE_QUEUE);
-        let mut subscribers = Vec::with_capacity(topics.len());
+        let (tx, rx) = sync_channel::<Event>(INTAKE_QUEUE);
+        let since = Instant::now();
+        let stamps: Arc<Vec<AtomicU64>> = Arc::new(topics.iter().map(|_| AtomicU64::new(0)).collect());
+        let mut subscribers = Vec::with_capacity(2 * topics.len());
         let mut keys = Vec::with_capacity(topics.len());
+        let mut live_keys = Vec::with_capacity(topics.len());
         for (inlet, &topic) in topics.iter().enumerate() {
             let key = wire::key(run, topic)?;
-            let tx: SyncSender<Arrived> = tx.clone();
+            let live = wire::live_key(run, topic)?;
+            let data_tx: SyncSender<Event> = tx.clone();
             let k = key.clone();
+            let stamp = stamps.clone();
             let sub = session
                 .declare_subscriber(key.clone())
                 .callback(move |sample: zenoh::sample::Sample| {
+                    stamp[inlet].store(since.elapsed().as_nanos() as u64 + 1, Ordering::Relaxed);
                     let samples = decode(&k, topic, &sample);
                     // The receiving process has gone away when this fails: nothing to tell.
-                    let _ = tx.send(Arrived { inlet, samples });
+                    let _ = data_tx.send(Event::Frame(Arrived { inlet, samples }));
                 })
                 .wait()
                 .map_err(zerr(&key, "declaring the subscriber"))?;
             subscribers.push(sub);
+            let live_tx: SyncSender<Event> = tx.clone();
+            let sub = session
+                .liveliness()
+                .declare_subscriber(live.clone())
+                .history(true)
+                .callback(move |sample: zenoh::sample::Sample| {
+                    let alive = sample.kind() == zenoh::sample::SampleKind::Put;
+                    let _ = live_tx.send(Event::Live { inlet, alive });
+                })
+                .wait()
+                .map_err(zerr(&live, "declaring the liveliness subscriber"))?;
+            subscribers.push(sub);
             keys.push(key);
+            live_keys.push(live);
         }
-        Ok(Intake { topics: topics.to_vec(), keys, rx, _subscribers: subscribers })
+        Ok(Intake {
+            topics: topics.to_vec(),
+            keys,
+            live_keys,
+            rx,
+            streams: vec![Stream::default(); topics.len()],
+            stamps,
+            since,
+            last_call: since,
+            quiet_from: since,
+            _subscribers: subscribers,
+        })
     }
 
     pub fn topics(&self) -> &[Topic] {
@@ -237,9 +398,87 @@ impl Intake {
         &self.keys[inlet]
     }
 
-    /// The next frame, waiting up to `timeout`.
-    pub fn recv_timeout(&self, timeout: Duration) -> Option<Arrived> {
-        self.rx.recv_timeout(timeout).ok()
+    /// The liveliness token key of topic `inlet`'s sender.
+    pub fn live_key(&self, inlet: usize) -> &str {
+        &self.live_keys[inlet]
+    }
+
+    /// Whether the end of stream of topic `inlet` has arrived.
+    pub fn has_ended(&self, inlet: usize) -> bool {
+        self.streams[inlet].ended
+    }
+
+    /// The next frame or sender, waiting up to `wait` (None: nothing came meanwhile).
+    ///
+    /// Fails with [`BridgeError::SenderGone`] once the sender of a key that has not ended went
+    /// away and every frame that had arrived before was handed out, and with
+    /// [`BridgeError::Idle`] when a key that has not ended stays silent beyond `idle`.
+    pub fn next(&mut self, wait: Duration, idle: IdleLimit) -> Result<Option<Received>, BridgeError> {
+        let called = Instant::now();
+        // The caller was away for long (busy, or blocked downstream): silence until now may be
+        // this process's own, so it is counted from now.
+        if called.duration_since(self.last_call) > idle.limit / 2 {
+            self.quiet_from = called;
+        }
+        self.last_call = called;
+        self.check_idle(called, idle)?;
+        let draining = self.streams.iter().any(|s| s.gone && !s.ended);
+        let event = if draining { self.rx.try_recv().ok() } else { self.rx.recv_timeout(wait).ok() };
+        self.last_call = Instant::now();
+        match event {
+            Some(Event::Frame(arrived)) => {
+                let s = &mut self.streams[arrived.inlet];
+                if let Ok(samples) = &arrived.samples {
+                    if let Some(last) = samples.last() {
+                        s.last_seq = Some(last.header().seq);
+                    }
+                    s.ended |= samples.iter().any(|x| x.header().is_end_of_stream());
+                }
+                Ok(Some(Received::Frame(arrived)))
+            }
+            Some(Event::Live { inlet, alive: true }) => {
+                let s = &mut self.streams[inlet];
+                s.gone = false;
+                Ok((!std::mem::replace(&mut s.heard, true)).then_some(Received::Sender { inlet }))
+            }
+            Some(Event::Live { inlet, alive: false }) => {
+                let heard_data = self.stamps[inlet].load(Ordering::Relaxed) > 0;
+                let s = &mut self.streams[inlet];
+                s.gone = s.heard || heard_data;
+                Ok(None)
+            }
+            None if draining => {
+                let i = self.streams.iter().position(|s| s.gone && !s.ended).expect("draining");
+                Err(BridgeError::SenderGone {
+                    key: self.keys[i].clone(),
+                    token: self.live_keys[i].clone(),
+                    last_seq: self.streams[i].last_seq,
+                })
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// Fails if a key that has not ended has been silent beyond `idle` at `now`.
+    fn check_idle(&self, now: Instant, idle: IdleLimit) -> Result<(), BridgeError> {
+        for (i, s) in self.streams.iter().enumerate().filter(|(_, s)| !s.ended) {
+            let stamp = self.stamps[i].load(Ordering::Relaxed);
+            let from = if stamp > 0 {
+                self.since + Duration::from_nanos(stamp - 1)
+            } else if idle.before_first {
+                self.since
+            } else {
+                continue;
+            };
+            if now.saturating_duration_since(from.max(self.quiet_from)) > idle.limit {
+                return Err(BridgeError::Idle {
+                    key: self.keys[i].clone(),
+                    seconds: idle.limit.as_secs_f64(),
+                    last_seq: s.last_seq,
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -253,4 +492,120 @@ fn decode(key: &str, topic: Topic, sample: &zenoh::sample::Sample) -> Result<Vec
         });
     }
     wire::decode_frame(kind, &sample.payload().to_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zenoh::key_expr::KeyExpr;
+
+    #[test]
+    fn no_data_key_expression_matches_a_liveliness_token() {
+        let token = KeyExpr::try_from(wire::live_key("r", Topic::IMU_RAW).unwrap()).unwrap();
+        for data in ["strapsim/v1/r/imu/raw", "strapsim/v1/r/**", "strapsim/v1/*/**", "strapsim/**", "**"] {
+            let data = KeyExpr::try_from(data).unwrap();
+            assert!(!data.intersects(&token), "{data} matches {token}");
+        }
+        // The receiver's liveliness subscription is the exact token key.
+        assert!(KeyExpr::try_from("strapsim/v1/r/@live/imu/raw").unwrap().intersects(&token));
+    }
+
+    /// A sending and a receiving session linked over loopback (a free port, no scouting).
+    fn linked() -> (zenoh::Session, zenoh::Session) {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let ep = format!("tcp/127.0.0.1:{port}");
+        let rx = Link::Listen(vec![ep.clone()]).open().unwrap();
+        let tx = Link::Connect(vec![ep]).open_sender(Duration::from_secs(5)).unwrap();
+        (tx, rx)
+    }
+
+    fn nav(seq: u64) -> AnySample {
+        use strapsim_protocol::Sample;
+        let mut s = strapsim_protocol::NavSample::default();
+        s.header.seq = seq;
+        s.into_any()
+    }
+
+    /// Hands out what the intake gives until it fails (a 60 s guard against hanging): the seqs
+    /// of the frames, whether the sender was announced, and the error.
+    fn follow(intake: &mut Intake, idle: IdleLimit) -> (Vec<u64>, bool, BridgeError) {
+        let (mut seqs, mut announced) = (Vec::new(), false);
+        let start = Instant::now();
+        loop {
+            assert!(start.elapsed() < Duration::from_secs(60), "the intake never failed");
+            match intake.next(Duration::from_millis(50), idle) {
+                Ok(Some(Received::Frame(a))) => seqs.extend(a.samples.unwrap().iter().map(|s| s.header().seq)),
+                Ok(Some(Received::Sender { inlet })) => {
+                    assert_eq!(inlet, 0);
+                    announced = true;
+                }
+                Ok(None) => {}
+                Err(e) => return (seqs, announced, e),
+            }
+        }
+    }
+
+    #[test]
+    fn an_intake_hands_out_what_arrived_then_fails_when_the_sender_is_gone() {
+        let (tx, rx) = linked();
+        let run = format!("t-gone-{}", std::process::id());
+        let mut intake = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 1).unwrap();
+        let start = Instant::now();
+        while !out.matching() {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        for seq in 0..5 {
+            out.push(&nav(seq)).unwrap();
+        }
+        // The sender goes away without an end of stream.
+        close(tx).unwrap();
+        drop(out);
+        // An idle limit far beyond the guard: only the liveliness can end it.
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        let (seqs, announced, err) = follow(&mut intake, idle);
+        assert!(announced, "the sender's token was seen");
+        assert_eq!(seqs, [0, 1, 2, 3, 4], "everything that was sent is handed out first");
+        let live = wire::live_key(&run, Topic::NAV).unwrap();
+        assert!(
+            matches!(&err, BridgeError::SenderGone { key, token, last_seq: Some(4) } if *key == wire::key(&run, Topic::NAV).unwrap() && *token == live),
+            "{err}"
+        );
+        assert!(!intake.has_ended(0));
+        drop(intake);
+        close(rx).unwrap();
+    }
+
+    #[test]
+    fn an_intake_with_an_idle_limit_fails_when_nothing_comes() {
+        let (tx, rx) = linked();
+        let run = format!("t-idle-{}", std::process::id());
+        let mut intake = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let idle = IdleLimit { limit: Duration::from_millis(300), before_first: true };
+        let (seqs, _, err) = follow(&mut intake, idle);
+        assert!(seqs.is_empty());
+        assert!(matches!(err, BridgeError::Idle { last_seq: None, .. }), "{err}");
+        drop(intake);
+        close(rx).unwrap();
+        close(tx).unwrap();
+    }
+
+    #[test]
+    fn receiver_errors_name_the_key_and_the_last_seq() {
+        let gone = BridgeError::SenderGone {
+            key: "strapsim/v1/r/nav".into(),
+            token: "strapsim/v1/r/@live/nav".into(),
+            last_seq: Some(41),
+        };
+        assert_eq!(
+            gone.to_string(),
+            "key strapsim/v1/r/nav: the sender went away before the end of the stream (its liveliness token strapsim/v1/r/@live/nav is gone); the last seq received: 41"
+        );
+        let idle = BridgeError::Idle { key: "strapsim/v1/r/nav".into(), seconds: 2.0, last_seq: None };
+        assert_eq!(
+            idle.to_string(),
+            "key strapsim/v1/r/nav: nothing arrived for 2.0 s (the idle timeout) since the receiver subscribed; no sample was received"
+        );
+    }
 }

@@ -8,6 +8,11 @@
 //! is, for setups beyond one explicit link.
 
 use std::path::PathBuf;
+use std::time::Duration;
+
+/// The Zenoh configuration key of how long a put with congestion control Block waits for room
+/// on a full link before Zenoh closes the link, µs.
+pub const BLOCK_WAIT_KEY: &str = "transport/link/tx/queue/congestion_control/block/wait_before_close";
 
 /// How to reach the other side.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -104,10 +109,34 @@ impl Link {
 
     /// Opens the session.
     pub fn open(&self) -> Result<zenoh::Session, LinkError> {
+        self.open_config(self.config()?)
+    }
+
+    /// The configuration of a sending session: this link's, and a put with congestion control
+    /// Block waits for room on the link at most `block_timeout` (Zenoh's
+    /// `transport/link/tx/queue/congestion_control/block/wait_before_close`; Zenoh closes a link
+    /// that stays full longer). A configuration file is used as it is.
+    pub fn sender_config(&self, block_timeout: Duration) -> Result<zenoh::Config, LinkError> {
+        let mut config = self.config()?;
+        if !matches!(self, Link::ConfigFile(_)) {
+            let micros = block_timeout.as_micros().clamp(1, i64::MAX as u128).to_string();
+            config.insert_json5(BLOCK_WAIT_KEY, &micros).map_err(|e| LinkError::ConfigKey {
+                key: BLOCK_WAIT_KEY,
+                value: micros.clone(),
+                message: e.to_string(),
+            })?;
+        }
+        Ok(config)
+    }
+
+    /// Opens a sending session (see [`Link::sender_config`]).
+    pub fn open_sender(&self, block_timeout: Duration) -> Result<zenoh::Session, LinkError> {
+        self.open_config(self.sender_config(block_timeout)?)
+    }
+
+    fn open_config(&self, config: zenoh::Config) -> Result<zenoh::Session, LinkError> {
         use zenoh::Wait;
-        zenoh::open(self.config()?)
-            .wait()
-            .map_err(|e| LinkError::Open { link: self.to_string(), message: e.to_string() })
+        zenoh::open(config).wait().map_err(|e| LinkError::Open { link: self.to_string(), message: e.to_string() })
     }
 }
 
@@ -170,6 +199,14 @@ mod tests {
         assert!(matches!(Link::Connect(vec!["x".into()]).entries(), Err(LinkError::Endpoint(_))));
         // Zenoh takes every key (a misspelt key would fail here).
         Link::Connect(vec!["tcp/127.0.0.1:7000".into()]).config().unwrap();
+    }
+
+    #[test]
+    fn a_sending_session_blocks_at_most_the_given_time() {
+        let link = Link::Listen(vec!["tcp/127.0.0.1:7002".into()]);
+        let config = link.sender_config(Duration::from_millis(2500)).unwrap();
+        assert_eq!(config.get_json(BLOCK_WAIT_KEY).unwrap(), "2500000");
+        assert_eq!(link.config().unwrap().get_json(BLOCK_WAIT_KEY).unwrap(), "5000000", "Zenoh's default");
     }
 
     #[test]

@@ -68,6 +68,22 @@ pub fn key(run: &str, topic: Topic) -> Result<String, WireError> {
     Ok(format!("{KEY_PREFIX}/{run}/{}", topic.as_str()))
 }
 
+/// The chunk under which a run's liveliness tokens live: `strapsim/v1/<run>/@live/<topic>`.
+///
+/// Zenoh never lets a wildcard match a chunk that starts with `@` (a verbatim chunk), so no
+/// data key expression (`strapsim/v1/<run>/<topic>`, nor `strapsim/v1/<run>/**`) matches a
+/// token key; and `@live/...` names no topic, so [`parse_key`] refuses it.
+pub const LIVE_CHUNK: &str = "@live";
+
+/// The key of the liveliness token a sender of `topic` in run `run` holds while it is there:
+/// `strapsim/v1/<run>/@live/<topic>`.
+pub fn live_key(run: &str, topic: Topic) -> Result<String, WireError> {
+    if !is_valid_run_name(run) {
+        return Err(WireError::RunName(run.to_owned()));
+    }
+    Ok(format!("{KEY_PREFIX}/{run}/{LIVE_CHUNK}/{}", topic.as_str()))
+}
+
 /// Splits a key into run and topic.
 pub fn parse_key(key: &str) -> Result<(&str, Topic), WireError> {
     let bad = || WireError::Key(key.to_owned());
@@ -261,6 +277,14 @@ mod tests {
         }
         assert_eq!(key("a/b", Topic::NAV), Err(WireError::RunName("a/b".into())));
         assert_eq!(key("..", Topic::NAV), Err(WireError::RunName("..".into())));
+    }
+
+    #[test]
+    fn a_liveliness_key_is_no_data_key() {
+        let live = live_key("demo-1", Topic::IMU_RAW).unwrap();
+        assert_eq!(live, "strapsim/v1/demo-1/@live/imu/raw");
+        assert_eq!(parse_key(&live), Err(WireError::Key(live.clone())));
+        assert_eq!(live_key("a/b", Topic::NAV), Err(WireError::RunName("a/b".into())));
     }
 
     #[test]

@@ -131,7 +131,7 @@ impl PinArgs {
 }
 
 /// Processes that are not stages but can be pinned.
-pub const TOOL_PROCESSES: [&str; 4] = ["all", "record", "probe", "baseline"];
+pub const TOOL_PROCESSES: [&str; 5] = ["all", "record", "probe", "baseline", "bridge"];
 
 pub fn parse_pin(s: &str) -> Result<(String, usize), String> {
     let (name, cpu) = s.split_once('=').ok_or_else(|| format!("expected PROCESS=CPU, found `{s}`"))?;
@@ -345,5 +345,20 @@ impl LinkArgs {
         let flag = if self.connect.is_empty() { "--listen" } else { "--connect" };
         link.entries().map_err(|e| anyhow::anyhow!("{flag}: {e}"))?;
         Ok(link)
+    }
+}
+
+/// `--idle-timeout-s` of a Zenoh receiver: how long a key may stay silent before its end of
+/// stream. Given, it bounds the wait for the first sample too; not given, the wait for the
+/// first sample is unbounded and 30 s apply once samples flow
+/// (`strapsim_bridge::DEFAULT_IDLE_LIMIT`).
+#[cfg(feature = "zenoh")]
+pub fn idle_limit(idle_timeout_s: Option<f64>) -> anyhow::Result<strapsim_bridge::IdleLimit> {
+    match idle_timeout_s {
+        None => Ok(strapsim_bridge::DEFAULT_IDLE_LIMIT),
+        Some(s) if s.is_finite() && (0.001..=86_400.0).contains(&s) => {
+            Ok(strapsim_bridge::IdleLimit { limit: std::time::Duration::from_secs_f64(s), before_first: true })
+        }
+        Some(s) => anyhow::bail!("--idle-timeout-s: expected a time in [0.001, 86400] s, found {s}"),
     }
 }

@@ -178,8 +178,9 @@ mod tests {
             format: FormatArg::Raw,
             from_start: true,
             lossless: false,
-            zenoh: false,
-            link: Default::default(),
+            zenoh: true,
+            link: crate::args::LinkArgs { connect: vec!["tcp/127.0.0.1:7447".into()], ..Default::default() },
+            idle_timeout_s: Some(2.5),
             wait: WaitArgs::default(),
         };
         match parse(&rec.argv()) {

@@ -241,6 +241,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             lossless: false,
             zenoh: false,
             link: Default::default(),
+            idle_timeout_s: None,
             wait: c.wait,
         };
         specs.push(("record", rec.argv()));
@@ -304,6 +305,23 @@ pub fn poll(procs: &mut [Process]) -> Option<usize> {
 /// Whether every child has ended.
 pub fn all_ended(procs: &[Process]) -> bool {
     procs.iter().all(|p| p.exit.is_some())
+}
+
+/// Waits up to `limit` for every child to end (the stages exit after the end of the stream).
+/// A child that fails, the limit passing or a termination signal stops the rest of run `run`
+/// and is the error ([`fail_run`]).
+pub fn wait_all_ended(run: &str, procs: &mut [Process], limit: Duration) -> Result<()> {
+    let start = Instant::now();
+    while !all_ended(procs) {
+        if let Some(i) = poll(procs) {
+            return Err(fail_run(run, procs, Some(i)));
+        }
+        if start.elapsed() > limit || strapsim_bus::stop_requested() {
+            return Err(fail_run(run, procs, None));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(())
 }
 
 /// Stops the chain after a failure or an interruption and says why.

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use strapsim_bridge::{Arrival, Delivery, GapCounter, Intake, Outlet};
+use strapsim_bridge::{Arrival, Delivery, GapCounter, Intake, Outlet, Received};
 use strapsim_bus::{
     Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, Inlet, LIVENESS_TICK, Publisher, SinkEvent, SinkOptions,
     chain_port, run_sink, stop_requested,
@@ -45,9 +45,18 @@ pub struct BridgeArgs {
     /// e.g. `imu/raw=1` [default: 1 per topic].
     #[arg(long, value_name = "TOPIC=N", value_delimiter = ',', value_parser = parse_expect)]
     pub expect: Vec<(Topic, usize)>,
-    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s.
+    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s; also how long
+    /// a put with congestion control Block (every put of a lossless bridge, a tap's end of
+    /// stream) waits for room on a full link before Zenoh closes the link (with --connect or
+    /// --listen; a --zenoh-config file's own setting applies otherwise).
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     pub stall_timeout: f64,
+    /// --from-zenoh: fail when a topic that has not ended stays silent this long, s. Given, it
+    /// also bounds the wait for a topic's first sample [default: 30 s once samples flow, the
+    /// wait for the first sample unbounded]. A sender that goes away (its liveliness token is
+    /// gone) fails the bridge at once, whatever this is.
+    #[arg(long, value_name = "S")]
+    pub idle_timeout_s: Option<f64>,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -71,6 +80,9 @@ impl BridgeArgs {
             v.extend(["--expect".into(), expect_argv(&self.expect)]);
         }
         v.extend(["--stall-timeout".into(), self.stall_timeout.to_string()]);
+        if let Some(s) = self.idle_timeout_s {
+            v.extend(["--idle-timeout-s".into(), s.to_string()]);
+        }
         v.extend(self.wait.argv());
         v
     }
@@ -111,6 +123,9 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
         if !a.expect.is_empty() {
             bail!("--expect is for --from-zenoh (the bridge to Zenoh subscribes, it does not publish)");
         }
+        if a.idle_timeout_s.is_some() {
+            bail!("--idle-timeout-s is for --from-zenoh (the receiving side)");
+        }
         to_zenoh(a, &topics, &link)
     }
 }
@@ -136,7 +151,8 @@ fn wait_for_matching(outlets: &[Outlet], timeout: Option<Duration>) -> Result<Op
 fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
     strapsim_bus::init();
     let delivery = if a.lossless { Delivery::Lossless } else { Delivery::Tap };
-    let session = link.open()?;
+    let stall = Duration::from_secs_f64(a.stall_timeout);
+    let session = link.open_sender(stall)?;
     let mut outlets = topics
         .iter()
         .map(|&t| Outlet::declare(&session, a.key_run(), t, delivery, strapsim_bridge::wire::MAX_FRAME))
@@ -162,7 +178,6 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
         if a.lossless { "lossless: congestion control Block" } else { "tap: congestion control Drop" },
     );
     let refs: Vec<&dyn Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
-    let stall = Duration::from_secs_f64(a.stall_timeout);
     // Tap: where each key's subscriber went away (the seq of the next sample, and since when).
     // A tap joins at whatever seq the run is at: the first sample's seq starts the record.
     let mut absent: Vec<Option<u64>> = vec![None; outlets.len()];
@@ -198,11 +213,17 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                 }
                 if !a.lossless {
                     note_presence(out, &mut absent[inlet], sample.header().seq);
+                    if sample.header().is_end_of_stream() {
+                        note!(
+                            "strapsim bridge: key {}: putting the end of stream (seq {}) with congestion control Block, for up to {:.1} s",
+                            out.key(),
+                            sample.header().seq,
+                            stall.as_secs_f64()
+                        );
+                    }
                 }
+                // The frame holding the end of stream goes out at once, never dropped.
                 out.push(sample)?;
-                if sample.header().is_end_of_stream() {
-                    out.flush()?;
-                }
             }
             SinkEvent::Drained { .. } => {
                 // Lossless: an outlet without a subscriber keeps its frame; the next sample
@@ -295,6 +316,7 @@ impl<T: Sample> AnyPublisher for Publisher<T> {
 
 /// Zenoh → iceoryx2.
 fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
+    let idle = crate::args::idle_limit(a.idle_timeout_s)?;
     let bus = Bus::new(&a.run, "bridge")?;
     strapsim_bus::check_shm(topics)?;
     let mut pubs: Vec<Box<dyn AnyPublisher>> = Vec::with_capacity(topics.len());
@@ -310,7 +332,7 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
     // Subscribed on Zenoh only once the local readers are there: a lossless sender waits for
     // this subscriber, so nothing queues up before.
     let session = link.open()?;
-    let intake = Intake::declare(&session, a.key_run(), topics)?;
+    let mut intake = Intake::declare(&session, a.key_run(), topics)?;
     note!(
         "strapsim bridge: Zenoh {} ({link}) -> {}",
         (0..topics.len()).map(|i| intake.key(i)).collect::<Vec<_>>().join(", "),
@@ -323,7 +345,14 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
             if stop_requested() {
                 return Err(BusError::Stopped.into());
             }
-            let Some(arrived) = intake.recv_timeout(LIVENESS_TICK) else { continue };
+            let arrived = match intake.next(LIVENESS_TICK, idle)? {
+                None => continue,
+                Some(Received::Sender { inlet }) => {
+                    note!("strapsim bridge: key {}: the sender is there ({})", intake.key(inlet), intake.live_key(inlet));
+                    continue;
+                }
+                Some(Received::Frame(arrived)) => arrived,
+            };
             let i = arrived.inlet;
             let samples = arrived.samples.with_context(|| format!("key {}", intake.key(i)))?;
             for s in &samples {

@@ -40,7 +40,9 @@ pub struct LatencyArgs {
     #[command(flatten)]
     pub wait: WaitArgs,
     /// CPU per process (`truth=0,ins=1,probe=1`, or `all=0`); the baseline publisher runs where
-    /// truth does and its subscriber where the first stage after truth does.
+    /// truth does and its subscriber where the first stage after truth does. --via zenoh:
+    /// `bridge` places the bridge and the bare Zenoh hop's publisher, `probe` this process (the
+    /// Zenoh subscriber of both).
     #[command(flatten)]
     pub pins: PinArgs,
     /// Print JSON (schema `strapsim.latency/1`, see README).
@@ -226,16 +228,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         return Err(e);
     }
     // The stages exit after the end of the stream.
-    let wait_start = Instant::now();
-    while !procs::all_ended(&children) {
-        if let Some(i) = procs::poll(&mut children) {
-            return Err(procs::fail_run(&run, &mut children, Some(i)));
-        }
-        if wait_start.elapsed() > Duration::from_secs(10) || stop_requested() {
-            return Err(procs::fail_run(&run, &mut children, None));
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    procs::wait_all_ended(&run, &mut children, Duration::from_secs(10))?;
     let probe_s = probe_start.elapsed().as_secs_f64();
     let pacing = PacingReport::read(&pacing_path).context("truth wrote no pacing statistics")?;
     let report = Report {
@@ -294,9 +287,9 @@ struct LatencyReport {
 }
 
 #[derive(Debug, Serialize)]
-struct PinRow {
-    process: String,
-    cpu: usize,
+pub(crate) struct PinRow {
+    pub process: String,
+    pub cpu: usize,
 }
 
 #[derive(Debug, Serialize)]

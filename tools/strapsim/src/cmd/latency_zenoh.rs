@@ -20,13 +20,13 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use strapsim_analysis::latency::{Distribution, Summary};
-use strapsim_bridge::{Arrival, GapCounter, Intake, Link};
+use strapsim_bridge::{Arrival, DEFAULT_IDLE_LIMIT, GapCounter, Intake, Link, Received};
 use strapsim_bus::{mono_ns, stop_requested};
 use strapsim_protocol::Topic;
 
-use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs};
+use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs};
 use crate::chain::Chain;
-use crate::cmd::latency::LatencyArgs;
+use crate::cmd::latency::{LatencyArgs, PinRow};
 use crate::procs::{self, ChainSpec, Extra};
 use crate::scenario::Scenario;
 
@@ -40,7 +40,7 @@ fn loopback_endpoint() -> Result<String> {
 /// data sample's publish stamp and receive time; `poll` is called on every idle wait and may
 /// fail. Returns the gap accounting.
 fn receive(
-    intake: &Intake,
+    intake: &mut Intake,
     mut on: impl FnMut(u64, u64),
     mut poll: impl FnMut() -> Result<()>,
 ) -> Result<GapCounter> {
@@ -49,9 +49,13 @@ fn receive(
         if stop_requested() {
             bail!("stopped by a termination signal");
         }
-        let Some(frame) = intake.recv_timeout(Duration::from_millis(100)) else {
-            poll()?;
-            continue;
+        let frame = match intake.next(Duration::from_millis(100), DEFAULT_IDLE_LIMIT)? {
+            Some(Received::Frame(frame)) => frame,
+            Some(Received::Sender { .. }) => continue,
+            None => {
+                poll()?;
+                continue;
+            }
         };
         let now = mono_ns();
         for s in frame.samples.with_context(|| format!("key {}", intake.key(0)))? {
@@ -68,11 +72,11 @@ fn receive(
 }
 
 /// The bare Zenoh hop: `samples` puts at `rate` from a publisher process.
-fn bare(samples: u64, rate: f64) -> Result<Distribution> {
+fn bare(samples: u64, rate: f64, pins: &PinArgs) -> Result<Distribution> {
     let run = format!("lat-zenoh-hop-{}", std::process::id());
     let ep = loopback_endpoint()?;
     let session = Link::Listen(vec![ep.clone()]).open()?;
-    let intake = Intake::declare(&session, &run, &[Topic::NAV])?;
+    let mut intake = Intake::declare(&session, &run, &[Topic::NAV])?;
     let mut publisher = Command::new(std::env::current_exe()?)
         .args(["bench", "zenoh-pub", "--run", &run, "--connect", &ep, "--rate", &rate.to_string()])
         .args(["--samples", &samples.to_string()])
@@ -80,9 +84,17 @@ fn bare(samples: u64, rate: f64) -> Result<Distribution> {
         .stderr(Stdio::inherit())
         .spawn()
         .context("cannot start the bare Zenoh publisher")?;
+    // The publisher puts on Zenoh like the bridge does: it runs where the bridge does.
+    if let Some(cpu) = pins.cpu_of("bridge") {
+        if let Err(e) = procs::pin(publisher.id(), cpu) {
+            let _ = publisher.kill();
+            let _ = publisher.wait();
+            return Err(e);
+        }
+    }
     let mut hop = Distribution::new();
     let result = receive(
-        &intake,
+        &mut intake,
         |published, now| hop.record(now as i64 - published as i64),
         || match publisher.try_wait()? {
             Some(s) if !s.success() => bail!("the bare Zenoh publisher failed ({s})"),
@@ -124,7 +136,7 @@ fn bridged(
     std::fs::write(&scenario_path, &scenario.text)?;
     let ep = loopback_endpoint()?;
     let session = Link::Listen(vec![ep.clone()]).open()?;
-    let intake = Intake::declare(&session, &run, &[Topic::NAV])?;
+    let mut intake = Intake::declare(&session, &run, &[Topic::NAV])?;
     let bridge = crate::cmd::bridge::BridgeArgs {
         run: run.clone(),
         topics: vec![Topic::NAV],
@@ -134,6 +146,7 @@ fn bridged(
         from_zenoh: false,
         expect: Vec::new(),
         stall_timeout: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        idle_timeout_s: None,
         wait: args.wait,
     };
     let extra = [Extra { name: "bridge", argv: bridge.argv(), reads: vec![Topic::NAV] }];
@@ -158,7 +171,7 @@ fn bridged(
     let mut hop = Distribution::new();
     let (mut first, mut last) = (None, Instant::now());
     let result = receive(
-        &intake,
+        &mut intake,
         |published, now| {
             hop.record(now as i64 - published as i64);
             first.get_or_insert_with(Instant::now);
@@ -178,16 +191,7 @@ fn bridged(
             return Err(e);
         }
     };
-    let wait_start = Instant::now();
-    while !procs::all_ended(&children) {
-        if let Some(i) = procs::poll(&mut children) {
-            return Err(procs::fail_run(&run, &mut children, Some(i)));
-        }
-        if wait_start.elapsed() > Duration::from_secs(10) || stop_requested() {
-            return Err(procs::fail_run(&run, &mut children, None));
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    procs::wait_all_ended(&run, &mut children, Duration::from_secs(10))?;
     drop(intake);
     strapsim_bridge::close(session)?;
     let seconds = first.map_or(0.0, |f| (last - f).as_secs_f64());
@@ -201,6 +205,7 @@ struct ZenohLatencyReport {
     scenario: String,
     rate_hz: f64,
     duration_s: f64,
+    pins: Vec<PinRow>,
     bare_zenoh: Summary,
     bridge_hop: Summary,
     p50_ratio: f64,
@@ -228,7 +233,11 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         "strapsim latency: baseline: {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz",
         args.rate
     );
-    let bare = bare(base_n, args.rate)?;
+    // This process subscribes on Zenoh in both measurements: it runs where the probe does.
+    if let Some(cpu) = args.pins.cpu_of("probe") {
+        procs::pin(0, cpu)?;
+    }
+    let bare = bare(base_n, args.rate, &args.pins)?;
     note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
     let (hop, _, _) = bridged(args, &name, overrides, &dir, true)?;
     let fast = Overrides {
@@ -246,6 +255,7 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         scenario: scenario.name.clone(),
         rate_hz: args.rate,
         duration_s: args.duration,
+        pins: args.pins.pin.iter().map(|(n, c)| PinRow { process: n.clone(), cpu: *c }).collect(),
         bare_zenoh: b,
         bridge_hop: h,
         p50_ratio: ratio(h.p50_us, b.p50_us),
@@ -265,8 +275,8 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
             )
         };
         let mut t = format!(
-            "scenario {} at {} Hz, {} s; latencies in µs\n{:<44} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
-            report.scenario, args.rate, args.duration, "hop", "n", "p50", "p90", "p99", "p99.9", "max"
+            "scenario {} at {} Hz, {} s, {}; latencies in µs\n{:<44} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+            report.scenario, args.rate, args.duration, args.pins.describe(), "hop", "n", "p50", "p90", "p99", "p99.9", "max"
         );
         t += &row("bare Zenoh put → subscriber (loopback)", &b);
         t += &row("bridge: ins publish → bridge → Zenoh → here", &h);

@@ -40,6 +40,12 @@ pub struct RecordArgs {
     pub zenoh: bool,
     #[command(flatten)]
     pub link: LinkArgs,
+    /// --zenoh: fail when a topic that has not ended stays silent this long, s. Given, it also
+    /// bounds the wait for a topic's first sample [default: 30 s once samples flow, the wait for
+    /// the first sample unbounded]. A sender that goes away (its liveliness token is gone) ends
+    /// the recording at once, whatever this is.
+    #[arg(long, value_name = "S")]
+    pub idle_timeout_s: Option<f64>,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -65,6 +71,9 @@ impl RecordArgs {
             v.push("--zenoh".into());
         }
         v.extend(self.link.argv());
+        if let Some(s) = self.idle_timeout_s {
+            v.extend(["--idle-timeout-s".into(), s.to_string()]);
+        }
         v.extend(self.wait.argv());
         v
     }
@@ -76,6 +85,9 @@ pub fn run(a: &RecordArgs) -> Result<()> {
     }
     if !a.zenoh && !a.link.is_empty() {
         bail!("--connect, --listen and --zenoh-config are for --zenoh (recording from Zenoh)");
+    }
+    if !a.zenoh && a.idle_timeout_s.is_some() {
+        bail!("--idle-timeout-s is for --zenoh (a local recorder sees its publishers leave)");
     }
     let mut opts = LiveOptions {
         topics: a.topic.clone(),
@@ -136,11 +148,13 @@ fn record_zenoh(_: &RecordArgs, _: &LiveOptions) -> Result<Vec<TopicSummary>> {
 }
 
 /// Records the run's topics as they arrive from Zenoh, with the recorder's writers (so the
-/// files are those a local recorder writes).
+/// files are those a local recorder writes). A sender that goes away before its end of stream,
+/// or a topic silent beyond the idle limit, ends it with an error after what arrived is written.
 #[cfg(feature = "zenoh")]
 fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>> {
-    use strapsim_bridge::Intake;
+    use strapsim_bridge::{Intake, Received};
     strapsim_bus::init();
+    let idle = crate::args::idle_limit(a.idle_timeout_s)?;
     let link = a.link.link()?;
     std::fs::create_dir_all(&opts.dir).with_context(|| format!("cannot create {}", opts.dir.display()))?;
     let mut recs = Vec::with_capacity(opts.topics.len());
@@ -148,7 +162,7 @@ fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>>
         recs.push(strapsim_record::recorder(&opts.dir, t, opts.format, opts.start)?);
     }
     let session = link.open()?;
-    let intake = Intake::declare(&session, &a.run, &opts.topics)?;
+    let mut intake = Intake::declare(&session, &a.run, &opts.topics)?;
     note!(
         "strapsim record: Zenoh {} ({link})",
         (0..opts.topics.len()).map(|i| intake.key(i)).collect::<Vec<_>>().join(", ")
@@ -158,7 +172,14 @@ fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>>
             if strapsim_bus::stop_requested() {
                 return Ok(());
             }
-            let Some(arrived) = intake.recv_timeout(strapsim_bus::LIVENESS_TICK) else { continue };
+            let arrived = match intake.next(strapsim_bus::LIVENESS_TICK, idle)? {
+                None => continue,
+                Some(Received::Sender { inlet }) => {
+                    note!("strapsim record: key {}: the sender is there ({})", intake.key(inlet), intake.live_key(inlet));
+                    continue;
+                }
+                Some(Received::Frame(arrived)) => arrived,
+            };
             let rec = &mut recs[arrived.inlet];
             let samples = arrived.samples.with_context(|| format!("key {}", intake.key(arrived.inlet)))?;
             for s in &samples {
