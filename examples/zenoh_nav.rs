@@ -26,7 +26,8 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     let mut gaps = GapCounter::from_any();
     let mut next_print_ns = 0;
     'frames: loop {
-        let Some(Received::Frame(frame)) = intake.next(Duration::from_millis(200), DEFAULT_IDLE_LIMIT)? else {
+        let Some(Received::Frame(frame)) = intake.next(Duration::from_millis(200), DEFAULT_IDLE_LIMIT)?
+        else {
             continue;
         };
         for any in frame.samples? {

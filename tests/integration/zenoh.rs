@@ -171,9 +171,20 @@ fn a_lossless_bridge_whose_remote_side_is_killed_fails_the_run_naming_the_bridge
     let mut launcher = Proc::spawn(
         strapsim()
             .args(["run", "straight", "--rate", "200", "--duration", "30", "--realtime", "--record", "nav"])
-            .args(["--name", &name, "--out", &local, "--bridge", "nav", "--connect", &ep, "--stall-timeout", "1"])
+            .args([
+                "--name",
+                &name,
+                "--out",
+                &local,
+                "--bridge",
+                "nav",
+                "--connect",
+                &ep,
+                "--stall-timeout",
+                "1",
+            ])
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
+            .stderr(Stdio::piped()),
     );
     wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
     rec.kill().unwrap();
@@ -201,7 +212,7 @@ fn a_tap_bridge_goes_on_when_the_remote_side_dies_and_reports_the_gap_when_it_is
             .args(["run", "straight", "--rate", "200", "--duration", "15", "--realtime", "--record", "nav"])
             .args(["--name", &name, "--out", &local])
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
+            .stderr(Stdio::piped()),
     );
     // A tap started by hand; it listens, the remote side connects (and reconnects).
     let mut bridge = spawn(&["bridge", "--run", &name, "--topics", "nav", "--listen", &ep]);
@@ -418,9 +429,14 @@ fn receivers_fail_naming_the_key_when_the_sender_is_killed_before_the_end_of_str
             .stderr(Stdio::piped()),
     );
     // A tap of the run, linked to both receivers.
-    let mut tap = spawn(&["bridge", "--run", &here, "--topics", "nav", "--connect", &format!("{ep_rec},{ep_in}")]);
+    let mut tap =
+        spawn(&["bridge", "--run", &here, "--topics", "nav", "--connect", &format!("{ep_rec},{ep_in}")]);
     let key = format!("key strapsim/v1/{here}/nav");
-    wait_for_line(&rec_log, &format!("{key}: the sender is there (strapsim/v1/{here}/@live/nav)"), Duration::from_secs(60));
+    wait_for_line(
+        &rec_log,
+        &format!("{key}: the sender is there (strapsim/v1/{here}/@live/nav)"),
+        Duration::from_secs(60),
+    );
     wait_for_line(&in_log, &format!("{key}: the sender is there"), Duration::from_secs(60));
     wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
     run_kill(tap.id(), "-KILL");
@@ -428,7 +444,9 @@ fn receivers_fail_naming_the_key_when_the_sender_is_killed_before_the_end_of_str
     let gone = format!(
         "{key}: the sender went away before the end of the stream (its liveliness token strapsim/v1/{here}/@live/nav is gone); the last seq received: "
     );
-    for (name, child, log) in [("record --zenoh", &mut rec, &rec_log), ("bridge --from-zenoh", &mut into, &in_log)] {
+    for (name, child, log) in
+        [("record --zenoh", &mut rec, &rec_log), ("bridge --from-zenoh", &mut into, &in_log)]
+    {
         let status = wait_with_limit(child, Duration::from_secs(120));
         let err = std::fs::read_to_string(log).unwrap();
         assert_eq!(status.code(), Some(1), "{name}: {err}");
@@ -543,9 +561,20 @@ fn a_silent_link_ends_a_receiver_after_its_idle_timeout() {
             "key strapsim/v1/{name}/nav: nothing arrived for 0.5 s (the idle timeout) since the receiver subscribed; no sample was received"
         ),
     );
-    let e = run_err(&["record", "--run", "r", "--topic", "nav", "--out", &dir.arg("x"), "--idle-timeout-s", "1"]);
+    let e =
+        run_err(&["record", "--run", "r", "--topic", "nav", "--out", &dir.arg("x"), "--idle-timeout-s", "1"]);
     assert!(e.contains("--idle-timeout-s is for --zenoh"), "{e}");
-    let e = run_err(&["bridge", "--run", "r", "--topics", "nav", "--connect", "tcp/127.0.0.1:9", "--idle-timeout-s", "1"]);
+    let e = run_err(&[
+        "bridge",
+        "--run",
+        "r",
+        "--topics",
+        "nav",
+        "--connect",
+        "tcp/127.0.0.1:9",
+        "--idle-timeout-s",
+        "1",
+    ]);
     assert!(e.contains("--idle-timeout-s is for --from-zenoh"), "{e}");
     let e = run_err(&[
         "bridge",
@@ -573,8 +602,26 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     let dir = TempDir::new("zenoh-latency-pin");
     let mut latency = Proc::spawn(
         strapsim()
-            .args(["latency", "--via", "zenoh", "--rate", "200", "--duration", "3", "--baseline-samples", "400"])
-            .args(["--throughput-samples", "2000", "--pin", "bridge=1,probe=0", "--json", "--out", &dir.arg("lat")])
+            .args([
+                "latency",
+                "--via",
+                "zenoh",
+                "--rate",
+                "200",
+                "--duration",
+                "3",
+                "--baseline-samples",
+                "400",
+            ])
+            .args([
+                "--throughput-samples",
+                "2000",
+                "--pin",
+                "bridge=1,probe=0",
+                "--json",
+                "--out",
+                &dir.arg("lat"),
+            ])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped()),
     );
@@ -604,5 +651,8 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     pinned.sort();
     assert_eq!(pinned, ["bridge", "zenoh-pub"]);
     let report: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(report["pins"], serde_json::json!([{"process": "bridge", "cpu": 1}, {"process": "probe", "cpu": 0}]));
+    assert_eq!(
+        report["pins"],
+        serde_json::json!([{"process": "bridge", "cpu": 1}, {"process": "probe", "cpu": 0}])
+    );
 }

@@ -534,7 +534,9 @@ mod tests {
         loop {
             assert!(start.elapsed() < Duration::from_secs(60), "the intake never failed");
             match intake.next(Duration::from_millis(50), idle) {
-                Ok(Some(Received::Frame(a))) => seqs.extend(a.samples.unwrap().iter().map(|s| s.header().seq)),
+                Ok(Some(Received::Frame(a))) => {
+                    seqs.extend(a.samples.unwrap().iter().map(|s| s.header().seq))
+                }
                 Ok(Some(Received::Sender { inlet })) => {
                     assert_eq!(inlet, 0);
                     announced = true;

@@ -136,7 +136,9 @@ impl Link {
 
     fn open_config(&self, config: zenoh::Config) -> Result<zenoh::Session, LinkError> {
         use zenoh::Wait;
-        zenoh::open(config).wait().map_err(|e| LinkError::Open { link: self.to_string(), message: e.to_string() })
+        zenoh::open(config)
+            .wait()
+            .map_err(|e| LinkError::Open { link: self.to_string(), message: e.to_string() })
     }
 }
 

@@ -356,9 +356,10 @@ impl LinkArgs {
 pub fn idle_limit(idle_timeout_s: Option<f64>) -> anyhow::Result<strapsim_bridge::IdleLimit> {
     match idle_timeout_s {
         None => Ok(strapsim_bridge::DEFAULT_IDLE_LIMIT),
-        Some(s) if s.is_finite() && (0.001..=86_400.0).contains(&s) => {
-            Ok(strapsim_bridge::IdleLimit { limit: std::time::Duration::from_secs_f64(s), before_first: true })
-        }
+        Some(s) if s.is_finite() && (0.001..=86_400.0).contains(&s) => Ok(strapsim_bridge::IdleLimit {
+            limit: std::time::Duration::from_secs_f64(s),
+            before_first: true,
+        }),
         Some(s) => anyhow::bail!("--idle-timeout-s: expected a time in [0.001, 86400] s, found {s}"),
     }
 }

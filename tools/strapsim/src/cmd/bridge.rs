@@ -348,7 +348,11 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
             let arrived = match intake.next(LIVENESS_TICK, idle)? {
                 None => continue,
                 Some(Received::Sender { inlet }) => {
-                    note!("strapsim bridge: key {}: the sender is there ({})", intake.key(inlet), intake.live_key(inlet));
+                    note!(
+                        "strapsim bridge: key {}: the sender is there ({})",
+                        intake.key(inlet),
+                        intake.live_key(inlet)
+                    );
                     continue;
                 }
                 Some(Received::Frame(arrived)) => arrived,

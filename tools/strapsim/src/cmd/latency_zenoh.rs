@@ -276,7 +276,17 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         };
         let mut t = format!(
             "scenario {} at {} Hz, {} s, {}; latencies in µs\n{:<44} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
-            report.scenario, args.rate, args.duration, args.pins.describe(), "hop", "n", "p50", "p90", "p99", "p99.9", "max"
+            report.scenario,
+            args.rate,
+            args.duration,
+            args.pins.describe(),
+            "hop",
+            "n",
+            "p50",
+            "p90",
+            "p99",
+            "p99.9",
+            "max"
         );
         t += &row("bare Zenoh put → subscriber (loopback)", &b);
         t += &row("bridge: ins publish → bridge → Zenoh → here", &h);

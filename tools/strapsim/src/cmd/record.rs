@@ -175,7 +175,11 @@ fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>>
             let arrived = match intake.next(strapsim_bus::LIVENESS_TICK, idle)? {
                 None => continue,
                 Some(Received::Sender { inlet }) => {
-                    note!("strapsim record: key {}: the sender is there ({})", intake.key(inlet), intake.live_key(inlet));
+                    note!(
+                        "strapsim record: key {}: the sender is there ({})",
+                        intake.key(inlet),
+                        intake.live_key(inlet)
+                    );
                     continue;
                 }
                 Some(Received::Frame(arrived)) => arrived,
