@@ -12,9 +12,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use strapsim_analysis::latency::{Distribution, Summary, Tracker};
-use strapsim_bus::{
-    Bus, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink, stop_requested,
-};
+use strapsim_bus::{Bus, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink};
 use strapsim_protocol::Topic;
 
 use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArg, WaitArgs};
