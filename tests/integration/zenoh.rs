@@ -586,9 +586,9 @@ fn a_silent_link_ends_a_receiver_after_its_idle_timeout() {
         "--connect",
         "tcp/127.0.0.1:9",
         "--idle-timeout-s",
-        "-1",
+        "0",
     ]);
-    assert!(e.contains("--idle-timeout-s: expected a time in [0.001, 86400] s, found -1"), "{e}");
+    assert!(e.contains("--idle-timeout-s: expected a time in [0.001, 86400] s, found 0"), "{e}");
 }
 
 /// The CPUs process `pid` may run on (`/proc/PID/status`), if it still runs.
