@@ -56,6 +56,36 @@ impl Drop for Proc {
     }
 }
 
+/// The example binary `name` of this package, built first in this test's profile and features
+/// (`cargo build --example NAME`, which does nothing when it is up to date): `cargo test
+/// --test integration` builds the integration tests alone, no example.
+pub fn example(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    // <target dir>/<profile>/deps/<this test>
+    let profile_dir = exe.parent().and_then(|d| d.parent()).expect("target profile dir");
+    let target_dir = profile_dir.parent().expect("target dir");
+    let profile = match profile_dir.file_name().and_then(|p| p.to_str()) {
+        Some("debug") => "dev",
+        Some(p) => p,
+        None => panic!("{}: no profile directory name", profile_dir.display()),
+    };
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut build = Command::new(cargo);
+    build
+        .args(["build", "--quiet", "--example", name, "--profile", profile, "--manifest-path"])
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/Cargo.toml"))
+        .arg("--target-dir")
+        .arg(target_dir);
+    if !cfg!(feature = "zenoh") {
+        build.arg("--no-default-features");
+    }
+    let out = build.output().expect("cargo starts");
+    assert!(out.status.success(), "building example {name} failed: {}", String::from_utf8_lossy(&out.stderr));
+    let path = profile_dir.join("examples").join(name);
+    assert!(path.is_file(), "{} was not built", path.display());
+    path
+}
+
 /// Runs `strapsim` with `args`, returning its output.
 pub fn run(args: &[&str]) -> Output {
     strapsim().args(args).output().expect("strapsim starts")

@@ -2,16 +2,9 @@
 //! Python one (`examples/python/nav_consumer.py`, iceoryx2 from PyPI) follow a live run.
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
-use crate::common::{TempDir, run_ok};
-
-/// The example binaries cargo builds next to this test.
-fn example(name: &str) -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable");
-    exe.parent().and_then(|d| d.parent()).expect("target profile dir").join("examples").join(name)
-}
+use crate::common::{TempDir, example, run_ok};
 
 /// The Python with the `iceoryx2` package: `STRAPSIM_PYTHON` (set by .ci/run, which installs it
 /// in a venv). In CI its absence is a failure; elsewhere the Python tests say they did not run.

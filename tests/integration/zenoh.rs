@@ -314,10 +314,11 @@ fn the_rust_zenoh_example_follows_a_bridged_run() {
     let dir = TempDir::new("zenoh-example");
     let ep = endpoint();
     let name = run_name("zenoh-ex");
-    let exe = std::env::current_exe().unwrap();
-    let example = exe.parent().and_then(|d| d.parent()).unwrap().join("examples").join("zenoh_nav");
     let mut child = Proc::spawn(
-        std::process::Command::new(example).args([&name, &ep]).stdout(Stdio::piped()).stderr(Stdio::piped()),
+        std::process::Command::new(example("zenoh_nav"))
+            .args([&name, &ep])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
     );
     let o = run(&[
         "run",
@@ -411,8 +412,10 @@ fn receivers_fail_naming_the_key_when_the_sender_is_killed_before_the_end_of_str
             .stdout(Stdio::null())
             .stderr(rec_err),
     );
+    // The chain reader the bridge into run `there` waits for (--expect: a chain subscriber).
     let there_out = dir.arg("there");
-    let mut local = spawn(&["record", "--run", &there, "--topic", "nav", "--out", &there_out]);
+    let mut local =
+        spawn(&["record", "--run", &there, "--topic", "nav", "--out", &there_out, "--from-start"]);
     let (in_log, in_err) = log_file(&dir, "from-zenoh.log");
     let mut into = Proc::spawn(
         strapsim()

@@ -251,6 +251,11 @@ impl Outlet {
     pub fn matching(&self) -> bool {
         self.matching.load(Ordering::Relaxed)
     }
+
+    /// Whether samples were pushed that have not been put yet (the frame being filled).
+    pub fn holds_samples(&self) -> bool {
+        !self.frame.is_empty()
+    }
 }
 
 /// A frame that arrived for topic `inlet` of an [`Intake`]: its samples, or why they could not

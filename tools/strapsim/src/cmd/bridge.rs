@@ -130,12 +130,16 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
     }
 }
 
-/// Whether every outlet has a Zenoh subscriber; waits up to `timeout` (None: until a
+/// Whether every outlet `needs` has a Zenoh subscriber; waits up to `timeout` (None: until a
 /// termination signal) for them. Returns the first outlet still without one.
-fn wait_for_matching(outlets: &[Outlet], timeout: Option<Duration>) -> Result<Option<usize>, BusError> {
+fn wait_for_matching(
+    outlets: &[Outlet],
+    needs: impl Fn(&Outlet) -> bool,
+    timeout: Option<Duration>,
+) -> Result<Option<usize>, BusError> {
     let start = Instant::now();
     loop {
-        match outlets.iter().position(|o| !o.matching()) {
+        match outlets.iter().position(|o| needs(o) && !o.matching()) {
             None => return Ok(None),
             Some(i) if timeout.is_some_and(|t| start.elapsed() >= t) => return Ok(Some(i)),
             Some(_) => {}
@@ -166,7 +170,7 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                 outlets.iter().map(|o| o.key()).collect::<Vec<_>>().join(", ")
             );
         }
-        wait_for_matching(&outlets, None)?;
+        wait_for_matching(&outlets, |_| true, None)?;
     }
     let bus = Bus::new(&a.run, "bridge")?;
     let port = if a.lossless { chain_port("bridge") } else { "bridge".to_owned() };
@@ -195,7 +199,7 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                         sample.header().seq,
                         stall.as_secs_f64()
                     );
-                    if wait_for_matching(std::slice::from_ref(out), Some(stall))?.is_some() {
+                    if wait_for_matching(std::slice::from_ref(out), |_| true, Some(stall))?.is_some() {
                         bail!(
                             "bridge: key {}: no Zenoh subscriber for {:.1} s (--stall-timeout); a lossless bridge cannot deliver seq {} of {} (the last sample put: {})",
                             out.key(),
@@ -236,9 +240,11 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
         }
         Ok(Flow::Continue)
     });
-    // Lossless: what is still held goes out only to a subscriber (within --stall-timeout).
+    // Lossless: what is still held goes out only to a subscriber (within --stall-timeout). A
+    // key whose frames all went out, its end of stream included, needs none: its subscriber
+    // may well have left already, having received everything.
     let held = if a.lossless && result.is_ok() {
-        match wait_for_matching(&outlets, Some(stall))? {
+        match wait_for_matching(&outlets, Outlet::holds_samples, Some(stall))? {
             Some(i) => Err(anyhow::anyhow!(
                 "bridge: key {}: no Zenoh subscriber for {:.1} s (--stall-timeout) at the end of the run; a lossless bridge cannot deliver the last frame of {} (up to seq {})",
                 outlets[i].key(),
@@ -299,6 +305,7 @@ trait AnyPublisher {
     fn send_any(&mut self, s: &AnySample) -> Result<(), BusError>;
     fn flush(&mut self) -> Result<(), BusError>;
     fn wait_for_subscribers(&self, expected: usize) -> Result<(), BusError>;
+    fn chain_subscribers(&self) -> usize;
 }
 
 impl<T: Sample> AnyPublisher for Publisher<T> {
@@ -311,6 +318,9 @@ impl<T: Sample> AnyPublisher for Publisher<T> {
     }
     fn wait_for_subscribers(&self, expected: usize) -> Result<(), BusError> {
         Publisher::wait_for_subscribers(self, expected, None)
+    }
+    fn chain_subscribers(&self) -> usize {
+        Publisher::chain_subscribers(self)
     }
 }
 
@@ -327,6 +337,14 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
     }
     for (p, &t) in pubs.iter().zip(topics) {
         let n = a.expect.iter().find(|(e, _)| *e == t).map_or(1, |(_, n)| *n);
+        let found = p.chain_subscribers();
+        if found < n {
+            // A tap (a recorder without --from-start, a consumer) is no chain subscriber.
+            note!(
+                "strapsim bridge: waiting for {n} chain subscriber(s) of {t} in run {} (--expect; {found} there)",
+                a.run
+            );
+        }
         p.wait_for_subscribers(n)?;
     }
     // Subscribed on Zenoh only once the local readers are there: a lossless sender waits for
