@@ -97,6 +97,60 @@ fn a_lossless_bridge_recorded_from_zenoh_gives_the_local_recorders_files() {
 }
 
 #[test]
+fn a_lossless_bridge_ends_cleanly_after_a_receiver_that_has_everything_left() {
+    // A receiver leaves once its topics have ended; a lossless bridge of further topics goes on
+    // and, at the end of the run, does not wait for that receiver. By hand, so that imu/raw ends
+    // and its receiver leaves before nav flows: ins waits for a second nav reader (the local
+    // recorder), started only then; the first second of demo (100 samples) fits in the buffers
+    // of the links ins does not read yet.
+    let dir = TempDir::new("zenoh-left");
+    let (ep_nav, ep_imu) = (endpoint(), endpoint());
+    let name = run_name("zenoh-left");
+    let receiver = |topic: &str, ep: &str, out: &str| {
+        let out = dir.arg(out);
+        spawn(&[
+            "record",
+            "--zenoh",
+            "--run",
+            &name,
+            "--topics",
+            topic,
+            "--listen",
+            ep,
+            "--out",
+            &out,
+            "--from-start",
+        ])
+    };
+    let mut nav_rx = receiver("nav", &ep_nav, "remote");
+    let mut imu_rx = receiver("imu/raw", &ep_imu, "remote-imu");
+    let both = format!("{ep_nav},{ep_imu}");
+    let mut bridge =
+        spawn(&["bridge", "--lossless", "--run", &name, "--topics", "nav,imu/raw", "--connect", &both]);
+    let stage = |s: &str, expect: &str| {
+        spawn(&["stage", s, "--scenario", "demo", "--run", &name, "--duration", "1", "--expect", expect])
+    };
+    let mut ins = stage("ins", "nav=2");
+    let mut denoise = stage("denoise", "imu/clean=1");
+    let mut imu = stage("imu", "imu/raw=2");
+    let mut truth = stage("truth", "imu/ideal=1");
+    let err = finish("the imu/raw receiver", &mut imu_rx);
+    assert!(err.contains("imu/raw: 100 rows"), "{err}");
+    let mut local =
+        spawn(&["record", "--run", &name, "--topic", "nav", "--out", &dir.arg("local"), "--from-start"]);
+    for (n, c) in [("truth", &mut truth), ("imu", &mut imu), ("denoise", &mut denoise), ("ins", &mut ins)] {
+        finish(n, c);
+    }
+    finish("the local recorder", &mut local);
+    let log = finish("bridge --lossless", &mut bridge);
+    assert!(log.contains("nav: 102 samples in"), "{log}");
+    let err = finish("the nav receiver", &mut nav_rx);
+    assert!(err.contains("nav: 101 rows"), "{err}");
+    same_file(&dir.path("local").join("nav.csv"), &dir.path("remote").join("nav.csv"));
+    assert_no_topics_left(&name);
+}
+
+#[test]
 fn a_remote_imu_feeds_a_local_chain_through_the_bridge_from_zenoh() {
     let dir = TempDir::new("zenoh-roundtrip");
     let ep = endpoint();
