@@ -85,12 +85,12 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs) -> Result<Distribution> {
         .spawn()
         .context("cannot start the bare Zenoh publisher")?;
     // The publisher puts on Zenoh like the bridge does: it runs where the bridge does.
-    if let Some(cpu) = pins.cpu_of("bridge") {
-        if let Err(e) = procs::pin(publisher.id(), cpu) {
-            let _ = publisher.kill();
-            let _ = publisher.wait();
-            return Err(e);
-        }
+    if let Some(cpu) = pins.cpu_of("bridge")
+        && let Err(e) = procs::pin(publisher.id(), cpu)
+    {
+        let _ = publisher.kill();
+        let _ = publisher.wait();
+        return Err(e);
     }
     let mut hop = Distribution::new();
     let result = receive(
