@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use strapsim_bridge::{Arrival, Delivery, GapCounter, Intake, Outlet};
+use strapsim_bridge::{Arrival, Delivery, GapCounter, Intake, Outlet, Received};
 use strapsim_bus::{
     Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, Inlet, LIVENESS_TICK, Publisher, SinkEvent, SinkOptions,
     chain_port, run_sink, stop_requested,
@@ -45,9 +45,18 @@ pub struct BridgeArgs {
     /// e.g. `imu/raw=1` [default: 1 per topic].
     #[arg(long, value_name = "TOPIC=N", value_delimiter = ',', value_parser = parse_expect)]
     pub expect: Vec<(Topic, usize)>,
-    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s.
+    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s; also how long
+    /// a put with congestion control Block (every put of a lossless bridge, a tap's end of
+    /// stream) waits for room on a full link before Zenoh closes the link (with --connect or
+    /// --listen; a --zenoh-config file's own setting applies otherwise).
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     pub stall_timeout: f64,
+    /// --from-zenoh: fail when a topic that has not ended stays silent this long, s. Given, it
+    /// also bounds the wait for a topic's first sample [default: 30 s once samples flow, the
+    /// wait for the first sample unbounded]. A sender that goes away (its liveliness token is
+    /// gone) fails the bridge at once, whatever this is.
+    #[arg(long, value_name = "S")]
+    pub idle_timeout_s: Option<f64>,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -71,6 +80,9 @@ impl BridgeArgs {
             v.extend(["--expect".into(), expect_argv(&self.expect)]);
         }
         v.extend(["--stall-timeout".into(), self.stall_timeout.to_string()]);
+        if let Some(s) = self.idle_timeout_s {
+            v.extend(["--idle-timeout-s".into(), s.to_string()]);
+        }
         v.extend(self.wait.argv());
         v
     }
@@ -111,16 +123,23 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
         if !a.expect.is_empty() {
             bail!("--expect is for --from-zenoh (the bridge to Zenoh subscribes, it does not publish)");
         }
+        if a.idle_timeout_s.is_some() {
+            bail!("--idle-timeout-s is for --from-zenoh (the receiving side)");
+        }
         to_zenoh(a, &topics, &link)
     }
 }
 
-/// Whether every outlet has a Zenoh subscriber; waits up to `timeout` (None: until a
+/// Whether every outlet `needs` has a Zenoh subscriber; waits up to `timeout` (None: until a
 /// termination signal) for them. Returns the first outlet still without one.
-fn wait_for_matching(outlets: &[Outlet], timeout: Option<Duration>) -> Result<Option<usize>, BusError> {
+fn wait_for_matching(
+    outlets: &[Outlet],
+    needs: impl Fn(&Outlet) -> bool,
+    timeout: Option<Duration>,
+) -> Result<Option<usize>, BusError> {
     let start = Instant::now();
     loop {
-        match outlets.iter().position(|o| !o.matching()) {
+        match outlets.iter().position(|o| needs(o) && !o.matching()) {
             None => return Ok(None),
             Some(i) if timeout.is_some_and(|t| start.elapsed() >= t) => return Ok(Some(i)),
             Some(_) => {}
@@ -136,7 +155,8 @@ fn wait_for_matching(outlets: &[Outlet], timeout: Option<Duration>) -> Result<Op
 fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
     strapsim_bus::init();
     let delivery = if a.lossless { Delivery::Lossless } else { Delivery::Tap };
-    let session = link.open()?;
+    let stall = Duration::from_secs_f64(a.stall_timeout);
+    let session = link.open_sender(stall)?;
     let mut outlets = topics
         .iter()
         .map(|&t| Outlet::declare(&session, a.key_run(), t, delivery, strapsim_bridge::wire::MAX_FRAME))
@@ -150,7 +170,7 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                 outlets.iter().map(|o| o.key()).collect::<Vec<_>>().join(", ")
             );
         }
-        wait_for_matching(&outlets, None)?;
+        wait_for_matching(&outlets, |_| true, None)?;
     }
     let bus = Bus::new(&a.run, "bridge")?;
     let port = if a.lossless { chain_port("bridge") } else { "bridge".to_owned() };
@@ -162,7 +182,6 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
         if a.lossless { "lossless: congestion control Block" } else { "tap: congestion control Drop" },
     );
     let refs: Vec<&dyn Inlet> = inlets.iter().map(|i| i.as_ref()).collect();
-    let stall = Duration::from_secs_f64(a.stall_timeout);
     // Tap: where each key's subscriber went away (the seq of the next sample, and since when).
     // A tap joins at whatever seq the run is at: the first sample's seq starts the record.
     let mut absent: Vec<Option<u64>> = vec![None; outlets.len()];
@@ -180,7 +199,7 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                         sample.header().seq,
                         stall.as_secs_f64()
                     );
-                    if wait_for_matching(std::slice::from_ref(out), Some(stall))?.is_some() {
+                    if wait_for_matching(std::slice::from_ref(out), |_| true, Some(stall))?.is_some() {
                         bail!(
                             "bridge: key {}: no Zenoh subscriber for {:.1} s (--stall-timeout); a lossless bridge cannot deliver seq {} of {} (the last sample put: {})",
                             out.key(),
@@ -198,11 +217,17 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                 }
                 if !a.lossless {
                     note_presence(out, &mut absent[inlet], sample.header().seq);
+                    if sample.header().is_end_of_stream() {
+                        note!(
+                            "strapsim bridge: key {}: putting the end of stream (seq {}) with congestion control Block, for up to {:.1} s",
+                            out.key(),
+                            sample.header().seq,
+                            stall.as_secs_f64()
+                        );
+                    }
                 }
+                // The frame holding the end of stream goes out at once, never dropped.
                 out.push(sample)?;
-                if sample.header().is_end_of_stream() {
-                    out.flush()?;
-                }
             }
             SinkEvent::Drained { .. } => {
                 // Lossless: an outlet without a subscriber keeps its frame; the next sample
@@ -215,9 +240,11 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
         }
         Ok(Flow::Continue)
     });
-    // Lossless: what is still held goes out only to a subscriber (within --stall-timeout).
+    // Lossless: what is still held goes out only to a subscriber (within --stall-timeout). A
+    // key whose frames all went out, its end of stream included, needs none: its subscriber
+    // may well have left already, having received everything.
     let held = if a.lossless && result.is_ok() {
-        match wait_for_matching(&outlets, Some(stall))? {
+        match wait_for_matching(&outlets, Outlet::holds_samples, Some(stall))? {
             Some(i) => Err(anyhow::anyhow!(
                 "bridge: key {}: no Zenoh subscriber for {:.1} s (--stall-timeout) at the end of the run; a lossless bridge cannot deliver the last frame of {} (up to seq {})",
                 outlets[i].key(),
@@ -278,6 +305,7 @@ trait AnyPublisher {
     fn send_any(&mut self, s: &AnySample) -> Result<(), BusError>;
     fn flush(&mut self) -> Result<(), BusError>;
     fn wait_for_subscribers(&self, expected: usize) -> Result<(), BusError>;
+    fn chain_subscribers(&self) -> usize;
 }
 
 impl<T: Sample> AnyPublisher for Publisher<T> {
@@ -291,10 +319,14 @@ impl<T: Sample> AnyPublisher for Publisher<T> {
     fn wait_for_subscribers(&self, expected: usize) -> Result<(), BusError> {
         Publisher::wait_for_subscribers(self, expected, None)
     }
+    fn chain_subscribers(&self) -> usize {
+        Publisher::chain_subscribers(self)
+    }
 }
 
 /// Zenoh → iceoryx2.
 fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
+    let idle = crate::args::idle_limit(a.idle_timeout_s)?;
     let bus = Bus::new(&a.run, "bridge")?;
     strapsim_bus::check_shm(topics)?;
     let mut pubs: Vec<Box<dyn AnyPublisher>> = Vec::with_capacity(topics.len());
@@ -305,12 +337,20 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
     }
     for (p, &t) in pubs.iter().zip(topics) {
         let n = a.expect.iter().find(|(e, _)| *e == t).map_or(1, |(_, n)| *n);
+        let found = p.chain_subscribers();
+        if found < n {
+            // A tap (a recorder without --from-start, a consumer) is no chain subscriber.
+            note!(
+                "strapsim bridge: waiting for {n} chain subscriber(s) of {t} in run {} (--expect; {found} there)",
+                a.run
+            );
+        }
         p.wait_for_subscribers(n)?;
     }
     // Subscribed on Zenoh only once the local readers are there: a lossless sender waits for
     // this subscriber, so nothing queues up before.
     let session = link.open()?;
-    let intake = Intake::declare(&session, a.key_run(), topics)?;
+    let mut intake = Intake::declare(&session, a.key_run(), topics)?;
     note!(
         "strapsim bridge: Zenoh {} ({link}) -> {}",
         (0..topics.len()).map(|i| intake.key(i)).collect::<Vec<_>>().join(", "),
@@ -323,7 +363,18 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
             if stop_requested() {
                 return Err(BusError::Stopped.into());
             }
-            let Some(arrived) = intake.recv_timeout(LIVENESS_TICK) else { continue };
+            let arrived = match intake.next(LIVENESS_TICK, idle)? {
+                None => continue,
+                Some(Received::Sender { inlet }) => {
+                    note!(
+                        "strapsim bridge: key {}: the sender is there ({})",
+                        intake.key(inlet),
+                        intake.live_key(inlet)
+                    );
+                    continue;
+                }
+                Some(Received::Frame(arrived)) => arrived,
+            };
             let i = arrived.inlet;
             let samples = arrived.samples.with_context(|| format!("key {}", intake.key(i)))?;
             for s in &samples {
