@@ -91,7 +91,11 @@ fn has_pywt(python: &Path) -> Option<String> {
     let out = Command::new(python)
         .args([
             "-c",
-            "import numpy, pywt; print(f'PyWavelets {pywt.__version__}, numpy {numpy.__version__}')",
+            // The installed distribution's version: PyWavelets 1.9.0's wheel reports 1.8.0 as
+            // `pywt.__version__`, so the module's own is shown only where it differs.
+            "import numpy, pywt; from importlib.metadata import version; w = version('PyWavelets'); \
+             m = '' if w == pywt.__version__ else f' (pywt.__version__ {pywt.__version__})'; \
+             print(f'PyWavelets {w}{m}, numpy {numpy.__version__}')",
         ])
         .output()
         .ok()?;

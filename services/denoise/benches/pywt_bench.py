@@ -16,6 +16,7 @@ writes it) instead of generating it; `--out` writes each recipe's output to PREF
 import argparse
 import json
 import time
+from importlib.metadata import version
 
 import numpy as np
 import pywt
@@ -68,8 +69,10 @@ def main():
     a = p.parse_args()
     x = np.fromfile(a.input, dtype="<f8") if a.input else data(N)
     n = len(x)
-    print(f"PyWavelets {pywt.__version__}, numpy {np.__version__}: {n} samples, db4 level 3 symmetric, best of {a.reps}")
-    results = {"pywavelets": pywt.__version__, "numpy": np.__version__, "samples": n}
+    # The installed distribution's version (PyWavelets 1.9.0's wheel reports 1.8.0 as pywt.__version__).
+    pywt_version = version("PyWavelets")
+    print(f"PyWavelets {pywt_version}, numpy {np.__version__}: {n} samples, db4 level 3 symmetric, best of {a.reps}")
+    results = {"pywavelets": pywt_version, "numpy": np.__version__, "samples": n}
     for key, name, f in [
         ("approx", "pywt approx (wavedec, zeros, waverec)", approx),
         ("soft", "pywt soft universal threshold", soft),
