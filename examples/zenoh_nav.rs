@@ -15,7 +15,18 @@ use std::time::Duration;
 use strapsim_bridge::{Arrival, DEFAULT_IDLE_LIMIT, GapCounter, Intake, Link, Received};
 use strapsim_protocol::{NavSample, Sample, Topic};
 
-fn main() -> Result<(), Box<dyn core::error::Error>> {
+fn main() -> std::process::ExitCode {
+    match follow() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The error's message (which key, which token, the last seq), not its Debug form.
+            eprintln!("zenoh_nav: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn follow() -> Result<(), Box<dyn core::error::Error>> {
     let mut args = std::env::args().skip(1);
     let (Some(run), Some(endpoint)) = (args.next(), args.next()) else {
         return Err("usage: zenoh_nav RUN tcp/HOST:PORT".into());

@@ -656,6 +656,12 @@ fn cpus_allowed(pid: u32) -> Option<String> {
 
 #[test]
 fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
+    // Pins to CPUs 0 and 1: both must be ours.
+    let ours = cpus_allowed(std::process::id()).unwrap_or_default();
+    if !(ours == "0-1" || ours.starts_with("0-") || ours.starts_with("0,1")) {
+        eprintln!("skipped: this test pins to CPUs 0 and 1, and this process may run on {ours:?}");
+        return;
+    }
     let dir = TempDir::new("zenoh-latency-pin");
     let mut latency = Proc::spawn(
         strapsim()
@@ -699,7 +705,7 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
                 pinned.push(what);
             }
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(20));
     }
     let status = wait_with_limit(&mut latency, Duration::from_secs(300));
     let mut out = String::new();

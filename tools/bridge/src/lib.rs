@@ -39,8 +39,9 @@
 //! before that key's end of stream (the sender process died, or the link broke), the intake
 //! hands out what had arrived before and then fails with [`BridgeError::SenderGone`], naming
 //! the key and the last seq received. Zenoh delivers a link's data before it declares the
-//! link's tokens gone, and a session that closes sends what it queues before it closes; an
-//! outlet's token therefore has to be dropped only after its session is closed
+//! link's tokens gone, and a session that closes drains what it queues (zenoh-transport 1.10:
+//! for at most a keep-alive interval per batch, so a receiver far behind can still lose the
+//! tail, and then fails); an outlet's token therefore has to be dropped only after its session is closed
 //! ([`close`]): an explicit undeclaration travels at Zenoh's control priority and could
 //! overtake frames still queued. [`IdleLimit`] bounds how long a key may stay silent while its
 //! sender is, as far as Zenoh knows, alive.
@@ -429,7 +430,13 @@ impl Intake {
         self.check_idle(called, idle)?;
         let draining = self.streams.iter().any(|s| s.gone && !s.ended);
         let event = if draining { self.rx.try_recv().ok() } else { self.rx.recv_timeout(wait).ok() };
-        self.last_call = Instant::now();
+        let now = Instant::now();
+        // Stopped inside the wait (SIGSTOP, a debugger, a paused machine): the receive thread
+        // may not have stamped what waits on the socket yet, so silence is counted from now too.
+        if now.duration_since(called) > wait.saturating_add(idle.limit / 2) {
+            self.quiet_from = now;
+        }
+        self.last_call = now;
         match event {
             Some(Event::Frame(arrived)) => {
                 let s = &mut self.streams[arrived.inlet];

@@ -102,6 +102,11 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs) -> Result<Distribution> {
         },
     );
     if result.is_err() {
+        // A publisher that failed is the cause; the receiver's error (its sender went away)
+        // only follows from it.
+        if let Some(s) = publisher.try_wait()?.filter(|s| !s.success()) {
+            bail!("the bare Zenoh publisher failed ({s})");
+        }
         let _ = publisher.kill();
     }
     let status = publisher.wait()?;
@@ -185,6 +190,11 @@ fn bridged(
     let gaps = match result {
         Ok(g) => g,
         Err(e) => {
+            // A stage or bridge that failed is the cause; the probe's error (its sender went
+            // away) only follows from it.
+            if let Some(i) = procs::poll(&mut children) {
+                return Err(procs::fail_run(&run, &mut children, Some(i)));
+            }
             if !procs::all_ended(&children) {
                 let _ = procs::fail_run(&run, &mut children, None);
             }
