@@ -23,6 +23,7 @@ use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::dynamic_config::publish_subscribe::SubscriberDetails;
 
+use crate::retry::retry_interrupted;
 use crate::{LIVENESS_TICK, cleanup_dead_nodes, stop_requested};
 
 /// Port-name prefix of a consumer that opts in to lossless delivery (see the module docs).
@@ -74,17 +75,20 @@ pub struct NodeInfo {
 /// The name and pid of the node with id `id`, if it is alive.
 pub fn node_info(id: u128) -> Option<NodeInfo> {
     let mut found = None;
-    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
-        if let NodeState::Alive(view) = &state
-            && view.id().value() == id
-        {
-            found = view
-                .details()
-                .as_ref()
-                .map(|d| NodeInfo { name: d.name().as_str().to_owned(), pid: d.process_id().value() });
-            return CallbackProgression::Stop;
-        }
-        CallbackProgression::Continue
+    let _ = retry_interrupted("listing the iceoryx2 nodes", || {
+        found = None;
+        Node::<ipc::Service>::list(Config::global_config(), |state| {
+            if let NodeState::Alive(view) = &state
+                && view.id().value() == id
+            {
+                found = view
+                    .details()
+                    .as_ref()
+                    .map(|d| NodeInfo { name: d.name().as_str().to_owned(), pid: d.process_id().value() });
+                return CallbackProgression::Stop;
+            }
+            CallbackProgression::Continue
+        })
     });
     found
 }
@@ -316,12 +320,18 @@ impl DropBoard {
         topic: strapsim_protocol::Topic,
     ) -> Option<Self> {
         let name = ServiceName::new(&drop_board_name(run, topic)).ok()?;
-        let mut creator = node.service_builder(&name).blackboard_creator::<u32>();
-        for k in 0..DROP_SLOTS {
-            creator = creator.add::<DropSlot>(k, DropSlot::default());
-        }
-        let service = creator.create().ok()?;
-        let writer = service.writer_builder().create().ok()?;
+        let service = retry_interrupted(format_args!("topic {topic}: creating the drop board"), || {
+            let mut creator = node.service_builder(&name).blackboard_creator::<u32>();
+            for k in 0..DROP_SLOTS {
+                creator = creator.add::<DropSlot>(k, DropSlot::default());
+            }
+            creator.create()
+        })
+        .ok()?;
+        let writer = retry_interrupted(format_args!("topic {topic}: creating the drop board's writer"), || {
+            service.writer_builder().create()
+        })
+        .ok()?;
         let slots = (0..DROP_SLOTS).map(|k| writer.entry::<DropSlot>(&k).ok()).collect::<Option<Vec<_>>>()?;
         Some(DropBoard { _service: service, _writer: writer, slots })
     }
@@ -346,8 +356,16 @@ pub fn read_drop_board(
 ) -> HashMap<u128, u64> {
     let mut out = HashMap::new();
     let Ok(name) = ServiceName::new(&drop_board_name(run, topic)) else { return out };
-    let Ok(service) = node.service_builder(&name).blackboard_opener::<u32>().open() else { return out };
-    let Ok(reader) = service.reader_builder().create() else { return out };
+    let Ok(service) = retry_interrupted(format_args!("topic {topic}: opening the drop board"), || {
+        node.service_builder(&name).blackboard_opener::<u32>().open()
+    }) else {
+        return out;
+    };
+    let Ok(reader) = retry_interrupted(format_args!("topic {topic}: creating the drop board's reader"), || {
+        service.reader_builder().create()
+    }) else {
+        return out;
+    };
     for k in 0..DROP_SLOTS {
         if let Ok(e) = reader.entry::<DropSlot>(&k) {
             let s = *e.get();

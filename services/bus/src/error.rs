@@ -108,6 +108,12 @@ pub enum BusError {
     List(#[source] ServiceListError),
     #[error("stopped by a termination signal")]
     Stopped,
+    /// A creation or opening that a signal interrupted on every attempt (see [`crate::retry`]).
+    #[error(
+        "interrupted by a signal on each of {attempts} attempts (is something stopping and continuing \
+         this process, or signalling it, in a loop?)"
+    )]
+    Interrupted { attempts: u32, source: Box<BusError> },
     #[error(
         "topic {topic}: timed out after {waited:?} waiting for {expected} subscriber(s), {found} present"
     )]

@@ -35,6 +35,7 @@ pub mod delivery;
 pub mod error;
 pub mod pacing;
 mod port;
+pub mod retry;
 mod run;
 mod topics;
 mod waiting;
@@ -49,6 +50,7 @@ use iceoryx2_bb_posix::signal::SignalHandler;
 
 pub use delivery::{DEFAULT_STALL_TIMEOUT, LOSSLESS_PREFIX, NodeInfo, Policy, Receiver, Stall};
 pub use error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError, WaitError};
+pub use retry::interrupted_retries;
 pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subscriber, node_name};
 pub use run::{
     BlockSinkEvent, Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_block_sink,

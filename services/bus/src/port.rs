@@ -15,6 +15,7 @@ use strapsim_protocol::{AnyBlock, AnySample, Sample, Topic, service_name, with_p
 
 use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receivers, Sending};
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
+use crate::retry::retry_interrupted;
 use crate::{
     BLOCK, CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
 };
@@ -57,18 +58,18 @@ impl core::fmt::Debug for Bus {
 impl Bus {
     /// A node named `strapsim/<run>/<role>` for run `run` (so `iox2 node list` tells runs
     /// apart).
-    pub fn new(run: &str, role: &str) -> Result<Bus, NodeError> {
+    pub fn new(run: &str, role: &str) -> Result<Bus, BusError> {
         if !strapsim_protocol::is_valid_run_name(run) {
-            return Err(NodeError::RunName(run.to_owned()));
+            return Err(NodeError::RunName(run.to_owned()).into());
         }
         init();
         let name = node_name(run, role);
         let node_name =
             NodeName::new(&name).map_err(|source| NodeError::Name { name: name.clone(), source })?;
-        let node = NodeBuilder::new()
-            .name(&node_name)
-            .create::<ipc::Service>()
-            .map_err(|source| NodeError::Create { name, source })?;
+        let node = retry_interrupted(format_args!("creating the iceoryx2 node `{name}`"), || {
+            NodeBuilder::new().name(&node_name).create::<ipc::Service>()
+        })
+        .map_err(|f| f.into_bus(|source| NodeError::Create { name: name.clone(), source }))?;
         Ok(Bus { node, run: run.to_owned(), stall_timeout: DEFAULT_STALL_TIMEOUT })
     }
 
@@ -88,29 +89,33 @@ impl Bus {
         ServiceName::new(&service).map_err(|source| OpenError::Name { topic, service, source })
     }
 
-    fn pubsub<T: Sample>(&self, topic: Topic) -> Result<PubSubFactory<ipc::Service, [T], ()>, OpenError> {
+    fn pubsub<T: Sample>(&self, topic: Topic) -> Result<PubSubFactory<ipc::Service, [T], ()>, BusError> {
         let name = self.service_name(topic)?;
-        self.node
-            .service_builder(&name)
-            .publish_subscribe::<[T]>()
-            .enable_safe_overflow(false)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-            .max_subscribers(MAX_SUBSCRIBERS)
-            .max_publishers(MAX_PUBLISHERS)
-            .history_size(0)
-            .open_or_create()
-            .map_err(|source| OpenError::PubSub { topic, service: name.to_string(), source })
+        retry_interrupted(format_args!("topic {topic}: opening the publish-subscribe service"), || {
+            self.node
+                .service_builder(&name)
+                .publish_subscribe::<[T]>()
+                .enable_safe_overflow(false)
+                .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+                .max_subscribers(MAX_SUBSCRIBERS)
+                .max_publishers(MAX_PUBLISHERS)
+                .history_size(0)
+                .open_or_create()
+        })
+        .map_err(|f| f.into_bus(|source| OpenError::PubSub { topic, service: name.to_string(), source }))
     }
 
-    fn events(&self, topic: Topic) -> Result<EventFactory<ipc::Service>, OpenError> {
+    fn events(&self, topic: Topic) -> Result<EventFactory<ipc::Service>, BusError> {
         let name = self.service_name(topic)?;
-        self.node
-            .service_builder(&name)
-            .event()
-            .max_listeners(MAX_SUBSCRIBERS)
-            .max_notifiers(MAX_PUBLISHERS)
-            .open_or_create()
-            .map_err(|source| OpenError::Event { topic, service: name.to_string(), source })
+        retry_interrupted(format_args!("topic {topic}: opening the event service"), || {
+            self.node
+                .service_builder(&name)
+                .event()
+                .max_listeners(MAX_SUBSCRIBERS)
+                .max_notifiers(MAX_PUBLISHERS)
+                .open_or_create()
+        })
+        .map_err(|f| f.into_bus(|source| OpenError::Event { topic, service: name.to_string(), source }))
     }
 
     /// A publisher on `topic`, notifying every `notify_batch` samples; it sends blocks of up to
@@ -132,17 +137,21 @@ impl Bus {
         let events = self.events(topic)?;
         let receivers = Arc::new(Mutex::new(Receivers::default()));
         let sending = Arc::new(Sending::default());
-        let handler =
-            delivery::handler(topic.as_str(), receivers.clone(), sending.clone(), self.stall_timeout);
-        let port = factory
-            .publisher_builder()
-            .initial_max_slice_len(BLOCK)
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(handler)
-            .create()
-            .map_err(|source| PortError::Publisher { topic, source })?;
-        let notifier =
-            events.notifier_builder().create().map_err(|source| PortError::Notifier { topic, source })?;
+        let port = retry_interrupted(format_args!("topic {topic}: creating the publisher"), || {
+            let handler =
+                delivery::handler(topic.as_str(), receivers.clone(), sending.clone(), self.stall_timeout);
+            factory
+                .publisher_builder()
+                .initial_max_slice_len(BLOCK)
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(handler)
+                .create()
+        })
+        .map_err(|f| f.into_bus(|source| PortError::Publisher { topic, source }))?;
+        let notifier = retry_interrupted(format_args!("topic {topic}: creating the notifier"), || {
+            events.notifier_builder().create()
+        })
+        .map_err(|f| f.into_bus(|source| PortError::Notifier { topic, source }))?;
         let drops = DropBoard::create(&self.node, &self.run, topic);
         Ok(Publisher {
             topic,
@@ -210,15 +219,17 @@ impl Bus {
             name: port_name.to_owned(),
             source,
         })?;
-        let port = factory
-            .subscriber_builder()
-            .buffer_size(SUBSCRIBER_BUFFER)
-            .name(&name)
-            .create()
-            .map_err(|source| PortError::Subscriber { topic, source })?;
+        let port = retry_interrupted(format_args!("topic {topic}: creating the subscriber"), || {
+            factory.subscriber_builder().buffer_size(SUBSCRIBER_BUFFER).name(&name).create()
+        })
+        .map_err(|f| f.into_bus(|source| PortError::Subscriber { topic, source }))?;
         let listener = if wake {
             let events = self.events(topic)?;
-            Some(events.listener_builder().create().map_err(|source| PortError::Listener { topic, source })?)
+            let listener = retry_interrupted(format_args!("topic {topic}: creating the listener"), || {
+                events.listener_builder().create()
+            })
+            .map_err(|f| f.into_bus(|source| PortError::Listener { topic, source }))?;
+            Some(listener)
         } else {
             None
         };

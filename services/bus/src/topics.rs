@@ -8,6 +8,7 @@ use strapsim_protocol::{Sample, Topic, parse_service_name, with_payload};
 use crate::delivery::{NodeInfo, Policy, node_info, read_drop_board};
 use crate::error::{BusError, NodeError};
 use crate::init;
+use crate::retry::retry_interrupted;
 
 /// A live topic, as `strapsim topics` shows it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -42,9 +43,8 @@ pub fn list_topics() -> Result<Vec<TopicInfo>, BusError> {
         CallbackProgression::Continue
     })
     .map_err(BusError::List)?;
-    let node = NodeBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|source| NodeError::Create { name: "(anonymous)".into(), source })?;
+    let node = retry_interrupted("creating an anonymous iceoryx2 node", || NodeBuilder::new().create::<ipc::Service>())
+        .map_err(|f| f.into_bus(|source| NodeError::Create { name: "(anonymous)".into(), source }))?;
     let mut out = Vec::new();
     for name in names {
         let Some((run, topic)) = parse_service_name(&name) else { continue };
@@ -72,7 +72,10 @@ pub fn list_topics() -> Result<Vec<TopicInfo>, BusError> {
 type Sub = (u128, String, u128);
 
 fn counts<T: Sample>(node: &Node<ipc::Service>, name: &ServiceName) -> Option<(usize, usize, Vec<Sub>)> {
-    let s = node.service_builder(name).publish_subscribe::<[T]>().open().ok()?;
+    let s = retry_interrupted(format_args!("opening the publish-subscribe service `{name}`"), || {
+        node.service_builder(name).publish_subscribe::<[T]>().open()
+    })
+    .ok()?;
     let d = s.dynamic_config();
     let mut subs = Vec::new();
     d.list_subscribers(|x| {

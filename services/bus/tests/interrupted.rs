@@ -1,0 +1,35 @@
+//! iceoryx2 0.10 handles SIGCONT without `SA_RESTART`, so a stage that is stopped and continued
+//! while it opens a topic another process is still creating sees the open fail with `Interrupt`.
+//! The bus makes such a call again: the topic opens once its creator is done.
+
+mod support;
+
+use strapsim_bus::{Bus, chain_port, interrupted_retries};
+use strapsim_protocol::{ImuSample, Topic};
+use support::{BeingCreated, Signaller, assert_interrupts, chain, static_config_file, thread_id};
+
+#[test]
+fn a_subscriber_whose_topic_opening_is_interrupted_by_sigcont_is_created_once_the_topic_is_ready() {
+    let run = format!("test-interrupted-{}", std::process::id());
+    let creator = Bus::new(&run, "creator").unwrap();
+    let _publisher = creator.publisher::<ImuSample>(Topic::IMU_RAW, 1).unwrap();
+    let opener = Bus::new(&run, "opener").unwrap();
+    assert_interrupts(libc::SIGCONT);
+    let being_created = BeingCreated::new(&static_config_file(&run, Topic::IMU_RAW));
+    // Three interrupted opens, then the creator is done.
+    const INTERRUPTS: u64 = 3;
+    let before = interrupted_retries();
+    let signaller = Signaller::start(
+        thread_id(),
+        libc::SIGCONT,
+        move || interrupted_retries() >= before + INTERRUPTS,
+        being_created,
+    );
+    let subscriber = opener.subscriber::<ImuSample>(Topic::IMU_RAW, &chain_port("test"));
+    let sent = signaller.stop();
+    let retried = interrupted_retries() - before;
+    if let Err(e) = &subscriber {
+        panic!("after {sent} SIGCONT: {}", chain(e));
+    }
+    assert!(retried >= INTERRUPTS, "{retried} interrupted call(s) retried, {sent} SIGCONT sent");
+}

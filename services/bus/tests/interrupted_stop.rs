@@ -1,0 +1,30 @@
+//! A termination signal that interrupts the opening of a topic ends it with `BusError::Stopped`
+//! rather than a retry (its own test binary: a stop request is latched for the whole process).
+
+mod support;
+
+use strapsim_bus::{Bus, BusError, chain_port, interrupted_retries, stop_signal};
+use strapsim_protocol::{ImuSample, Topic};
+use support::{BeingCreated, Signaller, assert_interrupts, chain, static_config_file, thread_id};
+
+#[test]
+fn a_sigterm_that_interrupts_opening_a_topic_stops_without_a_retry() {
+    let run = format!("test-interrupted-stop-{}", std::process::id());
+    let creator = Bus::new(&run, "creator").unwrap();
+    let _publisher = creator.publisher::<ImuSample>(Topic::IMU_RAW, 1).unwrap();
+    let opener = Bus::new(&run, "opener").unwrap();
+    assert_interrupts(libc::SIGTERM);
+    let being_created = BeingCreated::new(&static_config_file(&run, Topic::IMU_RAW));
+    let before = interrupted_retries();
+    let signaller =
+        Signaller::start(thread_id(), libc::SIGTERM, || stop_signal().is_some(), being_created);
+    let subscriber = opener.subscriber::<ImuSample>(Topic::IMU_RAW, &chain_port("test"));
+    let sent = signaller.stop();
+    match subscriber {
+        Err(BusError::Stopped) => {}
+        Err(e) => panic!("after {sent} SIGTERM: {}", chain(&e)),
+        Ok(_) => panic!("opened after {sent} SIGTERM"),
+    }
+    assert_eq!(stop_signal(), Some(libc::SIGTERM));
+    assert_eq!(interrupted_retries(), before, "an interrupted call was retried after the stop");
+}
