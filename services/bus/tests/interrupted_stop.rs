@@ -16,8 +16,9 @@ fn a_sigterm_that_interrupts_opening_a_topic_stops_without_a_retry() {
     assert_interrupts(libc::SIGTERM);
     let being_created = BeingCreated::new(&static_config_file(&run, Topic::IMU_RAW));
     let before = interrupted_retries();
-    let signaller =
-        Signaller::start(thread_id(), libc::SIGTERM, || stop_signal().is_some(), being_created);
+    // SIGTERM whenever the opener sleeps, until it returns: one that lands in a sleep iceoryx2
+    // does not report (it has a few) stops nothing by itself; the service stays "being created".
+    let signaller = Signaller::start(thread_id(), libc::SIGTERM, || false, being_created);
     let subscriber = opener.subscriber::<ImuSample>(Topic::IMU_RAW, &chain_port("test"));
     let sent = signaller.stop();
     match subscriber {
