@@ -143,12 +143,21 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
     // running when its turn comes.
     let (mut launcher, live) = paced_demo_at(&dir, &name, "10");
     let start = Instant::now();
-    // Until the chain flows: a process stopped while it still creates its services sees the
-    // interrupted system call as an error.
+    // Until the chain flows, every process is stopped and continued again and again, so that
+    // some of the pauses fall while it creates its node, services and ports (a SIGCONT then
+    // interrupts the call that waits for a service another process is creating).
     let nav = Path::new(&live).join("nav.csv");
+    let mut rounds = 0;
     while children(launcher.id()).len() < 5 || !has_rows(&nav) {
         assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
-        std::thread::sleep(Duration::from_millis(10));
+        for (pid, _) in children(launcher.id()) {
+            // SAFETY: kill has no memory effects; a process that has just exited is no error.
+            unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+            std::thread::sleep(Duration::from_millis(2));
+            unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+        }
+        rounds += 1;
+        std::thread::sleep(Duration::from_millis(5));
     }
     // Each process in turn, in chain order; the denoiser long enough (its input buffer holds
     // 128 samples, 0.064 s) for imu to wait past the stall limit (1 s), so that imu's publisher reports the wait
@@ -180,6 +189,14 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
     let imu_log = std::fs::read_to_string(Path::new(&live).join("logs/imu.log")).unwrap();
     assert!(imu_log.contains("waiting for chain member subscriber `chain/denoise`"), "{imu_log}");
     assert_same_files(&live, &offline_demo(&dir), &DEMO_FILES);
+    // How often the start-up pauses hit a creation call (informative: where the pauses fall
+    // depends on the scheduler; services/bus/tests/interrupted.rs makes it happen every time).
+    let retried: usize = std::fs::read_dir(Path::new(&live).join("logs"))
+        .unwrap()
+        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())
+        .map(|log| log.matches("interrupted by a signal").count())
+        .sum();
+    eprintln!("{rounds} rounds of stop and continue during start-up; {retried} interrupted call(s) retried");
 }
 
 /// Waits until none of `pids` exists any more.

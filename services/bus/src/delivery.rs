@@ -328,10 +328,11 @@ impl DropBoard {
             creator.create()
         })
         .ok()?;
-        let writer = retry_interrupted(format_args!("topic {topic}: creating the drop board's writer"), || {
-            service.writer_builder().create()
-        })
-        .ok()?;
+        let writer =
+            retry_interrupted(format_args!("topic {topic}: creating the drop board's writer"), || {
+                service.writer_builder().create()
+            })
+            .ok()?;
         let slots = (0..DROP_SLOTS).map(|k| writer.entry::<DropSlot>(&k).ok()).collect::<Option<Vec<_>>>()?;
         Some(DropBoard { _service: service, _writer: writer, slots })
     }
@@ -361,9 +362,11 @@ pub fn read_drop_board(
     }) else {
         return out;
     };
-    let Ok(reader) = retry_interrupted(format_args!("topic {topic}: creating the drop board's reader"), || {
-        service.reader_builder().create()
-    }) else {
+    let Ok(reader) =
+        retry_interrupted(format_args!("topic {topic}: creating the drop board's reader"), || {
+            service.reader_builder().create()
+        })
+    else {
         return out;
     };
     for k in 0..DROP_SLOTS {

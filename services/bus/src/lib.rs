@@ -50,8 +50,8 @@ use iceoryx2_bb_posix::signal::SignalHandler;
 
 pub use delivery::{DEFAULT_STALL_TIMEOUT, LOSSLESS_PREFIX, NodeInfo, Policy, Receiver, Stall};
 pub use error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError, WaitError};
-pub use retry::interrupted_retries;
 pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subscriber, node_name};
+pub use retry::interrupted_retries;
 pub use run::{
     BlockSinkEvent, Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_block_sink,
     run_sink, run_source, run_stage,

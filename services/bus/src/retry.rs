@@ -76,10 +76,11 @@ impl Interruptible for PublishSubscribeOpenOrCreateError {
     fn interrupted(&self) -> bool {
         matches!(
             self,
-            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(PublishSubscribeOpenError::Interrupt)
-                | PublishSubscribeOpenOrCreateError::PublishSubscribeCreateError(
-                    PublishSubscribeCreateError::Interrupt
-                )
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::Interrupt
+            ) | PublishSubscribeOpenOrCreateError::PublishSubscribeCreateError(
+                PublishSubscribeCreateError::Interrupt
+            )
         )
     }
 }

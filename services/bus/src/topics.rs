@@ -43,8 +43,10 @@ pub fn list_topics() -> Result<Vec<TopicInfo>, BusError> {
         CallbackProgression::Continue
     })
     .map_err(BusError::List)?;
-    let node = retry_interrupted("creating an anonymous iceoryx2 node", || NodeBuilder::new().create::<ipc::Service>())
-        .map_err(|f| f.into_bus(|source| NodeError::Create { name: "(anonymous)".into(), source }))?;
+    let node = retry_interrupted("creating an anonymous iceoryx2 node", || {
+        NodeBuilder::new().create::<ipc::Service>()
+    })
+    .map_err(|f| f.into_bus(|source| NodeError::Create { name: "(anonymous)".into(), source }))?;
     let mut out = Vec::new();
     for name in names {
         let Some((run, topic)) = parse_service_name(&name) else { continue };

@@ -306,12 +306,30 @@ pub fn all_ended(procs: &[Process]) -> bool {
     procs.iter().all(|p| p.exit.is_some())
 }
 
+/// Why the launcher stops the processes of a run ([`fail_run`]).
+#[derive(Debug, Clone, Copy)]
+pub enum StopReason {
+    /// Process `procs[i]` failed or died.
+    Failed(usize),
+    /// A termination signal (or a stop request) reached the launcher.
+    Interrupted,
+    /// Stages still ran `waited` after the end of the stream.
+    NotEnded { waited: Duration },
+    /// The launcher's own work failed; the error it returns says how.
+    LauncherFailed,
+}
+
 /// Stops the chain after a failure or an interruption and says why.
-pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyhow::Error {
+pub fn fail_run(run: &str, procs: &mut [Process], why: StopReason) -> anyhow::Error {
+    let running: Vec<String> = procs
+        .iter()
+        .filter(|p| p.exit.is_none())
+        .map(|p| format!("`{}` (pid {}, log {})", p.name, p.child.id(), p.log.display()))
+        .collect();
     // Within the second the lifecycle promises: the stages check for a stop every 10 ms.
     stop_all(procs, Duration::from_millis(900));
-    match failed {
-        Some(i) => {
+    match why {
+        StopReason::Failed(i) => {
             let p = &procs[i];
             let e = p.exit.expect("reaped");
             anyhow::anyhow!(
@@ -323,10 +341,19 @@ pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyh
                 log_tail(&p.log, 8)
             )
         }
-        None => anyhow::anyhow!(
+        StopReason::Interrupted => anyhow::anyhow!(
             "interrupted by {}: every stage of run {run} was stopped",
             strapsim_bus::stop_signal().map_or("a stop request", signal_name)
         ),
+        StopReason::NotEnded { waited } => anyhow::anyhow!(
+            "{} still ran {:.1} s after the end of the stream (stopped, or stuck? see the log): every \
+             stage of run {run} was stopped",
+            running.join(", "),
+            waited.as_secs_f64()
+        ),
+        StopReason::LauncherFailed => {
+            anyhow::anyhow!("every stage of run {run} was stopped after the launcher failed")
+        }
     }
 }
 

@@ -19,7 +19,7 @@ use strapsim_protocol::Topic;
 
 use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArg, WaitArgs};
 use crate::chain::Chain;
-use crate::procs::{self, ChainSpec};
+use crate::procs::{self, ChainSpec, StopReason};
 use crate::report::{PacingReport, StageRow};
 use crate::scenario::Scenario;
 
@@ -215,13 +215,13 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
             }
         })?;
         if let Some(i) = failed {
-            return Err(procs::fail_run(&run, &mut children, Some(i)));
+            return Err(procs::fail_run(&run, &mut children, StopReason::Failed(i)));
         }
         Ok(())
     })();
     if let Err(e) = result {
         if !procs::all_ended(&children) {
-            let _ = procs::fail_run(&run, &mut children, None);
+            let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
         }
         return Err(e);
     }
@@ -229,10 +229,14 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let wait_start = Instant::now();
     while !procs::all_ended(&children) {
         if let Some(i) = procs::poll(&mut children) {
-            return Err(procs::fail_run(&run, &mut children, Some(i)));
+            return Err(procs::fail_run(&run, &mut children, StopReason::Failed(i)));
         }
         if wait_start.elapsed() > Duration::from_secs(10) || stop_requested() {
-            return Err(procs::fail_run(&run, &mut children, None));
+            let why = match stop_requested() {
+                true => StopReason::Interrupted,
+                false => StopReason::NotEnded { waited: wait_start.elapsed() },
+            };
+            return Err(procs::fail_run(&run, &mut children, why));
         }
         std::thread::sleep(Duration::from_millis(2));
     }

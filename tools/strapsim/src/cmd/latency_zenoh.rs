@@ -27,7 +27,7 @@ use strapsim_protocol::Topic;
 use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs};
 use crate::chain::Chain;
 use crate::cmd::latency::LatencyArgs;
-use crate::procs::{self, ChainSpec, Extra};
+use crate::procs::{self, ChainSpec, Extra, StopReason};
 use crate::scenario::Scenario;
 
 /// A listening endpoint on a loopback port that was free a moment ago.
@@ -165,7 +165,7 @@ fn bridged(
             last = Instant::now();
         },
         || match procs::poll(&mut children) {
-            Some(i) => Err(procs::fail_run(&run, &mut children, Some(i))),
+            Some(i) => Err(procs::fail_run(&run, &mut children, StopReason::Failed(i))),
             None => Ok(()),
         },
     );
@@ -173,7 +173,7 @@ fn bridged(
         Ok(g) => g,
         Err(e) => {
             if !procs::all_ended(&children) {
-                let _ = procs::fail_run(&run, &mut children, None);
+                let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
             }
             return Err(e);
         }
@@ -181,10 +181,14 @@ fn bridged(
     let wait_start = Instant::now();
     while !procs::all_ended(&children) {
         if let Some(i) = procs::poll(&mut children) {
-            return Err(procs::fail_run(&run, &mut children, Some(i)));
+            return Err(procs::fail_run(&run, &mut children, StopReason::Failed(i)));
         }
         if wait_start.elapsed() > Duration::from_secs(10) || stop_requested() {
-            return Err(procs::fail_run(&run, &mut children, None));
+            let why = match stop_requested() {
+                true => StopReason::Interrupted,
+                false => StopReason::NotEnded { waited: wait_start.elapsed() },
+            };
+            return Err(procs::fail_run(&run, &mut children, why));
         }
         std::thread::sleep(Duration::from_millis(2));
     }

@@ -15,7 +15,7 @@ use strapsim_record::{Format, TopicSummary, topic_path};
 
 use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs, WaitArgs, parse_topic};
 use crate::chain::{Chain, run_offline};
-use crate::procs::{self, ChainSpec};
+use crate::procs::{self, ChainSpec, StopReason};
 use crate::progress::{Progress, Unit};
 use crate::report::{CompareReport, PacingReport, RecordedRow, RunSummary, StageRow, comparison_text};
 use crate::scenario::{self, Scenario};
@@ -366,11 +366,11 @@ fn run_live(spec: &ChainSpec<'_>, mut watch: Option<LiveProgress>) -> Result<(Ve
             w.poll();
         }
         if let Some(i) = procs::poll(&mut children) {
-            ended = Ended::Failed(procs::fail_run(spec.run, &mut children, Some(i)));
+            ended = Ended::Failed(procs::fail_run(spec.run, &mut children, StopReason::Failed(i)));
             break;
         }
         if stop_requested() {
-            procs::fail_run(spec.run, &mut children, None);
+            procs::fail_run(spec.run, &mut children, StopReason::Interrupted);
             ended = Ended::Interrupted;
             break;
         }
