@@ -27,6 +27,10 @@
 //!   before its buffer fills).
 //! - `SignalHandler::termination_requested()` resets the signal it reports, so this crate
 //!   latches it once seen ([`stop_requested`]).
+//! - iceoryx2 handles SIGCONT (and SIGTSTP, SIGQUIT, SIGUSR1, ...) without `SA_RESTART`: a
+//!   process stopped and continued while it opens a service another process is creating gets
+//!   an `Interrupt` error. Every creation and opening goes through one helper ([`retry`]),
+//!   which makes exactly those calls again (tests/interrupted.rs, tests/interrupted_stop.rs).
 //!
 //! Samples carry the protocol header inside the payload (not as an iceoryx2 user header), so
 //! one `#[repr(C)]` struct per topic is all a consumer in any language mirrors.

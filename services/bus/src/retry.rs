@@ -9,9 +9,9 @@
 //! with the `Interrupt` variant of the open or create error: a failure in name only, the same call
 //! made again succeeds.
 //!
-//! [`retry_interrupted`] makes such a call again, up to [`INTERRUPTED_ATTEMPTS`] times with
+//! `retry_interrupted` makes such a call again, up to [`INTERRUPTED_ATTEMPTS`] times with
 //! [`INTERRUPTED_RETRY_SLEEP`] between attempts; a termination signal ([`crate::stop_requested`])
-//! ends it with [`BusError::Stopped`] instead. [`Interruptible`] says, for each error type of
+//! ends it with [`BusError::Stopped`] instead. `Interruptible` says, for each error type of
 //! the calls the bus makes, which variant means "interrupted", and nothing else is retried.
 //!
 //! What iceoryx2 0.10.0 reports for an interrupted call (read in its sources):
@@ -260,5 +260,54 @@ pub(crate) fn retry_interrupted<T, E: Interruptible>(
             return Err(Failure::Stopped);
         }
         attempt += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Calls `retry_interrupted` on a call that fails with `errors` in turn, then succeeds;
+    /// returns its result and how many calls it made.
+    fn run(errors: &[PublishSubscribeOpenError]) -> (Result<(), Failure<PublishSubscribeOpenError>>, usize) {
+        let mut calls = 0;
+        let result = retry_interrupted("a test call", || {
+            calls += 1;
+            errors.get(calls - 1).map_or(Ok(()), |&e| Err(e))
+        });
+        (result, calls)
+    }
+
+    #[test]
+    fn an_interrupted_call_is_made_again_until_it_succeeds() {
+        let (result, calls) = run(&[PublishSubscribeOpenError::Interrupt; 3]);
+        assert!(result.is_ok());
+        assert_eq!(calls, 4);
+    }
+
+    #[test]
+    fn other_errors_are_not_retried_even_after_interruptions() {
+        use PublishSubscribeOpenError::{DoesNotExist, HangsInCreation, Interrupt};
+        for last in [HangsInCreation, DoesNotExist] {
+            let (result, calls) = run(&[Interrupt, last]);
+            assert!(matches!(result, Err(Failure::Error(e)) if e == last), "{result:?}");
+            assert_eq!(calls, 2);
+        }
+    }
+
+    #[test]
+    fn a_call_interrupted_on_every_attempt_fails_after_the_last_attempt() {
+        let errors = [PublishSubscribeOpenError::Interrupt; INTERRUPTED_ATTEMPTS as usize + 5];
+        let (result, calls) = run(&errors);
+        assert!(matches!(result, Err(Failure::Interrupted(PublishSubscribeOpenError::Interrupt))));
+        assert_eq!(calls, INTERRUPTED_ATTEMPTS as usize);
+        let err = result.unwrap_err().into_bus(|e| crate::error::OpenError::PubSub {
+            topic: strapsim_protocol::Topic::IMU_RAW,
+            service: "strapsim/v2/r/imu/raw".into(),
+            source: e.into(),
+        });
+        assert!(err.to_string().starts_with("interrupted by a signal on each of 100 attempts"), "{err}");
+        let source = std::error::Error::source(&err).map(|s| s.to_string()).unwrap_or_default();
+        assert!(source.starts_with("topic imu/raw: cannot open or create"), "{source}");
     }
 }
