@@ -324,8 +324,9 @@ pub fn fail_run(run: &str, procs: &mut [Process], why: StopReason) -> anyhow::Er
     let running: Vec<String> = procs
         .iter()
         .filter(|p| p.exit.is_none())
-        .map(|p| format!("`{}` (pid {}, log {})", p.name, p.child.id(), p.log.display()))
+        .map(|p| format!("stage `{}` (pid {}, log {})", p.name, p.child.id(), p.log.display()))
         .collect();
+    let running = if running.is_empty() { "stages".to_owned() } else { running.join(", ") };
     // Within the second the lifecycle promises: the stages check for a stop every 10 ms.
     stop_all(procs, Duration::from_millis(900));
     match why {
@@ -348,7 +349,7 @@ pub fn fail_run(run: &str, procs: &mut [Process], why: StopReason) -> anyhow::Er
         StopReason::NotEnded { waited } => anyhow::anyhow!(
             "{} still ran {:.1} s after the end of the stream (stopped, or stuck? see the log): every \
              stage of run {run} was stopped",
-            running.join(", "),
+            running,
             waited.as_secs_f64()
         ),
         StopReason::LauncherFailed => {
@@ -375,4 +376,26 @@ pub fn rows(procs: &[Process]) -> Vec<StageRow> {
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_whose_stages_do_not_end_is_stopped_naming_them() {
+        let child = Command::new("sleep").arg("60").spawn().unwrap();
+        let pid = child.id();
+        let log = PathBuf::from("runs/r/logs/ins.log");
+        let mut procs = [Process { name: "ins", child, log, exit: None }];
+        let e = fail_run("r", &mut procs, StopReason::NotEnded { waited: Duration::from_secs(10) });
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "stage `ins` (pid {pid}, log runs/r/logs/ins.log) still ran 10.0 s after the end of the \
+                 stream (stopped, or stuck? see the log): every stage of run r was stopped"
+            )
+        );
+        assert_eq!(procs[0].exit.and_then(|e| e.signal), Some(libc::SIGTERM));
+    }
 }
