@@ -27,6 +27,10 @@
 //!   before its buffer fills).
 //! - `SignalHandler::termination_requested()` resets the signal it reports, so this crate
 //!   latches it once seen ([`stop_requested`]).
+//! - iceoryx2 handles SIGCONT (and SIGTSTP, SIGQUIT, SIGUSR1, ...) without `SA_RESTART`: a
+//!   process stopped and continued while it opens a service another process is creating gets
+//!   an `Interrupt` error. Every creation and opening goes through one helper ([`retry`]),
+//!   which makes exactly those calls again (tests/interrupted.rs, tests/interrupted_stop.rs).
 //!
 //! Samples carry the protocol header inside the payload (not as an iceoryx2 user header), so
 //! one `#[repr(C)]` struct per topic is all a consumer in any language mirrors.
@@ -35,6 +39,7 @@ pub mod delivery;
 pub mod error;
 pub mod pacing;
 mod port;
+pub mod retry;
 mod run;
 mod topics;
 mod waiting;
@@ -50,6 +55,7 @@ use iceoryx2_bb_posix::signal::SignalHandler;
 pub use delivery::{DEFAULT_STALL_TIMEOUT, LOSSLESS_PREFIX, NodeInfo, Policy, Receiver, Stall};
 pub use error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError, WaitError};
 pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subscriber, node_name};
+pub use retry::interrupted_retries;
 pub use run::{
     BlockSinkEvent, Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_block_sink,
     run_sink, run_source, run_stage,

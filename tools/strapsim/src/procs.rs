@@ -314,22 +314,44 @@ pub fn wait_all_ended(run: &str, procs: &mut [Process], limit: Duration) -> Resu
     let start = Instant::now();
     while !all_ended(procs) {
         if let Some(i) = poll(procs) {
-            return Err(fail_run(run, procs, Some(i)));
+            return Err(fail_run(run, procs, StopReason::Failed(i)));
         }
-        if start.elapsed() > limit || strapsim_bus::stop_requested() {
-            return Err(fail_run(run, procs, None));
+        if strapsim_bus::stop_requested() {
+            return Err(fail_run(run, procs, StopReason::Interrupted));
+        }
+        if start.elapsed() > limit {
+            return Err(fail_run(run, procs, StopReason::NotEnded { waited: start.elapsed() }));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(())
 }
 
+/// Why the launcher stops the processes of a run ([`fail_run`]).
+#[derive(Debug, Clone, Copy)]
+pub enum StopReason {
+    /// Process `procs[i]` failed or died.
+    Failed(usize),
+    /// A termination signal (or a stop request) reached the launcher.
+    Interrupted,
+    /// Stages still ran `waited` after the end of the stream.
+    NotEnded { waited: Duration },
+    /// The launcher's own work failed; the error it returns says how.
+    LauncherFailed,
+}
+
 /// Stops the chain after a failure or an interruption and says why.
-pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyhow::Error {
+pub fn fail_run(run: &str, procs: &mut [Process], why: StopReason) -> anyhow::Error {
+    let running: Vec<String> = procs
+        .iter()
+        .filter(|p| p.exit.is_none())
+        .map(|p| format!("stage `{}` (pid {}, log {})", p.name, p.child.id(), p.log.display()))
+        .collect();
+    let running = if running.is_empty() { "stages".to_owned() } else { running.join(", ") };
     // Within the second the lifecycle promises: the stages check for a stop every 10 ms.
     stop_all(procs, Duration::from_millis(900));
-    match failed {
-        Some(i) => {
+    match why {
+        StopReason::Failed(i) => {
             let p = &procs[i];
             let e = p.exit.expect("reaped");
             anyhow::anyhow!(
@@ -341,10 +363,19 @@ pub fn fail_run(run: &str, procs: &mut [Process], failed: Option<usize>) -> anyh
                 log_tail(&p.log, 8)
             )
         }
-        None => anyhow::anyhow!(
+        StopReason::Interrupted => anyhow::anyhow!(
             "interrupted by {}: every stage of run {run} was stopped",
             strapsim_bus::stop_signal().map_or("a stop request", signal_name)
         ),
+        StopReason::NotEnded { waited } => anyhow::anyhow!(
+            "{} still ran {:.1} s after the end of the stream (stopped, or stuck? see the log): every \
+             stage of run {run} was stopped",
+            running,
+            waited.as_secs_f64()
+        ),
+        StopReason::LauncherFailed => {
+            anyhow::anyhow!("every stage of run {run} was stopped after the launcher failed")
+        }
     }
 }
 
@@ -366,4 +397,26 @@ pub fn rows(procs: &[Process]) -> Vec<StageRow> {
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_whose_stages_do_not_end_is_stopped_naming_them() {
+        let child = Command::new("sleep").arg("60").spawn().unwrap();
+        let pid = child.id();
+        let log = PathBuf::from("runs/r/logs/ins.log");
+        let mut procs = [Process { name: "ins", child, log, exit: None }];
+        let e = fail_run("r", &mut procs, StopReason::NotEnded { waited: Duration::from_secs(10) });
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "stage `ins` (pid {pid}, log runs/r/logs/ins.log) still ran 10.0 s after the end of the \
+                 stream (stopped, or stuck? see the log): every stage of run r was stopped"
+            )
+        );
+        assert_eq!(procs[0].exit.and_then(|e| e.signal), Some(libc::SIGTERM));
+    }
 }

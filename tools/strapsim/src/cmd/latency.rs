@@ -17,7 +17,7 @@ use strapsim_protocol::Topic;
 
 use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArg, WaitArgs};
 use crate::chain::Chain;
-use crate::procs::{self, ChainSpec};
+use crate::procs::{self, ChainSpec, StopReason};
 use crate::report::{PacingReport, StageRow};
 use crate::scenario::Scenario;
 
@@ -215,13 +215,13 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
             }
         })?;
         if let Some(i) = failed {
-            return Err(procs::fail_run(&run, &mut children, Some(i)));
+            return Err(procs::fail_run(&run, &mut children, StopReason::Failed(i)));
         }
         Ok(())
     })();
     if let Err(e) = result {
         if !procs::all_ended(&children) {
-            let _ = procs::fail_run(&run, &mut children, None);
+            let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
         }
         return Err(e);
     }

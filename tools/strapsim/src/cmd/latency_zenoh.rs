@@ -27,7 +27,7 @@ use strapsim_protocol::Topic;
 use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs};
 use crate::chain::Chain;
 use crate::cmd::latency::{LatencyArgs, PinRow};
-use crate::procs::{self, ChainSpec, Extra};
+use crate::procs::{self, ChainSpec, Extra, StopReason};
 use crate::scenario::Scenario;
 
 /// A listening endpoint on a loopback port that was free a moment ago.
@@ -183,7 +183,7 @@ fn bridged(
             last = Instant::now();
         },
         || match procs::poll(&mut children) {
-            Some(i) => Err(procs::fail_run(&run, &mut children, Some(i))),
+            Some(i) => Err(procs::fail_run(&run, &mut children, StopReason::Failed(i))),
             None => Ok(()),
         },
     );
@@ -193,10 +193,10 @@ fn bridged(
             // A stage or bridge that failed is the cause; the probe's error (its sender went
             // away) only follows from it.
             if let Some(i) = procs::poll(&mut children) {
-                return Err(procs::fail_run(&run, &mut children, Some(i)));
+                return Err(procs::fail_run(&run, &mut children, StopReason::Failed(i)));
             }
             if !procs::all_ended(&children) {
-                let _ = procs::fail_run(&run, &mut children, None);
+                let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
             }
             return Err(e);
         }
