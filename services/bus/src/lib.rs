@@ -13,6 +13,9 @@
 //! - Errors ([`error`]): one enum per operation, each keeping the iceoryx2 error as its source.
 //! - Shutdown: SIGINT/SIGTERM end every loop, including a publisher blocked on a full buffer;
 //!   dead nodes (a SIGKILLed process) are cleaned up periodically and while blocked.
+//! - Job control: SIGTSTP (Ctrl-Z), SIGTTIN and SIGTTOU stop the process and SIGQUIT (`Ctrl-\`)
+//!   ends it with a core dump, as POSIX says ([`DEFAULT_DISPOSITION_SIGNALS`]); SIGCONT (`fg`)
+//!   resumes it without loss.
 //!
 //! # Facts about iceoryx2 0.10 this design rests on
 //! - A subscriber only counts for a publisher after a connection update, and a publisher that
@@ -31,6 +34,15 @@
 //!   process stopped and continued while it opens a service another process is creating gets
 //!   an `Interrupt` error. Every creation and opening goes through one helper ([`retry`]),
 //!   which makes exactly those calls again (tests/interrupted.rs, tests/interrupted_stop.rs).
+//! - iceoryx2 0.10's `SignalHandler` (iceoryx2-bb-posix `signal.rs`) installs its handler on
+//!   every non-fatal signal it knows (SIGCONT, SIGABRT, SIGINT, SIGQUIT, SIGTERM, SIGTSTP,
+//!   SIGTTIN, SIGTTOU, SIGUSR1, SIGUSR2, SIGPROF, SIGURG, SIGVTALRM) when the singleton is first
+//!   used (`termination_requested`, a WaitSet or `Node::wait`, zeroing a new shared-memory
+//!   segment), not when a node is created. The handler only records the signal's number; the
+//!   only readers are `termination_requested` (SIGINT, SIGTERM), `wait_for_signal` and
+//!   `call_and_fetch` (any signal during the zeroing of a segment). Nothing in iceoryx2 needs
+//!   SIGTSTP, SIGTTIN, SIGTTOU or SIGQUIT caught, but caught they no longer stop or end the
+//!   process: [`init`] gives them their default back ([`DEFAULT_DISPOSITION_SIGNALS`]).
 //!
 //! Samples carry the protocol header inside the payload (not as an iceoryx2 user header), so
 //! one `#[repr(C)]` struct per topic is all a consumer in any language mirrors.
@@ -94,6 +106,44 @@ static SIGNAL: AtomicI32 = AtomicI32::new(0);
 static PREVIOUS: [AtomicUsize; 3] = [AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0)];
 const SIGNALS: [libc::c_int; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
 
+/// The signals whose default disposition (`SIG_DFL`) this crate restores after iceoryx2 has
+/// installed its handlers: SIGTSTP, SIGTTIN and SIGTTOU stop the process (Ctrl-Z in a terminal
+/// stops the launcher and its stages, all in the terminal's foreground process group, and `fg`
+/// continues them; the chain is lossless, so nothing is lost), SIGQUIT ends it with a core dump.
+///
+/// SIGQUIT gets its default back too: it is the user's "quit now and leave a core" key
+/// (`Ctrl-\`) for a process that does not end on Ctrl-C, iceoryx2 uses it for nothing, and
+/// while iceoryx2 caught it every process of a run ignored the key. What a killed process leaves behind (its
+/// node and port files) is removed like after a SIGKILL: by the next launch or by a publisher
+/// that waits on it ([`cleanup_dead_nodes`]). SIGINT, SIGTERM and SIGHUP stay a stop request
+/// ([`stop_requested`]); SIGCONT keeps iceoryx2's handler, which makes a blocking call return
+/// early, and the calls that can fail from it are made again ([`retry`]).
+pub const DEFAULT_DISPOSITION_SIGNALS: [libc::c_int; 4] =
+    [libc::SIGTSTP, libc::SIGTTIN, libc::SIGTTOU, libc::SIGQUIT];
+
+/// Makes iceoryx2's `SignalHandler` install its handlers now (it does at its first use) and then
+/// gives [`DEFAULT_DISPOSITION_SIGNALS`] their default disposition back, once per process. The
+/// singleton installs its handlers only when it is created, so they stay at the default after.
+fn take_over_iceoryx2_signals() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The first use creates the singleton, which installs the handlers. It also reads (and
+        // resets) the signal recorded so far, if the singleton was in use already.
+        if SignalHandler::termination_requested() {
+            STOP.store(true, Ordering::Relaxed);
+        }
+        for sig in DEFAULT_DISPOSITION_SIGNALS {
+            // SAFETY: sigaction is plain data; SIG_DFL needs no handler.
+            unsafe {
+                let mut action: libc::sigaction = core::mem::zeroed();
+                action.sa_sigaction = libc::SIG_DFL;
+                libc::sigemptyset(&mut action.sa_mask);
+                libc::sigaction(sig, &action, core::ptr::null_mut());
+            }
+        }
+    });
+}
+
 extern "C" fn on_signal(sig: libc::c_int) {
     let _ = SIGNAL.compare_exchange(0, sig, Ordering::Relaxed, Ordering::Relaxed);
     STOP.store(true, Ordering::Relaxed);
@@ -115,7 +165,7 @@ fn install_signal_handlers() {
     ONCE.call_once(|| {
         // iceoryx2 installs its handlers when its signal handler is first used: do that first,
         // so that ours, installed after, are the ones that stay.
-        let _ = SignalHandler::termination_requested();
+        take_over_iceoryx2_signals();
         for (i, &sig) in SIGNALS.iter().enumerate() {
             // SAFETY: sigaction is plain data; the handler only touches atomics and calls on.
             unsafe {
@@ -137,6 +187,8 @@ pub fn stop_requested() -> bool {
     if STOP.load(Ordering::Relaxed) {
         return true;
     }
+    // A process that asks before [`init`] makes iceoryx2 install its handlers here.
+    take_over_iceoryx2_signals();
     if SignalHandler::termination_requested() {
         STOP.store(true, Ordering::Relaxed);
         return true;
@@ -219,8 +271,12 @@ pub fn check_shm(topics: &[strapsim_protocol::Topic]) -> Result<(), BusError> {
     }
 }
 
-/// Quiets iceoryx2's own logging (unless `IOX2_LOG_LEVEL` says otherwise) and installs the
-/// termination handling (SIGINT, SIGTERM, SIGHUP) now rather than at the first wait.
+/// Quiets iceoryx2's own logging (unless `IOX2_LOG_LEVEL` says otherwise), installs the
+/// termination handling (SIGINT, SIGTERM, SIGHUP) now rather than at the first wait, and gives
+/// the job-control signals and SIGQUIT their default disposition back
+/// ([`DEFAULT_DISPOSITION_SIGNALS`]). Every process that uses iceoryx2 calls it: [`Bus::new`]
+/// does, before it creates the node (iceoryx2 installs its handlers at the first use of its
+/// signal handler, not with the node), and so do the launcher and the tools that make no node.
 pub fn init() {
     set_log_level_from_env_or(LogLevel::Error);
     install_signal_handlers();
