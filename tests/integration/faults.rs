@@ -3,7 +3,7 @@
 //! `strapsim bench faults`, the limits here are hang guards.
 
 use std::path::Path;
-use std::process::{Child, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common::{
@@ -58,16 +58,17 @@ fn paced_demo(dir: &TempDir, name: &str) -> (Child, String) {
 
 /// [`paced_demo`] at `speed` × real time (300 s of scenario: 15 s of wall time at 20×).
 fn paced_demo_at(dir: &TempDir, name: &str, speed: &str) -> (Child, String) {
+    let (mut cmd, out) = paced_demo_command(dir, name, speed);
+    (cmd.spawn().unwrap(), out)
+}
+
+/// The command of [`paced_demo_at`], not started yet, and its run folder.
+fn paced_demo_command(dir: &TempDir, name: &str, speed: &str) -> (Command, String) {
     let out = dir.arg("live");
     let args = ["run", "demo", "--duration", "300", "--realtime", "--speed", speed, "--stall-timeout", "1"];
-    let child = strapsim()
-        .args(args)
-        .args(["--name", name, "--out", &out])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    (child, out)
+    let mut cmd = strapsim();
+    cmd.args(args).args(["--name", name, "--out", &out]).stdout(Stdio::null()).stderr(Stdio::piped());
+    (cmd, out)
 }
 
 fn offline_demo(dir: &TempDir) -> String {
@@ -197,6 +198,93 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
         .map(|log| log.matches("interrupted by a signal").count())
         .sum();
     eprintln!("{rounds} rounds of stop and continue during start-up; {retried} interrupted call(s) retried");
+}
+
+/// The state letter of process `pid` (`/proc/PID/stat`: `R`, `S`, `T` stopped, `Z`, ...), if it
+/// exists.
+fn process_state(pid: u32) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    stat.rsplit_once(')')?.1.trim_start().chars().next()
+}
+
+/// A process group that a test stops: dropped before [`StoppedGroup::done`] (a failed
+/// assertion), it sends the group SIGTERM and SIGCONT, so that no process stays stopped.
+struct StoppedGroup(Option<i32>);
+
+impl StoppedGroup {
+    fn signal(&self, signal: libc::c_int) {
+        if let Some(pgid) = self.0 {
+            // SAFETY: kill has no memory effects; the group is this test's run.
+            assert_eq!(unsafe { libc::kill(-pgid, signal) }, 0, "kill(-{pgid}, {signal})");
+        }
+    }
+
+    fn done(mut self) {
+        self.0 = None;
+    }
+}
+
+impl Drop for StoppedGroup {
+    fn drop(&mut self) {
+        if let Some(pgid) = self.0 {
+            // SAFETY: as in `signal`; errors (the group has gone) do not matter here.
+            unsafe {
+                libc::kill(-pgid, libc::SIGTERM);
+                libc::kill(-pgid, libc::SIGCONT);
+            }
+        }
+    }
+}
+
+#[test]
+fn ctrl_z_stops_the_launcher_and_every_stage_and_fg_resumes_the_run_losslessly() {
+    use std::os::unix::process::CommandExt;
+    let dir = TempDir::new("sigtstp");
+    let name = run_name("sigtstp");
+    // The run in a process group of its own, as a shell puts a job: the group's SIGTSTP must
+    // not stop the test harness. Its parent (this test) is in another group of the same
+    // session, so the group is not orphaned and the kernel delivers its stop signals.
+    let (mut cmd, live) = paced_demo_command(&dir, &name, "20");
+    let mut launcher = cmd.process_group(0).spawn().unwrap();
+    let group = StoppedGroup(Some(launcher.id() as i32));
+    let start = Instant::now();
+    let nav = Path::new(&live).join("nav.csv");
+    while children(launcher.id()).len() < 5 || !has_rows(&nav) {
+        if let Some(status) = launcher.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it flowed: {}", read_stderr(&mut launcher));
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut pids = vec![launcher.id()];
+    pids.extend(children(launcher.id()).into_iter().map(|(p, _)| p));
+    // Ctrl-Z: SIGTSTP to the foreground group. Each process stops (iceoryx2 catches SIGTSTP
+    // and would ignore it: every process of the run would go on).
+    group.signal(libc::SIGTSTP);
+    let stopped = Instant::now();
+    loop {
+        let states: Vec<_> = pids.iter().map(|&p| (p, process_state(p))).collect();
+        if states.iter().all(|(_, s)| *s == Some('T')) {
+            break;
+        }
+        // A hang guard: the kernel stops a process as soon as the signal is delivered.
+        assert!(stopped.elapsed() < Duration::from_secs(30), "not every process stopped: {states:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Stopped for 2 s: past the stall limit (1 s) of every publisher, and nothing is written.
+    let rows = std::fs::metadata(&nav).unwrap().len();
+    std::thread::sleep(Duration::from_secs(2));
+    assert_eq!(std::fs::metadata(&nav).unwrap().len(), rows, "nav.csv grew while the run was stopped");
+    assert!(pids.iter().all(|&p| process_state(p) == Some('T')), "a process of the run went on");
+    // fg: SIGCONT to the group. The launcher does not take its stopped stages for failed or
+    // stalled ones; the run completes as its offline twin.
+    group.signal(libc::SIGCONT);
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(120));
+    let stderr = read_stderr(&mut launcher);
+    group.done();
+    assert!(status.success(), "{stderr}");
+    assert_same_files(&live, &offline_demo(&dir), &DEMO_FILES);
+    assert_eq!(summary(Path::new(&live))["complete"], true);
 }
 
 /// Waits until none of `pids` exists any more.
