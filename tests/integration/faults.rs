@@ -207,11 +207,12 @@ fn process_state(pid: u32) -> Option<char> {
     stat.rsplit_once(')')?.1.trim_start().chars().next()
 }
 
-/// A process group that a test stops: dropped before [`StoppedGroup::done`] (a failed
-/// assertion), it sends the group SIGTERM and SIGCONT, so that no process stays stopped.
-struct StoppedGroup(Option<i32>);
+/// The process group of a run that a test signals: dropped before [`RunGroup::done`] (a failed
+/// assertion), it sends the group SIGTERM and SIGCONT, so that no process goes on or stays
+/// stopped.
+struct RunGroup(Option<i32>);
 
-impl StoppedGroup {
+impl RunGroup {
     fn signal(&self, signal: libc::c_int) {
         if let Some(pgid) = self.0 {
             // SAFETY: kill has no memory effects; the group is this test's run.
@@ -224,7 +225,7 @@ impl StoppedGroup {
     }
 }
 
-impl Drop for StoppedGroup {
+impl Drop for RunGroup {
     fn drop(&mut self) {
         if let Some(pgid) = self.0 {
             // SAFETY: as in `signal`; errors (the group has gone) do not matter here.
@@ -246,7 +247,7 @@ fn ctrl_z_stops_the_launcher_and_every_stage_and_fg_resumes_the_run_losslessly()
     // session, so the group is not orphaned and the kernel delivers its stop signals.
     let (mut cmd, live) = paced_demo_command(&dir, &name, "20");
     let mut launcher = cmd.process_group(0).spawn().unwrap();
-    let group = StoppedGroup(Some(launcher.id() as i32));
+    let group = RunGroup(Some(launcher.id() as i32));
     let start = Instant::now();
     let nav = Path::new(&live).join("nav.csv");
     while children(launcher.id()).len() < 5 || !has_rows(&nav) {
@@ -285,6 +286,47 @@ fn ctrl_z_stops_the_launcher_and_every_stage_and_fg_resumes_the_run_losslessly()
     assert!(status.success(), "{stderr}");
     assert_same_files(&live, &offline_demo(&dir), &DEMO_FILES);
     assert_eq!(summary(Path::new(&live))["complete"], true);
+}
+
+#[test]
+fn ctrl_backslash_ends_the_launcher_and_every_stage_and_the_name_can_be_used_again() {
+    use std::os::unix::process::{CommandExt, ExitStatusExt};
+    let dir = TempDir::new("sigquit");
+    let name = run_name("sigquit");
+    let out = dir.arg("run");
+    let args =
+        ["run", "demo", "--rate", "1000", "--duration", "100000", "--record", "nav", "--format", "raw"];
+    let mut cmd = strapsim();
+    cmd.args(args).args(["--name", &name, "--out", &out]).stdout(Stdio::null()).stderr(Stdio::piped());
+    // SAFETY: between fork and exec only setrlimit, which is async-signal-safe. No core files:
+    // SIGQUIT's default writes one into the working directory where core dumps are enabled.
+    unsafe {
+        cmd.pre_exec(|| {
+            let none = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+            libc::setrlimit(libc::RLIMIT_CORE, &none);
+            Ok(())
+        });
+    }
+    let mut launcher = cmd.process_group(0).spawn().unwrap();
+    let group = RunGroup(Some(launcher.id() as i32));
+    let start = Instant::now();
+    let nav = Path::new(&out).join("nav.raw");
+    while children(launcher.id()).len() < 5 || !has_rows(&nav) {
+        if let Some(status) = launcher.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it flowed: {}", read_stderr(&mut launcher));
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
+    // Ctrl-\: SIGQUIT to the foreground group (iceoryx2 catches it and would ignore it).
+    group.signal(libc::SIGQUIT);
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(30));
+    assert_eq!(status.signal(), Some(libc::SIGQUIT), "{status}: {}", read_stderr(&mut launcher));
+    assert_all_exit(&stages, "SIGQUIT");
+    group.done();
+    run_ok(&["run", "straight", "--duration", "5", "--name", &name, "--out", &dir.arg("again")]);
+    assert_no_topics_left(&name);
 }
 
 /// Waits until none of `pids` exists any more.

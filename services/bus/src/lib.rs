@@ -30,7 +30,7 @@
 //!   before its buffer fills).
 //! - `SignalHandler::termination_requested()` resets the signal it reports, so this crate
 //!   latches it once seen ([`stop_requested`]).
-//! - iceoryx2 handles SIGCONT (and SIGTSTP, SIGQUIT, SIGUSR1, ...) without `SA_RESTART`: a
+//! - iceoryx2 handles SIGCONT (and SIGUSR1, SIGUSR2, ...) without `SA_RESTART`: a
 //!   process stopped and continued while it opens a service another process is creating gets
 //!   an `Interrupt` error. Every creation and opening goes through one helper ([`retry`]),
 //!   which makes exactly those calls again (tests/interrupted.rs, tests/interrupted_stop.rs).

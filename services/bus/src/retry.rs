@@ -1,9 +1,11 @@
 //! Creating and opening iceoryx2 nodes, services and ports when a signal interrupts the call.
 //!
 //! iceoryx2 0.10's `SignalHandler` installs a handler without `SA_RESTART` for every non-fatal
-//! signal it can fetch (SIGCONT, SIGTSTP, SIGUSR1, ... besides SIGINT and SIGTERM), so a process
-//! that is stopped and continued (`kill -STOP` / `-CONT`, a debugger attaching) sees its blocking
-//! system call of that moment fail with EINTR. Opening a service blocks on purpose: while another
+//! signal it can fetch (SIGCONT, SIGUSR1, ... besides SIGINT and SIGTERM; the bus gives
+//! SIGTSTP, SIGTTIN, SIGTTOU and SIGQUIT their default back,
+//! [`crate::DEFAULT_DISPOSITION_SIGNALS`]), so a process that is stopped and continued
+//! (`kill -STOP` / `-CONT`, Ctrl-Z and `fg`, a debugger attaching) sees its blocking system call
+//! of that moment fail with EINTR. Opening a service blocks on purpose: while another
 //! process creates it (the stages of a chain open or create their topics at the same time), the
 //! opener sleeps in ticks of 25 ms until the service is ready. An interrupted tick ends the call
 //! with the `Interrupt` variant of the open or create error: a failure in name only, the same call

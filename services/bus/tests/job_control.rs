@@ -22,16 +22,22 @@ fn after_bus_new_the_job_control_signals_and_sigquit_have_their_default_disposit
     // zeroed under it): the dispositions must survive them.
     let publisher = bus.publisher::<ImuSample>(Topic::IMU_RAW, 1).unwrap();
     let _subscriber = bus.subscriber::<ImuSample>(Topic::IMU_RAW, &chain_port("test")).unwrap();
-    for (signal, name) in
-        [(libc::SIGTSTP, "SIGTSTP"), (libc::SIGTTIN, "SIGTTIN"), (libc::SIGTTOU, "SIGTTOU"), (libc::SIGQUIT, "SIGQUIT")]
-    {
+    for (signal, name) in [
+        (libc::SIGTSTP, "SIGTSTP"),
+        (libc::SIGTTIN, "SIGTTIN"),
+        (libc::SIGTTOU, "SIGTTOU"),
+        (libc::SIGQUIT, "SIGQUIT"),
+    ] {
         assert_eq!(disposition(signal), libc::SIG_DFL, "{name} is caught or ignored");
     }
     // iceoryx2's handlers are installed (SIGCONT keeps its handler), and the termination
     // signals are still a stop request.
-    for (signal, name) in
-        [(libc::SIGCONT, "SIGCONT"), (libc::SIGINT, "SIGINT"), (libc::SIGTERM, "SIGTERM"), (libc::SIGHUP, "SIGHUP")]
-    {
+    for (signal, name) in [
+        (libc::SIGCONT, "SIGCONT"),
+        (libc::SIGINT, "SIGINT"),
+        (libc::SIGTERM, "SIGTERM"),
+        (libc::SIGHUP, "SIGHUP"),
+    ] {
         let d = disposition(signal);
         assert!(d != libc::SIG_DFL && d != libc::SIG_IGN, "{name} has no handler");
     }
