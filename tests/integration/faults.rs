@@ -143,23 +143,25 @@ fn stopping_and_continuing_any_process_of_a_run_leaves_its_outputs_identical() {
     // on 2 cores) may take many seconds to start the five processes; every stage must still be
     // running when its turn comes.
     let (mut launcher, live) = paced_demo_at(&dir, &name, "10");
-    let start = Instant::now();
     // Until the chain flows, every process is stopped and continued again and again, so that
     // some of the pauses fall while it creates its node, services and ports (a SIGCONT then
-    // interrupts the call that waits for a service another process is creating).
+    // interrupts the call that waits for a service another process is creating). A start-up
+    // takes 20–30 such rounds; after 60 the chain is left to start (on a loaded machine the
+    // pauses would otherwise slow it without end).
     let nav = Path::new(&live).join("nav.csv");
     let mut rounds = 0;
-    while children(launcher.id()).len() < 5 || !has_rows(&nav) {
-        assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
-        for (pid, _) in children(launcher.id()) {
-            // SAFETY: kill has no memory effects; a process that has just exited is no error.
-            unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
-            std::thread::sleep(Duration::from_millis(2));
-            unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+    wait_until_flowing(&mut launcher, &nav, |stages| {
+        if rounds < 60 {
+            for &pid in stages {
+                // SAFETY: kill has no memory effects; a process that has just exited is no error.
+                unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+                std::thread::sleep(Duration::from_millis(2));
+                unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+            }
+            rounds += 1;
         }
-        rounds += 1;
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    });
+    let start = Instant::now();
     // Each process in turn, in chain order; the denoiser long enough (its input buffer holds
     // 128 samples, 0.064 s) for imu to wait past the stall limit (1 s), so that imu's publisher reports the wait
     // and goes on waiting.
@@ -248,15 +250,8 @@ fn ctrl_z_stops_the_launcher_and_every_stage_and_fg_resumes_the_run_losslessly()
     let (mut cmd, live) = paced_demo_command(&dir, &name, "20");
     let mut launcher = cmd.process_group(0).spawn().unwrap();
     let group = RunGroup(Some(launcher.id() as i32));
-    let start = Instant::now();
     let nav = Path::new(&live).join("nav.csv");
-    while children(launcher.id()).len() < 5 || !has_rows(&nav) {
-        if let Some(status) = launcher.try_wait().unwrap() {
-            panic!("the run ended ({status}) before it flowed: {}", read_stderr(&mut launcher));
-        }
-        assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_until_flowing(&mut launcher, &nav, |_| ());
     let mut pids = vec![launcher.id()];
     pids.extend(children(launcher.id()).into_iter().map(|(p, _)| p));
     // Ctrl-Z: SIGTSTP to the foreground group. Each process stops (iceoryx2 catches SIGTSTP
@@ -309,15 +304,8 @@ fn ctrl_backslash_ends_the_launcher_and_every_stage_and_the_name_can_be_used_aga
     }
     let mut launcher = cmd.process_group(0).spawn().unwrap();
     let group = RunGroup(Some(launcher.id() as i32));
-    let start = Instant::now();
     let nav = Path::new(&out).join("nav.raw");
-    while children(launcher.id()).len() < 5 || !has_rows(&nav) {
-        if let Some(status) = launcher.try_wait().unwrap() {
-            panic!("the run ended ({status}) before it flowed: {}", read_stderr(&mut launcher));
-        }
-        assert!(start.elapsed() < Duration::from_secs(60), "the chain did not start");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_until_flowing(&mut launcher, &nav, |_| ());
     let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
     // Ctrl-\: SIGQUIT to the foreground group (iceoryx2 catches it and would ignore it).
     group.signal(libc::SIGQUIT);
@@ -405,6 +393,25 @@ fn interrupt(child: &mut Child, ready: impl Fn() -> bool) -> std::process::ExitS
 
 fn has_rows(path: &Path) -> bool {
     std::fs::metadata(path).is_ok_and(|m| m.len() > 100_000)
+}
+
+/// Waits until the launcher runs its five stages and `output` has rows (the chain flows),
+/// calling `each_poll` with the stages' pids at every poll. Fails if the run ends first, and
+/// after 120 s (a guard against hanging, not a timing).
+fn wait_until_flowing(launcher: &mut Child, output: &Path, mut each_poll: impl FnMut(&[u32])) {
+    let start = Instant::now();
+    loop {
+        let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
+        if stages.len() >= 5 && has_rows(output) {
+            return;
+        }
+        if let Some(status) = launcher.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it flowed: {}", read_stderr(launcher));
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "the chain did not start");
+        each_poll(&stages);
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }
 
 #[test]
