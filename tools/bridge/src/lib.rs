@@ -26,9 +26,9 @@
 //! The frame holding a stream's end-of-stream marker is put with `CongestionControl::Block`
 //! in both modes, so that a tap's receiver learns that the stream ended even when the link was
 //! full: that put waits for room on the link up to Zenoh's
-//! `transport/link/tx/queue/congestion_control/block/wait_before_close`, which
-//! [`Link::open_sender`] sets to the bridge's stall timeout; a link still full then is closed
-//! by Zenoh, and the receiver sees the sender go away.
+//! `transport/link/tx/queue/congestion_control/block/wait_before_close`, which the bridge sets
+//! with [`Link::open_sender`] to [`link::block_wait`] of its stall timeout (at least 5 s); a
+//! link still full then is closed by Zenoh, and the receiver sees the sender go away.
 //!
 //! # A receiver never waits for a sender that is gone
 //!
@@ -49,8 +49,9 @@
 pub mod link;
 pub mod wire;
 
-use std::sync::Arc;
+use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::{Duration, Instant};
 
@@ -126,6 +127,9 @@ pub struct Outlet {
     publisher: zenoh::pubsub::Publisher<'static>,
     /// Held while the outlet exists: receivers see the sender go away when it does.
     _token: zenoh::liveliness::LivelinessToken,
+    /// Lossless: the receivers of the key and their end-of-stream confirmations.
+    receivers: Option<Arc<Mutex<Receivers>>>,
+    _receiver_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     frame: FrameBuilder,
     /// Whether a subscriber of the key exists (kept by a matching listener).
     matching: Arc<AtomicBool>,
@@ -175,6 +179,37 @@ impl Outlet {
             .map_err(zerr(&key, "declaring the matching listener"))?;
         let now = publisher.matching_status().wait().map_err(zerr(&key, "matching status"))?.matching();
         matching.fetch_or(now, Ordering::Relaxed);
+        let receivers = Arc::new(Mutex::new(Receivers::default()));
+        let mut receiver_subscribers = Vec::new();
+        if delivery == Delivery::Lossless {
+            for (expr, done) in [(wire::recv_key(run, topic, "*")?, false), (wire::done_key(run, topic, "*")?, true)] {
+                let r = receivers.clone();
+                let sub = session
+                    .liveliness()
+                    .declare_subscriber(expr.clone())
+                    .history(true)
+                    .callback(move |sample: zenoh::sample::Sample| {
+                        let id = wire::receiver_of(sample.key_expr().as_str()).to_owned();
+                        let put = sample.kind() == zenoh::sample::SampleKind::Put;
+                        let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
+                        match (done, put) {
+                            (false, true) => {
+                                r.alive.insert(id);
+                            }
+                            (false, false) => {
+                                r.alive.remove(&id);
+                            }
+                            (true, true) => {
+                                r.done.insert(id);
+                            }
+                            (true, false) => {}
+                        }
+                    })
+                    .wait()
+                    .map_err(zerr(&expr, "declaring the liveliness subscriber"))?;
+                receiver_subscribers.push(sub);
+            }
+        }
         let live = wire::live_key(run, topic)?;
         let token = session
             .liveliness()
@@ -188,6 +223,8 @@ impl Outlet {
             session: session.clone(),
             publisher,
             _token: token,
+            receivers: (delivery == Delivery::Lossless).then_some(receivers),
+            _receiver_subscribers: receiver_subscribers,
             matching,
             _matching_listener: listener,
             frame: FrameBuilder::new(topic.payload(), frame_max),
@@ -213,6 +250,11 @@ impl Outlet {
         self.samples += 1;
         let full = self.frame.push(sample);
         if sample.header().is_end_of_stream() {
+            // The receivers there when the end of stream goes out are the ones it is owed to.
+            if let Some(r) = &self.receivers {
+                let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
+                r.owed = Some(r.alive.clone());
+            }
             self.flush_end()?;
         } else if full {
             self.flush()?;
@@ -253,10 +295,49 @@ impl Outlet {
         self.matching.load(Ordering::Relaxed)
     }
 
+    /// Lossless: whether the receivers owed this key's end of stream confirmed it (see the crate
+    /// docs). A tap, and a key whose end of stream was not put, owe nothing.
+    pub fn confirmation(&self) -> Confirmation {
+        let Some(r) = &self.receivers else { return Confirmation::Confirmed };
+        let r = r.lock().unwrap_or_else(|p| p.into_inner());
+        let Some(owed) = &r.owed else { return Confirmation::Confirmed };
+        let pending: Vec<String> = owed.difference(&r.done).cloned().collect();
+        let left: Vec<String> = pending.iter().filter(|id| !r.alive.contains(*id)).cloned().collect();
+        if pending.is_empty() {
+            Confirmation::Confirmed
+        } else if !left.is_empty() {
+            Confirmation::Left { receivers: left, owed: owed.len() }
+        } else {
+            Confirmation::Pending { receivers: pending, owed: owed.len() }
+        }
+    }
+
     /// Whether samples were pushed that have not been put yet (the frame being filled).
     pub fn holds_samples(&self) -> bool {
         !self.frame.is_empty()
     }
+}
+
+/// What a lossless [`Outlet`] knows of the receivers of its key (ids from their tokens).
+#[derive(Debug, Default)]
+struct Receivers {
+    /// Receivers whose `@recv` token is there.
+    alive: BTreeSet<String>,
+    /// Receivers that declared their `@done` token (ever: one that then left has confirmed).
+    done: BTreeSet<String>,
+    /// The receivers there when the end of stream was put (None: not put yet).
+    owed: Option<BTreeSet<String>>,
+}
+
+/// Whether the receivers owed a key's end of stream confirmed it ([`Outlet::confirmation`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Confirmation {
+    /// Every receiver owed the end of stream confirmed it (or none is owed it).
+    Confirmed,
+    /// These receivers (of `owed`) are there and have not confirmed yet.
+    Pending { receivers: Vec<String>, owed: usize },
+    /// These receivers (of `owed`) went away without confirming.
+    Left { receivers: Vec<String>, owed: usize },
 }
 
 /// A frame that arrived for topic `inlet` of an [`Intake`]: its samples, or why they could not
@@ -328,7 +409,17 @@ pub struct Intake {
     /// after being away for long (silence while it did not ask is not the sender's).
     quiet_from: Instant,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    _live_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    session: zenoh::Session,
+    /// Per key: the `@done` token's key, and the token once the end of stream was handed out.
+    done_keys: Vec<String>,
+    done_tokens: Vec<Option<zenoh::liveliness::LivelinessToken>>,
+    /// Per key: the `@recv` token, held while the intake exists.
+    _recv_tokens: Vec<zenoh::liveliness::LivelinessToken>,
 }
+
+/// Tells the receivers of one process apart (with the session's Zenoh id).
+static INTAKES: AtomicU64 = AtomicU64::new(0);
 
 impl core::fmt::Debug for Intake {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -341,7 +432,11 @@ pub const INTAKE_QUEUE: usize = 256;
 
 impl Intake {
     /// Subscribes to `strapsim/v1/<run>/<topic>` for every topic, and to the liveliness of
-    /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history).
+    /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history). Declares, per topic, the
+    /// receiver's token `strapsim/v1/<run>/@recv/<topic>/<receiver>` before the subscriber (so
+    /// that a sender knows of the receiver once it matches), and
+    /// `strapsim/v1/<run>/@done/<topic>/<receiver>` once [`Intake::next`] has handed out the
+    /// topic's end of stream; `<receiver>` is the session's Zenoh id and a number.
     pub fn declare(session: &zenoh::Session, run: &str, topics: &[Topic]) -> Result<Intake, BridgeError> {
         let (tx, rx) = sync_channel::<Event>(INTAKE_QUEUE);
         let since = Instant::now();
@@ -349,9 +444,22 @@ impl Intake {
         let mut subscribers = Vec::with_capacity(2 * topics.len());
         let mut keys = Vec::with_capacity(topics.len());
         let mut live_keys = Vec::with_capacity(topics.len());
+        let mut live_subscribers = Vec::with_capacity(topics.len());
+        let mut done_keys = Vec::with_capacity(topics.len());
+        let mut recv_tokens = Vec::with_capacity(topics.len());
+        let receiver = format!("{}-{}", session.zid(), INTAKES.fetch_add(1, Ordering::Relaxed));
         for (inlet, &topic) in topics.iter().enumerate() {
             let key = wire::key(run, topic)?;
             let live = wire::live_key(run, topic)?;
+            let recv = wire::recv_key(run, topic, &receiver)?;
+            recv_tokens.push(
+                session
+                    .liveliness()
+                    .declare_token(recv.clone())
+                    .wait()
+                    .map_err(zerr(&recv, "declaring the liveliness token"))?,
+            );
+            done_keys.push(wire::done_key(run, topic, &receiver)?);
             let data_tx: SyncSender<Event> = tx.clone();
             let k = key.clone();
             let stamp = stamps.clone();
@@ -377,7 +485,7 @@ impl Intake {
                 })
                 .wait()
                 .map_err(zerr(&live, "declaring the liveliness subscriber"))?;
-            subscribers.push(sub);
+            live_subscribers.push(sub);
             keys.push(key);
             live_keys.push(live);
         }
@@ -392,6 +500,11 @@ impl Intake {
             last_call: since,
             quiet_from: since,
             _subscribers: subscribers,
+            _live_subscribers: live_subscribers,
+            session: session.clone(),
+            done_tokens: topics.iter().map(|_| None).collect(),
+            done_keys,
+            _recv_tokens: recv_tokens,
         })
     }
 
@@ -445,6 +558,16 @@ impl Intake {
                         s.last_seq = Some(last.header().seq);
                     }
                     s.ended |= samples.iter().any(|x| x.header().is_end_of_stream());
+                }
+                if s.ended && self.done_tokens[arrived.inlet].is_none() {
+                    let done = &self.done_keys[arrived.inlet];
+                    let token = self
+                        .session
+                        .liveliness()
+                        .declare_token(done.clone())
+                        .wait()
+                        .map_err(zerr(done, "declaring the liveliness token"))?;
+                    self.done_tokens[arrived.inlet] = Some(token);
                 }
                 Ok(Some(Received::Frame(arrived)))
             }

@@ -14,6 +14,16 @@ use std::time::Duration;
 /// on a full link before Zenoh closes the link, µs.
 pub const BLOCK_WAIT_KEY: &str = "transport/link/tx/queue/congestion_control/block/wait_before_close";
 
+/// The shortest Block wait a sending bridge session gets (Zenoh's default), whatever its stall
+/// timeout: a lower one would make a link drop on a brief stall of the receiver (a disk flush).
+pub const MIN_BLOCK_WAIT: Duration = Duration::from_secs(5);
+
+/// The Block wait of a sending session whose stall timeout is `stall`: the longer of `stall`
+/// and [`MIN_BLOCK_WAIT`].
+pub fn block_wait(stall: Duration) -> Duration {
+    stall.max(MIN_BLOCK_WAIT)
+}
+
 /// How to reach the other side.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Link {
@@ -209,6 +219,13 @@ mod tests {
         let config = link.sender_config(Duration::from_millis(2500)).unwrap();
         assert_eq!(config.get_json(BLOCK_WAIT_KEY).unwrap(), "2500000");
         assert_eq!(link.config().unwrap().get_json(BLOCK_WAIT_KEY).unwrap(), "5000000", "Zenoh's default");
+    }
+
+    #[test]
+    fn a_short_stall_timeout_does_not_shorten_the_block_wait() {
+        assert_eq!(block_wait(Duration::from_millis(1)), MIN_BLOCK_WAIT);
+        assert_eq!(block_wait(Duration::from_secs(1)), Duration::from_secs(5));
+        assert_eq!(block_wait(Duration::from_secs(30)), Duration::from_secs(30));
     }
 
     #[test]

@@ -84,6 +84,46 @@ pub fn live_key(run: &str, topic: Topic) -> Result<String, WireError> {
     Ok(format!("{KEY_PREFIX}/{run}/{LIVE_CHUNK}/{}", topic.as_str()))
 }
 
+/// The chunk under which a receiver ([`crate::Intake`]) holds, per topic, a liveliness token
+/// for as long as it is there: `strapsim/v1/<run>/@recv/<topic>/<receiver>`. A lossless sender
+/// waits for the end-of-stream confirmation of every receiver that holds one (see the crate
+/// docs); a receiver without it (e.g. a plain Zenoh subscriber) is not waited for.
+pub const RECV_CHUNK: &str = "@recv";
+
+/// The chunk under which a receiver declares, per topic, a liveliness token once it has handed
+/// out that topic's end of stream: `strapsim/v1/<run>/@done/<topic>/<receiver>`.
+pub const DONE_CHUNK: &str = "@done";
+
+/// `strapsim/v1/<run>/<chunk>/<topic>/<receiver>`; `receiver` `*` gives the key expression of
+/// every receiver of the topic.
+fn receiver_token(chunk: &str, run: &str, topic: Topic, receiver: &str) -> Result<String, WireError> {
+    if !is_valid_run_name(run) {
+        return Err(WireError::RunName(run.to_owned()));
+    }
+    if receiver != "*" && (receiver.is_empty() || receiver.contains(['/', '*', '$', '#', '?', '@'])) {
+        return Err(WireError::Key(receiver.to_owned()));
+    }
+    Ok(format!("{KEY_PREFIX}/{run}/{chunk}/{}/{receiver}", topic.as_str()))
+}
+
+/// The key of the liveliness token receiver `receiver` of `topic` in run `run` holds while it
+/// is there: `strapsim/v1/<run>/@recv/<topic>/<receiver>` (`receiver` `*`: every receiver).
+pub fn recv_key(run: &str, topic: Topic, receiver: &str) -> Result<String, WireError> {
+    receiver_token(RECV_CHUNK, run, topic, receiver)
+}
+
+/// The key of the liveliness token receiver `receiver` of `topic` in run `run` declares once it
+/// has handed out the end of stream: `strapsim/v1/<run>/@done/<topic>/<receiver>` (`receiver`
+/// `*`: every receiver).
+pub fn done_key(run: &str, topic: Topic, receiver: &str) -> Result<String, WireError> {
+    receiver_token(DONE_CHUNK, run, topic, receiver)
+}
+
+/// The receiver named by a receiver token key (its last chunk).
+pub fn receiver_of(token_key: &str) -> &str {
+    token_key.rsplit('/').next().unwrap_or(token_key)
+}
+
 /// Splits a key into run and topic.
 pub fn parse_key(key: &str) -> Result<(&str, Topic), WireError> {
     let bad = || WireError::Key(key.to_owned());
@@ -285,6 +325,23 @@ mod tests {
         assert_eq!(live, "strapsim/v1/demo-1/@live/imu/raw");
         assert_eq!(parse_key(&live), Err(WireError::Key(live.clone())));
         assert_eq!(live_key("a/b", Topic::NAV), Err(WireError::RunName("a/b".into())));
+    }
+
+    #[test]
+    fn receiver_tokens_name_topic_and_receiver_and_are_no_data_keys() {
+        let recv = recv_key("demo-1", Topic::IMU_RAW, "abc-0").unwrap();
+        assert_eq!(recv, "strapsim/v1/demo-1/@recv/imu/raw/abc-0");
+        let done = done_key("demo-1", Topic::NAV, "abc-0").unwrap();
+        assert_eq!(done, "strapsim/v1/demo-1/@done/nav/abc-0");
+        assert_eq!(done_key("r", Topic::NAV, "*").unwrap(), "strapsim/v1/r/@done/nav/*");
+        assert_eq!(receiver_of(&recv), "abc-0");
+        for k in [&recv, &done] {
+            assert_eq!(parse_key(k), Err(WireError::Key(k.clone())));
+        }
+        for bad in ["", "a/b", "a*", "@x"] {
+            assert_eq!(recv_key("r", Topic::NAV, bad), Err(WireError::Key(bad.into())), "{bad}");
+        }
+        assert_eq!(done_key("a/b", Topic::NAV, "x"), Err(WireError::RunName("a/b".into())));
     }
 
     #[test]

@@ -348,18 +348,42 @@ impl LinkArgs {
     }
 }
 
-/// `--idle-timeout-s` of a Zenoh receiver: how long a key may stay silent before its end of
-/// stream. Given, it bounds the wait for the first sample too; not given, the wait for the
-/// first sample is unbounded and 30 s apply once samples flow
-/// (`strapsim_bridge::DEFAULT_IDLE_LIMIT`).
-#[cfg(feature = "zenoh")]
-pub fn idle_limit(idle_timeout_s: Option<f64>) -> anyhow::Result<strapsim_bridge::IdleLimit> {
-    match idle_timeout_s {
-        None => Ok(strapsim_bridge::DEFAULT_IDLE_LIMIT),
-        Some(s) if s.is_finite() && (0.001..=86_400.0).contains(&s) => Ok(strapsim_bridge::IdleLimit {
-            limit: std::time::Duration::from_secs_f64(s),
-            before_first: true,
-        }),
-        Some(s) => anyhow::bail!("--idle-timeout-s: expected a time in [0.001, 86400] s, found {s}"),
+/// A time option in seconds: finite and in [0.001, 86400] s.
+pub fn seconds(flag: &str, s: f64) -> anyhow::Result<std::time::Duration> {
+    if !(s.is_finite() && (0.001..=86_400.0).contains(&s)) {
+        anyhow::bail!("{flag}: expected a time in [0.001, 86400] s, found {s}");
+    }
+    Ok(std::time::Duration::from_secs_f64(s))
+}
+
+/// `--idle-timeout-s` of a Zenoh receiver (`record --zenoh`, `bridge --from-zenoh`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Args)]
+pub struct IdleArgs {
+    /// Receiving from Zenoh: fail when a topic that has not ended stays silent this long, s.
+    /// Given, it also bounds the wait for a topic's first sample [default: 30 s once samples
+    /// flow, the wait for the first sample unbounded]. A sender that goes away (its liveliness
+    /// token is gone) ends the receiver at once, whatever this is.
+    #[arg(long, value_name = "S")]
+    pub idle_timeout_s: Option<f64>,
+}
+
+impl IdleArgs {
+    pub fn is_given(&self) -> bool {
+        self.idle_timeout_s.is_some()
+    }
+
+    pub fn argv(&self) -> Vec<String> {
+        self.idle_timeout_s.map_or_else(Vec::new, |s| vec!["--idle-timeout-s".into(), s.to_string()])
+    }
+
+    /// How long a key may stay silent before its end of stream. Given, it bounds the wait for
+    /// the first sample too; not given, the wait for the first sample is unbounded and 30 s
+    /// apply once samples flow (`strapsim_bridge::DEFAULT_IDLE_LIMIT`).
+    #[cfg(feature = "zenoh")]
+    pub fn limit(&self) -> anyhow::Result<strapsim_bridge::IdleLimit> {
+        match self.idle_timeout_s {
+            None => Ok(strapsim_bridge::DEFAULT_IDLE_LIMIT),
+            Some(s) => Ok(strapsim_bridge::IdleLimit { limit: seconds("--idle-timeout-s", s)?, before_first: true }),
+        }
     }
 }

@@ -180,7 +180,7 @@ mod tests {
             lossless: false,
             zenoh: true,
             link: crate::args::LinkArgs { connect: vec!["tcp/127.0.0.1:7447".into()], ..Default::default() },
-            idle_timeout_s: Some(2.5),
+            idle: crate::args::IdleArgs { idle_timeout_s: Some(2.5) },
             wait: WaitArgs::default(),
         };
         match parse(&rec.argv()) {

@@ -165,6 +165,46 @@ fn log_tail(path: &Path, lines: usize) -> String {
     all[all.len().saturating_sub(lines)..].iter().map(|l| format!("    {l}\n")).collect()
 }
 
+/// The CPUs the calling thread may run on.
+pub fn affinity() -> Result<libc::cpu_set_t> {
+    // SAFETY: cpu_set_t is plain data, written by sched_getaffinity within its size.
+    let mut set: libc::cpu_set_t = unsafe { core::mem::zeroed() };
+    let r = unsafe { libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut set) };
+    if r != 0 {
+        bail!("cannot read this process's CPU affinity: {}", std::io::Error::last_os_error());
+    }
+    Ok(set)
+}
+
+/// The set of one CPU.
+pub fn one_cpu(cpu: usize) -> libc::cpu_set_t {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it.
+    let mut set: libc::cpu_set_t = unsafe { core::mem::zeroed() };
+    unsafe {
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+    }
+    set
+}
+
+/// Sets the CPUs every thread of this process may run on (the threads a library started, such
+/// as Zenoh's runtime, included; threads started later inherit it from their creator).
+pub fn set_process_affinity(set: &libc::cpu_set_t) -> Result<()> {
+    let tasks = std::fs::read_dir("/proc/self/task").context("cannot list this process's threads")?;
+    for task in tasks {
+        let Some(tid) = task?.file_name().to_str().and_then(|t| t.parse::<libc::pid_t>().ok()) else { continue };
+        // SAFETY: a valid cpu set; a thread that ended meanwhile only makes the call fail.
+        let r = unsafe { libc::sched_setaffinity(tid, size_of::<libc::cpu_set_t>(), set) };
+        if r != 0 {
+            let e = std::io::Error::last_os_error();
+            if e.raw_os_error() != Some(libc::ESRCH) {
+                bail!("cannot set the CPU affinity of thread {tid}: {e}");
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Pins process `pid` (0: this one) to `cpu`.
 pub fn pin(pid: u32, cpu: usize) -> Result<()> {
     // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it.
@@ -241,7 +281,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             lossless: false,
             zenoh: false,
             link: Default::default(),
-            idle_timeout_s: None,
+            idle: crate::args::IdleArgs::default(),
             wait: c.wait,
         };
         specs.push(("record", rec.argv()));

@@ -6,14 +6,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use strapsim_bridge::{Arrival, Delivery, GapCounter, Intake, Outlet, Received};
+use strapsim_bridge::{Arrival, Confirmation, Delivery, GapCounter, IdleLimit, Intake, Outlet, Received};
 use strapsim_bus::{
     Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, Inlet, LIVENESS_TICK, Publisher, SinkEvent, SinkOptions,
     chain_port, run_sink, stop_requested,
 };
 use strapsim_protocol::{AnySample, Sample, Topic, with_payload};
 
-use crate::args::{LinkArgs, WaitArgs, expect_argv, parse_expect, parse_topic, topics_argv};
+use crate::args::{IdleArgs, LinkArgs, WaitArgs, expect_argv, parse_expect, parse_topic, topics_argv};
 
 #[derive(Debug, Clone, PartialEq, Args)]
 pub struct BridgeArgs {
@@ -45,18 +45,17 @@ pub struct BridgeArgs {
     /// e.g. `imu/raw=1` [default: 1 per topic].
     #[arg(long, value_name = "TOPIC=N", value_delimiter = ',', value_parser = parse_expect)]
     pub expect: Vec<(Topic, usize)>,
-    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s; also how long
-    /// a put with congestion control Block (every put of a lossless bridge, a tap's end of
-    /// stream) waits for room on a full link before Zenoh closes the link (with --connect or
-    /// --listen; a --zenoh-config file's own setting applies otherwise).
+    /// How long a lossless bridge waits for a Zenoh subscriber that went away, s, and at the
+    /// end for its receivers to confirm the end of stream. A put with congestion control Block
+    /// (every put of a lossless bridge, a tap's end of stream) waits for room on a full link
+    /// the longer of this and 5 s before Zenoh closes the link (with --connect or --listen; a
+    /// --zenoh-config file's own setting applies otherwise), so that a short timeout does not
+    /// make a link drop on a brief stall of the receiver.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     pub stall_timeout: f64,
-    /// --from-zenoh: fail when a topic that has not ended stays silent this long, s. Given, it
-    /// also bounds the wait for a topic's first sample [default: 30 s once samples flow, the
-    /// wait for the first sample unbounded]. A sender that goes away (its liveliness token is
-    /// gone) fails the bridge at once, whatever this is.
-    #[arg(long, value_name = "S")]
-    pub idle_timeout_s: Option<f64>,
+    /// --from-zenoh only.
+    #[command(flatten)]
+    pub idle: IdleArgs,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -80,9 +79,7 @@ impl BridgeArgs {
             v.extend(["--expect".into(), expect_argv(&self.expect)]);
         }
         v.extend(["--stall-timeout".into(), self.stall_timeout.to_string()]);
-        if let Some(s) = self.idle_timeout_s {
-            v.extend(["--idle-timeout-s".into(), s.to_string()]);
-        }
+        v.extend(self.idle.argv());
         v.extend(self.wait.argv());
         v
     }
@@ -93,9 +90,7 @@ impl BridgeArgs {
 }
 
 pub fn run(a: &BridgeArgs) -> Result<()> {
-    if !(a.stall_timeout.is_finite() && (0.001..=86_400.0).contains(&a.stall_timeout)) {
-        bail!("--stall-timeout: expected a time in [0.001, 86400] s, found {}", a.stall_timeout);
-    }
+    crate::args::seconds("--stall-timeout", a.stall_timeout)?;
     let mut topics: Vec<Topic> = Vec::with_capacity(a.topics.len());
     for t in &a.topics {
         if topics.contains(t) {
@@ -123,7 +118,7 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
         if !a.expect.is_empty() {
             bail!("--expect is for --from-zenoh (the bridge to Zenoh subscribes, it does not publish)");
         }
-        if a.idle_timeout_s.is_some() {
+        if a.idle.is_given() {
             bail!("--idle-timeout-s is for --from-zenoh (the receiving side)");
         }
         to_zenoh(a, &topics, &link)
@@ -155,8 +150,9 @@ fn wait_for_matching(
 fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
     strapsim_bus::init();
     let delivery = if a.lossless { Delivery::Lossless } else { Delivery::Tap };
-    let stall = Duration::from_secs_f64(a.stall_timeout);
-    let session = link.open_sender(stall)?;
+    let stall = crate::args::seconds("--stall-timeout", a.stall_timeout)?;
+    let block = strapsim_bridge::link::block_wait(stall);
+    let session = link.open_sender(block)?;
     let mut outlets = topics
         .iter()
         .map(|&t| Outlet::declare(&session, a.key_run(), t, delivery, strapsim_bridge::wire::MAX_FRAME))
@@ -222,7 +218,7 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
                             "strapsim bridge: key {}: putting the end of stream (seq {}) with congestion control Block, for up to {:.1} s",
                             out.key(),
                             sample.header().seq,
-                            stall.as_secs_f64()
+                            block.as_secs_f64()
                         );
                     }
                 }
@@ -258,6 +254,12 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
         Ok(())
     };
     let flushed = held.and_then(|()| outlets.iter_mut().try_for_each(|o| o.flush()).map_err(Into::into));
+    // Lossless: the end of stream is delivered only once its receivers say so (a closing
+    // session may drop what it still queues).
+    let flushed = match flushed {
+        Ok(()) if a.lossless && result.is_ok() => wait_for_confirmations(&outlets, stall),
+        other => other,
+    };
     for (o, gone) in outlets.iter().zip(&absent) {
         let missed = match (gone, o.last_seq) {
             (Some(from), Some(last)) if !o.matching() => {
@@ -278,6 +280,55 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
     result.with_context(|| format!("bridging run {}", a.run))?;
     flushed?;
     Ok(())
+}
+
+/// Lossless, at the end: waits up to `timeout` until, for every key, each receiver that was
+/// there when its end of stream was put (a `@recv` token) has confirmed it (a `@done` token).
+/// Fails at once when such a receiver goes away without confirming, naming the key(s).
+fn wait_for_confirmations(outlets: &[Outlet], timeout: Duration) -> Result<()> {
+    let start = Instant::now();
+    let mut announced = false;
+    loop {
+        let states: Vec<Confirmation> = outlets.iter().map(Outlet::confirmation).collect();
+        let unconfirmed = |left_only: bool| -> Vec<String> {
+            outlets
+                .iter()
+                .zip(&states)
+                .filter_map(|(o, c)| match c {
+                    Confirmation::Left { receivers, owed } => Some((o, receivers, owed)),
+                    Confirmation::Pending { receivers, owed } if !left_only => Some((o, receivers, owed)),
+                    _ => None,
+                })
+                .map(|(o, r, owed)| format!("{} ({} of {owed} receiver(s): {})", o.key(), r.len(), r.join(", ")))
+                .collect()
+        };
+        let left = unconfirmed(true);
+        if !left.is_empty() {
+            bail!(
+                "bridge: key {}: went away without confirming the end of the stream; a lossless bridge cannot tell that they received it",
+                left.join("; key ")
+            );
+        }
+        let pending = unconfirmed(false);
+        if pending.is_empty() {
+            return Ok(());
+        }
+        if start.elapsed() >= timeout {
+            bail!(
+                "bridge: key {}: did not confirm the end of the stream within {:.1} s (--stall-timeout); a lossless bridge cannot tell that they received it",
+                pending.join("; key "),
+                timeout.as_secs_f64()
+            );
+        }
+        if !announced {
+            announced = true;
+            note!("strapsim bridge: waiting for the receivers to confirm the end of stream: {}", pending.join("; "));
+        }
+        if stop_requested() {
+            return Err(BusError::Stopped.into());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 /// Tap: reports a key's Zenoh subscriber going away and coming back (what was put meanwhile
@@ -324,9 +375,29 @@ impl<T: Sample> AnyPublisher for Publisher<T> {
     }
 }
 
+/// The next frame's inlet and samples from `intake` (None: nothing came within a liveness tick,
+/// or a sender was announced, which is noted as `strapsim WHO: key K: the sender is there`).
+pub(crate) fn next_samples(
+    intake: &mut Intake,
+    idle: IdleLimit,
+    who: &str,
+) -> Result<Option<(usize, Vec<AnySample>)>> {
+    match intake.next(LIVENESS_TICK, idle)? {
+        None => Ok(None),
+        Some(Received::Sender { inlet }) => {
+            note!("strapsim {who}: key {}: the sender is there ({})", intake.key(inlet), intake.live_key(inlet));
+            Ok(None)
+        }
+        Some(Received::Frame(arrived)) => {
+            let i = arrived.inlet;
+            Ok(Some((i, arrived.samples.with_context(|| format!("key {}", intake.key(i)))?)))
+        }
+    }
+}
+
 /// Zenoh → iceoryx2.
 fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
-    let idle = crate::args::idle_limit(a.idle_timeout_s)?;
+    let idle = a.idle.limit()?;
     let bus = Bus::new(&a.run, "bridge")?;
     strapsim_bus::check_shm(topics)?;
     let mut pubs: Vec<Box<dyn AnyPublisher>> = Vec::with_capacity(topics.len());
@@ -363,20 +434,7 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
             if stop_requested() {
                 return Err(BusError::Stopped.into());
             }
-            let arrived = match intake.next(LIVENESS_TICK, idle)? {
-                None => continue,
-                Some(Received::Sender { inlet }) => {
-                    note!(
-                        "strapsim bridge: key {}: the sender is there ({})",
-                        intake.key(inlet),
-                        intake.live_key(inlet)
-                    );
-                    continue;
-                }
-                Some(Received::Frame(arrived)) => arrived,
-            };
-            let i = arrived.inlet;
-            let samples = arrived.samples.with_context(|| format!("key {}", intake.key(i)))?;
+            let Some((i, samples)) = next_samples(&mut intake, idle, "bridge")? else { continue };
             for s in &samples {
                 let seq = s.header().seq;
                 match gaps[i].observe(seq) {

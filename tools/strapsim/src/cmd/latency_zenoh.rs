@@ -36,6 +36,31 @@ fn loopback_endpoint() -> Result<String> {
     Ok(format!("tcp/127.0.0.1:{port}"))
 }
 
+/// Where this process (the probe: it subscribes on Zenoh) runs: `--pin probe=N`, set on all its
+/// threads once its children are spawned, and lifted while it spawns them, so that an unpinned
+/// child does not inherit CPU N.
+struct Probe {
+    cpu: Option<usize>,
+    /// The CPUs this process was given.
+    free: libc::cpu_set_t,
+}
+
+impl Probe {
+    fn new(pins: &PinArgs) -> Result<Probe> {
+        Ok(Probe { cpu: pins.cpu_of("probe"), free: procs::affinity()? })
+    }
+
+    /// Before spawning children: this process back on its CPUs.
+    fn release(&self) -> Result<()> {
+        if self.cpu.is_some() { procs::set_process_affinity(&self.free) } else { Ok(()) }
+    }
+
+    /// After spawning children: this process on the probe's CPU.
+    fn pin(&self) -> Result<()> {
+        self.cpu.map_or(Ok(()), |cpu| procs::set_process_affinity(&procs::one_cpu(cpu)))
+    }
+}
+
 /// Receives `nav` of run `run` on `intake` until its end of stream, calling `on` with each
 /// data sample's publish stamp and receive time; `poll` is called on every idle wait and may
 /// fail. Returns the gap accounting.
@@ -72,11 +97,12 @@ fn receive(
 }
 
 /// The bare Zenoh hop: `samples` puts at `rate` from a publisher process.
-fn bare(samples: u64, rate: f64, pins: &PinArgs) -> Result<Distribution> {
+fn bare(samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distribution> {
     let run = format!("lat-zenoh-hop-{}", std::process::id());
     let ep = loopback_endpoint()?;
     let session = Link::Listen(vec![ep.clone()]).open()?;
     let mut intake = Intake::declare(&session, &run, &[Topic::NAV])?;
+    probe.release()?;
     let mut publisher = Command::new(std::env::current_exe()?)
         .args(["bench", "zenoh-pub", "--run", &run, "--connect", &ep, "--rate", &rate.to_string()])
         .args(["--samples", &samples.to_string()])
@@ -85,9 +111,11 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs) -> Result<Distribution> {
         .spawn()
         .context("cannot start the bare Zenoh publisher")?;
     // The publisher puts on Zenoh like the bridge does: it runs where the bridge does.
-    if let Some(cpu) = pins.cpu_of("bridge")
-        && let Err(e) = procs::pin(publisher.id(), cpu)
-    {
+    let pinned = match pins.cpu_of("bridge") {
+        Some(cpu) => procs::pin(publisher.id(), cpu),
+        None => Ok(()),
+    };
+    if let Err(e) = pinned.and_then(|()| probe.pin()) {
         let _ = publisher.kill();
         let _ = publisher.wait();
         return Err(e);
@@ -128,6 +156,7 @@ fn bridged(
     overrides: Overrides,
     dir: &Path,
     paced: bool,
+    probe: &Probe,
 ) -> Result<(Distribution, u64, f64)> {
     let scenario = Scenario::load_with(name, &overrides)?;
     let chain = Chain::of(&scenario)?;
@@ -151,7 +180,7 @@ fn bridged(
         from_zenoh: false,
         expect: Vec::new(),
         stall_timeout: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
-        idle_timeout_s: None,
+        idle: crate::args::IdleArgs::default(),
         wait: args.wait,
     };
     let extra = [Extra { name: "bridge", argv: bridge.argv(), reads: vec![Topic::NAV] }];
@@ -172,7 +201,11 @@ fn bridged(
         stall_timeout_s: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
         extra: &extra,
     };
+    probe.release()?;
     let mut children = procs::spawn_chain(&spec)?;
+    if let Err(e) = probe.pin() {
+        return Err(procs::fail_run(&run, &mut children, StopReason::LauncherFailed).context(e));
+    }
     let mut hop = Distribution::new();
     let (mut first, mut last) = (None, Instant::now());
     let result = receive(
@@ -244,19 +277,17 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         args.rate
     );
     // This process subscribes on Zenoh in both measurements: it runs where the probe does.
-    if let Some(cpu) = args.pins.cpu_of("probe") {
-        procs::pin(0, cpu)?;
-    }
-    let bare = bare(base_n, args.rate, &args.pins)?;
+    let probe = Probe::new(&args.pins)?;
+    let bare = bare(base_n, args.rate, &args.pins, &probe)?;
     note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
-    let (hop, _, _) = bridged(args, &name, overrides, &dir, true)?;
+    let (hop, _, _) = bridged(args, &name, overrides, &dir, true, &probe)?;
     let fast = Overrides {
         rate: Some(args.rate),
         duration: Some(throughput_samples as f64 / args.rate),
         ..overrides
     };
     note!("strapsim latency: throughput: the same chain as fast as possible, {throughput_samples} samples");
-    let (_, n, seconds) = bridged(args, &name, fast, &dir, false)?;
+    let (_, n, seconds) = bridged(args, &name, fast, &dir, false, &probe)?;
 
     let (b, h) = (bare.summary(), hop.summary());
     let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };

@@ -8,7 +8,7 @@ use strapsim_bus::{Bus, LOSSLESS_PREFIX, chain_port};
 use strapsim_protocol::Topic;
 use strapsim_record::{LiveOptions, Start, TopicSummary, record_live};
 
-use crate::args::{FormatArg, LinkArgs, WaitArgs, parse_topic, topics_argv};
+use crate::args::{FormatArg, IdleArgs, LinkArgs, WaitArgs, parse_topic, topics_argv};
 
 #[derive(Debug, Clone, PartialEq, Args)]
 pub struct RecordArgs {
@@ -40,12 +40,9 @@ pub struct RecordArgs {
     pub zenoh: bool,
     #[command(flatten)]
     pub link: LinkArgs,
-    /// --zenoh: fail when a topic that has not ended stays silent this long, s. Given, it also
-    /// bounds the wait for a topic's first sample [default: 30 s once samples flow, the wait for
-    /// the first sample unbounded]. A sender that goes away (its liveliness token is gone) ends
-    /// the recording at once, whatever this is.
-    #[arg(long, value_name = "S")]
-    pub idle_timeout_s: Option<f64>,
+    /// --zenoh only.
+    #[command(flatten)]
+    pub idle: IdleArgs,
     #[command(flatten)]
     pub wait: WaitArgs,
 }
@@ -71,9 +68,7 @@ impl RecordArgs {
             v.push("--zenoh".into());
         }
         v.extend(self.link.argv());
-        if let Some(s) = self.idle_timeout_s {
-            v.extend(["--idle-timeout-s".into(), s.to_string()]);
-        }
+        v.extend(self.idle.argv());
         v.extend(self.wait.argv());
         v
     }
@@ -86,7 +81,7 @@ pub fn run(a: &RecordArgs) -> Result<()> {
     if !a.zenoh && !a.link.is_empty() {
         bail!("--connect, --listen and --zenoh-config are for --zenoh (recording from Zenoh)");
     }
-    if !a.zenoh && a.idle_timeout_s.is_some() {
+    if !a.zenoh && a.idle.is_given() {
         bail!("--idle-timeout-s is for --zenoh (a local recorder sees its publishers leave)");
     }
     let mut opts = LiveOptions {
@@ -105,13 +100,30 @@ pub fn run(a: &RecordArgs) -> Result<()> {
     };
     let summaries = if a.zenoh {
         opts.port_name = String::new();
-        record_zenoh(a, &opts)?
+        let (summaries, received) = record_zenoh(a, &opts)?;
+        // What was written is reported also when the stream broke off.
+        print_summaries(&summaries);
+        received?;
+        summaries
     } else {
         let bus = Bus::new(&a.run, "record")?;
-        record_live(&bus, &opts).with_context(|| format!("recording run {}", a.run))?
+        let summaries = record_live(&bus, &opts).with_context(|| format!("recording run {}", a.run))?;
+        print_summaries(&summaries);
+        summaries
     };
-    let mut incomplete = Vec::new();
-    for s in &summaries {
+    let incomplete: Vec<String> = summaries.iter().filter(|s| !s.ended).map(|s| s.topic.to_string()).collect();
+    if !incomplete.is_empty() {
+        if strapsim_bus::stop_requested() {
+            bail!("stopped by a termination signal before the end of {}", incomplete.join(", "));
+        }
+        bail!("the stream of {} did not end", incomplete.join(", "));
+    }
+    Ok(())
+}
+
+/// `strapsim record: TOPIC: N rows -> PATH...` for every topic.
+fn print_summaries(summaries: &[TopicSummary]) {
+    for s in summaries {
         note!(
             "strapsim record: {}: {} rows -> {}{}{}{}",
             s.topic,
@@ -129,32 +141,27 @@ pub fn run(a: &RecordArgs) -> Result<()> {
             },
             if s.ended { "" } else { ", stream did not end" }
         );
-        if !s.ended {
-            incomplete.push(s.topic.to_string());
-        }
     }
-    if !incomplete.is_empty() {
-        if strapsim_bus::stop_requested() {
-            bail!("stopped by a termination signal before the end of {}", incomplete.join(", "));
-        }
-        bail!("the stream of {} did not end", incomplete.join(", "));
-    }
-    Ok(())
 }
 
+/// The summaries of what was written, and how the reception ended.
+type ZenohRecording = (Vec<TopicSummary>, Result<()>);
+
 #[cfg(not(feature = "zenoh"))]
-fn record_zenoh(_: &RecordArgs, _: &LiveOptions) -> Result<Vec<TopicSummary>> {
+fn record_zenoh(_: &RecordArgs, _: &LiveOptions) -> Result<ZenohRecording> {
     bail!("--zenoh: this strapsim was built without its `zenoh` feature")
 }
 
 /// Records the run's topics as they arrive from Zenoh, with the recorder's writers (so the
 /// files are those a local recorder writes). A sender that goes away before its end of stream,
-/// or a topic silent beyond the idle limit, ends it with an error after what arrived is written.
+/// or a topic silent beyond the idle limit, ends the reception with an error after what arrived
+/// is written: the summaries are returned with it (Err only when nothing could be set up, or a
+/// file could not be finished after a clean reception).
 #[cfg(feature = "zenoh")]
-fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>> {
-    use strapsim_bridge::{Intake, Received};
+fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<ZenohRecording> {
+    use strapsim_bridge::Intake;
     strapsim_bus::init();
-    let idle = crate::args::idle_limit(a.idle_timeout_s)?;
+    let idle = a.idle.limit()?;
     let link = a.link.link()?;
     std::fs::create_dir_all(&opts.dir).with_context(|| format!("cannot create {}", opts.dir.display()))?;
     let mut recs = Vec::with_capacity(opts.topics.len());
@@ -172,25 +179,15 @@ fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>>
             if strapsim_bus::stop_requested() {
                 return Ok(());
             }
-            let arrived = match intake.next(strapsim_bus::LIVENESS_TICK, idle)? {
-                None => continue,
-                Some(Received::Sender { inlet }) => {
-                    note!(
-                        "strapsim record: key {}: the sender is there ({})",
-                        intake.key(inlet),
-                        intake.live_key(inlet)
-                    );
-                    continue;
-                }
-                Some(Received::Frame(arrived)) => arrived,
+            let Some((i, samples)) = crate::cmd::bridge::next_samples(&mut intake, idle, "record")? else {
+                continue;
             };
-            let rec = &mut recs[arrived.inlet];
-            let samples = arrived.samples.with_context(|| format!("key {}", intake.key(arrived.inlet)))?;
+            let rec = &mut recs[i];
             for s in &samples {
                 if rec.is_ended() {
                     break;
                 }
-                rec.push_any(s).with_context(|| format!("key {}", intake.key(arrived.inlet)))?;
+                rec.push_any(s).with_context(|| format!("key {}", intake.key(i)))?;
             }
         }
         Ok(())
@@ -198,9 +195,19 @@ fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<Vec<TopicSummary>>
     drop(intake);
     let _ = strapsim_bridge::close(session);
     let mut summaries = Vec::with_capacity(recs.len());
+    let mut finished = Ok(());
     for r in recs {
-        summaries.push(r.finish_boxed()?);
+        match r.finish_boxed() {
+            Ok(s) => summaries.push(s),
+            Err(e) if finished.is_ok() => finished = Err(e),
+            Err(_) => {}
+        }
     }
-    result.with_context(|| format!("recording run {} from Zenoh", a.run))?;
-    Ok(summaries)
+    let result = result.with_context(|| format!("recording run {} from Zenoh", a.run));
+    match (result, finished) {
+        (Ok(()), Err(e)) => Err(e.into()),
+        (Ok(()), Ok(())) => Ok((summaries, Ok(()))),
+        (Err(e), Ok(())) => Ok((summaries, Err(e))),
+        (Err(e), Err(f)) => Ok((summaries, Err(e.context(format!("finishing the files also failed: {f}"))))),
+    }
 }

@@ -294,7 +294,7 @@ fn bridge_argv(a: &RunArgs, run: &str, topics: &[Topic]) -> Result<Vec<String>> 
         from_zenoh: false,
         expect: Vec::new(),
         stall_timeout: a.stall_timeout,
-        idle_timeout_s: None,
+        idle: crate::args::IdleArgs::default(),
         wait: a.wait,
     };
     Ok(b.argv())
