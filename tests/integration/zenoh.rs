@@ -516,12 +516,59 @@ fn receivers_fail_naming_the_key_when_the_sender_is_killed_before_the_end_of_str
     let csv = std::fs::read_to_string(dir.path("remote").join("nav.csv")).unwrap();
     assert!(csv.ends_with('\n'), "the recording ends in a whole row");
     assert!(csv.lines().count() > 10 && last > 10, "{last}");
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "seq").expect("a seq column");
+    let last_row: u64 = csv.lines().last().unwrap().split(',').nth(col).unwrap().parse().unwrap();
+    assert_eq!(last_row, last, "the last row is the last seq received");
+    assert!(err.contains("strapsim record: nav: ") && err.contains(" rows -> "), "the summary is printed: {err}");
     // The chain does not wait for a tap: stop it.
     run_kill(launcher.id(), "-INT");
     wait_with_limit(&mut launcher, Duration::from_secs(30));
     wait_with_limit(&mut local, Duration::from_secs(30));
     assert_no_topics_left(&here);
     assert_no_topics_left(&there);
+}
+
+#[test]
+fn a_lossless_bridge_fails_naming_the_key_when_its_receiver_never_confirms_the_end_of_stream() {
+    let dir = TempDir::new("zenoh-unconfirmed");
+    let ep = endpoint();
+    let name = run_name("zenoh-unconf");
+    let (rec_log, rec_err) = log_file(&dir, "record.log");
+    let mut rec = Proc::spawn(
+        strapsim()
+            .args(["record", "--zenoh", "--run", &name, "--topics", "nav", "--listen", &ep])
+            .args(["--out", &dir.arg("remote")])
+            .stdout(Stdio::null())
+            .stderr(rec_err),
+    );
+    // Paced, 3 s: the receiver is stopped once rows arrive, so the rest (a small tail, which
+    // the link's buffers hold) is put but cannot be delivered.
+    let mut launcher = Proc::spawn(
+        strapsim()
+            .args(["run", "straight", "--rate", "200", "--duration", "3", "--realtime", "--record", "nav"])
+            .args(["--name", &name, "--out", &dir.arg("local"), "--bridge", "nav", "--connect", &ep])
+            .args(["--stall-timeout", "2"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    wait_for_bytes(&dir.path("remote").join("nav.csv"), 20_000);
+    run_kill(rec.id(), "-STOP");
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(120));
+    let err = read_stderr(&mut launcher);
+    run_kill(rec.id(), "-KILL");
+    rec.wait().unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("stage `bridge` (pid "), "{err}");
+    assert!(
+        err.contains(&format!("bridge: key strapsim/v1/{name}/nav (1 of 1 receiver(s): ")),
+        "the key is named: {err}"
+    );
+    assert!(err.contains("confirm"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let log = std::fs::read_to_string(&rec_log).unwrap();
+    assert!(!log.contains("panicked"), "{log}");
+    assert_no_topics_left(&name);
 }
 
 /// A peer's Zenoh configuration for loopback: one endpoint, no scouting, and a lease and a
@@ -690,10 +737,16 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     );
     // Every child that puts on Zenoh (the bare hop's publisher, the bridge) is seen on CPU 1, not
     // where this process (the probe, CPU 0) runs and its children would inherit.
+    // The unpinned children (the stages) do not inherit the probe's CPU.
     let mut pinned: Vec<&str> = Vec::new();
+    let mut on_probe_cpu: Vec<String> = Vec::new();
     let start = Instant::now();
     while latency.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
         for (pid, args) in children(latency.id()) {
+            if args.contains(" stage ") && cpus_allowed(pid).as_deref() == Some("0") && !on_probe_cpu.contains(&args)
+            {
+                on_probe_cpu.push(args.clone());
+            }
             let what = if args.contains("bench zenoh-pub") {
                 "zenoh-pub"
             } else if args.contains(" bridge ") {
@@ -713,6 +766,7 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     assert!(status.success(), "{}", read_stderr(&mut latency));
     pinned.sort();
     assert_eq!(pinned, ["bridge", "zenoh-pub"]);
+    assert!(on_probe_cpu.is_empty(), "unpinned children on the probe's CPU 0: {on_probe_cpu:?}");
     let report: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(
         report["pins"],

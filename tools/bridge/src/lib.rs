@@ -45,6 +45,19 @@
 //! ([`close`]): an explicit undeclaration travels at Zenoh's control priority and could
 //! overtake frames still queued. [`IdleLimit`] bounds how long a key may stay silent while its
 //! sender is, as far as Zenoh knows, alive.
+//!
+//! # A lossless sender knows that its receivers got the end of stream
+//!
+//! A closing session may drop the tail a receiver far behind has not taken yet, while
+//! `close()` still succeeds. So an [`Intake`] holds, per key, a liveliness token
+//! [`wire::recv_key`] (`strapsim/v1/<run>/@recv/<topic>/<receiver>`, declared before its
+//! subscriber) and declares [`wire::done_key`] (`.../@done/<topic>/<receiver>`) once
+//! [`Intake::next`] has handed out the key's end of stream. A lossless [`Outlet`] follows both
+//! (with history); the receivers whose `@recv` token is there when it puts the end of stream are
+//! the ones it is owed to, and [`Outlet::confirmation`] says whether each has confirmed
+//! (`@done` seen, even if it left since), is still pending, or left without confirming. A
+//! receiver without a `@recv` token (a plain Zenoh subscriber) is not waited for; a tap follows
+//! no receivers.
 
 pub mod link;
 pub mod wire;
@@ -637,10 +650,19 @@ mod tests {
     #[test]
     fn no_data_key_expression_matches_a_liveliness_token() {
         let token = KeyExpr::try_from(wire::live_key("r", Topic::IMU_RAW).unwrap()).unwrap();
+        let recv = KeyExpr::try_from(wire::recv_key("r", Topic::IMU_RAW, "z-0").unwrap()).unwrap();
+        let done = KeyExpr::try_from(wire::done_key("r", Topic::NAV, "z-0").unwrap()).unwrap();
         for data in ["strapsim/v1/r/imu/raw", "strapsim/v1/r/**", "strapsim/v1/*/**", "strapsim/**", "**"] {
             let data = KeyExpr::try_from(data).unwrap();
-            assert!(!data.intersects(&token), "{data} matches {token}");
+            for t in [&token, &recv, &done] {
+                assert!(!data.intersects(t), "{data} matches {t}");
+            }
         }
+        // A sender follows every receiver of its topic, and only of its topic.
+        let all = KeyExpr::try_from(wire::done_key("r", Topic::NAV, "*").unwrap()).unwrap();
+        assert!(all.intersects(&done));
+        assert!(!KeyExpr::try_from(wire::done_key("r", Topic::IMU_RAW, "*").unwrap()).unwrap().intersects(&done));
+        assert!(!all.intersects(&recv));
         // The receiver's liveliness subscription is the exact token key.
         assert!(KeyExpr::try_from("strapsim/v1/r/@live/imu/raw").unwrap().intersects(&token));
     }
@@ -712,6 +734,61 @@ mod tests {
         assert!(!intake.has_ended(0));
         drop(intake);
         close(rx).unwrap();
+    }
+
+    /// Waits until `out`'s confirmation is not pending (a 60 s guard against hanging).
+    fn settled(out: &Outlet) -> Confirmation {
+        let start = Instant::now();
+        loop {
+            match out.confirmation() {
+                Confirmation::Pending { .. } if start.elapsed() < Duration::from_secs(60) => {
+                    std::thread::sleep(Duration::from_millis(1))
+                }
+                c => return c,
+            }
+        }
+    }
+
+    #[test]
+    fn a_lossless_outlet_learns_which_receivers_confirmed_the_end_of_stream() {
+        let (tx, rx) = linked();
+        let run = format!("t-done-{}", std::process::id());
+        // Two receivers: one takes the end of stream, the other leaves without it.
+        let mut taker = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let quitter = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
+        let start = Instant::now();
+        while !out.matching() {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert_eq!(out.confirmation(), Confirmation::Confirmed, "nothing is owed before the end");
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        use strapsim_protocol::Sample;
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        assert!(matches!(out.confirmation(), Confirmation::Pending { owed: 2, .. }), "{:?}", out.confirmation());
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        while !taker.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            taker.next(Duration::from_millis(50), idle).unwrap();
+        }
+        // The taker's confirmation arrives; the quitter, still there, has not confirmed.
+        loop {
+            match out.confirmation() {
+                Confirmation::Pending { receivers, owed: 2 } if receivers.len() == 1 => break,
+                c => assert!(start.elapsed() < Duration::from_secs(60), "{c:?}"),
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        drop(quitter);
+        let c = settled(&out);
+        assert!(matches!(&c, Confirmation::Left { receivers, owed: 2 } if receivers.len() == 1), "{c:?}");
+        drop(taker);
+        close(rx).unwrap();
+        drop(out);
+        close(tx).unwrap();
     }
 
     #[test]
