@@ -520,7 +520,10 @@ fn receivers_fail_naming_the_key_when_the_sender_is_killed_before_the_end_of_str
     let col = header.iter().position(|h| *h == "seq").expect("a seq column");
     let last_row: u64 = csv.lines().last().unwrap().split(',').nth(col).unwrap().parse().unwrap();
     assert_eq!(last_row, last, "the last row is the last seq received");
-    assert!(err.contains("strapsim record: nav: ") && err.contains(" rows -> "), "the summary is printed: {err}");
+    assert!(
+        err.contains("strapsim record: nav: ") && err.contains(" rows -> "),
+        "the summary is printed: {err}"
+    );
     // The chain does not wait for a tap: stop it.
     run_kill(launcher.id(), "-INT");
     wait_with_limit(&mut launcher, Duration::from_secs(30));
@@ -743,7 +746,9 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     let start = Instant::now();
     while latency.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
         for (pid, args) in children(latency.id()) {
-            if args.contains(" stage ") && cpus_allowed(pid).as_deref() == Some("0") && !on_probe_cpu.contains(&args)
+            if args.contains(" stage ")
+                && cpus_allowed(pid).as_deref() == Some("0")
+                && !on_probe_cpu.contains(&args)
             {
                 on_probe_cpu.push(args.clone());
             }

@@ -64,8 +64,8 @@ pub mod wire;
 
 use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use strapsim_protocol::{AnySample, Topic};
@@ -195,7 +195,9 @@ impl Outlet {
         let receivers = Arc::new(Mutex::new(Receivers::default()));
         let mut receiver_subscribers = Vec::new();
         if delivery == Delivery::Lossless {
-            for (expr, done) in [(wire::recv_key(run, topic, "*")?, false), (wire::done_key(run, topic, "*")?, true)] {
+            for (expr, done) in
+                [(wire::recv_key(run, topic, "*")?, false), (wire::done_key(run, topic, "*")?, true)]
+            {
                 let r = receivers.clone();
                 let sub = session
                     .liveliness()
@@ -661,7 +663,9 @@ mod tests {
         // A sender follows every receiver of its topic, and only of its topic.
         let all = KeyExpr::try_from(wire::done_key("r", Topic::NAV, "*").unwrap()).unwrap();
         assert!(all.intersects(&done));
-        assert!(!KeyExpr::try_from(wire::done_key("r", Topic::IMU_RAW, "*").unwrap()).unwrap().intersects(&done));
+        assert!(
+            !KeyExpr::try_from(wire::done_key("r", Topic::IMU_RAW, "*").unwrap()).unwrap().intersects(&done)
+        );
         assert!(!all.intersects(&recv));
         // The receiver's liveliness subscription is the exact token key.
         assert!(KeyExpr::try_from("strapsim/v1/r/@live/imu/raw").unwrap().intersects(&token));
@@ -768,7 +772,11 @@ mod tests {
         }
         use strapsim_protocol::Sample;
         out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
-        assert!(matches!(out.confirmation(), Confirmation::Pending { owed: 2, .. }), "{:?}", out.confirmation());
+        assert!(
+            matches!(out.confirmation(), Confirmation::Pending { owed: 2, .. }),
+            "{:?}",
+            out.confirmation()
+        );
         let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
         while !taker.has_ended(0) {
             assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");

@@ -383,7 +383,9 @@ impl IdleArgs {
     pub fn limit(&self) -> anyhow::Result<strapsim_bridge::IdleLimit> {
         match self.idle_timeout_s {
             None => Ok(strapsim_bridge::DEFAULT_IDLE_LIMIT),
-            Some(s) => Ok(strapsim_bridge::IdleLimit { limit: seconds("--idle-timeout-s", s)?, before_first: true }),
+            Some(s) => {
+                Ok(strapsim_bridge::IdleLimit { limit: seconds("--idle-timeout-s", s)?, before_first: true })
+            }
         }
     }
 }

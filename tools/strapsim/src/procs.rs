@@ -192,7 +192,9 @@ pub fn one_cpu(cpu: usize) -> libc::cpu_set_t {
 pub fn set_process_affinity(set: &libc::cpu_set_t) -> Result<()> {
     let tasks = std::fs::read_dir("/proc/self/task").context("cannot list this process's threads")?;
     for task in tasks {
-        let Some(tid) = task?.file_name().to_str().and_then(|t| t.parse::<libc::pid_t>().ok()) else { continue };
+        let Some(tid) = task?.file_name().to_str().and_then(|t| t.parse::<libc::pid_t>().ok()) else {
+            continue;
+        };
         // SAFETY: a valid cpu set; a thread that ended meanwhile only makes the call fail.
         let r = unsafe { libc::sched_setaffinity(tid, size_of::<libc::cpu_set_t>(), set) };
         if r != 0 {

@@ -299,7 +299,9 @@ fn wait_for_confirmations(outlets: &[Outlet], timeout: Duration) -> Result<()> {
                     Confirmation::Pending { receivers, owed } if !left_only => Some((o, receivers, owed)),
                     _ => None,
                 })
-                .map(|(o, r, owed)| format!("{} ({} of {owed} receiver(s): {})", o.key(), r.len(), r.join(", ")))
+                .map(|(o, r, owed)| {
+                    format!("{} ({} of {owed} receiver(s): {})", o.key(), r.len(), r.join(", "))
+                })
                 .collect()
         };
         let left = unconfirmed(true);
@@ -322,7 +324,10 @@ fn wait_for_confirmations(outlets: &[Outlet], timeout: Duration) -> Result<()> {
         }
         if !announced {
             announced = true;
-            note!("strapsim bridge: waiting for the receivers to confirm the end of stream: {}", pending.join("; "));
+            note!(
+                "strapsim bridge: waiting for the receivers to confirm the end of stream: {}",
+                pending.join("; ")
+            );
         }
         if stop_requested() {
             return Err(BusError::Stopped.into());
@@ -385,7 +390,11 @@ pub(crate) fn next_samples(
     match intake.next(LIVENESS_TICK, idle)? {
         None => Ok(None),
         Some(Received::Sender { inlet }) => {
-            note!("strapsim {who}: key {}: the sender is there ({})", intake.key(inlet), intake.live_key(inlet));
+            note!(
+                "strapsim {who}: key {}: the sender is there ({})",
+                intake.key(inlet),
+                intake.live_key(inlet)
+            );
             Ok(None)
         }
         Some(Received::Frame(arrived)) => {

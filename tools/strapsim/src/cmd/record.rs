@@ -111,7 +111,8 @@ pub fn run(a: &RecordArgs) -> Result<()> {
         print_summaries(&summaries);
         summaries
     };
-    let incomplete: Vec<String> = summaries.iter().filter(|s| !s.ended).map(|s| s.topic.to_string()).collect();
+    let incomplete: Vec<String> =
+        summaries.iter().filter(|s| !s.ended).map(|s| s.topic.to_string()).collect();
     if !incomplete.is_empty() {
         if strapsim_bus::stop_requested() {
             bail!("stopped by a termination signal before the end of {}", incomplete.join(", "));
