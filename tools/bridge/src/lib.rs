@@ -26,9 +26,9 @@
 //! The frame holding a stream's end-of-stream marker is put with `CongestionControl::Block`
 //! in both modes, so that a tap's receiver learns that the stream ended even when the link was
 //! full: that put waits for room on the link up to Zenoh's
-//! `transport/link/tx/queue/congestion_control/block/wait_before_close`, which
-//! [`Link::open_sender`] sets to the bridge's stall timeout; a link still full then is closed
-//! by Zenoh, and the receiver sees the sender go away.
+//! `transport/link/tx/queue/congestion_control/block/wait_before_close`, which the bridge sets
+//! with [`Link::open_sender`] to [`link::block_wait`] of its stall timeout (at least 5 s); a
+//! link still full then is closed by Zenoh, and the receiver sees the sender go away.
 //!
 //! # A receiver never waits for a sender that is gone
 //!
@@ -45,13 +45,27 @@
 //! ([`close`]): an explicit undeclaration travels at Zenoh's control priority and could
 //! overtake frames still queued. [`IdleLimit`] bounds how long a key may stay silent while its
 //! sender is, as far as Zenoh knows, alive.
+//!
+//! # A lossless sender knows that its receivers got the end of stream
+//!
+//! A closing session may drop the tail a receiver far behind has not taken yet, while
+//! `close()` still succeeds. So an [`Intake`] holds, per key, a liveliness token
+//! [`wire::recv_key`] (`strapsim/v1/<run>/@recv/<topic>/<receiver>`, declared before its
+//! subscriber) and declares [`wire::done_key`] (`.../@done/<topic>/<receiver>`) once
+//! [`Intake::next`] has handed out the key's end of stream. A lossless [`Outlet`] follows both
+//! (with history); the receivers whose `@recv` token is there when it puts the end of stream are
+//! the ones it is owed to, and [`Outlet::confirmation`] says whether each has confirmed
+//! (`@done` seen, even if it left since), is still pending, or left without confirming. A
+//! receiver without a `@recv` token (a plain Zenoh subscriber) is not waited for; a tap follows
+//! no receivers.
 
 pub mod link;
 pub mod wire;
 
-use std::sync::Arc;
+use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use strapsim_protocol::{AnySample, Topic};
@@ -126,6 +140,9 @@ pub struct Outlet {
     publisher: zenoh::pubsub::Publisher<'static>,
     /// Held while the outlet exists: receivers see the sender go away when it does.
     _token: zenoh::liveliness::LivelinessToken,
+    /// Lossless: the receivers of the key and their end-of-stream confirmations.
+    receivers: Option<Arc<Mutex<Receivers>>>,
+    _receiver_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     frame: FrameBuilder,
     /// Whether a subscriber of the key exists (kept by a matching listener).
     matching: Arc<AtomicBool>,
@@ -175,6 +192,39 @@ impl Outlet {
             .map_err(zerr(&key, "declaring the matching listener"))?;
         let now = publisher.matching_status().wait().map_err(zerr(&key, "matching status"))?.matching();
         matching.fetch_or(now, Ordering::Relaxed);
+        let receivers = Arc::new(Mutex::new(Receivers::default()));
+        let mut receiver_subscribers = Vec::new();
+        if delivery == Delivery::Lossless {
+            for (expr, done) in
+                [(wire::recv_key(run, topic, "*")?, false), (wire::done_key(run, topic, "*")?, true)]
+            {
+                let r = receivers.clone();
+                let sub = session
+                    .liveliness()
+                    .declare_subscriber(expr.clone())
+                    .history(true)
+                    .callback(move |sample: zenoh::sample::Sample| {
+                        let id = wire::receiver_of(sample.key_expr().as_str()).to_owned();
+                        let put = sample.kind() == zenoh::sample::SampleKind::Put;
+                        let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
+                        match (done, put) {
+                            (false, true) => {
+                                r.alive.insert(id);
+                            }
+                            (false, false) => {
+                                r.alive.remove(&id);
+                            }
+                            (true, true) => {
+                                r.done.insert(id);
+                            }
+                            (true, false) => {}
+                        }
+                    })
+                    .wait()
+                    .map_err(zerr(&expr, "declaring the liveliness subscriber"))?;
+                receiver_subscribers.push(sub);
+            }
+        }
         let live = wire::live_key(run, topic)?;
         let token = session
             .liveliness()
@@ -188,6 +238,8 @@ impl Outlet {
             session: session.clone(),
             publisher,
             _token: token,
+            receivers: (delivery == Delivery::Lossless).then_some(receivers),
+            _receiver_subscribers: receiver_subscribers,
             matching,
             _matching_listener: listener,
             frame: FrameBuilder::new(topic.payload(), frame_max),
@@ -213,6 +265,11 @@ impl Outlet {
         self.samples += 1;
         let full = self.frame.push(sample);
         if sample.header().is_end_of_stream() {
+            // The receivers there when the end of stream goes out are the ones it is owed to.
+            if let Some(r) = &self.receivers {
+                let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
+                r.owed = Some(r.alive.clone());
+            }
             self.flush_end()?;
         } else if full {
             self.flush()?;
@@ -253,10 +310,49 @@ impl Outlet {
         self.matching.load(Ordering::Relaxed)
     }
 
+    /// Lossless: whether the receivers owed this key's end of stream confirmed it (see the crate
+    /// docs). A tap, and a key whose end of stream was not put, owe nothing.
+    pub fn confirmation(&self) -> Confirmation {
+        let Some(r) = &self.receivers else { return Confirmation::Confirmed };
+        let r = r.lock().unwrap_or_else(|p| p.into_inner());
+        let Some(owed) = &r.owed else { return Confirmation::Confirmed };
+        let pending: Vec<String> = owed.difference(&r.done).cloned().collect();
+        let left: Vec<String> = pending.iter().filter(|id| !r.alive.contains(*id)).cloned().collect();
+        if pending.is_empty() {
+            Confirmation::Confirmed
+        } else if !left.is_empty() {
+            Confirmation::Left { receivers: left, owed: owed.len() }
+        } else {
+            Confirmation::Pending { receivers: pending, owed: owed.len() }
+        }
+    }
+
     /// Whether samples were pushed that have not been put yet (the frame being filled).
     pub fn holds_samples(&self) -> bool {
         !self.frame.is_empty()
     }
+}
+
+/// What a lossless [`Outlet`] knows of the receivers of its key (ids from their tokens).
+#[derive(Debug, Default)]
+struct Receivers {
+    /// Receivers whose `@recv` token is there.
+    alive: BTreeSet<String>,
+    /// Receivers that declared their `@done` token (ever: one that then left has confirmed).
+    done: BTreeSet<String>,
+    /// The receivers there when the end of stream was put (None: not put yet).
+    owed: Option<BTreeSet<String>>,
+}
+
+/// Whether the receivers owed a key's end of stream confirmed it ([`Outlet::confirmation`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Confirmation {
+    /// Every receiver owed the end of stream confirmed it (or none is owed it).
+    Confirmed,
+    /// These receivers (of `owed`) are there and have not confirmed yet.
+    Pending { receivers: Vec<String>, owed: usize },
+    /// These receivers (of `owed`) went away without confirming.
+    Left { receivers: Vec<String>, owed: usize },
 }
 
 /// A frame that arrived for topic `inlet` of an [`Intake`]: its samples, or why they could not
@@ -328,7 +424,17 @@ pub struct Intake {
     /// after being away for long (silence while it did not ask is not the sender's).
     quiet_from: Instant,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    _live_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    session: zenoh::Session,
+    /// Per key: the `@done` token's key, and the token once the end of stream was handed out.
+    done_keys: Vec<String>,
+    done_tokens: Vec<Option<zenoh::liveliness::LivelinessToken>>,
+    /// Per key: the `@recv` token, held while the intake exists.
+    _recv_tokens: Vec<zenoh::liveliness::LivelinessToken>,
 }
+
+/// Tells the receivers of one process apart (with the session's Zenoh id).
+static INTAKES: AtomicU64 = AtomicU64::new(0);
 
 impl core::fmt::Debug for Intake {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -341,7 +447,11 @@ pub const INTAKE_QUEUE: usize = 256;
 
 impl Intake {
     /// Subscribes to `strapsim/v1/<run>/<topic>` for every topic, and to the liveliness of
-    /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history).
+    /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history). Declares, per topic, the
+    /// receiver's token `strapsim/v1/<run>/@recv/<topic>/<receiver>` before the subscriber (so
+    /// that a sender knows of the receiver once it matches), and
+    /// `strapsim/v1/<run>/@done/<topic>/<receiver>` once [`Intake::next`] has handed out the
+    /// topic's end of stream; `<receiver>` is the session's Zenoh id and a number.
     pub fn declare(session: &zenoh::Session, run: &str, topics: &[Topic]) -> Result<Intake, BridgeError> {
         let (tx, rx) = sync_channel::<Event>(INTAKE_QUEUE);
         let since = Instant::now();
@@ -349,9 +459,22 @@ impl Intake {
         let mut subscribers = Vec::with_capacity(2 * topics.len());
         let mut keys = Vec::with_capacity(topics.len());
         let mut live_keys = Vec::with_capacity(topics.len());
+        let mut live_subscribers = Vec::with_capacity(topics.len());
+        let mut done_keys = Vec::with_capacity(topics.len());
+        let mut recv_tokens = Vec::with_capacity(topics.len());
+        let receiver = format!("{}-{}", session.zid(), INTAKES.fetch_add(1, Ordering::Relaxed));
         for (inlet, &topic) in topics.iter().enumerate() {
             let key = wire::key(run, topic)?;
             let live = wire::live_key(run, topic)?;
+            let recv = wire::recv_key(run, topic, &receiver)?;
+            recv_tokens.push(
+                session
+                    .liveliness()
+                    .declare_token(recv.clone())
+                    .wait()
+                    .map_err(zerr(&recv, "declaring the liveliness token"))?,
+            );
+            done_keys.push(wire::done_key(run, topic, &receiver)?);
             let data_tx: SyncSender<Event> = tx.clone();
             let k = key.clone();
             let stamp = stamps.clone();
@@ -377,7 +500,7 @@ impl Intake {
                 })
                 .wait()
                 .map_err(zerr(&live, "declaring the liveliness subscriber"))?;
-            subscribers.push(sub);
+            live_subscribers.push(sub);
             keys.push(key);
             live_keys.push(live);
         }
@@ -392,6 +515,11 @@ impl Intake {
             last_call: since,
             quiet_from: since,
             _subscribers: subscribers,
+            _live_subscribers: live_subscribers,
+            session: session.clone(),
+            done_tokens: topics.iter().map(|_| None).collect(),
+            done_keys,
+            _recv_tokens: recv_tokens,
         })
     }
 
@@ -445,6 +573,16 @@ impl Intake {
                         s.last_seq = Some(last.header().seq);
                     }
                     s.ended |= samples.iter().any(|x| x.header().is_end_of_stream());
+                }
+                if s.ended && self.done_tokens[arrived.inlet].is_none() {
+                    let done = &self.done_keys[arrived.inlet];
+                    let token = self
+                        .session
+                        .liveliness()
+                        .declare_token(done.clone())
+                        .wait()
+                        .map_err(zerr(done, "declaring the liveliness token"))?;
+                    self.done_tokens[arrived.inlet] = Some(token);
                 }
                 Ok(Some(Received::Frame(arrived)))
             }
@@ -514,10 +652,21 @@ mod tests {
     #[test]
     fn no_data_key_expression_matches_a_liveliness_token() {
         let token = KeyExpr::try_from(wire::live_key("r", Topic::IMU_RAW).unwrap()).unwrap();
+        let recv = KeyExpr::try_from(wire::recv_key("r", Topic::IMU_RAW, "z-0").unwrap()).unwrap();
+        let done = KeyExpr::try_from(wire::done_key("r", Topic::NAV, "z-0").unwrap()).unwrap();
         for data in ["strapsim/v1/r/imu/raw", "strapsim/v1/r/**", "strapsim/v1/*/**", "strapsim/**", "**"] {
             let data = KeyExpr::try_from(data).unwrap();
-            assert!(!data.intersects(&token), "{data} matches {token}");
+            for t in [&token, &recv, &done] {
+                assert!(!data.intersects(t), "{data} matches {t}");
+            }
         }
+        // A sender follows every receiver of its topic, and only of its topic.
+        let all = KeyExpr::try_from(wire::done_key("r", Topic::NAV, "*").unwrap()).unwrap();
+        assert!(all.intersects(&done));
+        assert!(
+            !KeyExpr::try_from(wire::done_key("r", Topic::IMU_RAW, "*").unwrap()).unwrap().intersects(&done)
+        );
+        assert!(!all.intersects(&recv));
         // The receiver's liveliness subscription is the exact token key.
         assert!(KeyExpr::try_from("strapsim/v1/r/@live/imu/raw").unwrap().intersects(&token));
     }
@@ -589,6 +738,65 @@ mod tests {
         assert!(!intake.has_ended(0));
         drop(intake);
         close(rx).unwrap();
+    }
+
+    /// Waits until `out`'s confirmation is not pending (a 60 s guard against hanging).
+    fn settled(out: &Outlet) -> Confirmation {
+        let start = Instant::now();
+        loop {
+            match out.confirmation() {
+                Confirmation::Pending { .. } if start.elapsed() < Duration::from_secs(60) => {
+                    std::thread::sleep(Duration::from_millis(1))
+                }
+                c => return c,
+            }
+        }
+    }
+
+    #[test]
+    fn a_lossless_outlet_learns_which_receivers_confirmed_the_end_of_stream() {
+        let (tx, rx) = linked();
+        let run = format!("t-done-{}", std::process::id());
+        // Two receivers: one takes the end of stream, the other leaves without it.
+        let mut taker = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let quitter = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
+        let start = Instant::now();
+        while !out.matching() {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert_eq!(out.confirmation(), Confirmation::Confirmed, "nothing is owed before the end");
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        use strapsim_protocol::Sample;
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        assert!(
+            matches!(out.confirmation(), Confirmation::Pending { owed: 2, .. }),
+            "{:?}",
+            out.confirmation()
+        );
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        while !taker.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            taker.next(Duration::from_millis(50), idle).unwrap();
+        }
+        // The taker's confirmation arrives; the quitter, still there, has not confirmed.
+        loop {
+            match out.confirmation() {
+                Confirmation::Pending { receivers, owed: 2 } if receivers.len() == 1 => break,
+                c => assert!(start.elapsed() < Duration::from_secs(60), "{c:?}"),
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        drop(quitter);
+        let c = settled(&out);
+        assert!(matches!(&c, Confirmation::Left { receivers, owed: 2 } if receivers.len() == 1), "{c:?}");
+        drop(taker);
+        close(rx).unwrap();
+        drop(out);
+        close(tx).unwrap();
     }
 
     #[test]
