@@ -327,6 +327,12 @@ impl Outlet {
         }
     }
 
+    /// Lossless: how many receivers of this key the outlet knows of now (their `@recv` tokens;
+    /// Zenoh delivers the tokens of receivers that were there before the outlet asynchronously).
+    pub fn receivers(&self) -> usize {
+        self.receivers.as_ref().map_or(0, |r| r.lock().unwrap_or_else(|p| p.into_inner()).alive.len())
+    }
+
     /// Whether samples were pushed that have not been put yet (the frame being filled).
     pub fn holds_samples(&self) -> bool {
         !self.frame.is_empty()
@@ -448,8 +454,8 @@ pub const INTAKE_QUEUE: usize = 256;
 impl Intake {
     /// Subscribes to `strapsim/v1/<run>/<topic>` for every topic, and to the liveliness of
     /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history). Declares, per topic, the
-    /// receiver's token `strapsim/v1/<run>/@recv/<topic>/<receiver>` before the subscriber (so
-    /// that a sender knows of the receiver once it matches), and
+    /// receiver's token `strapsim/v1/<run>/@recv/<topic>/<receiver>` before the subscriber (a
+    /// sender that was there first may still learn of it only after it matches), and
     /// `strapsim/v1/<run>/@done/<topic>/<receiver>` once [`Intake::next`] has handed out the
     /// topic's end of stream; `<receiver>` is the session's Zenoh id and a number.
     pub fn declare(session: &zenoh::Session, run: &str, topics: &[Topic]) -> Result<Intake, BridgeError> {
@@ -762,7 +768,8 @@ mod tests {
         let quitter = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
         let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
         let start = Instant::now();
-        while !out.matching() {
+        // Matching comes before the receivers' tokens: both must be known when the end goes out.
+        while !out.matching() || out.receivers() < 2 {
             assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
             std::thread::sleep(Duration::from_millis(1));
         }

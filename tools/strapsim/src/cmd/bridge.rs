@@ -257,7 +257,10 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> R
     // Lossless: the end of stream is delivered only once its receivers say so (a closing
     // session may drop what it still queues).
     let flushed = match flushed {
-        Ok(()) if a.lossless && result.is_ok() => wait_for_confirmations(&outlets, stall),
+        // As long as a Block put may wait: a receiver still draining its queues is no failure.
+        Ok(()) if a.lossless && result.is_ok() => {
+            wait_for_confirmations(&outlets, strapsim_bridge::link::block_wait(stall))
+        }
         other => other,
     };
     for (o, gone) in outlets.iter().zip(&absent) {
@@ -317,7 +320,7 @@ fn wait_for_confirmations(outlets: &[Outlet], timeout: Duration) -> Result<()> {
         }
         if start.elapsed() >= timeout {
             bail!(
-                "bridge: key {}: did not confirm the end of the stream within {:.1} s (--stall-timeout); a lossless bridge cannot tell that they received it",
+                "bridge: key {}: did not confirm the end of the stream within {:.1} s (--stall-timeout, at least 5 s); a lossless bridge cannot tell that they received it",
                 pending.join("; key "),
                 timeout.as_secs_f64()
             );
