@@ -253,7 +253,7 @@ fn ctrl_z_stops_the_launcher_and_every_stage_and_fg_resumes_the_run_losslessly()
     let nav = Path::new(&live).join("nav.csv");
     wait_until_flowing(&mut launcher, &nav, |_| ());
     let mut pids = vec![launcher.id()];
-    pids.extend(children(launcher.id()).into_iter().map(|(p, _)| p));
+    pids.extend(stage_pids(launcher.id()));
     // Ctrl-Z: SIGTSTP to the foreground group. Each process stops (iceoryx2 catches SIGTSTP
     // and would ignore it: every process of the run would go on).
     group.signal(libc::SIGTSTP);
@@ -306,7 +306,7 @@ fn ctrl_backslash_ends_the_launcher_and_every_stage_and_the_name_can_be_used_aga
     let group = RunGroup(Some(launcher.id() as i32));
     let nav = Path::new(&out).join("nav.raw");
     wait_until_flowing(&mut launcher, &nav, |_| ());
-    let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
+    let stages = stage_pids(launcher.id());
     // Ctrl-\: SIGQUIT to the foreground group (iceoryx2 catches it and would ignore it).
     group.signal(libc::SIGQUIT);
     let status = wait_with_limit(&mut launcher, Duration::from_secs(30));
@@ -347,7 +347,7 @@ fn the_stages_die_with_their_launcher_and_the_name_can_be_used_again() {
             ["run", "demo", "--rate", "1000", "--duration", "100000", "--record", "nav", "--format", "raw"];
         let mut launcher = spawn(&[&args[..], &["--name", &name, "--out", &out]].concat());
         std::thread::sleep(Duration::from_millis(after_ms));
-        let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
+        let stages = stage_pids(launcher.id());
         run_kill(launcher.id(), signal);
         let _ = launcher.wait();
         assert_all_exit(&stages, &format!("{signal} after {after_ms} ms"));
@@ -395,13 +395,18 @@ fn has_rows(path: &Path) -> bool {
     std::fs::metadata(path).is_ok_and(|m| m.len() > 100_000)
 }
 
+/// The pids of the launcher's children (its stages).
+fn stage_pids(launcher: u32) -> Vec<u32> {
+    children(launcher).into_iter().map(|(p, _)| p).collect()
+}
+
 /// Waits until the launcher runs its five stages and `output` has rows (the chain flows),
 /// calling `each_poll` with the stages' pids at every poll. Fails if the run ends first, and
 /// after 120 s (a guard against hanging, not a timing).
 fn wait_until_flowing(launcher: &mut Child, output: &Path, mut each_poll: impl FnMut(&[u32])) {
     let start = Instant::now();
     loop {
-        let stages: Vec<u32> = children(launcher.id()).into_iter().map(|(p, _)| p).collect();
+        let stages = stage_pids(launcher.id());
         if stages.len() >= 5 && has_rows(output) {
             return;
         }

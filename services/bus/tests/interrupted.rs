@@ -4,18 +4,14 @@
 
 mod support;
 
-use strapsim_bus::{Bus, chain_port, interrupted_retries};
+use strapsim_bus::{chain_port, interrupted_retries};
 use strapsim_protocol::{ImuSample, Topic};
-use support::{BeingCreated, Signaller, assert_interrupts, chain, static_config_file, thread_id};
+use support::{Signaller, chain, opening_of_a_topic_being_created, thread_id};
 
 #[test]
 fn a_subscriber_whose_topic_opening_is_interrupted_by_sigcont_is_created_once_the_topic_is_ready() {
     let run = format!("test-interrupted-{}", std::process::id());
-    let creator = Bus::new(&run, "creator").unwrap();
-    let _publisher = creator.publisher::<ImuSample>(Topic::IMU_RAW, 1).unwrap();
-    let opener = Bus::new(&run, "opener").unwrap();
-    assert_interrupts(libc::SIGCONT);
-    let being_created = BeingCreated::new(&static_config_file(&run, Topic::IMU_RAW));
+    let (_creator, _publisher, opener, being_created) = opening_of_a_topic_being_created(&run, libc::SIGCONT);
     // Three interrupted opens, then the creator is done.
     const INTERRUPTS: u64 = 3;
     let before = interrupted_retries();

@@ -3,18 +3,14 @@
 
 mod support;
 
-use strapsim_bus::{Bus, BusError, chain_port, interrupted_retries, stop_signal};
+use strapsim_bus::{BusError, chain_port, interrupted_retries, stop_signal};
 use strapsim_protocol::{ImuSample, Topic};
-use support::{BeingCreated, Signaller, assert_interrupts, chain, static_config_file, thread_id};
+use support::{Signaller, chain, opening_of_a_topic_being_created, thread_id};
 
 #[test]
 fn a_sigterm_that_interrupts_opening_a_topic_stops_without_a_retry() {
     let run = format!("test-interrupted-stop-{}", std::process::id());
-    let creator = Bus::new(&run, "creator").unwrap();
-    let _publisher = creator.publisher::<ImuSample>(Topic::IMU_RAW, 1).unwrap();
-    let opener = Bus::new(&run, "opener").unwrap();
-    assert_interrupts(libc::SIGTERM);
-    let being_created = BeingCreated::new(&static_config_file(&run, Topic::IMU_RAW));
+    let (_creator, _publisher, opener, being_created) = opening_of_a_topic_being_created(&run, libc::SIGTERM);
     let before = interrupted_retries();
     // SIGTERM whenever the opener sleeps, until it returns: one that lands in a sleep iceoryx2
     // does not report (it has a few) stops nothing by itself; the service stays "being created".

@@ -209,12 +209,7 @@ pub fn set_process_affinity(set: &libc::cpu_set_t) -> Result<()> {
 
 /// Pins process `pid` (0: this one) to `cpu`.
 pub fn pin(pid: u32, cpu: usize) -> Result<()> {
-    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET write within it.
-    let mut set: libc::cpu_set_t = unsafe { core::mem::zeroed() };
-    unsafe {
-        libc::CPU_ZERO(&mut set);
-        libc::CPU_SET(cpu, &mut set);
-    }
+    let set = one_cpu(cpu);
     // SAFETY: a valid cpu set for an existing process.
     let r = unsafe { libc::sched_setaffinity(pid as libc::pid_t, size_of::<libc::cpu_set_t>(), &set) };
     if r != 0 {

@@ -148,3 +148,20 @@ pub fn chain(err: &dyn std::error::Error) -> String {
     }
     s
 }
+
+/// The setup both interruption tests share: in run `run`, a creator with a publisher of
+/// imu/raw, an opener, `signal` checked to interrupt system calls, and the topic's static
+/// config put back to "being created" so that the opener's open waits.
+pub fn opening_of_a_topic_being_created(
+    run: &str,
+    signal: libc::c_int,
+) -> (strapsim_bus::Bus, strapsim_bus::Publisher<strapsim_protocol::ImuSample>, strapsim_bus::Bus, BeingCreated)
+{
+    use strapsim_protocol::{ImuSample, Topic};
+    let creator = strapsim_bus::Bus::new(run, "creator").unwrap();
+    let publisher = creator.publisher::<ImuSample>(Topic::IMU_RAW, 1).unwrap();
+    let opener = strapsim_bus::Bus::new(run, "opener").unwrap();
+    assert_interrupts(signal);
+    let being_created = BeingCreated::new(&static_config_file(run, Topic::IMU_RAW));
+    (creator, publisher, opener, being_created)
+}

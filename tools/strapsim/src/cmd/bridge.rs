@@ -90,7 +90,7 @@ impl BridgeArgs {
 }
 
 pub fn run(a: &BridgeArgs) -> Result<()> {
-    crate::args::seconds("--stall-timeout", a.stall_timeout)?;
+    let stall = crate::args::seconds("--stall-timeout", a.stall_timeout)?;
     let mut topics: Vec<Topic> = Vec::with_capacity(a.topics.len());
     for t in &a.topics {
         if topics.contains(t) {
@@ -121,7 +121,7 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
         if a.idle.is_given() {
             bail!("--idle-timeout-s is for --from-zenoh (the receiving side)");
         }
-        to_zenoh(a, &topics, &link)
+        to_zenoh(a, &topics, &link, stall)
     }
 }
 
@@ -147,10 +147,9 @@ fn wait_for_matching(
 }
 
 /// iceoryx2 → Zenoh.
-fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) -> Result<()> {
+fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link, stall: Duration) -> Result<()> {
     strapsim_bus::init();
     let delivery = if a.lossless { Delivery::Lossless } else { Delivery::Tap };
-    let stall = crate::args::seconds("--stall-timeout", a.stall_timeout)?;
     let block = strapsim_bridge::link::block_wait(stall);
     let session = link.open_sender(block)?;
     let mut outlets = topics
