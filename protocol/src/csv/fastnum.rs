@@ -159,6 +159,129 @@ fn parse_8digits(mut v: u64) -> u64 {
 /// number is the caller's to check.
 #[inline(always)]
 pub fn parse(s: &[u8]) -> Option<(f64, usize)> {
+    parse_impl::<false>(s)
+}
+
+/// [`parse`] with the 16 first fraction digits of the common form converted by SSSE3 and SSE4.1
+/// instructions instead of 64-bit arithmetic (the same value).
+///
+/// # Safety
+/// The CPU must support SSSE3 and SSE4.1, and the caller should itself be compiled with them
+/// enabled (`#[target_feature(enable = "ssse3,sse4.1")]`), which lets the conversion inline.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub unsafe fn parse_sse41(s: &[u8]) -> Option<(f64, usize)> {
+    parse_impl::<true>(s)
+}
+
+const ZEROS: u64 = 0x3030_3030_3030_3030;
+/// `10^k` for `k` in 0..=8.
+const POW10_U64: [u64; 9] = [1, 10, 100, 1000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
+
+/// The high bit of every byte of `v` that is not an ASCII digit.
+#[inline(always)]
+fn non_digits(v: u64) -> u64 {
+    (v.wrapping_add(0x4646_4646_4646_4646) | v.wrapping_sub(ZEROS)) & 0x8080_8080_8080_8080
+}
+
+/// `v` (8 bytes, little endian) with every byte from the `k`-th on (`k` in 0..=8) replaced by `0`.
+#[inline(always)]
+fn keep_digits(v: u64, k: usize) -> u64 {
+    let keep = if k >= 8 { u64::MAX } else { (1u64 << (8 * k)) - 1 };
+    (v & keep) | (ZEROS & !keep)
+}
+
+/// The value of the first `k` (0..=8) digits of `v` (8 bytes, little endian): shifted to the
+/// top, `0` bytes shifted in below them.
+#[inline(always)]
+fn first_digits(v: u64, k: usize) -> u64 {
+    let shift = (64 - 8 * k as u32) & 63; // k = 0 and k = 8: none
+    let keep = if k == 0 { 0 } else { u64::MAX >> shift };
+    let fill = if k >= 8 { 0 } else { ZEROS >> (8 * k as u32) };
+    parse_8digits(((v & keep) << shift) | fill)
+}
+
+/// The common form, decided without data-dependent branches: `-?D.F` with one integer digit and
+/// 1 to 23 fraction digits (ryu's layout of every |v| < 10 from 1e-5 on), not followed by an
+/// exponent. The digits are read as a fixed window, `w = D F₁…F₁₆` with the fraction
+/// zero-padded to 16 digits (plus its 17th to 23rd digits, if any), and `w · 10^q` rounded by
+/// Eisel–Lemire, which is exact for every `w` below 2^64 and these `q` (−16 to −23): the padding
+/// changes `w` and `q`, not the decimal, so the value is the one the general path gives. The
+/// fraction's digits are found from three 8-byte loads; everything else goes to [`parse_general`].
+#[inline(always)]
+fn parse_impl<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
+    let neg = s.first() == Some(&b'-');
+    let i = usize::from(neg);
+    // The sign, the integer digit, the point and three 8-byte chunks of fraction.
+    if s.len() < i + 26 || s[i].wrapping_sub(b'0') > 9 || s[i + 1] != b'.' {
+        return parse_general(s);
+    }
+    let d0 = u64::from(s[i] - b'0');
+    let f = i + 2;
+    let chunk = |k: usize| u64::from_le_bytes(s[f + 8 * k..f + 8 * k + 8].try_into().expect("8 bytes"));
+    let (c1, c2, c3) = (chunk(0), chunk(1), chunk(2));
+    // The number of fraction digits: up to the first byte that is not one.
+    let first16 = u128::from(non_digits(c1)) | u128::from(non_digits(c2)) << 64;
+    let n = if first16 != 0 {
+        (first16.trailing_zeros() / 8) as usize
+    } else {
+        16 + (non_digits(c3).trailing_zeros() / 8) as usize
+    };
+    let end = f + n;
+    if n == 0 || n == 24 || matches!(s[end], b'e' | b'E') {
+        return parse_general(s);
+    }
+    // Significant digits (the leading zeros of `0.0…` counted from the first chunk only, which
+    // can only overcount): at most 19, so that `w` below is exact.
+    let zeros = ((c1 ^ ZEROS).trailing_zeros() / 8) as usize;
+    let sig = if d0 == 0 { n - zeros.min(n) } else { n + 1 };
+    if sig > 19 {
+        return parse_general(s);
+    }
+    #[cfg(target_arch = "x86_64")]
+    let f16 = if SSE41 {
+        // SAFETY: `parse_sse41`'s caller guarantees the features; `s[f..f + 16]` is in bounds.
+        unsafe { sixteen_digits_sse41(&s[f..f + 16], n) }
+    } else {
+        parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)))
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let f16 =
+        parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)));
+    // The 17th to 23rd fraction digits, if any, then the integer digit in front of all of them.
+    let extra = n.saturating_sub(16);
+    let tail = first_digits(c3, extra);
+    let w = (d0 * 10_000_000_000_000_000 + f16) * POW10_U64[extra] + tail;
+    let v = if w == 0 { 0.0 } else { eisel_lemire(-16 - extra as i32, w)? };
+    Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), end))
+}
+
+/// The value of the first `n` (1 to 16, more counts as 16) digits of `s[..16]`, followed by
+/// zeros to 16 digits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "ssse3,sse4.1")]
+#[inline]
+unsafe fn sixteen_digits_sse41(s: &[u8], n: usize) -> u64 {
+    use std::arch::x86_64::*;
+    debug_assert!(s.len() >= 16);
+    // SAFETY: 16 readable bytes (unaligned load).
+    let x = unsafe { _mm_loadu_si128(s.as_ptr().cast::<__m128i>()) };
+    let lane = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    let keep = _mm_cmpgt_epi8(_mm_set1_epi8(n.min(16) as i8), lane);
+    let d = _mm_and_si128(_mm_sub_epi8(x, _mm_set1_epi8(b'0' as i8)), keep);
+    // Pairs, then groups of 4 and of 8 digits (the first digit is the most significant).
+    let t = _mm_maddubs_epi16(d, _mm_setr_epi8(10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1));
+    let t = _mm_madd_epi16(t, _mm_setr_epi16(100, 1, 100, 1, 100, 1, 100, 1));
+    let t = _mm_packus_epi32(t, t);
+    let t = _mm_madd_epi16(t, _mm_setr_epi16(10000, 1, 10000, 1, 10000, 1, 10000, 1));
+    let v = _mm_cvtsi128_si64(t) as u64;
+    (v & 0xffff_ffff) * 100_000_000 + (v >> 32)
+}
+
+/// The general fast path: any `-?D+(.D+)?([eE][-+]?D+)?` of at most 19 significant digits, digits
+/// read 8 at a time, rounded by Clinger's fast path or Eisel–Lemire.
+#[inline]
+fn parse_general(s: &[u8]) -> Option<(f64, usize)> {
     let neg = s.first() == Some(&b'-');
     let mut i = usize::from(neg);
     let int_start = i;
@@ -343,15 +466,63 @@ mod tests {
 
     /// Checks `text` against the standard library: where the fast parser decides, it must give
     /// the same bits and consume the whole text. Returns whether it decided.
+    ///
+    /// Each text is parsed alone and as the first cell of a row (where the common form's window
+    /// of 24 fraction bytes fits), by the portable path and, where the CPU has SSE4.1, by
+    /// [`parse_sse41`](super::parse_sse41).
     fn agrees(text: &str) -> bool {
         let want: f64 = text.parse().unwrap_or_else(|e| panic!("`{text}` is a test input Rust parses: {e}"));
-        match parse(text.as_bytes()) {
-            Some((got, len)) => {
+        let row = in_row(text);
+        let mut decided = false;
+        for input in [text.as_bytes(), row.as_bytes()] {
+            for (got, len) in parsers(input).into_iter().flatten() {
                 assert_eq!(len, text.len(), "`{text}`: length");
                 assert_eq!(got.to_bits(), want.to_bits(), "`{text}`: {got:e} != {want:e}");
-                true
+                decided = true;
             }
-            None => false,
+        }
+        decided
+    }
+
+    /// `text` followed by more cells, as in a file.
+    fn in_row(text: &str) -> String {
+        format!("{text},-9.805129374065986,0.0001460954826962423\n")
+    }
+
+    /// What each parser makes of `s`: the portable one and, where the CPU has it, the SSE4.1 one.
+    fn parsers(s: &[u8]) -> Vec<Option<(f64, usize)>> {
+        #[allow(unused_mut)]
+        let mut out = vec![parse(s)];
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("ssse3") && is_x86_feature_detected!("sse4.1") {
+            // SAFETY: the features were just detected.
+            out.push(unsafe { super::parse_sse41(s) });
+        }
+        out
+    }
+
+    #[test]
+    fn the_common_form_is_decided_in_a_row() {
+        // Every value ryu lays out as `-?D.F` (|v| < 10, from 1e-5 on), as the writer does.
+        let mut g = Mix(4);
+        for _ in 0..400_000 {
+            let exp = 1023 - 17 + g.below(21); // 2^-17 ≈ 7.6e-6 to 2^3 = 8
+            let x = f64::from_bits((g.below(2) << 63) | (exp << 52) | (g.next() >> 12));
+            let mut text = Vec::new();
+            crate::csv::push_float(&mut text, x);
+            let text = String::from_utf8(text).expect("ASCII");
+            if text.contains('e') {
+                continue;
+            }
+            let row = in_row(&text);
+            for got in parsers(row.as_bytes()) {
+                assert_eq!(got, Some((x, text.len())), "`{text}`");
+            }
+        }
+        for text in
+            ["0.5", "-0.5", "1.0", "9.0", "0.1", "-0.0", "0.0", "7.25", "0.00001", "9.999999999999998"]
+        {
+            assert!(agrees(text), "`{text}`");
         }
     }
 
@@ -430,13 +601,17 @@ mod tests {
             "", "-", ".5", "5.", "-.5", "+1.5", "1e", "1e+", "1e-", "1.5e", "inf", "NaN", " 1", "e5",
             "1e00001",
         ] {
-            assert_eq!(parse(text.as_bytes()), None, "`{text}`");
+            for input in [text.to_owned(), in_row(text)] {
+                assert!(parsers(input.as_bytes()).iter().all(Option::is_none), "`{input}`");
+            }
         }
         // More than 19 significant digits, or an exponent outside the table.
         for text in
             ["0.12345678901234567890", "12345678901234567890", "1e-80", "1e60", "123456789012.34567890"]
         {
-            assert_eq!(parse(text.as_bytes()), None, "`{text}`");
+            for input in [text.to_owned(), in_row(text)] {
+                assert!(parsers(input.as_bytes()).iter().all(Option::is_none), "`{input}`");
+            }
         }
         // What follows a number is not part of it (the caller checks the delimiter).
         assert_eq!(parse(b"1.5,2"), Some((1.5, 3)));

@@ -559,7 +559,7 @@ fn after_row(bytes: &[u8], end: usize) -> Option<usize> {
 
 /// [`fast_row`] unrolled for [`Plan::imu_layout`], the layout the protocol writer produces.
 #[inline(always)]
-fn fast_row_imu(bytes: &[u8], pos: usize, timed: bool, row: &mut Row) -> Option<usize> {
+fn fast_row_imu<const SSE41: bool>(bytes: &[u8], pos: usize, timed: bool, row: &mut Row) -> Option<usize> {
     let mut i = skip_cell(bytes, pos);
     if bytes.get(i) != Some(&b',') {
         return None;
@@ -576,7 +576,7 @@ fn fast_row_imu(bytes: &[u8], pos: usize, timed: bool, row: &mut Row) -> Option<
         if bytes.get(i) != Some(&b',') {
             return None;
         }
-        let (x, len) = fastnum::parse(&bytes[i + 1..])?;
+        let (x, len) = number::<SSE41>(&bytes[i + 1..])?;
         *v = x;
         i += 1 + len;
     }
@@ -592,7 +592,7 @@ fn fast_row_imu(bytes: &[u8], pos: usize, timed: bool, row: &mut Row) -> Option<
 /// for anything else (blank lines, errors, unusual syntax), which then goes to [`slow_row`].
 /// It never accepts a row that [`slow_row`] would read differently.
 #[inline(always)]
-fn fast_row(bytes: &[u8], mut pos: usize, plan: &Plan, row: &mut Row) -> Option<usize> {
+fn fast_row<const SSE41: bool>(bytes: &[u8], mut pos: usize, plan: &Plan, row: &mut Row) -> Option<usize> {
     let last = plan.slots.len() - 1;
     for (field, slot) in plan.slots.iter().enumerate() {
         let end = match *slot {
@@ -603,7 +603,7 @@ fn fast_row(bytes: &[u8], mut pos: usize, plan: &Plan, row: &mut Row) -> Option<
                 pos + len
             }
             Slot::Column(k) => {
-                let (v, len) = fastnum::parse(&bytes[pos..])?;
+                let (v, len) = number::<SSE41>(&bytes[pos..])?;
                 row.values[k] = v;
                 pos + len
             }
@@ -620,10 +620,56 @@ fn fast_row(bytes: &[u8], mut pos: usize, plan: &Plan, row: &mut Row) -> Option<
     None
 }
 
+/// [`fastnum::parse`], or its SSE4.1 variant inside [`parse_lines_sse41`].
+#[inline(always)]
+fn number<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
+    #[cfg(target_arch = "x86_64")]
+    if SSE41 {
+        // SAFETY: `SSE41` is true only in `parse_lines_sse41`, called once the features were
+        // detected, and this inlines into it.
+        return unsafe { fastnum::parse_sse41(s) };
+    }
+    fastnum::parse(s)
+}
+
 /// Parses the lines that start in `bytes[begin..end]` into `out` (cleared first), checking
 /// time against `ref_dt` (see [`Part::push_time`]); stops at the first error, or after
-/// `max_rows` rows.
+/// `max_rows` rows. With SSSE3 and SSE4.1 (any x86-64 CPU since 2008), the numbers' digits are
+/// converted by vector instructions; the values are the same.
 fn parse_lines(
+    bytes: &[u8],
+    begin: usize,
+    end: usize,
+    plan: &Plan,
+    ref_dt: Option<i64>,
+    max_rows: usize,
+    out: &mut Part,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("ssse3") && std::arch::is_x86_feature_detected!("sse4.1") {
+        // SAFETY: the features were just detected.
+        return unsafe { parse_lines_sse41(bytes, begin, end, plan, ref_dt, max_rows, out) };
+    }
+    parse_lines_with::<false>(bytes, begin, end, plan, ref_dt, max_rows, out);
+}
+
+/// [`parse_lines`] compiled with SSSE3 and SSE4.1.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "ssse3,sse4.1")]
+unsafe fn parse_lines_sse41(
+    bytes: &[u8],
+    begin: usize,
+    end: usize,
+    plan: &Plan,
+    ref_dt: Option<i64>,
+    max_rows: usize,
+    out: &mut Part,
+) {
+    parse_lines_with::<true>(bytes, begin, end, plan, ref_dt, max_rows, out);
+}
+
+#[inline(always)]
+fn parse_lines_with<const SSE41: bool>(
     bytes: &[u8],
     begin: usize,
     end: usize,
@@ -638,9 +684,9 @@ fn parse_lines(
     while pos < end && out.rows < max_rows {
         out.lines += 1;
         let fast = if plan.imu_layout {
-            fast_row_imu(bytes, pos, plan.timed, &mut row)
+            fast_row_imu::<SSE41>(bytes, pos, plan.timed, &mut row)
         } else {
-            fast_row(bytes, pos, plan, &mut row)
+            fast_row::<SSE41>(bytes, pos, plan, &mut row)
         };
         let next = match fast {
             Some(next) => next,
@@ -965,4 +1011,81 @@ fn read_csv(
         return Err(e);
     }
     finish(path, Format::Csv, names, m.data, &m.time, opts, m.line_base)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use strapsim_protocol::csv::CsvRecord;
+    use strapsim_protocol::{ImuSample, SampleHeader};
+
+    /// Rows as the protocol writer lays them out, with values of every form it writes: the
+    /// common `-?D.F`, exponents, tens and more, zeros of either sign.
+    fn imu_rows(count: usize) -> (Vec<u8>, Vec<[f64; 6]>) {
+        let mut state = 11u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state
+        };
+        let (mut text, mut values) = (Vec::new(), Vec::new());
+        for k in 0..count {
+            let v: [f64; 6] = std::array::from_fn(|_| {
+                let r = next();
+                match r % 16 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => (r >> 11) as f64 * 1e-21, // exponent form
+                    3 => (r >> 11) as f64 * 1e-12, // hundreds and thousands
+                    _ => f64::from_bits(
+                        ((r >> 4) & 1) << 63 | (1023 - 17 + (r >> 5) % 21) << 52 | next() >> 12,
+                    ),
+                }
+            });
+            let s = ImuSample {
+                header: SampleHeader::new(k as u64, (k as i64 + 1) * 10_000_000),
+                gyro_rad_s: [v[0], v[1], v[2]],
+                accel_m_s2: [v[3], v[4], v[5]],
+                temperature_c: 25.0,
+            };
+            s.write_row(&mut text);
+            text.push(b'\n');
+            values.push(v);
+        }
+        (text, values)
+    }
+
+    #[test]
+    fn the_portable_and_the_vector_row_paths_read_the_values_rust_reads() {
+        let (text, want) = imu_rows(20_000);
+        let plan = Plan::new(
+            [Slot::Skip, Slot::Time]
+                .into_iter()
+                .chain((0..6).map(Slot::Column))
+                .chain([Slot::Skip])
+                .collect(),
+            vec![""; 9],
+            true,
+        );
+        assert!(plan.imu_layout);
+        let check = |part: &Part| {
+            assert!(part.error.is_none(), "{:?}", part.error);
+            assert_eq!(part.rows, want.len());
+            for (row, (got, want)) in part.data.iter().zip(&want).enumerate() {
+                let (got, want) = (got.map(f64::to_bits), want.map(f64::to_bits));
+                assert_eq!(got, want, "row {row}");
+            }
+        };
+        let mut part = Part::default();
+        parse_lines_with::<false>(&text, 0, text.len(), &plan, Some(10_000_000), usize::MAX, &mut part);
+        check(&part);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("ssse3") && std::arch::is_x86_feature_detected!("sse4.1") {
+            let mut part = Part::default();
+            // SAFETY: the features were just detected.
+            unsafe {
+                parse_lines_sse41(&text, 0, text.len(), &plan, Some(10_000_000), usize::MAX, &mut part)
+            };
+            check(&part);
+        }
+    }
 }
