@@ -21,14 +21,36 @@ pub struct ColumnAnalysis {
     pub curve: AllanCurve,
     pub ieee952: Identification,
     pub fit: NoiseFit,
+    /// The largest change between the means of consecutive whole seconds of the record, in the
+    /// column's unit (rad/s, m/s²): a static record's slow drifts change a 1 s mean far less
+    /// than a turn or an acceleration does. 0 for a record shorter than 2 s.
+    pub one_second_mean_step: f64,
 }
 
 impl ColumnAnalysis {
-    fn of_curve(name: &'static str, kind: SensorKind, curve: AllanCurve) -> Self {
+    fn of_curve(name: &'static str, kind: SensorKind, curve: AllanCurve, one_second_mean_step: f64) -> Self {
         let fit = fit(&curve);
         let ieee952 = identify_with(&curve, &fit);
-        ColumnAnalysis { name, kind, curve, ieee952, fit }
+        ColumnAnalysis { name, kind, curve, ieee952, fit, one_second_mean_step }
     }
+}
+
+/// The largest change between the means of consecutive whole blocks of `block` samples, read
+/// off the integrated residual `theta1` (`θ_1 … θ_N`, see [`integrate_columns`]): a block's mean
+/// is `mean + (θ_end − θ_start) / block`, so the change between two is
+/// `|(θ_{b+2} − θ_{b+1}) − (θ_{b+1} − θ_b)| / block` with θ at block ends, N / block reads instead
+/// of a pass over the samples. The same value as from the samples to rounding: θ's differences
+/// carry the rounding of θ itself (its compensated sums: about an ulp of |θ|).
+pub(crate) fn largest_block_mean_step(theta1: &[f64], block: usize) -> f64 {
+    let block = block.max(1);
+    let at = |b: usize| if b == 0 { 0.0 } else { theta1[b * block - 1] };
+    let blocks = theta1.len() / block;
+    let mut step: f64 = 0.0;
+    for b in 0..blocks.saturating_sub(1) {
+        let (d0, d1) = (at(b + 1) - at(b), at(b + 2) - at(b + 1));
+        step = step.max(((d1 - d0) / block as f64).abs());
+    }
+    step
 }
 
 /// Analyses `columns` on up to `threads` threads, integrating each column in its own buffer.
@@ -44,18 +66,23 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
     let threads = threads.max(1);
     let mut means = vec![0.0; count];
     let per = count.div_ceil(threads).max(1);
-    let integrate = |cols: &mut [Column], means: &mut [f64]| {
+    let mut steps = vec![0.0; count];
+    let block = (rate_hz.round() as usize).max(1);
+    let integrate = |cols: &mut [Column], means: &mut [f64], steps: &mut [f64]| {
         let mut data: Vec<&mut [f64]> = cols.iter_mut().map(|c| c.data.as_mut_slice()).collect();
         means.copy_from_slice(&integrate_columns(&mut data));
+        for (step, c) in steps.iter_mut().zip(cols.iter()) {
+            *step = largest_block_mean_step(&c.data, block);
+        }
     };
     std::thread::scope(|s| {
-        let mut groups = columns.chunks_mut(per).zip(means.chunks_mut(per));
+        let mut groups = columns.chunks_mut(per).zip(means.chunks_mut(per)).zip(steps.chunks_mut(per));
         let first = groups.next();
-        for (cols, ms) in groups {
-            s.spawn(move || integrate(cols, ms));
+        for ((cols, ms), st) in groups {
+            s.spawn(move || integrate(cols, ms, st));
         }
-        if let Some((cols, ms)) = first {
-            integrate(cols, ms);
+        if let Some(((cols, ms), st)) = first {
+            integrate(cols, ms, st);
         }
     });
     let ms: Vec<Vec<usize>> =
@@ -89,10 +116,11 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
         .into_iter()
         .zip(means)
         .zip(ms.iter().zip(&sums))
-        .map(|((col, mean), (ms, sums))| {
+        .zip(steps)
+        .map(|(((col, mean), (ms, sums)), step)| {
             let samples = col.data.len();
             drop(col.data);
-            (col.name, col.kind, curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums)))
+            (col.name, col.kind, curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums)), step)
         })
         .collect();
     // The fits (a few thousand candidate solves per column, independent of the record's length)
@@ -101,10 +129,11 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
     let done = Mutex::new(Vec::with_capacity(count));
     let fit_work = || {
         loop {
-            let Some((i, (name, kind, curve))) = queue.lock().expect("no panics while locked").next() else {
+            let Some((i, (name, kind, curve, step))) = queue.lock().expect("no panics while locked").next()
+            else {
                 break;
             };
-            let analysis = ColumnAnalysis::of_curve(name, kind, curve);
+            let analysis = ColumnAnalysis::of_curve(name, kind, curve, step);
             done.lock().expect("no panics while locked").push((i, analysis));
         }
     };
@@ -117,4 +146,46 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
     let mut done = done.into_inner().expect("no panics while locked");
     done.sort_by_key(|(i, _)| *i);
     done.into_iter().map(|(_, a)| a).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::largest_block_mean_step;
+    use crate::allan::integrate_columns;
+
+    /// The change between consecutive block means, from the samples less the first one (which
+    /// changes no difference of means, and keeps the block sums small enough to be exact to
+    /// about 1e-16 of the step: sums of samples near −9.8 m/s² would round at 1e-12 of it).
+    fn from_samples(data: &[f64], block: usize) -> f64 {
+        let x0 = data[0];
+        let means: Vec<f64> =
+            data.chunks_exact(block).map(|b| b.iter().map(|x| x - x0).sum::<f64>() / block as f64).collect();
+        means.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn block_mean_steps_from_the_integrated_record_are_those_of_the_samples() {
+        let mut state = 3u64;
+        let mut noise = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        // An accelerometer at rest (offset −9.8 m/s², noise 5 mm/s²), a gyro that turns for a
+        // while, and a constant record.
+        let accel: Vec<f64> = (0..360_017).map(|_| -9.80665 + 0.005 * noise()).collect();
+        let gyro: Vec<f64> = (0..360_017)
+            .map(|k| 1e-4 * noise() + if (120_000..130_000).contains(&k) { 0.3 } else { 0.0 })
+            .collect();
+        let constant = vec![0.25; 1000];
+        for data in [accel, gyro, constant] {
+            for block in [1, 7, 100, 1000, 400_000] {
+                let want = from_samples(&data, block);
+                let mut theta1 = data.clone();
+                integrate_columns(&mut [theta1.as_mut_slice()]);
+                let got = largest_block_mean_step(&theta1, block);
+                let tol = 1e-12 * want + 1e-15;
+                assert!((got - want).abs() <= tol, "block {block}: {got:e} vs {want:e}");
+            }
+        }
+    }
 }

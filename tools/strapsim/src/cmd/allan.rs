@@ -61,13 +61,13 @@ pub fn run(args: &AllanArgs) -> Result<()> {
         samples,
         taus: args.taus,
     };
-    if let Some(why) = not_static(&record, threads) {
+    let analyses = allan::analyze(record.columns, record.rate_hz, &args.taus, threads);
+    if let Some(why) = not_static(&analyses) {
         note!(
             "strapsim allan: warning: {path} does not look static ({why}); Allan variance identifies sensor \
              noise only on a static record (e.g. `strapsim run static --offline --record imu/raw`)"
         );
     }
-    let analyses = allan::analyze(record.columns, record.rate_hz, &args.taus, threads);
     let datasheet = args.units == UnitsArg::Datasheet;
     if let Some(plot) = &args.plot {
         let units = if datasheet { PlotUnits::Datasheet } else { PlotUnits::Si };
@@ -91,76 +91,15 @@ pub fn run(args: &AllanArgs) -> Result<()> {
 const STATIC_STEP_RAD_S: f64 = 0.01;
 const STATIC_STEP_M_S2: f64 = 0.1;
 
-/// The means of the consecutive whole blocks of `block` values of `data`, each summed in order
-/// from its first value (`[x₀, x₁, …]` → `x₀ + x₁ + …`, the order of `Iterator::sum`).
-/// Four blocks are summed side by side: a block's sum is a chain of dependent additions, and four
-/// chains keep the adder busy where one waits for each addition.
-fn block_means(data: &[f64], block: usize) -> Vec<f64> {
-    let mut means = Vec::with_capacity(data.len() / block.max(1));
-    if block == 0 {
-        return means;
-    }
-    let mut quads = data.chunks_exact(4 * block);
-    for q in &mut quads {
-        let mut acc = [q[0], q[block], q[2 * block], q[3 * block]];
-        for j in 1..block {
-            for (l, a) in acc.iter_mut().enumerate() {
-                *a += q[l * block + j];
-            }
-        }
-        means.extend(acc.map(|a| a / block as f64));
-    }
-    means.extend(quads.remainder().chunks_exact(block).map(|b| b.iter().sum::<f64>() / block as f64));
-    means
-}
-
-/// Why `record` is not a static record (a column whose 1 s means jump), if it is not: the first
-/// such column in file order. The columns are checked on up to `threads` threads.
-fn not_static(record: &input::Record, threads: usize) -> Option<String> {
-    let block = (record.rate_hz.round() as usize).max(1);
-    let check = |c: &input::Column| {
-        let means = block_means(&c.data, block);
-        let step = means.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0, f64::max);
+/// Why the record is not a static record (a column whose 1 s means jump), if it is not: the
+/// first such column in file order.
+fn not_static(analyses: &[allan::ColumnAnalysis]) -> Option<String> {
+    analyses.iter().find_map(|c| {
+        let step = c.one_second_mean_step;
         let (limit, unit) = match c.kind {
             allan::SensorKind::Gyro => (STATIC_STEP_RAD_S, "rad/s"),
             allan::SensorKind::Accel => (STATIC_STEP_M_S2, "m/s²"),
         };
         (step > limit).then(|| format!("its {} changes by {step:.3} {unit} between 1 s means", c.name))
-    };
-    let per = record.columns.len().div_ceil(threads.max(1)).max(1);
-    let found: Vec<Option<String>> = std::thread::scope(|s| {
-        let mut groups = record.columns.chunks(per);
-        let first = groups.next().unwrap_or(&[]);
-        let handles: Vec<_> = groups.map(|g| s.spawn(move || g.iter().find_map(check))).collect();
-        let mut found = vec![first.iter().find_map(check)];
-        // A check cannot panic (sums and comparisons), so every thread returns.
-        found.extend(handles.into_iter().map(|h| h.join().unwrap_or(None)));
-        found
-    });
-    found.into_iter().flatten().next()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::block_means;
-
-    #[test]
-    fn block_means_are_the_in_order_sums_of_each_block() {
-        // Values of mixed magnitude, so that the order of the additions shows in the bits.
-        let mut state = 7u64;
-        let data: Vec<f64> = (0..10_007)
-            .map(|_| {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                let u = (state >> 11) as f64 / (1u64 << 53) as f64;
-                (u - 0.5) * 10f64.powi((state % 9) as i32 - 4)
-            })
-            .collect();
-        for block in [1, 2, 3, 100, 101, 2500, 10_007, 20_000] {
-            let want: Vec<u64> =
-                data.chunks_exact(block).map(|b| (b.iter().sum::<f64>() / block as f64).to_bits()).collect();
-            let got: Vec<u64> = block_means(&data, block).into_iter().map(f64::to_bits).collect();
-            assert_eq!(got, want, "block {block}");
-        }
-        assert!(block_means(&data, 0).is_empty());
-    }
+    })
 }
