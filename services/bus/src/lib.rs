@@ -15,7 +15,9 @@
 //!   dead nodes (a SIGKILLed process) are cleaned up periodically and while blocked.
 //! - Job control: SIGTSTP (Ctrl-Z), SIGTTIN and SIGTTOU stop the process and SIGQUIT (`Ctrl-\`)
 //!   ends it with a core dump, as POSIX says ([`DEFAULT_DISPOSITION_SIGNALS`]); SIGCONT (`fg`)
-//!   resumes it without loss.
+//!   resumes it without loss. What the process inherited ignored (SIGINT and SIGQUIT of a
+//!   background job of a non-interactive shell, SIGHUP under `nohup`) stays ignored, except
+//!   SIGTERM ([`INHERITED_IGNORED_SIGNALS`]).
 //!
 //! # Facts about iceoryx2 0.10 this design rests on
 //! - A subscriber only counts for a publisher after a connection update, and a publisher that
@@ -118,28 +120,75 @@ const SIGNALS: [libc::c_int; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
 /// that waits on it ([`cleanup_dead_nodes`]). SIGINT, SIGTERM and SIGHUP stay a stop request
 /// ([`stop_requested`]); SIGCONT keeps iceoryx2's handler, which makes a blocking call return
 /// early, and the calls that can fail from it are made again ([`retry`]).
+///
+/// A signal of this set that the process inherited ignored (`SIG_IGN`: a non-interactive shell
+/// starts a background job with SIGQUIT ignored) stays ignored ([`INHERITED_IGNORED_SIGNALS`]).
 pub const DEFAULT_DISPOSITION_SIGNALS: [libc::c_int; 4] =
     [libc::SIGTSTP, libc::SIGTTIN, libc::SIGTTOU, libc::SIGQUIT];
 
+/// The signals that keep an inherited `SIG_IGN`, read before iceoryx2 installs its handlers and
+/// set again after: [`DEFAULT_DISPOSITION_SIGNALS`] plus SIGINT and SIGHUP. A POSIX shell starts
+/// a background job of a non-interactive shell with SIGINT and SIGQUIT ignored (Ctrl-C in the
+/// terminal is not meant for it), and `nohup` starts its command with SIGHUP ignored; the stages
+/// a launcher spawns inherit the same (`exec` keeps `SIG_IGN`), so a whole run ignores what its
+/// launcher ignores. SIGTERM is always a stop request, even if it was inherited ignored: it is
+/// how a launcher stops its stages (and what a stage gets when its launcher dies), so a run
+/// stays stoppable. A signal inherited with its default disposition or a handler gets the
+/// disposition described at [`DEFAULT_DISPOSITION_SIGNALS`] and [`stop_requested`].
+pub const INHERITED_IGNORED_SIGNALS: [libc::c_int; 6] =
+    [libc::SIGTSTP, libc::SIGTTIN, libc::SIGTTOU, libc::SIGQUIT, libc::SIGINT, libc::SIGHUP];
+
+/// Which of [`INHERITED_IGNORED_SIGNALS`] were `SIG_IGN` before iceoryx2 installed its handlers.
+static INHERITED_IGNORED: [AtomicBool; 6] = [const { AtomicBool::new(false) }; 6];
+
+/// Whether `sig` (one of [`INHERITED_IGNORED_SIGNALS`]) was inherited ignored.
+fn inherited_ignored(sig: libc::c_int) -> bool {
+    INHERITED_IGNORED_SIGNALS
+        .iter()
+        .position(|&s| s == sig)
+        .is_some_and(|i| INHERITED_IGNORED[i].load(Ordering::Relaxed))
+}
+
+/// Whether `sig` is ignored (`SIG_IGN`) in this process now.
+fn is_ignored(sig: libc::c_int) -> bool {
+    // SAFETY: sigaction with a null new action only reads the current one into `old`.
+    unsafe {
+        let mut old: libc::sigaction = core::mem::zeroed();
+        libc::sigaction(sig, core::ptr::null(), &mut old) == 0 && old.sa_sigaction == libc::SIG_IGN
+    }
+}
+
+/// Sets the disposition of `sig` to `SIG_DFL` or `SIG_IGN`.
+fn set_disposition(sig: libc::c_int, disposition: libc::sighandler_t) {
+    // SAFETY: sigaction is plain data; SIG_DFL and SIG_IGN need no handler.
+    unsafe {
+        let mut action: libc::sigaction = core::mem::zeroed();
+        action.sa_sigaction = disposition;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(sig, &action, core::ptr::null_mut());
+    }
+}
+
 /// Makes iceoryx2's `SignalHandler` install its handlers now (it does at its first use) and then
-/// gives [`DEFAULT_DISPOSITION_SIGNALS`] their default disposition back, once per process. The
-/// singleton installs its handlers only when it is created, so they stay at the default after.
+/// gives [`DEFAULT_DISPOSITION_SIGNALS`] their default disposition back, or `SIG_IGN` where the
+/// process inherited it ([`INHERITED_IGNORED_SIGNALS`]), once per process. The singleton
+/// installs its handlers only when it is created, so they stay as set here after.
 fn take_over_iceoryx2_signals() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
+        // Before iceoryx2 replaces them: what the process inherited. (If something used
+        // iceoryx2's signal handler before, its handlers are read here, which counts as not
+        // ignored.)
+        for (i, &sig) in INHERITED_IGNORED_SIGNALS.iter().enumerate() {
+            INHERITED_IGNORED[i].store(is_ignored(sig), Ordering::Relaxed);
+        }
         // The first use creates the singleton, which installs the handlers. It also reads (and
         // resets) the signal recorded so far, if the singleton was in use already.
         if SignalHandler::termination_requested() {
             STOP.store(true, Ordering::Relaxed);
         }
         for sig in DEFAULT_DISPOSITION_SIGNALS {
-            // SAFETY: sigaction is plain data; SIG_DFL needs no handler.
-            unsafe {
-                let mut action: libc::sigaction = core::mem::zeroed();
-                action.sa_sigaction = libc::SIG_DFL;
-                libc::sigemptyset(&mut action.sa_mask);
-                libc::sigaction(sig, &action, core::ptr::null_mut());
-            }
+            set_disposition(sig, if inherited_ignored(sig) { libc::SIG_IGN } else { libc::SIG_DFL });
         }
     });
 }
@@ -167,6 +216,12 @@ fn install_signal_handlers() {
         // so that ours, installed after, are the ones that stay.
         take_over_iceoryx2_signals();
         for (i, &sig) in SIGNALS.iter().enumerate() {
+            if inherited_ignored(sig) {
+                // SIGINT or SIGHUP inherited ignored stays ignored (never SIGTERM, see
+                // INHERITED_IGNORED_SIGNALS).
+                set_disposition(sig, libc::SIG_IGN);
+                continue;
+            }
             // SAFETY: sigaction is plain data; the handler only touches atomics and calls on.
             unsafe {
                 let mut action: libc::sigaction = core::mem::zeroed();
@@ -182,7 +237,8 @@ fn install_signal_handlers() {
 }
 
 /// Whether SIGINT, SIGTERM or SIGHUP was received (latched: stays true once seen), or
-/// [`request_stop`] was called.
+/// [`request_stop`] was called. SIGINT and SIGHUP inherited ignored stay ignored and so never
+/// request a stop ([`INHERITED_IGNORED_SIGNALS`]).
 pub fn stop_requested() -> bool {
     if STOP.load(Ordering::Relaxed) {
         return true;
@@ -274,7 +330,8 @@ pub fn check_shm(topics: &[strapsim_protocol::Topic]) -> Result<(), BusError> {
 /// Quiets iceoryx2's own logging (unless `IOX2_LOG_LEVEL` says otherwise), installs the
 /// termination handling (SIGINT, SIGTERM, SIGHUP) now rather than at the first wait, and gives
 /// the job-control signals and SIGQUIT their default disposition back
-/// ([`DEFAULT_DISPOSITION_SIGNALS`]). Every process that uses iceoryx2 calls it: [`Bus::new`]
+/// ([`DEFAULT_DISPOSITION_SIGNALS`]); what the process inherited ignored stays ignored
+/// ([`INHERITED_IGNORED_SIGNALS`]). Every process that uses iceoryx2 calls it: [`Bus::new`]
 /// does, before it creates the node (iceoryx2 installs its handlers at the first use of its
 /// signal handler, not with the node), and so do the launcher and the tools that make no node.
 pub fn init() {

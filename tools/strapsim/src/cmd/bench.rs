@@ -368,12 +368,23 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Starts a run this benchmark signals (SIGINT, SIGHUP): with those at their default, as from
+/// an interactive shell, even if this process inherited them ignored (a run keeps what it
+/// inherited ignored, see `strapsim_bus::INHERITED_IGNORED_SIGNALS`).
 fn launch(args: &[String]) -> Result<std::process::Child> {
-    Ok(Command::new(std::env::current_exe()?)
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()?)
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.args(args).stdout(Stdio::null()).stderr(Stdio::null());
+    // SAFETY: between fork and exec only signal(), which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            for sig in [libc::SIGINT, libc::SIGHUP] {
+                libc::signal(sig, libc::SIG_DFL);
+            }
+            Ok(())
+        });
+    }
+    Ok(cmd.spawn()?)
 }
 
 fn signal(pid: u32, sig: i32) {
