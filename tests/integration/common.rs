@@ -258,3 +258,20 @@ pub fn read_stderr(child: &mut Child) -> String {
     }
     s
 }
+
+/// The CPUs process `pid` may run on (`/proc/PID/status`), if it still runs.
+pub fn cpus_allowed(pid: u32) -> Option<String> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|c| c.trim().to_owned())
+}
+
+/// Whether this process may run on CPUs 0 and 1 (a test that pins to them is skipped, with a
+/// note, where it may not).
+pub fn owns_cpus_0_and_1() -> bool {
+    let ours = cpus_allowed(std::process::id()).unwrap_or_default();
+    let owns = ours == "0-1" || ours.starts_with("0-") || ours.starts_with("0,1");
+    if !owns {
+        eprintln!("skipped: this test pins to CPUs 0 and 1, and this process may run on {ours:?}");
+    }
+    owns
+}

@@ -6,8 +6,8 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use crate::common::{
-    TempDir, assert_no_topics_left, children, read_stderr, run, run_kill, run_name, run_ok,
-    start_flowing_run, strapsim, summary, wait_with_limit,
+    Proc, TempDir, assert_no_topics_left, children, cpus_allowed, owns_cpus_0_and_1, read_stderr, run,
+    run_err, run_kill, run_name, run_ok, start_flowing_run, strapsim, summary, wait_with_limit,
 };
 
 #[test]
@@ -376,4 +376,53 @@ fn the_latency_test_reports_every_hop_with_no_sample_lost() {
     assert_eq!(v["pacing"]["samples"], 400);
     let svg = std::fs::read_to_string(&plot).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("end to end") && svg.contains("bare hop"));
+}
+
+#[test]
+fn latency_pins_its_stages_and_probe_and_leaves_the_others_on_every_cpu() {
+    if !owns_cpus_0_and_1() {
+        return;
+    }
+    let ours = cpus_allowed(std::process::id()).unwrap();
+    let dir = TempDir::new("latency-pin");
+    // The baseline's subscriber runs where ins does (CPU 1), the probe too: neither placement
+    // may leak into the stages spawned after.
+    let mut latency = Proc::spawn(
+        strapsim()
+            .args(["latency", "--rate", "200", "--duration", "3", "--baseline-samples", "400"])
+            .args(["--pin", "ins=1,probe=1", "--json", "--out", &dir.arg("lat")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    // Each stage with the CPUs it was seen allowed on.
+    let mut seen: Vec<(String, String)> = Vec::new();
+    let start = Instant::now();
+    while latency.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
+        for (pid, args) in children(latency.id()) {
+            let Some(stage) = args.split_once(" stage ").and_then(|(_, a)| a.split(' ').next()) else {
+                continue;
+            };
+            if let Some(cpus) = cpus_allowed(pid)
+                && !seen.iter().any(|(s, c)| s == stage && *c == cpus)
+            {
+                seen.push((stage.to_owned(), cpus));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = wait_with_limit(&mut latency, Duration::from_secs(300));
+    assert!(status.success(), "{}", read_stderr(&mut latency));
+    seen.sort();
+    assert_eq!(seen, [("ins".to_owned(), "1".to_owned()), ("truth".to_owned(), ours)]);
+}
+
+#[test]
+fn latency_over_iceoryx2_refuses_to_pin_what_it_does_not_run() {
+    for process in ["bridge", "record", "baseline"] {
+        let e = run_err(&["latency", "--pin", &format!("{process}=1")]);
+        assert!(
+            e.contains(&format!("--pin {process}=1: `strapsim latency` over iceoryx2 runs no {process}")),
+            "{e}"
+        );
+    }
 }

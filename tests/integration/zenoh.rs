@@ -698,18 +698,10 @@ fn a_silent_link_ends_a_receiver_after_its_idle_timeout() {
     assert!(e.contains("--idle-timeout-s: expected a time in [0.001, 86400] s, found 0"), "{e}");
 }
 
-/// The CPUs process `pid` may run on (`/proc/PID/status`), if it still runs.
-fn cpus_allowed(pid: u32) -> Option<String> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|c| c.trim().to_owned())
-}
-
 #[test]
 fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     // Pins to CPUs 0 and 1: both must be ours.
-    let ours = cpus_allowed(std::process::id()).unwrap_or_default();
-    if !(ours == "0-1" || ours.starts_with("0-") || ours.starts_with("0,1")) {
-        eprintln!("skipped: this test pins to CPUs 0 and 1, and this process may run on {ours:?}");
+    if !owns_cpus_0_and_1() {
         return;
     }
     let dir = TempDir::new("zenoh-latency-pin");

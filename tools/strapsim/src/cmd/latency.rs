@@ -38,9 +38,10 @@ pub struct LatencyArgs {
     #[command(flatten)]
     pub wait: WaitArgs,
     /// CPU per process (`truth=0,ins=1,probe=1`, or `all=0`); the baseline publisher runs where
-    /// truth does and its subscriber where the first stage after truth does. --via zenoh:
-    /// `bridge` places the bridge and the bare Zenoh hop's publisher, `probe` this process (the
-    /// Zenoh subscriber of both).
+    /// truth does and its subscriber where the first stage after truth does; a stage not named
+    /// runs on every CPU this process was given. `bridge`, `record` and `baseline` are refused
+    /// (none runs). --via zenoh: `bridge` places the bridge and the bare Zenoh hop's publisher,
+    /// `probe` this process (the Zenoh subscriber of both).
     #[command(flatten)]
     pub pins: PinArgs,
     /// Print JSON (schema `strapsim.latency/1`, see README).
@@ -68,6 +69,10 @@ pub enum Via {
     Iceoryx2,
     Zenoh,
 }
+
+/// Processes `--pin` may name that the local `strapsim latency` does not run: no recorder, no
+/// bridge, and the baseline runs where truth and the first stage do.
+const UNUSED_PINS: [&str; 3] = ["bridge", "record", "baseline"];
 
 /// The bare hop: a paced publisher process (`strapsim bench hop-pub`) and a subscriber here.
 fn baseline(
@@ -129,7 +134,17 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         #[cfg(not(feature = "zenoh"))]
         bail!("--via zenoh: this strapsim was built without its `zenoh` feature");
     }
+    if let Some((process, cpu)) = args.pins.pin.iter().find(|(n, _)| UNUSED_PINS.contains(&n.as_str())) {
+        bail!(
+            "--pin {process}={cpu}: `strapsim latency` over iceoryx2 runs no {process}; it pins the \
+             chain's stages, `probe` (this process) and `all` (`bridge` is for --via zenoh)"
+        );
+    }
     strapsim_bus::init();
+    // The CPUs this process was given: it runs the baseline's subscriber where the first stage
+    // runs, and is back on all of them before it spawns the chain, whose unpinned stages inherit
+    // its affinity.
+    let free = procs::affinity()?;
     let name = args.scenario.clone().unwrap_or_else(|| "straight".into());
     let overrides =
         Overrides { rate: Some(args.rate), duration: Some(args.duration), ..Overrides::default() };
@@ -155,6 +170,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
     note!("strapsim latency: baseline: {base_n} samples over the bare iceoryx2 hop at {} Hz", args.rate);
     let bare = baseline(base_n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage))?;
+    procs::set_process_affinity(&free)?;
 
     // 2. The chain in real time, with this process as the probe: every topic of the IMU path.
     let mut probed: Vec<Topic> = vec![Topic::IMU_IDEAL];
@@ -178,8 +194,9 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         extra: &[],
     };
     let mut children = procs::spawn_chain(&spec)?;
+    // Only once the chain runs, so that no unpinned stage inherits the probe's CPU.
     if let Some(cpu) = args.pins.cpu_of("probe") {
-        procs::pin(0, cpu)?;
+        procs::set_process_affinity(&procs::one_cpu(cpu))?;
     }
     let hops: Vec<(Topic, &str)> = {
         let mut c: Vec<(Topic, &str)> = path.iter().map(|m| (m.inputs[0], m.name())).collect();
