@@ -437,6 +437,9 @@ pub struct Intake {
     done_tokens: Vec<Option<zenoh::liveliness::LivelinessToken>>,
     /// Per key: the `@recv` token, held while the intake exists.
     _recv_tokens: Vec<zenoh::liveliness::LivelinessToken>,
+    /// A `@done` token that could not be declared, returned by the next [`Intake::next`] or
+    /// [`Intake::finish`].
+    failure: Option<BridgeError>,
 }
 
 /// Tells the receivers of one process apart (with the session's Zenoh id).
@@ -526,6 +529,7 @@ impl Intake {
             done_tokens: topics.iter().map(|_| None).collect(),
             done_keys,
             _recv_tokens: recv_tokens,
+            failure: None,
         })
     }
 
@@ -553,7 +557,14 @@ impl Intake {
     /// Fails with [`BridgeError::SenderGone`] once the sender of a key that has not ended went
     /// away and every frame that had arrived before was handed out, and with
     /// [`BridgeError::Idle`] when a key that has not ended stays silent beyond `idle`.
+    ///
+    /// A key's end of stream is handed out even when declaring its `@done` token fails; that
+    /// failure is returned by the next call (and by [`Intake::finish`], for a consumer that
+    /// stops calling once every key has ended).
     pub fn next(&mut self, wait: Duration, idle: IdleLimit) -> Result<Option<Received>, BridgeError> {
+        if let Some(e) = self.failure.take() {
+            return Err(e);
+        }
         let called = Instant::now();
         // The caller was away for long (busy, or blocked downstream): silence until now may be
         // this process's own, so it is counted from now.
@@ -582,13 +593,17 @@ impl Intake {
                 }
                 if s.ended && self.done_tokens[arrived.inlet].is_none() {
                     let done = &self.done_keys[arrived.inlet];
-                    let token = self
-                        .session
-                        .liveliness()
-                        .declare_token(done.clone())
-                        .wait()
-                        .map_err(zerr(done, "declaring the liveliness token"))?;
-                    self.done_tokens[arrived.inlet] = Some(token);
+                    // The end of stream is handed out even if the confirmation cannot be
+                    // declared (the consumer still finishes its file); the failure comes with
+                    // the next call, or from [`Intake::finish`].
+                    match self.session.liveliness().declare_token(done.clone()).wait() {
+                        Ok(token) => self.done_tokens[arrived.inlet] = Some(token),
+                        Err(e) => {
+                            if self.failure.is_none() {
+                                self.failure = Some(zerr(done, "declaring the liveliness token")(e));
+                            }
+                        }
+                    }
                 }
                 Ok(Some(Received::Frame(arrived)))
             }
@@ -613,6 +628,13 @@ impl Intake {
             }
             None => Ok(None),
         }
+    }
+
+    /// For a consumer done with the intake: fails if the `@done` token of a key whose end of
+    /// stream was handed out could not be declared (its sender then does not learn that this
+    /// receiver got everything) and [`Intake::next`] has not returned that failure yet.
+    pub fn finish(&mut self) -> Result<(), BridgeError> {
+        self.failure.take().map_or(Ok(()), Err)
     }
 
     /// Fails if a key that has not ended has been silent beyond `idle` at `now`.
@@ -802,6 +824,55 @@ mod tests {
         assert!(matches!(&c, Confirmation::Left { receivers, owed: 2 } if receivers.len() == 1), "{c:?}");
         drop(taker);
         close(rx).unwrap();
+        drop(out);
+        close(tx).unwrap();
+    }
+
+    #[test]
+    fn an_intake_hands_out_the_end_of_stream_even_if_it_cannot_confirm_it() {
+        let (tx, rx) = linked();
+        let run = format!("t-confirm-fails-{}", std::process::id());
+        let mut intake = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
+        let start = Instant::now();
+        while !out.matching() {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        use strapsim_protocol::Sample;
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        // One frame: three samples and the end of stream.
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        while intake.stamps[0].load(Ordering::Relaxed) == 0 {
+            assert!(start.elapsed() < Duration::from_secs(60), "no frame");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // The frame reached the intake's callback; with the session closed, the `@done` token
+        // cannot be declared any more.
+        rx.close().wait().unwrap();
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        let mut seqs = Vec::new();
+        while !intake.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            match intake.next(Duration::from_millis(50), idle) {
+                Ok(Some(Received::Frame(a))) => {
+                    seqs.extend(a.samples.unwrap().iter().map(|s| s.header().seq))
+                }
+                Ok(_) => {}
+                Err(e) => panic!("the end of stream was not handed out: {e}"),
+            }
+        }
+        assert_eq!(seqs, [0, 1, 2, 3]);
+        // The failure comes with the next call, once.
+        let err = intake.next(Duration::from_millis(1), idle).unwrap_err();
+        assert!(
+            matches!(&err, BridgeError::Zenoh { key, what: "declaring the liveliness token", .. } if *key == intake.done_keys[0]),
+            "{err}"
+        );
+        assert!(intake.finish().is_ok(), "reported twice");
+        drop(intake);
         drop(out);
         close(tx).unwrap();
     }

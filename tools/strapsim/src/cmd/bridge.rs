@@ -469,6 +469,8 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
             }
             pubs[i].flush()?;
         }
+        // Every key ended: a confirmation that could not be declared is an error still.
+        intake.finish()?;
         Ok(())
     })();
     for (i, g) in gaps.iter().enumerate() {

@@ -89,6 +89,7 @@ fn receive(
                 bail!("key {}: {gap}", intake.key(0));
             }
             if h.is_end_of_stream() {
+                intake.finish()?;
                 return Ok(gaps);
             }
             on(h.publish_mono_ns, now);

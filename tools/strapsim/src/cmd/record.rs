@@ -191,6 +191,8 @@ fn record_zenoh(a: &RecordArgs, opts: &LiveOptions) -> Result<ZenohRecording> {
                 rec.push_any(s).with_context(|| format!("key {}", intake.key(i)))?;
             }
         }
+        // Every file ended: a confirmation that could not be declared is an error still.
+        intake.finish()?;
         Ok(())
     })();
     drop(intake);
