@@ -53,8 +53,10 @@
 //! [`wire::recv_key`] (`strapsim/v1/<run>/@recv/<topic>/<receiver>`, declared before its
 //! subscriber) and declares [`wire::done_key`] (`.../@done/<topic>/<receiver>`) once
 //! [`Intake::next`] has handed out the key's end of stream. A lossless [`Outlet`] follows both
-//! (with history); the receivers whose `@recv` token is there when it puts the end of stream are
-//! the ones it is owed to, and [`Outlet::confirmation`] says whether each has confirmed
+//! (with history); the receivers whose `@recv` token is there when it puts the end of stream (as
+//! its liveliness subscriber delivered them, and as a liveliness query made just before the put
+//! finds them: the subscriber may deliver a token only after the receiver matched) are the ones
+//! it is owed to, and [`Outlet::confirmation`] says whether each has confirmed
 //! (`@done` seen, even if it left since), is still pending, or left without confirming. A
 //! receiver without a `@recv` token (a plain Zenoh subscriber) is not waited for; a tap follows
 //! no receivers.
@@ -131,6 +133,10 @@ fn zerr<'a>(key: &'a str, what: &'static str) -> impl FnOnce(zenoh::Error) -> Br
     move |e| BridgeError::Zenoh { key: key.to_owned(), what, message: e.to_string() }
 }
 
+/// How long a lossless [`Outlet`] waits, at the end of stream, for the replies of its query of
+/// the receivers' `@recv` tokens (a query that every peer answered returns before).
+pub const RECEIVER_QUERY_TIMEOUT: Duration = Duration::from_secs(2);
+
 /// One topic put on Zenoh, in frames.
 pub struct Outlet {
     topic: Topic,
@@ -142,6 +148,8 @@ pub struct Outlet {
     _token: zenoh::liveliness::LivelinessToken,
     /// Lossless: the receivers of the key and their end-of-stream confirmations.
     receivers: Option<Arc<Mutex<Receivers>>>,
+    /// `strapsim/v1/<run>/@recv/<topic>/*`: the receivers' tokens.
+    recv_expr: String,
     _receiver_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     frame: FrameBuilder,
     /// Whether a subscriber of the key exists (kept by a matching listener).
@@ -213,6 +221,7 @@ impl Outlet {
                             }
                             (false, false) => {
                                 r.alive.remove(&id);
+                                r.left.insert(id);
                             }
                             (true, true) => {
                                 r.done.insert(id);
@@ -239,6 +248,7 @@ impl Outlet {
             publisher,
             _token: token,
             receivers: (delivery == Delivery::Lossless).then_some(receivers),
+            recv_expr: wire::recv_key(run, topic, "*")?,
             _receiver_subscribers: receiver_subscribers,
             matching,
             _matching_listener: listener,
@@ -265,9 +275,18 @@ impl Outlet {
         self.samples += 1;
         let full = self.frame.push(sample);
         if sample.header().is_end_of_stream() {
-            // The receivers there when the end of stream goes out are the ones it is owed to.
+            // The receivers there when the end of stream goes out are the ones it is owed to:
+            // those whose `@recv` token the liveliness subscriber delivered, and those a query
+            // of the tokens finds (a receiver's token may reach the subscriber only after the
+            // receiver's data subscriber matched, and so after its end of stream).
             if let Some(r) = &self.receivers {
+                let queried = self.query_receivers()?;
                 let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
+                for id in queried {
+                    if !r.left.contains(&id) {
+                        r.alive.insert(id);
+                    }
+                }
                 r.owed = Some(r.alive.clone());
             }
             self.flush_end()?;
@@ -275,6 +294,26 @@ impl Outlet {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// The receivers whose `@recv` token of this key is there now, by a liveliness query of
+    /// `strapsim/v1/<run>/@recv/<topic>/*` ([`RECEIVER_QUERY_TIMEOUT`] at most).
+    fn query_receivers(&self) -> Result<Vec<String>, BridgeError> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(self.recv_expr.clone())
+            .timeout(RECEIVER_QUERY_TIMEOUT)
+            .wait()
+            .map_err(zerr(&self.recv_expr, "querying the liveliness tokens"))?;
+        let mut ids = Vec::new();
+        // Ends when every reply arrived or the query timed out.
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result() {
+                ids.push(wire::receiver_of(sample.key_expr().as_str()).to_owned());
+            }
+        }
+        Ok(ids)
     }
 
     /// Puts the frame that holds the end of stream so that it is not dropped.
@@ -346,6 +385,8 @@ struct Receivers {
     alive: BTreeSet<String>,
     /// Receivers that declared their `@done` token (ever: one that then left has confirmed).
     done: BTreeSet<String>,
+    /// Receivers whose `@recv` token went away (an id is never declared again).
+    left: BTreeSet<String>,
     /// The receivers there when the end of stream was put (None: not put yet).
     owed: Option<BTreeSet<String>>,
 }
@@ -822,6 +863,43 @@ mod tests {
         drop(quitter);
         let c = settled(&out);
         assert!(matches!(&c, Confirmation::Left { receivers, owed: 2 } if receivers.len() == 1), "{c:?}");
+        drop(taker);
+        close(rx).unwrap();
+        drop(out);
+        close(tx).unwrap();
+    }
+
+    #[test]
+    fn a_lossless_outlet_owes_the_end_of_stream_to_a_receiver_its_query_finds() {
+        let (tx, rx) = linked();
+        let run = format!("t-query-{}", std::process::id());
+        let mut taker = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
+        let start = Instant::now();
+        while !out.matching() || out.receivers() < 1 {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // As if the receiver's `@recv` token had not reached the liveliness subscriber yet
+        // (it may arrive after the receiver matched): only the query at the end finds it.
+        out.receivers.as_ref().unwrap().lock().unwrap().alive.clear();
+        assert_eq!(out.receivers(), 0);
+        use strapsim_protocol::Sample;
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        assert!(
+            matches!(out.confirmation(), Confirmation::Pending { owed: 1, .. }),
+            "{:?}",
+            out.confirmation()
+        );
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        while !taker.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            taker.next(Duration::from_millis(50), idle).unwrap();
+        }
+        assert_eq!(settled(&out), Confirmation::Confirmed);
         drop(taker);
         close(rx).unwrap();
         drop(out);
