@@ -1,6 +1,7 @@
 //! A custom consumer of a live strapsim run, on `strapsim-protocol` (the samples and topic
 //! names), `strapsim-nav` (the Earth's radii) and iceoryx2: prints the navigation error against
-//! the truth as the run goes.
+//! the truth as the run goes. It calls `strapsim_bus::init` first, as every process of a run
+//! does: iceoryx2 catches the job-control signals, and without it Ctrl-Z would not stop it.
 //!
 //!     strapsim run demo --name flight1 --rate 1000 &
 //!     cargo run --release --example nav_error -- flight1
@@ -25,7 +26,9 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     } else {
         "nav_error"
     })?;
-    set_log_level_from_env_or(LogLevel::Error);
+    // iceoryx2's logging quieted, and Ctrl-Z (SIGTSTP) and Ctrl-\ (SIGQUIT) given back their
+    // default, before iceoryx2 installs its signal handlers (Ctrl-C still ends `node.wait`).
+    strapsim_bus::init();
     let node = NodeBuilder::new().create::<ipc::Service>()?;
     println!("waiting for run {run}");
     // Every iceoryx2 sample is a block of protocol samples (a slice): up to 32 of them as fast as

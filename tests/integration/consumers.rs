@@ -1,10 +1,12 @@
 //! Custom consumers from outside the chain: the Rust example (`examples/nav_error.rs`) and the
-//! Python one (`examples/python/nav_consumer.py`, iceoryx2 from PyPI) follow a live run.
+//! Python one (`examples/python/nav_consumer.py`, iceoryx2 from PyPI) follow a live run; the
+//! Rust example stops on Ctrl-Z like the run's own processes.
 
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
-use crate::common::{TempDir, example, run_ok};
+use crate::common::{Proc, TempDir, example, run_ok, wait_with_limit};
 
 /// The Python with the `iceoryx2` package: `STRAPSIM_PYTHON` (set by .ci/run, which installs it
 /// in a venv). In CI its absence is a failure; elsewhere the Python tests say they did not run.
@@ -94,6 +96,62 @@ fn the_rust_example_follows_a_live_run() {
     let mut c = Command::new(example("nav_error"));
     c.args([run.as_str(), "--lossless"]);
     assert_followed(&follow_a_run(c, &run, &dir));
+}
+
+/// The `SigIgn` and `SigCgt` masks of process `pid`, if it runs (bit `n - 1` for signal `n`).
+fn signal_masks(pid: u32) -> Option<(u64, u64)> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let mask = |key: &str| {
+        status.lines().find_map(|l| l.strip_prefix(key)).and_then(|m| u64::from_str_radix(m.trim(), 16).ok())
+    };
+    Some((mask("SigIgn:")?, mask("SigCgt:")?))
+}
+
+#[test]
+fn ctrl_z_stops_the_rust_example() {
+    use std::os::unix::process::CommandExt;
+    let bit = |signal: libc::c_int| 1u64 << (signal - 1);
+    // A run that never comes: the example waits for it. In a process group of its own, as a
+    // shell puts a job (its parent, this test, is in another group of the session, so the
+    // kernel delivers the group's stop signals).
+    let run = format!("t-rust-ctrl-z-{}", std::process::id());
+    let mut c = Command::new(example("nav_error"));
+    c.arg(&run).stdout(Stdio::null()).stderr(Stdio::piped()).process_group(0);
+    let mut child = Proc::spawn(&mut c);
+    let pid = child.id();
+    // iceoryx2's handlers are in (it catches SIGCONT) once its signal handler is in use: from
+    // then on, SIGTSTP keeps the disposition it has.
+    let start = Instant::now();
+    let (ignored, caught) = loop {
+        let masks = signal_masks(pid).expect("the example runs");
+        if masks.1 & bit(libc::SIGCONT) != 0 {
+            break masks;
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "iceoryx2's handlers never came");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!((ignored | caught) & bit(libc::SIGTSTP), 0, "SIGTSTP is caught or ignored");
+    assert_eq!((ignored | caught) & bit(libc::SIGQUIT), 0, "SIGQUIT is caught or ignored");
+    // SAFETY: kill has no memory effects; the pid is this test's child.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGTSTP) }, 0);
+    let state = || {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+        stat.rsplit_once(") ").and_then(|(_, rest)| rest.chars().next())
+    };
+    while state() != Some('T') {
+        // A hang guard: the kernel stops a process as soon as the signal is delivered.
+        assert!(start.elapsed() < Duration::from_secs(60), "Ctrl-Z did not stop the example");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Continued and ended by Ctrl-C: node.wait reports the termination request.
+    // SAFETY: as above.
+    unsafe {
+        libc::kill(pid as libc::pid_t, libc::SIGCONT);
+        libc::kill(pid as libc::pid_t, libc::SIGINT);
+    }
+    let status = wait_with_limit(&mut child, Duration::from_secs(60));
+    assert!(!status.success(), "the example reported success without a run: {status}");
+    drop(child);
 }
 
 #[test]

@@ -311,17 +311,33 @@ fn succeeds_summary(dir: &Path) -> bool {
 
 /// The Python with `iceoryx2` and `eclipse-zenoh`: `STRAPSIM_PYTHON` (set by .ci/run, which
 /// installs both); without it the test says it did not run (in CI its absence is a failure).
+/// A Python that cannot import both fails the test at once (the consumer would fail at start,
+/// and the run would wait for it).
 fn python() -> Option<String> {
-    match std::env::var("STRAPSIM_PYTHON") {
-        Ok(p) if !p.is_empty() => Some(p),
+    let py = match std::env::var("STRAPSIM_PYTHON") {
+        Ok(p) if !p.is_empty() => p,
         _ if std::env::var_os("CI").is_some() => panic!("CI must set STRAPSIM_PYTHON"),
         _ => {
             eprintln!(
                 "STRAPSIM_PYTHON is not set: the Python Zenoh consumer was not exercised (run .ci/run)"
             );
-            None
+            return None;
         }
+    };
+    for (module, package) in [("zenoh", "eclipse-zenoh==1.10.2"), ("iceoryx2", "iceoryx2==0.10.0")] {
+        let o = std::process::Command::new(&py)
+            .args(["-c", &format!("import {module}")])
+            .output()
+            .unwrap_or_else(|e| panic!("STRAPSIM_PYTHON={py} does not run: {e}"));
+        assert!(
+            o.status.success(),
+            "STRAPSIM_PYTHON={py} cannot import the Python module `{module}`, which \
+             examples/python/zenoh_consumer.py needs: install it with `{py} -m pip install {package}` \
+             (.ci/run makes a venv with it)\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
+    Some(py)
 }
 
 #[test]
