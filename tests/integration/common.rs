@@ -4,9 +4,22 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// The binary under test.
+/// The binary under test, with the signals the tests send (SIGINT, SIGHUP, SIGQUIT) at their
+/// default, as a foreground command of an interactive shell gets them, even where this test
+/// process inherited them ignored (a strapsim process keeps what it inherited ignored).
 pub fn strapsim() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_strapsim"))
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_strapsim"));
+    // SAFETY: between fork and exec only signal(), which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            for sig in [libc::SIGINT, libc::SIGHUP, libc::SIGQUIT] {
+                libc::signal(sig, libc::SIG_DFL);
+            }
+            Ok(())
+        });
+    }
+    cmd
 }
 
 /// A child process that is stopped when the handle is dropped (a failing assertion unwinds
@@ -244,4 +257,21 @@ pub fn read_stderr(child: &mut Child) -> String {
         let _ = e.read_to_string(&mut s);
     }
     s
+}
+
+/// The CPUs process `pid` may run on (`/proc/PID/status`), if it still runs.
+pub fn cpus_allowed(pid: u32) -> Option<String> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|c| c.trim().to_owned())
+}
+
+/// Whether this process may run on CPUs 0 and 1 (a test that pins to them is skipped, with a
+/// note, where it may not).
+pub fn owns_cpus_0_and_1() -> bool {
+    let ours = cpus_allowed(std::process::id()).unwrap_or_default();
+    let owns = ours == "0-1" || ours.starts_with("0-") || ours.starts_with("0,1");
+    if !owns {
+        eprintln!("skipped: this test pins to CPUs 0 and 1, and this process may run on {ours:?}");
+    }
+    owns
 }

@@ -311,17 +311,33 @@ fn succeeds_summary(dir: &Path) -> bool {
 
 /// The Python with `iceoryx2` and `eclipse-zenoh`: `STRAPSIM_PYTHON` (set by .ci/run, which
 /// installs both); without it the test says it did not run (in CI its absence is a failure).
+/// A Python that cannot import both fails the test at once (the consumer would fail at start,
+/// and the run would wait for it).
 fn python() -> Option<String> {
-    match std::env::var("STRAPSIM_PYTHON") {
-        Ok(p) if !p.is_empty() => Some(p),
+    let py = match std::env::var("STRAPSIM_PYTHON") {
+        Ok(p) if !p.is_empty() => p,
         _ if std::env::var_os("CI").is_some() => panic!("CI must set STRAPSIM_PYTHON"),
         _ => {
             eprintln!(
                 "STRAPSIM_PYTHON is not set: the Python Zenoh consumer was not exercised (run .ci/run)"
             );
-            None
+            return None;
         }
+    };
+    for (module, package) in [("zenoh", "eclipse-zenoh==1.10.2"), ("iceoryx2", "iceoryx2==0.10.0")] {
+        let o = std::process::Command::new(&py)
+            .args(["-c", &format!("import {module}")])
+            .output()
+            .unwrap_or_else(|e| panic!("STRAPSIM_PYTHON={py} does not run: {e}"));
+        assert!(
+            o.status.success(),
+            "STRAPSIM_PYTHON={py} cannot import the Python module `{module}`, which \
+             examples/python/zenoh_consumer.py needs: install it with `{py} -m pip install {package}` \
+             (.ci/run makes a venv with it)\n{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
+    Some(py)
 }
 
 #[test]
@@ -698,18 +714,10 @@ fn a_silent_link_ends_a_receiver_after_its_idle_timeout() {
     assert!(e.contains("--idle-timeout-s: expected a time in [0.001, 86400] s, found 0"), "{e}");
 }
 
-/// The CPUs process `pid` may run on (`/proc/PID/status`), if it still runs.
-fn cpus_allowed(pid: u32) -> Option<String> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|c| c.trim().to_owned())
-}
-
 #[test]
 fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     // Pins to CPUs 0 and 1: both must be ours.
-    let ours = cpus_allowed(std::process::id()).unwrap_or_default();
-    if !(ours == "0-1" || ours.starts_with("0-") || ours.starts_with("0,1")) {
-        eprintln!("skipped: this test pins to CPUs 0 and 1, and this process may run on {ours:?}");
+    if !owns_cpus_0_and_1() {
         return;
     }
     let dir = TempDir::new("zenoh-latency-pin");

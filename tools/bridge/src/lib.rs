@@ -53,8 +53,10 @@
 //! [`wire::recv_key`] (`strapsim/v1/<run>/@recv/<topic>/<receiver>`, declared before its
 //! subscriber) and declares [`wire::done_key`] (`.../@done/<topic>/<receiver>`) once
 //! [`Intake::next`] has handed out the key's end of stream. A lossless [`Outlet`] follows both
-//! (with history); the receivers whose `@recv` token is there when it puts the end of stream are
-//! the ones it is owed to, and [`Outlet::confirmation`] says whether each has confirmed
+//! (with history); the receivers whose `@recv` token is there when it puts the end of stream (as
+//! its liveliness subscriber delivered them, and as a liveliness query made just before the put
+//! finds them: the subscriber may deliver a token only after the receiver matched) are the ones
+//! it is owed to, and [`Outlet::confirmation`] says whether each has confirmed
 //! (`@done` seen, even if it left since), is still pending, or left without confirming. A
 //! receiver without a `@recv` token (a plain Zenoh subscriber) is not waited for; a tap follows
 //! no receivers.
@@ -131,6 +133,10 @@ fn zerr<'a>(key: &'a str, what: &'static str) -> impl FnOnce(zenoh::Error) -> Br
     move |e| BridgeError::Zenoh { key: key.to_owned(), what, message: e.to_string() }
 }
 
+/// How long a lossless [`Outlet`] waits, at the end of stream, for the replies of its query of
+/// the receivers' `@recv` tokens (a query that every peer answered returns before).
+pub const RECEIVER_QUERY_TIMEOUT: Duration = Duration::from_secs(2);
+
 /// One topic put on Zenoh, in frames.
 pub struct Outlet {
     topic: Topic,
@@ -142,6 +148,8 @@ pub struct Outlet {
     _token: zenoh::liveliness::LivelinessToken,
     /// Lossless: the receivers of the key and their end-of-stream confirmations.
     receivers: Option<Arc<Mutex<Receivers>>>,
+    /// `strapsim/v1/<run>/@recv/<topic>/*`: the receivers' tokens.
+    recv_expr: String,
     _receiver_subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     frame: FrameBuilder,
     /// Whether a subscriber of the key exists (kept by a matching listener).
@@ -213,6 +221,7 @@ impl Outlet {
                             }
                             (false, false) => {
                                 r.alive.remove(&id);
+                                r.left.insert(id);
                             }
                             (true, true) => {
                                 r.done.insert(id);
@@ -239,6 +248,7 @@ impl Outlet {
             publisher,
             _token: token,
             receivers: (delivery == Delivery::Lossless).then_some(receivers),
+            recv_expr: wire::recv_key(run, topic, "*")?,
             _receiver_subscribers: receiver_subscribers,
             matching,
             _matching_listener: listener,
@@ -265,9 +275,18 @@ impl Outlet {
         self.samples += 1;
         let full = self.frame.push(sample);
         if sample.header().is_end_of_stream() {
-            // The receivers there when the end of stream goes out are the ones it is owed to.
+            // The receivers there when the end of stream goes out are the ones it is owed to:
+            // those whose `@recv` token the liveliness subscriber delivered, and those a query
+            // of the tokens finds (a receiver's token may reach the subscriber only after the
+            // receiver's data subscriber matched, and so after its end of stream).
             if let Some(r) = &self.receivers {
+                let queried = self.query_receivers()?;
                 let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
+                for id in queried {
+                    if !r.left.contains(&id) {
+                        r.alive.insert(id);
+                    }
+                }
                 r.owed = Some(r.alive.clone());
             }
             self.flush_end()?;
@@ -275,6 +294,26 @@ impl Outlet {
             self.flush()?;
         }
         Ok(())
+    }
+
+    /// The receivers whose `@recv` token of this key is there now, by a liveliness query of
+    /// `strapsim/v1/<run>/@recv/<topic>/*` ([`RECEIVER_QUERY_TIMEOUT`] at most).
+    fn query_receivers(&self) -> Result<Vec<String>, BridgeError> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(self.recv_expr.clone())
+            .timeout(RECEIVER_QUERY_TIMEOUT)
+            .wait()
+            .map_err(zerr(&self.recv_expr, "querying the liveliness tokens"))?;
+        let mut ids = Vec::new();
+        // Ends when every reply arrived or the query timed out.
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result() {
+                ids.push(wire::receiver_of(sample.key_expr().as_str()).to_owned());
+            }
+        }
+        Ok(ids)
     }
 
     /// Puts the frame that holds the end of stream so that it is not dropped.
@@ -346,6 +385,8 @@ struct Receivers {
     alive: BTreeSet<String>,
     /// Receivers that declared their `@done` token (ever: one that then left has confirmed).
     done: BTreeSet<String>,
+    /// Receivers whose `@recv` token went away (an id is never declared again).
+    left: BTreeSet<String>,
     /// The receivers there when the end of stream was put (None: not put yet).
     owed: Option<BTreeSet<String>>,
 }
@@ -437,6 +478,9 @@ pub struct Intake {
     done_tokens: Vec<Option<zenoh::liveliness::LivelinessToken>>,
     /// Per key: the `@recv` token, held while the intake exists.
     _recv_tokens: Vec<zenoh::liveliness::LivelinessToken>,
+    /// A `@done` token that could not be declared, returned by the next [`Intake::next`] or
+    /// [`Intake::finish`].
+    failure: Option<BridgeError>,
 }
 
 /// Tells the receivers of one process apart (with the session's Zenoh id).
@@ -526,6 +570,7 @@ impl Intake {
             done_tokens: topics.iter().map(|_| None).collect(),
             done_keys,
             _recv_tokens: recv_tokens,
+            failure: None,
         })
     }
 
@@ -553,7 +598,14 @@ impl Intake {
     /// Fails with [`BridgeError::SenderGone`] once the sender of a key that has not ended went
     /// away and every frame that had arrived before was handed out, and with
     /// [`BridgeError::Idle`] when a key that has not ended stays silent beyond `idle`.
+    ///
+    /// A key's end of stream is handed out even when declaring its `@done` token fails; that
+    /// failure is returned by the next call (and by [`Intake::finish`], for a consumer that
+    /// stops calling once every key has ended).
     pub fn next(&mut self, wait: Duration, idle: IdleLimit) -> Result<Option<Received>, BridgeError> {
+        if let Some(e) = self.failure.take() {
+            return Err(e);
+        }
         let called = Instant::now();
         // The caller was away for long (busy, or blocked downstream): silence until now may be
         // this process's own, so it is counted from now.
@@ -582,13 +634,17 @@ impl Intake {
                 }
                 if s.ended && self.done_tokens[arrived.inlet].is_none() {
                     let done = &self.done_keys[arrived.inlet];
-                    let token = self
-                        .session
-                        .liveliness()
-                        .declare_token(done.clone())
-                        .wait()
-                        .map_err(zerr(done, "declaring the liveliness token"))?;
-                    self.done_tokens[arrived.inlet] = Some(token);
+                    // The end of stream is handed out even if the confirmation cannot be
+                    // declared (the consumer still finishes its file); the failure comes with
+                    // the next call, or from [`Intake::finish`].
+                    match self.session.liveliness().declare_token(done.clone()).wait() {
+                        Ok(token) => self.done_tokens[arrived.inlet] = Some(token),
+                        Err(e) => {
+                            if self.failure.is_none() {
+                                self.failure = Some(zerr(done, "declaring the liveliness token")(e));
+                            }
+                        }
+                    }
                 }
                 Ok(Some(Received::Frame(arrived)))
             }
@@ -613,6 +669,13 @@ impl Intake {
             }
             None => Ok(None),
         }
+    }
+
+    /// For a consumer done with the intake: fails if the `@done` token of a key whose end of
+    /// stream was handed out could not be declared (its sender then does not learn that this
+    /// receiver got everything) and [`Intake::next`] has not returned that failure yet.
+    pub fn finish(&mut self) -> Result<(), BridgeError> {
+        self.failure.take().map_or(Ok(()), Err)
     }
 
     /// Fails if a key that has not ended has been silent beyond `idle` at `now`.
@@ -802,6 +865,92 @@ mod tests {
         assert!(matches!(&c, Confirmation::Left { receivers, owed: 2 } if receivers.len() == 1), "{c:?}");
         drop(taker);
         close(rx).unwrap();
+        drop(out);
+        close(tx).unwrap();
+    }
+
+    #[test]
+    fn a_lossless_outlet_owes_the_end_of_stream_to_a_receiver_its_query_finds() {
+        let (tx, rx) = linked();
+        let run = format!("t-query-{}", std::process::id());
+        let mut taker = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
+        let start = Instant::now();
+        while !out.matching() || out.receivers() < 1 {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // As if the receiver's `@recv` token had not reached the liveliness subscriber yet
+        // (it may arrive after the receiver matched): only the query at the end finds it.
+        out.receivers.as_ref().unwrap().lock().unwrap().alive.clear();
+        assert_eq!(out.receivers(), 0);
+        use strapsim_protocol::Sample;
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        assert!(
+            matches!(out.confirmation(), Confirmation::Pending { owed: 1, .. }),
+            "{:?}",
+            out.confirmation()
+        );
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        while !taker.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            taker.next(Duration::from_millis(50), idle).unwrap();
+        }
+        assert_eq!(settled(&out), Confirmation::Confirmed);
+        drop(taker);
+        close(rx).unwrap();
+        drop(out);
+        close(tx).unwrap();
+    }
+
+    #[test]
+    fn an_intake_hands_out_the_end_of_stream_even_if_it_cannot_confirm_it() {
+        let (tx, rx) = linked();
+        let run = format!("t-confirm-fails-{}", std::process::id());
+        let mut intake = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
+        let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
+        let start = Instant::now();
+        while !out.matching() {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        use strapsim_protocol::Sample;
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        // One frame: three samples and the end of stream.
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        while intake.stamps[0].load(Ordering::Relaxed) == 0 {
+            assert!(start.elapsed() < Duration::from_secs(60), "no frame");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        // The frame reached the intake's callback; with the session closed, the `@done` token
+        // cannot be declared any more.
+        rx.close().wait().unwrap();
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        let mut seqs = Vec::new();
+        while !intake.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            match intake.next(Duration::from_millis(50), idle) {
+                Ok(Some(Received::Frame(a))) => {
+                    seqs.extend(a.samples.unwrap().iter().map(|s| s.header().seq))
+                }
+                Ok(_) => {}
+                Err(e) => panic!("the end of stream was not handed out: {e}"),
+            }
+        }
+        assert_eq!(seqs, [0, 1, 2, 3]);
+        // The failure comes with the next call, once.
+        let err = intake.next(Duration::from_millis(1), idle).unwrap_err();
+        assert!(
+            matches!(&err, BridgeError::Zenoh { key, what: "declaring the liveliness token", .. } if *key == intake.done_keys[0]),
+            "{err}"
+        );
+        assert!(intake.finish().is_ok(), "reported twice");
+        drop(intake);
         drop(out);
         close(tx).unwrap();
     }
