@@ -135,6 +135,30 @@ pub const BLOCKED_SPIN_RETRIES: u64 = 16;
 /// buffer holds thousands of samples, so the consumer never runs dry meanwhile.
 pub const BLOCKED_RETRY_SLEEP: Duration = Duration::from_micros(50);
 
+/// The signals a send blocked on a full chain or lossless buffer defers until it returns.
+///
+/// iceoryx2 0.10 waits for room in a full buffer with an `AdaptiveWait`
+/// (iceoryx2-cal `zero_copy_connection/common.rs`, `Sender::blocking_send`), whose
+/// `clock_nanosleep` (iceoryx2-bb-posix `adaptive_wait.rs`, `AdaptiveWait::wait_impl`) fails with
+/// EINTR when a signal handler runs; `blocking_send` then gives up with
+/// `ZeroCopySendError::InternalError`, which the publisher reports as a bare
+/// `SendError::InternalError` after the sample reached only some of its subscribers. iceoryx2's
+/// `SignalHandler` installs its handler without `SA_RESTART` on SIGCONT, SIGUSR1, SIGUSR2,
+/// SIGPROF, SIGURG, SIGVTALRM and SIGABRT, so any of them ends a wait that should go on
+/// (SIGCONT: after the process was stopped and continued). They are blocked in the sending
+/// thread while it waits, and delivered once the send returns; a stopped process is continued
+/// by SIGCONT all the same. SIGINT, SIGTERM and SIGHUP stay deliverable: they end the wait as a
+/// stop ([`crate::stop_requested`]).
+pub const DEFERRED_SIGNALS: [libc::c_int; 7] = [
+    libc::SIGCONT,
+    libc::SIGUSR1,
+    libc::SIGUSR2,
+    libc::SIGPROF,
+    libc::SIGURG,
+    libc::SIGVTALRM,
+    libc::SIGABRT,
+];
+
 /// How long a tap's full buffer holds up the end-of-stream marker: a tap that reads at all gets
 /// the end of its stream; one that stopped reading does not hold the publisher longer.
 pub const TAP_END_GRACE: Duration = Duration::from_secs(1);
@@ -149,6 +173,9 @@ pub(crate) struct Receivers {
     pub(crate) dropped_changed: bool,
     /// The subscriber that made the last send fail.
     pub(crate) stalled: Option<Stall>,
+    /// The chain or lossless subscriber whose full buffer the current send waited for last
+    /// (its id), and how long it had waited then.
+    pub(crate) waiting: Option<(u128, Duration)>,
 }
 
 /// What the publisher tells its handler about the sample being sent, without a lock.
@@ -160,6 +187,48 @@ pub(crate) struct Sending {
     pub(crate) len: AtomicU64,
     /// The sample being sent is the end-of-stream marker.
     pub(crate) end: AtomicBool,
+    /// The sending thread's signal mask before the handler blocked [`DEFERRED_SIGNALS`] for a
+    /// blocked send; the publisher restores it once the send returns.
+    pub(crate) saved_mask: Mutex<Option<libc::sigset_t>>,
+    /// `saved_mask` holds a mask (read without the lock on every send).
+    pub(crate) masked: AtomicBool,
+}
+
+impl Sending {
+    /// Blocks [`DEFERRED_SIGNALS`] in the calling thread (the sending one: iceoryx2 calls the
+    /// backpressure handler from `send`), once per send.
+    fn defer_signals(&self) {
+        if self.masked.load(Ordering::Relaxed) {
+            return;
+        }
+        let mut saved = self.saved_mask.lock().unwrap_or_else(|e| e.into_inner());
+        // SAFETY: sigset_t is plain data, filled by sigemptyset/sigaddset; pthread_sigmask
+        // writes the old mask into `old`.
+        unsafe {
+            let mut set: libc::sigset_t = core::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            for sig in DEFERRED_SIGNALS {
+                libc::sigaddset(&mut set, sig);
+            }
+            let mut old: libc::sigset_t = core::mem::zeroed();
+            if libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old) == 0 {
+                *saved = Some(old);
+                self.masked.store(true, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// Gives the sending thread its signal mask back after a send whose wait
+    /// [`Sending::defer_signals`] changed it; a deferred signal is delivered now.
+    pub(crate) fn restore_signals(&self) {
+        if !self.masked.swap(false, Ordering::Relaxed) {
+            return;
+        }
+        if let Some(old) = self.saved_mask.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            // SAFETY: a mask pthread_sigmask returned for this thread.
+            unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &old, core::ptr::null_mut()) };
+        }
+    }
 }
 
 impl Receivers {
@@ -185,6 +254,14 @@ impl Receivers {
     /// (id, dropped) of every subscriber, in the order they were seen.
     pub(crate) fn counts(&self) -> Vec<(u128, u64)> {
         self.order.iter().map(|id| (*id, self.by_id[id].dropped)).collect()
+    }
+
+    /// The subscriber the last blocked send waited for, and how long, as a [`Stall`] (its node
+    /// looked up now); cleared.
+    pub(crate) fn take_waiting(&mut self) -> Option<Stall> {
+        let (id, waited) = self.waiting.take()?;
+        let rx = self.by_id.get(&id)?;
+        Some(Stall { port_name: rx.port_name.clone(), node: node_info(rx.node_id), waited })
     }
 
     /// Every subscriber seen so far, with what was dropped for it.
@@ -241,6 +318,8 @@ pub(crate) fn handler(
                 BackpressureAction::DiscardDataAndFail
             }
             policy => {
+                sending.defer_signals();
+                let id = info.receiver_port_id;
                 if stalled && policy == Policy::Chain && !rx.warned {
                     rx.warned = true;
                     let stall = Stall {
@@ -248,6 +327,7 @@ pub(crate) fn handler(
                         node: node_info(rx.node_id),
                         waited: info.elapsed_time,
                     };
+                    r.waiting = Some((id, info.elapsed_time));
                     drop(r);
                     let _ = std::io::Write::write_fmt(
                         &mut std::io::stderr(),
@@ -257,6 +337,7 @@ pub(crate) fn handler(
                         ),
                     );
                 } else {
+                    r.waiting = Some((id, info.elapsed_time));
                     drop(r);
                 }
                 // A SIGKILLed subscriber would block the publisher forever: clean up dead nodes.

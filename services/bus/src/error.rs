@@ -131,6 +131,14 @@ pub enum BusError {
         stall.waited.as_secs_f64()
     )]
     Stalled { topic: Topic, stall: crate::delivery::Stall },
+    /// A send failed in iceoryx2 while it waited for the full buffer of a chain or lossless
+    /// subscriber.
+    #[error(
+        "topic {topic}: the send failed after waiting {:.1} s for the full buffer of chain member {stall} \
+         (is it stopped, or waiting itself for something that never comes? see its log)",
+        stall.waited.as_secs_f64()
+    )]
+    SendWhileWaiting { topic: Topic, stall: crate::delivery::Stall, source: IoxSendError },
     /// Not enough shared memory for the topics.
     #[error(
         "{dir} has {:.1} MB free, the samples of {topics} topic(s) need about {:.1} MB of shared memory: \

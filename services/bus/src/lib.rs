@@ -68,7 +68,10 @@ use iceoryx2_bb_posix::signal::SignalHandler;
 
 pub use delivery::{DEFAULT_STALL_TIMEOUT, LOSSLESS_PREFIX, NodeInfo, Policy, Receiver, Stall};
 pub use error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError, WaitError};
-pub use port::{Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, Subscriber, node_name};
+pub use port::{
+    Bus, Inlet, LAUNCHER_PID_ENV, Listener, Publisher, Received, SUBSCRIBER_POLL_MAX, SUBSCRIBER_POLL_MIN,
+    Subscriber, node_name,
+};
 pub use retry::interrupted_retries;
 pub use run::{
     BlockSinkEvent, Pacing, SinkEvent, SinkOptions, SourceReport, StageReport, Wiring, run_block_sink,

@@ -17,7 +17,8 @@ use crate::delivery::{self, DEFAULT_STALL_TIMEOUT, DropBoard, Receiver, Receiver
 use crate::error::{BusError, NodeError, OpenError, PortError, ReceiveError, SendError};
 use crate::retry::retry_interrupted;
 use crate::{
-    BLOCK, CHAIN_PREFIX, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns, stop_requested,
+    BLOCK, CHAIN_PREFIX, LIVENESS_TICK, MAX_PUBLISHERS, MAX_SUBSCRIBERS, SUBSCRIBER_BUFFER, init, mono_ns,
+    stop_requested,
 };
 
 /// The node name of `role` in run `run`: `strapsim/<run>/<role>`.
@@ -38,6 +39,13 @@ fn parent_pid(pid: i32) -> Option<i32> {
     // `pid (comm) state ppid ...`: comm may hold spaces and parentheses.
     stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()
 }
+
+/// The first sleep of [`Publisher::wait_for_subscribers`] between two looks at the subscriber
+/// count (after each change of the count).
+pub const SUBSCRIBER_POLL_MIN: Duration = Duration::from_millis(1);
+/// The longest sleep of [`Publisher::wait_for_subscribers`]: how late, at most, a stage sees the
+/// last subscriber it waits for.
+pub const SUBSCRIBER_POLL_MAX: Duration = Duration::from_millis(10);
 
 /// The iceoryx2 listener type of this crate's subscribers.
 pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
@@ -320,19 +328,40 @@ impl<T: Sample> Publisher<T> {
     /// Blocks until at least `expected` chain subscribers ([`Self::chain_subscribers`]) exist,
     /// then connects to them, so that the first sample reaches them. `timeout` None waits
     /// forever (until a termination signal).
+    ///
+    /// While it waits it sleeps: the count of the topic's subscribers (a read of shared memory)
+    /// is polled with sleeps growing from [`SUBSCRIBER_POLL_MIN`] to [`SUBSCRIBER_POLL_MAX`], and
+    /// the subscribers are only checked for chain membership (which lists every iceoryx2 node of
+    /// the machine, a few hundred microseconds of CPU) when that count changed, or once per
+    /// [`LIVENESS_TICK`].
     pub fn wait_for_subscribers(&self, expected: usize, timeout: Option<Duration>) -> Result<(), BusError> {
         let start = Instant::now();
+        let mut counted: Option<(usize, Instant)> = None;
+        let mut found = 0;
+        let mut nap = SUBSCRIBER_POLL_MIN;
         loop {
-            let found = self.chain_subscribers();
-            if found >= expected {
-                break;
+            let n = self.factory.dynamic_config().number_of_subscribers();
+            let recheck = match counted {
+                None => true,
+                Some((m, at)) => m != n || at.elapsed() >= LIVENESS_TICK,
+            };
+            if recheck {
+                if counted.is_some_and(|(m, _)| m != n) {
+                    nap = SUBSCRIBER_POLL_MIN;
+                }
+                counted = Some((n, Instant::now()));
+                found = self.chain_subscribers();
+                if found >= expected {
+                    break;
+                }
             }
             if let Some(t) = timeout
                 && start.elapsed() > t
             {
                 return Err(BusError::SubscriberTimeout { topic: self.topic, expected, found, waited: t });
             }
-            std::thread::sleep(Duration::from_millis(1));
+            std::thread::sleep(nap);
+            nap = (nap * 2).min(SUBSCRIBER_POLL_MAX);
             if stop_requested() {
                 return Err(BusError::Stopped);
             }
@@ -374,16 +403,30 @@ impl<T: Sample> Publisher<T> {
         let slot = self.port.loan_slice_uninit(n).map_err(|source| SendError::Loan { topic, source })?;
         let slot = slot.write_from_slice(&self.block);
         self.block.clear();
-        match slot.send() {
+        let sent = slot.send();
+        // A send that waited for a full buffer deferred some signals (see
+        // `delivery::DEFERRED_SIGNALS`): they are delivered now.
+        let waited = self.sending.masked.load(Ordering::Relaxed);
+        if waited {
+            self.sending.restore_signals();
+        }
+        match sent {
             Ok(_) => {}
             Err(_) if stop_requested() => return Err(BusError::Stopped),
             Err(source) => {
-                let stalled = self.receivers.lock().unwrap_or_else(|e| e.into_inner()).stalled.take();
-                return Err(match stalled {
-                    Some(stall) => BusError::Stalled { topic, stall },
-                    None => SendError::Send { topic, source }.into(),
+                let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
+                let stalled = r.stalled.take();
+                let waiting = r.take_waiting();
+                drop(r);
+                return Err(match (stalled, waiting) {
+                    (Some(stall), _) => BusError::Stalled { topic, stall },
+                    (None, Some(stall)) => BusError::SendWhileWaiting { topic, stall, source },
+                    (None, None) => SendError::Send { topic, source }.into(),
                 });
             }
+        }
+        if waited {
+            self.receivers.lock().unwrap_or_else(|e| e.into_inner()).waiting = None;
         }
         self.sent += n as u64;
         self.pending += n as u32;

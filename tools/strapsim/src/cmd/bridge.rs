@@ -146,6 +146,17 @@ fn wait_for_matching(
     }
 }
 
+/// The least a lossless bridge waits for a Zenoh subscriber of every key before the run starts:
+/// a receiver started just before the run may need a few of Zenoh's connection retries (1 s
+/// apart at first) before it matches.
+pub const START_WAIT_MIN: Duration = Duration::from_secs(10);
+
+/// How long a lossless bridge whose stall timeout is `stall` waits at the start for a Zenoh
+/// subscriber of every key: the longer of `stall` and [`START_WAIT_MIN`].
+pub fn start_wait(stall: Duration) -> Duration {
+    stall.max(START_WAIT_MIN)
+}
+
 /// iceoryx2 → Zenoh.
 fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link, stall: Duration) -> Result<()> {
     strapsim_bus::init();
@@ -165,7 +176,23 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link, stal
                 outlets.iter().map(|o| o.key()).collect::<Vec<_>>().join(", ")
             );
         }
-        wait_for_matching(&outlets, |_| true, None)?;
+        let limit = start_wait(stall);
+        if wait_for_matching(&outlets, |_| true, Some(limit))?.is_some() {
+            let missing: Vec<&str> = outlets.iter().filter(|o| !o.matching()).map(|o| o.key()).collect();
+            bail!(
+                "bridge: no Zenoh subscriber of key {} appeared within {:.1} s ({link}; {} of {} key(s) had one); \
+                 a lossless bridge holds the run until every key has a receiver: start the receiver first \
+                 (e.g. `strapsim record --zenoh --run {} --topics {} --listen ...`), or wait longer with \
+                 --stall-timeout (the bridge waits the longer of it and {:.0} s)",
+                missing.join(", "),
+                limit.as_secs_f64(),
+                outlets.len() - missing.len(),
+                outlets.len(),
+                a.key_run(),
+                outlets.iter().map(|o| o.topic().as_str()).collect::<Vec<_>>().join(","),
+                START_WAIT_MIN.as_secs_f64()
+            );
+        }
     }
     let bus = Bus::new(&a.run, "bridge")?;
     let port = if a.lossless { chain_port("bridge") } else { "bridge".to_owned() };
