@@ -256,6 +256,48 @@ fn a_lossless_bridge_whose_remote_side_is_killed_fails_the_run_naming_the_bridge
 }
 
 #[test]
+fn a_lossless_bridge_whose_receiver_never_appears_fails_the_run_saying_what_to_do() {
+    // Nothing listens on the endpoint: the bridge waits for a Zenoh subscriber, and the stages
+    // upstream of it wait for the bridge to subscribe, sleeping, until the bridge gives up.
+    let dir = TempDir::new("zenoh-absent");
+    let ep = endpoint();
+    let name = run_name("zenoh-absent");
+    let local = dir.arg("local");
+    let mut launcher = Proc::spawn(
+        strapsim()
+            .args(["run", "straight", "--duration", "5", "--name", &name, "--out", &local])
+            .args(["--bridge", "nav", "--connect", &ep, "--stall-timeout", "1"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    let status = wait_with_limit(&mut launcher, Duration::from_secs(120));
+    let err = read_stderr(&mut launcher);
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("stage `bridge` (pid "), "{err}");
+    assert!(
+        err.contains(&format!(
+            "bridge: no Zenoh subscriber of key strapsim/v1/{name}/nav appeared within 10.0 s"
+        )),
+        "what it waited for, how long: {err}"
+    );
+    assert!(err.contains("start the receiver first"), "{err}");
+    assert!(err.contains("--stall-timeout"), "{err}");
+    assert!(!err.contains("InternalError") && !err.contains("panicked"), "{err}");
+    // The stages that waited for the bridge slept: far less CPU than the wait lasted.
+    let summary = summary(&dir.path("local"));
+    let wall = summary["wall_s"].as_f64().unwrap();
+    for stage in summary["stages"].as_array().unwrap() {
+        let cpu = stage["cpu_s"].as_f64().unwrap();
+        assert!(
+            cpu < 0.5 * wall,
+            "stage {} used {cpu:.1} s of CPU in a {wall:.1} s run: {summary}",
+            stage["name"]
+        );
+    }
+    assert_no_topics_left(&name);
+}
+
+#[test]
 fn a_tap_bridge_goes_on_when_the_remote_side_dies_and_reports_the_gap_when_it_is_back() {
     let dir = TempDir::new("zenoh-kill-tap");
     let ep = endpoint();
