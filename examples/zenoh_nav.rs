@@ -64,6 +64,8 @@ fn follow() -> Result<(), Box<dyn core::error::Error>> {
         }
     }
     println!("nav samples: {}, lost: {} in {} gaps", gaps.received.saturating_sub(1), gaps.lost, gaps.gaps);
+    // The sender learns that this receiver got everything only if the confirmation was declared.
+    intake.finish()?;
     strapsim_bridge::close(session)?;
     Ok(())
 }

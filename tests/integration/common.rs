@@ -4,21 +4,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// The binary under test, with the signals the tests send (SIGINT, SIGHUP, SIGQUIT) at their
-/// default, as a foreground command of an interactive shell gets them, even where this test
-/// process inherited them ignored (a strapsim process keeps what it inherited ignored).
+/// The binary under test, with the signals the tests send at their default, as a foreground
+/// command of an interactive shell gets them, even where this test process inherited them
+/// ignored (a strapsim process keeps what it inherited ignored).
 pub fn strapsim() -> Command {
-    use std::os::unix::process::CommandExt;
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_strapsim"));
-    // SAFETY: between fork and exec only signal(), which is async-signal-safe.
-    unsafe {
-        cmd.pre_exec(|| {
-            for sig in [libc::SIGINT, libc::SIGHUP, libc::SIGQUIT] {
-                libc::signal(sig, libc::SIG_DFL);
-            }
-            Ok(())
-        });
-    }
+    strapsim_bus::with_default_signals(&mut cmd);
     cmd
 }
 

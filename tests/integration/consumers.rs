@@ -94,6 +94,7 @@ fn the_rust_example_follows_a_live_run() {
     let dir = TempDir::new("rust-consumer");
     let run = format!("t-rust-consumer-{}", std::process::id());
     let mut c = Command::new(example("nav_error"));
+    strapsim_bus::with_default_signals(&mut c);
     c.args([run.as_str(), "--lossless"]);
     assert_followed(&follow_a_run(c, &run, &dir));
 }
@@ -116,22 +117,26 @@ fn ctrl_z_stops_the_rust_example() {
     // kernel delivers the group's stop signals).
     let run = format!("t-rust-ctrl-z-{}", std::process::id());
     let mut c = Command::new(example("nav_error"));
+    strapsim_bus::with_default_signals(&mut c);
     c.arg(&run).stdout(Stdio::null()).stderr(Stdio::piped()).process_group(0);
     let mut child = Proc::spawn(&mut c);
     let pid = child.id();
-    // iceoryx2's handlers are in (it catches SIGCONT) once its signal handler is in use: from
-    // then on, SIGTSTP keeps the disposition it has.
+    // iceoryx2's handlers are in (it catches SIGCONT) once its signal handler is in use, and
+    // `strapsim_bus::init` gives SIGTSTP and SIGQUIT their default back a few calls later: wait
+    // for both (without `init`, SIGTSTP stays caught and this fails).
     let start = Instant::now();
-    let (ignored, caught) = loop {
-        let masks = signal_masks(pid).expect("the example runs");
-        if masks.1 & bit(libc::SIGCONT) != 0 {
-            break masks;
+    loop {
+        let (ignored, caught) = signal_masks(pid).expect("the example runs");
+        let job_control = (ignored | caught) & (bit(libc::SIGTSTP) | bit(libc::SIGQUIT));
+        if caught & bit(libc::SIGCONT) != 0 && job_control == 0 {
+            break;
         }
-        assert!(start.elapsed() < Duration::from_secs(60), "iceoryx2's handlers never came");
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "SIGTSTP or SIGQUIT caught or ignored once iceoryx2's handlers are in: ignored {ignored:#x}, caught {caught:#x}"
+        );
         std::thread::sleep(Duration::from_millis(5));
-    };
-    assert_eq!((ignored | caught) & bit(libc::SIGTSTP), 0, "SIGTSTP is caught or ignored");
-    assert_eq!((ignored | caught) & bit(libc::SIGQUIT), 0, "SIGQUIT is caught or ignored");
+    }
     // SAFETY: kill has no memory effects; the pid is this test's child.
     assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGTSTP) }, 0);
     let state = || {

@@ -2,11 +2,16 @@
 //! round-trip form: `-0.0018330848500828561`, `-9.805129374065986`, `1.2345e-7`, `25.0`), about
 //! twice as fast as a general parser on them, and the same value to the last bit.
 //!
-//! Digits are read 8 at a time (SWAR), leading zeros of a fraction are skipped before counting
-//! significant digits, and the decimal `w · 10^q` (at most 19 significant digits, so `w` is an
-//! exact u64) is rounded to nearest-even by Clinger's fast path (`w ≤ 2^53`, `|q| ≤ 22`: one
-//! exact IEEE division or multiplication) or else by the Eisel–Lemire algorithm on a 128-bit
-//! power of five, exactly as fast-float / Rust's `core::num::dec2flt` do. Anything outside that
+//! Two paths. The common form `-?D.F` (one integer digit, 1 to 23 fraction digits, no
+//! exponent: every |v| < 10 from 1e-5 on) is read as a fixed window of digits, zero-padded, and
+//! rounded by Eisel–Lemire, with few data-dependent branches ([`common_form`]; its first 16
+//! fraction digits by SSE4.1 in [`parse_sse41`]). Everything else goes to the general path
+//! ([`parse_general`]): digits are read 8 at a time (SWAR), leading zeros of a fraction are
+//! skipped before counting significant digits, and the decimal `w · 10^q` (at most 19
+//! significant digits, so `w` is an exact u64) is rounded to nearest-even by Clinger's fast path
+//! (`w ≤ 2^53`, `|q| ≤ 22`: one exact IEEE division or multiplication) or else by the
+//! Eisel–Lemire algorithm on a 128-bit power of five, exactly as fast-float / Rust's
+//! `core::num::dec2flt` do. Anything outside that
 //! form or range (blanks, `+`, `.5`, `1.`, NaN, infinities, more than 19 significant digits,
 //! |q| beyond the table, and the rare products Eisel–Lemire cannot round safely) returns `None`,
 //! and the caller uses a general parser: the fast path never decides a value the general parser
@@ -201,20 +206,28 @@ fn first_digits(v: u64, k: usize) -> u64 {
     parse_8digits(((v & keep) << shift) | fill)
 }
 
-/// The common form, decided without data-dependent branches: `-?D.F` with one integer digit and
+/// [`common_form`], else [`parse_general`].
+#[inline(always)]
+fn parse_impl<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
+    common_form::<SSE41>(s).or_else(|| parse_general(s))
+}
+
+/// The common form, with few data-dependent branches: `-?D.F` with one integer digit and
 /// 1 to 23 fraction digits (ryu's layout of every |v| < 10 from 1e-5 on), not followed by an
 /// exponent. The digits are read as a fixed window, `w = D F₁…F₁₆` with the fraction
 /// zero-padded to 16 digits (plus its 17th to 23rd digits, if any), and `w · 10^q` rounded by
 /// Eisel–Lemire, which is exact for every `w` below 2^64 and these `q` (−16 to −23): the padding
 /// changes `w` and `q`, not the decimal, so the value is the one the general path gives. The
-/// fraction's digits are found from three 8-byte loads; everything else goes to [`parse_general`].
+/// fraction's digits are found from three 8-byte loads. `None` for anything else (left to
+/// [`parse_general`]). With `SSE41`, the caller must be compiled with SSSE3 and SSE4.1 on a CPU
+/// that has them ([`parse_sse41`]).
 #[inline(always)]
-fn parse_impl<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
+fn common_form<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
     let neg = s.first() == Some(&b'-');
     let i = usize::from(neg);
     // The sign, the integer digit, the point and three 8-byte chunks of fraction.
     if s.len() < i + 26 || s[i].wrapping_sub(b'0') > 9 || s[i + 1] != b'.' {
-        return parse_general(s);
+        return None;
     }
     let d0 = u64::from(s[i] - b'0');
     let f = i + 2;
@@ -229,29 +242,30 @@ fn parse_impl<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
     };
     let end = f + n;
     if n == 0 || n == 24 || matches!(s[end], b'e' | b'E') {
-        return parse_general(s);
+        return None;
     }
-    // Significant digits (the leading zeros of `0.0…` counted from the first chunk only, which
-    // can only overcount): at most 19, so that `w` below is exact.
+    // Significant digits, at most 19 so that `w` below is exact. The leading zeros of `0.0…`
+    // are counted in the first chunk only: past 8 of them, `sig` counts some zeros as
+    // significant, which only declines numbers the general path then decides.
     let zeros = ((c1 ^ ZEROS).trailing_zeros() / 8) as usize;
     let sig = if d0 == 0 { n - zeros.min(n) } else { n + 1 };
     if sig > 19 {
-        return parse_general(s);
+        return None;
     }
     #[cfg(target_arch = "x86_64")]
-    let f16 = if SSE41 {
+    let frac16 = if SSE41 {
         // SAFETY: `parse_sse41`'s caller guarantees the features; `s[f..f + 16]` is in bounds.
         unsafe { sixteen_digits_sse41(&s[f..f + 16], n) }
     } else {
         parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)))
     };
     #[cfg(not(target_arch = "x86_64"))]
-    let f16 =
+    let frac16 =
         parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)));
     // The 17th to 23rd fraction digits, if any, then the integer digit in front of all of them.
     let extra = n.saturating_sub(16);
     let tail = first_digits(c3, extra);
-    let w = (d0 * 10_000_000_000_000_000 + f16) * POW10_U64[extra] + tail;
+    let w = (d0 * 10_000_000_000_000_000 + frac16) * POW10_U64[extra] + tail;
     let v = if w == 0 { 0.0 } else { eisel_lemire(-16 - extra as i32, w)? };
     Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), end))
 }
@@ -506,7 +520,7 @@ mod tests {
         // Every value ryu lays out as `-?D.F` (|v| < 10, from 1e-5 on), as the writer does.
         let mut g = Mix(4);
         for _ in 0..400_000 {
-            let exp = 1023 - 17 + g.below(21); // 2^-17 ≈ 7.6e-6 to 2^3 = 8
+            let exp = 1023 - 17 + g.below(20); // from 2^-17 ≈ 7.6e-6 to below 2^3 = 8
             let x = f64::from_bits((g.below(2) << 63) | (exp << 52) | (g.next() >> 12));
             let mut text = Vec::new();
             crate::csv::push_float(&mut text, x);
@@ -515,7 +529,8 @@ mod tests {
                 continue;
             }
             let row = in_row(&text);
-            for got in parsers(row.as_bytes()) {
+            // Decided by the common form itself, not by the general path behind it.
+            for got in common_forms(row.as_bytes()) {
                 assert_eq!(got, Some((x, text.len())), "`{text}`");
             }
         }
@@ -523,7 +538,28 @@ mod tests {
             ["0.5", "-0.5", "1.0", "9.0", "0.1", "-0.0", "0.0", "7.25", "0.00001", "9.999999999999998"]
         {
             assert!(agrees(text), "`{text}`");
+            let want: f64 = text.parse().expect("a number");
+            for got in common_forms(in_row(text).as_bytes()) {
+                let got = got.unwrap_or_else(|| panic!("`{text}` declined"));
+                assert_eq!((got.0.to_bits(), got.1), (want.to_bits(), text.len()), "`{text}`");
+            }
         }
+    }
+
+    /// What the common form alone makes of `s`, portable and (where the CPU has it) SSE4.1.
+    fn common_forms(s: &[u8]) -> Vec<Option<(f64, usize)>> {
+        #[allow(unused_mut)]
+        let mut out = vec![super::common_form::<false>(s)];
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("ssse3") && is_x86_feature_detected!("sse4.1") {
+            #[target_feature(enable = "ssse3,sse4.1")]
+            fn sse41(s: &[u8]) -> Option<(f64, usize)> {
+                super::common_form::<true>(s)
+            }
+            // SAFETY: the features were just detected.
+            out.push(unsafe { sse41(s) });
+        }
+        out
     }
 
     #[test]

@@ -176,21 +176,46 @@ fn set_disposition(sig: libc::c_int, disposition: libc::sighandler_t) {
 fn take_over_iceoryx2_signals() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        // Before iceoryx2 replaces them: what the process inherited. (If something used
-        // iceoryx2's signal handler before, its handlers are read here, which counts as not
-        // ignored.)
-        for (i, &sig) in INHERITED_IGNORED_SIGNALS.iter().enumerate() {
-            INHERITED_IGNORED[i].store(is_ignored(sig), Ordering::Relaxed);
-        }
-        // The first use creates the singleton, which installs the handlers. It also reads (and
-        // resets) the signal recorded so far, if the singleton was in use already.
-        if SignalHandler::termination_requested() {
-            STOP.store(true, Ordering::Relaxed);
-        }
-        for sig in DEFAULT_DISPOSITION_SIGNALS {
-            set_disposition(sig, if inherited_ignored(sig) { libc::SIG_IGN } else { libc::SIG_DFL });
-        }
+        with_signals_held(|| {
+            // Before iceoryx2 replaces them: what the process inherited. (If something used
+            // iceoryx2's signal handler before, its handlers are read here, which counts as not
+            // ignored.)
+            for (i, &sig) in INHERITED_IGNORED_SIGNALS.iter().enumerate() {
+                INHERITED_IGNORED[i].store(is_ignored(sig), Ordering::Relaxed);
+            }
+            // The first use creates the singleton, which installs the handlers. It also reads (and
+            // resets) the signal recorded so far, if the singleton was in use already.
+            if SignalHandler::termination_requested() {
+                STOP.store(true, Ordering::Relaxed);
+            }
+            for sig in DEFAULT_DISPOSITION_SIGNALS {
+                set_disposition(sig, if inherited_ignored(sig) { libc::SIG_IGN } else { libc::SIG_DFL });
+            }
+        })
     });
+}
+
+/// Runs `f` with the signals whose disposition it changes blocked in this thread (the caller's
+/// mask is restored after): one that arrives meanwhile stays pending until its disposition is
+/// final, and is then discarded if that is `SIG_IGN` (POSIX) or delivered to the final handler,
+/// instead of being recorded by iceoryx2's handler in between (a SIGINT that the process
+/// inherited ignored would otherwise still stop it).
+fn with_signals_held(f: impl FnOnce()) {
+    // SAFETY: sigset_t is plain data initialised by sigemptyset; pthread_sigmask only changes
+    // this thread's mask, and the old mask is put back.
+    unsafe {
+        let mut held: libc::sigset_t = core::mem::zeroed();
+        libc::sigemptyset(&mut held);
+        for sig in INHERITED_IGNORED_SIGNALS.iter().chain(&DEFAULT_DISPOSITION_SIGNALS).chain(&SIGNALS) {
+            libc::sigaddset(&mut held, *sig);
+        }
+        let mut old: libc::sigset_t = core::mem::zeroed();
+        let blocked = libc::pthread_sigmask(libc::SIG_BLOCK, &held, &mut old) == 0;
+        f();
+        if blocked {
+            libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        }
+    }
 }
 
 extern "C" fn on_signal(sig: libc::c_int) {
@@ -212,27 +237,29 @@ extern "C" fn on_signal(sig: libc::c_int) {
 fn install_signal_handlers() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        // iceoryx2 installs its handlers when its signal handler is first used: do that first,
-        // so that ours, installed after, are the ones that stay.
-        take_over_iceoryx2_signals();
-        for (i, &sig) in SIGNALS.iter().enumerate() {
-            if inherited_ignored(sig) {
-                // SIGINT or SIGHUP inherited ignored stays ignored (never SIGTERM, see
-                // INHERITED_IGNORED_SIGNALS).
-                set_disposition(sig, libc::SIG_IGN);
-                continue;
-            }
-            // SAFETY: sigaction is plain data; the handler only touches atomics and calls on.
-            unsafe {
-                let mut action: libc::sigaction = core::mem::zeroed();
-                action.sa_sigaction = on_signal as *const () as libc::sighandler_t;
-                libc::sigemptyset(&mut action.sa_mask);
-                let mut old: libc::sigaction = core::mem::zeroed();
-                if libc::sigaction(sig, &action, &mut old) == 0 {
-                    PREVIOUS[i].store(old.sa_sigaction, Ordering::Relaxed);
+        with_signals_held(|| {
+            // iceoryx2 installs its handlers when its signal handler is first used: do that first,
+            // so that ours, installed after, are the ones that stay.
+            take_over_iceoryx2_signals();
+            for (i, &sig) in SIGNALS.iter().enumerate() {
+                if inherited_ignored(sig) {
+                    // SIGINT or SIGHUP inherited ignored stays ignored (never SIGTERM, see
+                    // INHERITED_IGNORED_SIGNALS).
+                    set_disposition(sig, libc::SIG_IGN);
+                    continue;
+                }
+                // SAFETY: sigaction is plain data; the handler only touches atomics and calls on.
+                unsafe {
+                    let mut action: libc::sigaction = core::mem::zeroed();
+                    action.sa_sigaction = on_signal as *const () as libc::sighandler_t;
+                    libc::sigemptyset(&mut action.sa_mask);
+                    let mut old: libc::sigaction = core::mem::zeroed();
+                    if libc::sigaction(sig, &action, &mut old) == 0 {
+                        PREVIOUS[i].store(old.sa_sigaction, Ordering::Relaxed);
+                    }
                 }
             }
-        }
+        })
     });
 }
 
@@ -324,6 +351,23 @@ pub fn check_shm(topics: &[strapsim_protocol::Topic]) -> Result<(), BusError> {
             Err(BusError::SharedMemory { dir: SHM_DIR, free, needed, topics: topics.len() })
         }
         _ => Ok(()),
+    }
+}
+
+/// Starts `cmd`'s process with every signal of [`INHERITED_IGNORED_SIGNALS`] at its default
+/// disposition, as a foreground command of an interactive shell gets them, whatever this
+/// process inherited: for a child that is meant to be stopped or ended by those signals (a
+/// benchmark's run, a test's), since a strapsim process keeps what it inherited ignored.
+pub fn with_default_signals(cmd: &mut std::process::Command) -> &mut std::process::Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: between fork and exec only signal(), which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            for sig in INHERITED_IGNORED_SIGNALS {
+                libc::signal(sig, libc::SIG_DFL);
+            }
+            Ok(())
+        })
     }
 }
 

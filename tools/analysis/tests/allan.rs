@@ -229,14 +229,7 @@ fn a_constant_signal_has_zero_deviation_and_nothing_identifiable() {
         assert!(id.readings.iter().all(|r| r.value.is_none()));
         let f = fit(&curve);
         assert!(f.terms.iter().all(|t| t.value == 0.0 && t.std.is_none()) && f.chi2_per_dof == 0.0);
-        let a = ColumnAnalysis {
-            name: "gyro_x_rad_s",
-            kind: SensorKind::Gyro,
-            curve,
-            ieee952: id,
-            fit: f,
-            one_second_mean_step: 0.0,
-        };
+        let a = ColumnAnalysis { name: "gyro_x_rad_s", kind: SensorKind::Gyro, curve, ieee952: id, fit: f };
         let src = Source {
             path: "c.csv",
             format: "csv",

@@ -50,7 +50,7 @@
 //!
 //! A closing session may drop the tail a receiver far behind has not taken yet, while
 //! `close()` still succeeds. So an [`Intake`] holds, per key, a liveliness token
-//! [`wire::recv_key`] (`strapsim/v1/<run>/@recv/<topic>/<receiver>`, declared before its
+//! [`wire::recv_key`] (`strapsim/v1/<run>/@recv/<topic>/<receiver>`, declared after its
 //! subscriber) and declares [`wire::done_key`] (`.../@done/<topic>/<receiver>`) once
 //! [`Intake::next`] has handed out the key's end of stream. A lossless [`Outlet`] follows both
 //! (with history); the receivers whose `@recv` token is there when it puts the end of stream (as
@@ -279,8 +279,14 @@ impl Outlet {
             // those whose `@recv` token the liveliness subscriber delivered, and those a query
             // of the tokens finds (a receiver's token may reach the subscriber only after the
             // receiver's data subscriber matched, and so after its end of stream).
+            // A failed query leaves the subscriber's set: the end of stream goes out whatever
+            // happens, and the failure is reported after it.
+            let mut query_failure = None;
             if let Some(r) = &self.receivers {
-                let queried = self.query_receivers()?;
+                let queried = self.query_receivers().unwrap_or_else(|e| {
+                    query_failure = Some(e);
+                    Vec::new()
+                });
                 let mut r = r.lock().unwrap_or_else(|p| p.into_inner());
                 for id in queried {
                     if !r.left.contains(&id) {
@@ -290,6 +296,9 @@ impl Outlet {
                 r.owed = Some(r.alive.clone());
             }
             self.flush_end()?;
+            if let Some(e) = query_failure {
+                return Err(e);
+            }
         } else if full {
             self.flush()?;
         }
@@ -498,8 +507,8 @@ pub const INTAKE_QUEUE: usize = 256;
 impl Intake {
     /// Subscribes to `strapsim/v1/<run>/<topic>` for every topic, and to the liveliness of
     /// their senders (`strapsim/v1/<run>/@live/<topic>`, with history). Declares, per topic, the
-    /// receiver's token `strapsim/v1/<run>/@recv/<topic>/<receiver>` before the subscriber (a
-    /// sender that was there first may still learn of it only after it matches), and
+    /// receiver's token `strapsim/v1/<run>/@recv/<topic>/<receiver>` after the subscriber (a
+    /// sender that knows the token can reach the subscriber), and
     /// `strapsim/v1/<run>/@done/<topic>/<receiver>` once [`Intake::next`] has handed out the
     /// topic's end of stream; `<receiver>` is the session's Zenoh id and a number.
     pub fn declare(session: &zenoh::Session, run: &str, topics: &[Topic]) -> Result<Intake, BridgeError> {
@@ -517,13 +526,6 @@ impl Intake {
             let key = wire::key(run, topic)?;
             let live = wire::live_key(run, topic)?;
             let recv = wire::recv_key(run, topic, &receiver)?;
-            recv_tokens.push(
-                session
-                    .liveliness()
-                    .declare_token(recv.clone())
-                    .wait()
-                    .map_err(zerr(&recv, "declaring the liveliness token"))?,
-            );
             done_keys.push(wire::done_key(run, topic, &receiver)?);
             let data_tx: SyncSender<Event> = tx.clone();
             let k = key.clone();
@@ -539,6 +541,16 @@ impl Intake {
                 .wait()
                 .map_err(zerr(&key, "declaring the subscriber"))?;
             subscribers.push(sub);
+            // After the subscriber, on the same session: a sender that sees the token (its
+            // liveliness subscriber, or its query at the end of stream) has the subscriber's
+            // declaration too, so the end of stream it then puts reaches this receiver.
+            recv_tokens.push(
+                session
+                    .liveliness()
+                    .declare_token(recv.clone())
+                    .wait()
+                    .map_err(zerr(&recv, "declaring the liveliness token"))?,
+            );
             let live_tx: SyncSender<Event> = tx.clone();
             let sub = session
                 .liveliness()
@@ -599,13 +611,9 @@ impl Intake {
     /// away and every frame that had arrived before was handed out, and with
     /// [`BridgeError::Idle`] when a key that has not ended stays silent beyond `idle`.
     ///
-    /// A key's end of stream is handed out even when declaring its `@done` token fails; that
-    /// failure is returned by the next call (and by [`Intake::finish`], for a consumer that
-    /// stops calling once every key has ended).
+    /// A key's end of stream is handed out even when declaring its `@done` token fails, and
+    /// the other keys go on; [`Intake::finish`] returns that failure once the consumer is done.
     pub fn next(&mut self, wait: Duration, idle: IdleLimit) -> Result<Option<Received>, BridgeError> {
-        if let Some(e) = self.failure.take() {
-            return Err(e);
-        }
         let called = Instant::now();
         // The caller was away for long (busy, or blocked downstream): silence until now may be
         // this process's own, so it is counted from now.
@@ -635,8 +643,8 @@ impl Intake {
                 if s.ended && self.done_tokens[arrived.inlet].is_none() {
                     let done = &self.done_keys[arrived.inlet];
                     // The end of stream is handed out even if the confirmation cannot be
-                    // declared (the consumer still finishes its file); the failure comes with
-                    // the next call, or from [`Intake::finish`].
+                    // declared (the consumer still finishes its files); the failure comes from
+                    // [`Intake::finish`].
                     match self.session.liveliness().declare_token(done.clone()).wait() {
                         Ok(token) => self.done_tokens[arrived.inlet] = Some(token),
                         Err(e) => {
@@ -673,7 +681,7 @@ impl Intake {
 
     /// For a consumer done with the intake: fails if the `@done` token of a key whose end of
     /// stream was handed out could not be declared (its sender then does not learn that this
-    /// receiver got everything) and [`Intake::next`] has not returned that failure yet.
+    /// receiver got everything).
     pub fn finish(&mut self) -> Result<(), BridgeError> {
         self.failure.take().map_or(Ok(()), Err)
     }
@@ -943,8 +951,11 @@ mod tests {
             }
         }
         assert_eq!(seqs, [0, 1, 2, 3]);
-        // The failure comes with the next call, once.
-        let err = intake.next(Duration::from_millis(1), idle).unwrap_err();
+        // The other keys would go on: the next call does not fail; `finish` does, once.
+        if let Err(e) = intake.next(Duration::from_millis(1), idle) {
+            panic!("the failure cut the intake short: {e}");
+        }
+        let err = intake.finish().unwrap_err();
         assert!(
             matches!(&err, BridgeError::Zenoh { key, what: "declaring the liveliness token", .. } if *key == intake.done_keys[0]),
             "{err}"

@@ -634,8 +634,8 @@ fn number<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
 
 /// Parses the lines that start in `bytes[begin..end]` into `out` (cleared first), checking
 /// time against `ref_dt` (see [`Part::push_time`]); stops at the first error, or after
-/// `max_rows` rows. With SSSE3 and SSE4.1 (any x86-64 CPU since 2008), the numbers' digits are
-/// converted by vector instructions; the values are the same.
+/// `max_rows` rows. With SSSE3 and SSE4.1 (Intel since 2008, AMD since 2011), the numbers'
+/// digits are converted by vector instructions; the values are the same.
 fn parse_lines(
     bytes: &[u8],
     begin: usize,

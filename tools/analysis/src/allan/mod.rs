@@ -59,7 +59,7 @@ pub use identify::{
     FitTerm, Identification, NoiseFit, Reading, SLOPE_TOLERANCE_MAX, SLOPE_TOLERANCE_MIN, SineFit, Term,
     bias_basis, cos_integral, fit, identify, identify_with, sine_basis,
 };
-pub use pipeline::{ColumnAnalysis, analyze};
+pub use pipeline::{ColumnAnalysis, MeanSteps, analyze, analyze_with};
 pub use plot::{PlotUnits, svg};
 pub use report::{SCHEMA, Source, json, text};
 pub use units::{SensorKind, Unit};

@@ -21,25 +21,32 @@ pub struct ColumnAnalysis {
     pub curve: AllanCurve,
     pub ieee952: Identification,
     pub fit: NoiseFit,
-    /// The largest change between the means of consecutive whole seconds of the record, in the
-    /// column's unit (rad/s, m/s²): a static record's slow drifts change a 1 s mean far less
-    /// than a turn or an acceleration does. 0 for a record shorter than 2 s.
-    pub one_second_mean_step: f64,
 }
 
 impl ColumnAnalysis {
-    fn of_curve(name: &'static str, kind: SensorKind, curve: AllanCurve, one_second_mean_step: f64) -> Self {
+    fn of_curve(name: &'static str, kind: SensorKind, curve: AllanCurve) -> Self {
         let fit = fit(&curve);
         let ieee952 = identify_with(&curve, &fit);
-        ColumnAnalysis { name, kind, curve, ieee952, fit, one_second_mean_step }
+        ColumnAnalysis { name, kind, curve, ieee952, fit }
     }
+}
+
+/// How much a column's 1 s means move: known once the column is integrated, before its curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanSteps {
+    pub name: &'static str,
+    pub kind: SensorKind,
+    /// The largest change between the means of consecutive blocks of `round(rate)` samples
+    /// (1 s), in the column's unit (rad/s, m/s²): a static record's slow drifts change a 1 s
+    /// mean far less than a turn or an acceleration does. 0 for a record shorter than 2 blocks.
+    pub one_second_mean_step: f64,
 }
 
 /// The largest change between the means of consecutive whole blocks of `block` samples, read
 /// off the integrated residual `theta1` (`θ_1 … θ_N`, see [`integrate_columns`]): a block's mean
 /// is `mean + (θ_end − θ_start) / block`, so the change between two is
-/// `|(θ_{b+2} − θ_{b+1}) − (θ_{b+1} − θ_b)| / block` with θ at block ends, N / block reads instead
-/// of a pass over the samples. The same value as from the samples to rounding: θ's differences
+/// `|(θ_{b+2} − θ_{b+1}) − (θ_{b+1} − θ_b)| / block` with θ at block ends: N / block reads. The
+/// same value as from the samples to rounding: θ's differences
 /// carry the rounding of θ itself (its compensated sums: about an ulp of |θ|).
 pub(crate) fn largest_block_mean_step(theta1: &[f64], block: usize) -> f64 {
     let block = block.max(1);
@@ -55,13 +62,26 @@ pub(crate) fn largest_block_mean_step(theta1: &[f64], block: usize) -> f64 {
 
 /// Analyses `columns` on up to `threads` threads, integrating each column in its own buffer.
 /// Results are in the order of `columns`.
+pub fn analyze(columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: usize) -> Vec<ColumnAnalysis> {
+    analyze_with(columns, rate_hz, taus, threads, |_| {})
+}
+
+/// [`analyze`], handing `integrated` each column's [`MeanSteps`] (in the order of `columns`) as
+/// soon as the columns are integrated, before the second-difference sums (most of the time of a
+/// long record, hours with `TauSet::All`).
 ///
 /// First the columns are integrated, one group per thread (several columns per pass, see
 /// `integrate_columns`); then the sums of squared second differences are computed in tasks of
 /// 256 tiles of one column, shared out to the threads as they come free, and
 /// combined per column in tile order (so the result does not depend on the sharing); then the
 /// curves, and the readings and fits of the columns shared out to the threads.
-pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: usize) -> Vec<ColumnAnalysis> {
+pub fn analyze_with(
+    mut columns: Vec<Column>,
+    rate_hz: f64,
+    taus: &TauSet,
+    threads: usize,
+    integrated: impl FnOnce(&[MeanSteps]),
+) -> Vec<ColumnAnalysis> {
     let count = columns.len();
     let threads = threads.max(1);
     let mut means = vec![0.0; count];
@@ -85,6 +105,12 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
             integrate(cols, ms, st);
         }
     });
+    let mean_steps: Vec<MeanSteps> = columns
+        .iter()
+        .zip(&steps)
+        .map(|(c, &one_second_mean_step)| MeanSteps { name: c.name, kind: c.kind, one_second_mean_step })
+        .collect();
+    integrated(&mean_steps);
     let ms: Vec<Vec<usize>> =
         columns.iter().map(|c| usable_clusters(c.data.len(), &cluster_sizes(c.data.len(), taus))).collect();
     let mut sums: Vec<Vec<f64>> =
@@ -116,11 +142,10 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
         .into_iter()
         .zip(means)
         .zip(ms.iter().zip(&sums))
-        .zip(steps)
-        .map(|(((col, mean), (ms, sums)), step)| {
+        .map(|((col, mean), (ms, sums))| {
             let samples = col.data.len();
             drop(col.data);
-            (col.name, col.kind, curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums)), step)
+            (col.name, col.kind, curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums)))
         })
         .collect();
     // The fits (a few thousand candidate solves per column, independent of the record's length)
@@ -129,11 +154,10 @@ pub fn analyze(mut columns: Vec<Column>, rate_hz: f64, taus: &TauSet, threads: u
     let done = Mutex::new(Vec::with_capacity(count));
     let fit_work = || {
         loop {
-            let Some((i, (name, kind, curve, step))) = queue.lock().expect("no panics while locked").next()
-            else {
+            let Some((i, (name, kind, curve))) = queue.lock().expect("no panics while locked").next() else {
                 break;
             };
-            let analysis = ColumnAnalysis::of_curve(name, kind, curve, step);
+            let analysis = ColumnAnalysis::of_curve(name, kind, curve);
             done.lock().expect("no panics while locked").push((i, analysis));
         }
     };

@@ -61,13 +61,14 @@ pub fn run(args: &AllanArgs) -> Result<()> {
         samples,
         taus: args.taus,
     };
-    let analyses = allan::analyze(record.columns, record.rate_hz, &args.taus, threads);
-    if let Some(why) = not_static(&analyses) {
-        note!(
-            "strapsim allan: warning: {path} does not look static ({why}); Allan variance identifies sensor \
-             noise only on a static record (e.g. `strapsim run static --offline --record imu/raw`)"
-        );
-    }
+    let analyses = allan::analyze_with(record.columns, record.rate_hz, &args.taus, threads, |steps| {
+        if let Some(why) = not_static(steps) {
+            note!(
+                "strapsim allan: warning: {path} does not look static ({why}); Allan variance identifies \
+                 sensor noise only on a static record (e.g. `strapsim run static --offline --record imu/raw`)"
+            );
+        }
+    });
     let datasheet = args.units == UnitsArg::Datasheet;
     if let Some(plot) = &args.plot {
         let units = if datasheet { PlotUnits::Datasheet } else { PlotUnits::Si };
@@ -93,8 +94,8 @@ const STATIC_STEP_M_S2: f64 = 0.1;
 
 /// Why the record is not a static record (a column whose 1 s means jump), if it is not: the
 /// first such column in file order.
-fn not_static(analyses: &[allan::ColumnAnalysis]) -> Option<String> {
-    analyses.iter().find_map(|c| {
+fn not_static(steps: &[allan::MeanSteps]) -> Option<String> {
+    steps.iter().find_map(|c| {
         let step = c.one_second_mean_step;
         let (limit, unit) = match c.kind {
             allan::SensorKind::Gyro => (STATIC_STEP_RAD_S, "rad/s"),

@@ -369,21 +369,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Starts a run this benchmark signals (SIGINT, SIGHUP): with those at their default, as from
-/// an interactive shell, even if this process inherited them ignored (a run keeps what it
-/// inherited ignored, see `strapsim_bus::INHERITED_IGNORED_SIGNALS`).
+/// an interactive shell, even if this process inherited them ignored
+/// ([`strapsim_bus::with_default_signals`]).
 fn launch(args: &[String]) -> Result<std::process::Child> {
-    use std::os::unix::process::CommandExt;
     let mut cmd = Command::new(std::env::current_exe()?);
     cmd.args(args).stdout(Stdio::null()).stderr(Stdio::null());
-    // SAFETY: between fork and exec only signal(), which is async-signal-safe.
-    unsafe {
-        cmd.pre_exec(|| {
-            for sig in [libc::SIGINT, libc::SIGHUP] {
-                libc::signal(sig, libc::SIG_DFL);
-            }
-            Ok(())
-        });
-    }
+    strapsim_bus::with_default_signals(&mut cmd);
     Ok(cmd.spawn()?)
 }
 
