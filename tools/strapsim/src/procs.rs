@@ -109,8 +109,13 @@ pub fn own_usage(name: &str) -> StageRow {
 /// within a second. A process group with a watchdog would need the launcher alive to act; the
 /// kernel's parent-death signal does not. `STRAPSIM_LAUNCHER_PID` tells the child's start
 /// barrier which processes belong to the run.
-pub fn spawn(name: &'static str, args: &[String], logs: &Path) -> Result<Process> {
+///
+/// With `cpu`, the process runs on that CPU from its first instruction (its affinity is set
+/// between fork and exec, so every thread it starts inherits it and nothing of it ever runs
+/// elsewhere).
+pub fn spawn(name: &'static str, args: &[String], logs: &Path, cpu: Option<usize>) -> Result<Process> {
     use std::os::unix::process::CommandExt;
+    let set = cpu.map(one_cpu);
     let exe = std::env::current_exe().context("cannot find the strapsim executable")?;
     let log = logs.join(format!("{name}.log"));
     let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
@@ -122,9 +127,15 @@ pub fn spawn(name: &'static str, args: &[String], logs: &Path) -> Result<Process
         .stdin(Stdio::null())
         .stdout(out)
         .stderr(err);
-    // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, raise).
+    // SAFETY: between fork and exec only async-signal-safe calls (sched_setaffinity, prctl,
+    // getppid, raise), on a cpu set made before the fork.
     unsafe {
         cmd.pre_exec(move || {
+            if let Some(set) = &set
+                && libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), set) != 0
+            {
+                return Err(std::io::Error::last_os_error());
+            }
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
@@ -135,7 +146,10 @@ pub fn spawn(name: &'static str, args: &[String], logs: &Path) -> Result<Process
             Ok(())
         });
     }
-    let child = cmd.spawn().with_context(|| format!("cannot start the {name} process"))?;
+    let child = cmd.spawn().with_context(|| match cpu {
+        Some(cpu) => format!("cannot start the {name} process on CPU {cpu}"),
+        None => format!("cannot start the {name} process"),
+    })?;
     Ok(Process { name, child, log, exit: None })
 }
 
@@ -304,12 +318,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
     }
     let mut procs = Vec::new();
     for (name, args) in specs {
-        let started = spawn(name, &args, c.logs).and_then(|p| {
-            if let Some(cpu) = c.pins.cpu_of(name) {
-                pin(p.child.id(), cpu)?;
-            }
-            Ok(p)
-        });
+        let started = spawn(name, &args, c.logs, c.pins.cpu_of(name));
         match started {
             Ok(p) => procs.push(p),
             Err(e) => {
