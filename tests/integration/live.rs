@@ -418,11 +418,16 @@ fn latency_pins_its_stages_and_probe_and_leaves_the_others_on_every_cpu() {
 
 #[test]
 fn latency_over_iceoryx2_refuses_to_pin_what_it_does_not_run() {
-    for process in ["bridge", "record", "baseline"] {
+    for process in ["bridge", "record"] {
         let e = run_err(&["latency", "--pin", &format!("{process}=1")]);
         assert!(
             e.contains(&format!("--pin {process}=1: `strapsim latency` over iceoryx2 runs no {process}")),
             "{e}"
         );
     }
+    // No command runs a process of that name: a usage error (status 2).
+    let o = run(&["latency", "--pin", "baseline=1"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("unknown process `baseline`"), "{e}");
 }

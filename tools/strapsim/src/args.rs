@@ -131,7 +131,7 @@ impl PinArgs {
 }
 
 /// Processes that are not stages but can be pinned.
-pub const TOOL_PROCESSES: [&str; 5] = ["all", "record", "probe", "baseline", "bridge"];
+pub const TOOL_PROCESSES: [&str; 4] = ["all", "record", "probe", "bridge"];
 
 pub fn parse_pin(s: &str) -> Result<(String, usize), String> {
     let (name, cpu) = s.split_once('=').ok_or_else(|| format!("expected PROCESS=CPU, found `{s}`"))?;

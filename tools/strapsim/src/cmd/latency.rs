@@ -71,8 +71,8 @@ pub enum Via {
 }
 
 /// Processes `--pin` may name that the local `strapsim latency` does not run: no recorder, no
-/// bridge, and the baseline runs where truth and the first stage do.
-const UNUSED_PINS: [&str; 3] = ["bridge", "record", "baseline"];
+/// bridge (the baseline runs where truth and the first stage do).
+const UNUSED_PINS: [&str; 2] = ["bridge", "record"];
 
 /// The bare hop: a paced publisher process (`strapsim bench hop-pub`) and a subscriber here.
 fn baseline(
