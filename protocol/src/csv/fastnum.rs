@@ -257,17 +257,23 @@ fn common_form<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
         // SAFETY: `parse_sse41`'s caller guarantees the features; `s[f..f + 16]` is in bounds.
         unsafe { sixteen_digits_sse41(&s[f..f + 16], n) }
     } else {
-        parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)))
+        sixteen_digits_swar(c1, c2, n)
     };
     #[cfg(not(target_arch = "x86_64"))]
-    let frac16 =
-        parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)));
+    let frac16 = sixteen_digits_swar(c1, c2, n);
     // The 17th to 23rd fraction digits, if any, then the integer digit in front of all of them.
     let extra = n.saturating_sub(16);
     let tail = first_digits(c3, extra);
     let w = (d0 * 10_000_000_000_000_000 + frac16) * POW10_U64[extra] + tail;
     let v = if w == 0 { 0.0 } else { eisel_lemire(-16 - extra as i32, w)? };
     Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), end))
+}
+
+/// The value of the first `n` (1 to 16, more counts as 16) digits of the 16 bytes `c1`, `c2`
+/// (little endian), followed by zeros to 16 digits.
+#[inline(always)]
+fn sixteen_digits_swar(c1: u64, c2: u64, n: usize) -> u64 {
+    parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)))
 }
 
 /// The value of the first `n` (1 to 16, more counts as 16) digits of `s[..16]`, followed by

@@ -620,6 +620,18 @@ fn fast_row<const SSE41: bool>(bytes: &[u8], mut pos: usize, plan: &Plan, row: &
     None
 }
 
+/// The lines [`parse_lines`] parses: those that start in `bytes[begin..end]`, checked against
+/// the interval `ref_dt`, at most `max_rows` rows.
+#[derive(Debug, Clone, Copy)]
+struct Lines<'a> {
+    bytes: &'a [u8],
+    begin: usize,
+    end: usize,
+    plan: &'a Plan,
+    ref_dt: Option<i64>,
+    max_rows: usize,
+}
+
 /// [`fastnum::parse`], or its SSE4.1 variant inside [`parse_lines_sse41`].
 #[inline(always)]
 fn number<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
@@ -636,48 +648,25 @@ fn number<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
 /// time against `ref_dt` (see [`Part::push_time`]); stops at the first error, or after
 /// `max_rows` rows. With SSSE3 and SSE4.1 (Intel since 2008, AMD since 2011), the numbers'
 /// digits are converted by vector instructions; the values are the same.
-fn parse_lines(
-    bytes: &[u8],
-    begin: usize,
-    end: usize,
-    plan: &Plan,
-    ref_dt: Option<i64>,
-    max_rows: usize,
-    out: &mut Part,
-) {
+fn parse_lines(lines: &Lines<'_>, out: &mut Part) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("ssse3") && std::arch::is_x86_feature_detected!("sse4.1") {
         // SAFETY: the features were just detected.
-        return unsafe { parse_lines_sse41(bytes, begin, end, plan, ref_dt, max_rows, out) };
+        return unsafe { parse_lines_sse41(lines, out) };
     }
-    parse_lines_with::<false>(bytes, begin, end, plan, ref_dt, max_rows, out);
+    parse_lines_with::<false>(lines, out);
 }
 
 /// [`parse_lines`] compiled with SSSE3 and SSE4.1.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "ssse3,sse4.1")]
-unsafe fn parse_lines_sse41(
-    bytes: &[u8],
-    begin: usize,
-    end: usize,
-    plan: &Plan,
-    ref_dt: Option<i64>,
-    max_rows: usize,
-    out: &mut Part,
-) {
-    parse_lines_with::<true>(bytes, begin, end, plan, ref_dt, max_rows, out);
+unsafe fn parse_lines_sse41(lines: &Lines<'_>, out: &mut Part) {
+    parse_lines_with::<true>(lines, out);
 }
 
 #[inline(always)]
-fn parse_lines_with<const SSE41: bool>(
-    bytes: &[u8],
-    begin: usize,
-    end: usize,
-    plan: &Plan,
-    ref_dt: Option<i64>,
-    max_rows: usize,
-    out: &mut Part,
-) {
+fn parse_lines_with<const SSE41: bool>(lines: &Lines<'_>, out: &mut Part) {
+    let Lines { bytes, begin, end, plan, ref_dt, max_rows } = *lines;
     out.clear();
     let mut row = Row::default();
     let mut pos = begin;
@@ -949,7 +938,10 @@ fn read_csv(
     // has no two rows before its first error, no interval needs it (see `interval_error`).
     let ref_dt = if timed {
         let mut first = Part::default();
-        parse_lines(body, 0, body.len(), &plan, None, 2, &mut first);
+        parse_lines(
+            &Lines { bytes: body, begin: 0, end: body.len(), plan: &plan, ref_dt: None, max_rows: 2 },
+            &mut first,
+        );
         first.first_dt
     } else {
         None
@@ -983,7 +975,10 @@ fn read_csv(
             };
             let (i, mut p) = i;
             let (begin, end) = (task_begin(body, i, task), task_begin(body, i + 1, task));
-            parse_lines(body, begin, end, &plan, ref_dt, usize::MAX, &mut p);
+            parse_lines(
+                &Lines { bytes: body, begin, end, plan: &plan, ref_dt, max_rows: usize::MAX },
+                &mut p,
+            );
             source.release(offset + i * task..offset + (i + 1) * task);
             let mut m = merge.lock().expect("no panics while locked");
             m.pending[i] = Some(p);
@@ -1075,16 +1070,22 @@ mod tests {
                 assert_eq!(got, want, "row {row}");
             }
         };
+        let lines = Lines {
+            bytes: &text,
+            begin: 0,
+            end: text.len(),
+            plan: &plan,
+            ref_dt: Some(10_000_000),
+            max_rows: usize::MAX,
+        };
         let mut part = Part::default();
-        parse_lines_with::<false>(&text, 0, text.len(), &plan, Some(10_000_000), usize::MAX, &mut part);
+        parse_lines_with::<false>(&lines, &mut part);
         check(&part);
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("ssse3") && std::arch::is_x86_feature_detected!("sse4.1") {
             let mut part = Part::default();
             // SAFETY: the features were just detected.
-            unsafe {
-                parse_lines_sse41(&text, 0, text.len(), &plan, Some(10_000_000), usize::MAX, &mut part)
-            };
+            unsafe { parse_lines_sse41(&lines, &mut part) };
             check(&part);
         }
     }
