@@ -300,6 +300,8 @@ pub(crate) fn handler(
             // A tap that kept up until the end gets the marker; one that was dropping samples
             // anyway (stopped, or too slow) does not hold the publisher up for it.
             Policy::Tap if ending && rx.last_drop + len < sends && info.elapsed_time < TAP_END_GRACE => {
+                // Waiting for the marker's room is a wait like any other (see `DEFERRED_SIGNALS`).
+                sending.defer_signals();
                 BackpressureAction::Retry
             }
             Policy::Tap => {

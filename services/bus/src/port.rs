@@ -412,7 +412,10 @@ impl<T: Sample> Publisher<T> {
         }
         match sent {
             Ok(_) => {}
-            Err(_) if stop_requested() => return Err(BusError::Stopped),
+            Err(_) if stop_requested() => {
+                self.receivers.lock().unwrap_or_else(|e| e.into_inner()).waiting = None;
+                return Err(BusError::Stopped);
+            }
             Err(source) => {
                 let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
                 let stalled = r.stalled.take();
@@ -622,6 +625,8 @@ pub trait Inlet {
     fn check_upstream(&self) -> Result<(), BusError>;
     /// Whether the end-of-stream marker has been received.
     fn has_ended(&self) -> bool;
+    /// See [`Subscriber::clear_wakeups`].
+    fn clear_wakeups(&self) -> u64;
 }
 
 impl<T: Sample> Inlet for Subscriber<T> {
@@ -651,6 +656,10 @@ impl<T: Sample> Inlet for Subscriber<T> {
 
     fn has_ended(&self) -> bool {
         self.ended.get()
+    }
+
+    fn clear_wakeups(&self) -> u64 {
+        Subscriber::clear_wakeups(self)
     }
 }
 

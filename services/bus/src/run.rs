@@ -408,6 +408,11 @@ pub fn run_block_sink<E: From<BusError>>(
         let reset = wake == Wake::Data;
         for (k, inlet) in inlets.iter().enumerate() {
             if inlet.has_ended() {
+                // Its listener stays in the waitset: a wake-up that came after its end of
+                // stream was read would stay pending and wake every wait at once, forever.
+                if reset {
+                    inlet.clear_wakeups();
+                }
                 continue;
             }
             let (n, _) = inlet.drain_blocks(reset, &mut |samples| match on(BlockSinkEvent::Block {
