@@ -43,8 +43,9 @@ fn parent_pid(pid: i32) -> Option<i32> {
 /// The first sleep of [`Publisher::wait_for_subscribers`] between two looks at the subscriber
 /// count (after each change of the count).
 pub const SUBSCRIBER_POLL_MIN: Duration = Duration::from_millis(1);
-/// The longest sleep of [`Publisher::wait_for_subscribers`]: how late, at most, a stage sees the
-/// last subscriber it waits for.
+/// The longest sleep of [`Publisher::wait_for_subscribers`]. A new subscriber is seen within
+/// one sleep when it changes the count; one that replaces another (the count unchanged) is
+/// seen at the next membership check, within a liveness tick (200 ms) and a sleep.
 pub const SUBSCRIBER_POLL_MAX: Duration = Duration::from_millis(10);
 
 /// The iceoryx2 listener type of this crate's subscribers.

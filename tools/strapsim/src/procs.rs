@@ -115,7 +115,6 @@ pub fn own_usage(name: &str) -> StageRow {
 /// elsewhere).
 pub fn spawn(name: &'static str, args: &[String], logs: &Path, cpu: Option<usize>) -> Result<Process> {
     use std::os::unix::process::CommandExt;
-    let set = cpu.map(one_cpu);
     let exe = std::env::current_exe().context("cannot find the strapsim executable")?;
     let log = logs.join(format!("{name}.log"));
     let out = File::create(&log).with_context(|| format!("cannot create {}", log.display()))?;
@@ -127,15 +126,12 @@ pub fn spawn(name: &'static str, args: &[String], logs: &Path, cpu: Option<usize
         .stdin(Stdio::null())
         .stdout(out)
         .stderr(err);
-    // SAFETY: between fork and exec only async-signal-safe calls (sched_setaffinity, prctl,
-    // getppid, raise), on a cpu set made before the fork.
+    if let Some(cpu) = cpu {
+        pin_at_start(&mut cmd, cpu);
+    }
+    // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, raise).
     unsafe {
         cmd.pre_exec(move || {
-            if let Some(set) = &set
-                && libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), set) != 0
-            {
-                return Err(std::io::Error::last_os_error());
-            }
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
@@ -222,6 +218,23 @@ pub fn set_process_affinity(set: &libc::cpu_set_t) -> Result<()> {
 }
 
 /// Pins process `pid` (0: this one) to `cpu`.
+/// Runs the child of `cmd` on `cpu` from its start: set between fork and exec, so every thread
+/// it creates inherits it (a process pinned after its spawn has threads that may not be).
+pub fn pin_at_start(cmd: &mut Command, cpu: usize) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    let set = one_cpu(cpu);
+    // SAFETY: between fork and exec only sched_setaffinity (async-signal-safe), on a cpu set
+    // made before the fork.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        })
+    }
+}
+
 pub fn pin(pid: u32, cpu: usize) -> Result<()> {
     let set = one_cpu(cpu);
     // SAFETY: a valid cpu set for an existing process.

@@ -84,24 +84,15 @@ fn baseline(
 ) -> Result<Distribution> {
     let run = format!("lat-hop-{}", std::process::id());
     let exe = std::env::current_exe()?;
-    let mut publisher = Command::new(exe)
-        .args([
-            "bench",
-            "hop-pub",
-            "--run",
-            &run,
-            "--rate",
-            &rate.to_string(),
-            "--samples",
-            &samples.to_string(),
-        ])
+    let mut cmd = Command::new(exe);
+    cmd.args(["bench", "hop-pub", "--run", &run, "--rate", &rate.to_string()])
+        .args(["--samples", &samples.to_string()])
         .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .context("cannot start the baseline publisher")?;
+        .stderr(Stdio::inherit());
     if let Some(cpu) = pins.cpu_of("truth") {
-        procs::pin(publisher.id(), cpu)?;
+        procs::pin_at_start(&mut cmd, cpu);
     }
+    let mut publisher = cmd.spawn().context("cannot start the baseline publisher")?;
     if let Some(cpu) = sub_cpu {
         procs::pin(0, cpu)?;
     }

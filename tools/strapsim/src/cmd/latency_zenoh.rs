@@ -104,19 +104,18 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distri
     let session = Link::Listen(vec![ep.clone()]).open()?;
     let mut intake = Intake::declare(&session, &run, &[Topic::NAV])?;
     probe.release()?;
-    let mut publisher = Command::new(std::env::current_exe()?)
-        .args(["bench", "zenoh-pub", "--run", &run, "--connect", &ep, "--rate", &rate.to_string()])
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.args(["bench", "zenoh-pub", "--run", &run, "--connect", &ep, "--rate", &rate.to_string()])
         .args(["--samples", &samples.to_string()])
         .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .context("cannot start the bare Zenoh publisher")?;
-    // The publisher puts on Zenoh like the bridge does: it runs where the bridge does.
-    let pinned = match pins.cpu_of("bridge") {
-        Some(cpu) => procs::pin(publisher.id(), cpu),
-        None => Ok(()),
-    };
-    if let Err(e) = pinned.and_then(|()| probe.pin()) {
+        .stderr(Stdio::inherit());
+    // The publisher puts on Zenoh like the bridge does: it runs where the bridge does, every
+    // thread of its Zenoh runtime included.
+    if let Some(cpu) = pins.cpu_of("bridge") {
+        procs::pin_at_start(&mut cmd, cpu);
+    }
+    let mut publisher = cmd.spawn().context("cannot start the bare Zenoh publisher")?;
+    if let Err(e) = probe.pin() {
         let _ = publisher.kill();
         let _ = publisher.wait();
         return Err(e);
