@@ -266,7 +266,7 @@ fn a_lossless_bridge_whose_receiver_never_appears_fails_the_run_saying_what_to_d
     let mut launcher = Proc::spawn(
         strapsim()
             .args(["run", "straight", "--duration", "5", "--name", &name, "--out", &local])
-            .args(["--bridge", "nav", "--connect", &ep, "--stall-timeout", "1"])
+            .args(["--bridge", "nav", "--connect", &ep, "--stall-timeout", "1", "--start-timeout", "4"])
             .stdout(Stdio::null())
             .stderr(Stdio::piped()),
     );
@@ -276,12 +276,15 @@ fn a_lossless_bridge_whose_receiver_never_appears_fails_the_run_saying_what_to_d
     assert!(err.contains("stage `bridge` (pid "), "{err}");
     assert!(
         err.contains(&format!(
-            "bridge: no Zenoh subscriber of key strapsim/v1/{name}/nav appeared within 10.0 s"
+            "bridge: no Zenoh subscriber of key strapsim/v1/{name}/nav appeared within 4.0 s"
         )),
         "what it waited for, how long: {err}"
     );
     assert!(err.contains("start the receiver first"), "{err}");
-    assert!(err.contains("--stall-timeout"), "{err}");
+    assert!(
+        err.contains("--start-timeout (by default the bridge waits the longer of --stall-timeout and 10 s)"),
+        "{err}"
+    );
     assert!(!err.contains("InternalError") && !err.contains("panicked"), "{err}");
     // The stages that waited for the bridge slept: far less CPU than the wait lasted.
     let summary = summary(&dir.path("local"));
@@ -486,6 +489,15 @@ fn bad_bridge_arguments_are_refused_before_anything_opens() {
     assert!(e.contains("--bridge: this scenario's chain has no `imu/raw` topic"), "{e}");
     let e = run_err(&["bridge", "--run", "r", "--topics", "nav", "--zenoh-config", "no/such.json5"]);
     assert!(e.contains("no/such.json5: "), "{e}");
+    let tap = ["bridge", "--run", "r", "--topics", "nav", "--connect", "tcp/127.0.0.1:9"];
+    let e = run_err(&[&tap[..], &["--start-timeout", "3"]].concat());
+    assert!(e.contains("--start-timeout is for --lossless"), "{e}");
+    let e = run_err(&[&tap[..], &["--lossless", "--start-timeout", "0"]].concat());
+    assert!(e.contains("--start-timeout: expected a time in [0.001, 86400] s, found 0"), "{e}");
+    let o = run(&["run", "straight", "--start-timeout", "3"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "a usage error: {e}");
+    assert!(e.contains("--bridge"), "{e}");
 }
 
 /// A file for a child's stderr, read while the child runs.

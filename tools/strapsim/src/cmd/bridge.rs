@@ -53,6 +53,10 @@ pub struct BridgeArgs {
     /// make a link drop on a brief stall of the receiver.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     pub stall_timeout: f64,
+    /// --lossless: how long to wait at the start for a Zenoh subscriber of every key before the
+    /// bridge fails (and the run with it), s [default: the longer of --stall-timeout and 10 s].
+    #[arg(long, value_name = "S")]
+    pub start_timeout: Option<f64>,
     /// --from-zenoh only.
     #[command(flatten)]
     pub idle: IdleArgs,
@@ -79,6 +83,9 @@ impl BridgeArgs {
             v.extend(["--expect".into(), expect_argv(&self.expect)]);
         }
         v.extend(["--stall-timeout".into(), self.stall_timeout.to_string()]);
+        if let Some(t) = self.start_timeout {
+            v.extend(["--start-timeout".into(), t.to_string()]);
+        }
         v.extend(self.idle.argv());
         v.extend(self.wait.argv());
         v
@@ -91,6 +98,10 @@ impl BridgeArgs {
 
 pub fn run(a: &BridgeArgs) -> Result<()> {
     let stall = crate::args::seconds("--stall-timeout", a.stall_timeout)?;
+    let start = a.start_timeout.map(|t| crate::args::seconds("--start-timeout", t)).transpose()?;
+    if start.is_some() && !a.lossless {
+        bail!("--start-timeout is for --lossless (a tap does not wait for a Zenoh subscriber)");
+    }
     let mut topics: Vec<Topic> = Vec::with_capacity(a.topics.len());
     for t in &a.topics {
         if topics.contains(t) {
@@ -121,7 +132,7 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
         if a.idle.is_given() {
             bail!("--idle-timeout-s is for --from-zenoh (the receiving side)");
         }
-        to_zenoh(a, &topics, &link, stall)
+        to_zenoh(a, &topics, &link, stall, start_wait(start, stall))
     }
 }
 
@@ -146,19 +157,25 @@ fn wait_for_matching(
     }
 }
 
-/// The least a lossless bridge waits for a Zenoh subscriber of every key before the run starts:
-/// a receiver started just before the run may need a few of Zenoh's connection retries (1 s
-/// apart at first) before it matches.
+/// The least a lossless bridge waits by default for a Zenoh subscriber of every key before the
+/// run starts: a receiver started just before the run may need a few of Zenoh's connection
+/// retries (1 s apart at first) before it matches.
 pub const START_WAIT_MIN: Duration = Duration::from_secs(10);
 
-/// How long a lossless bridge whose stall timeout is `stall` waits at the start for a Zenoh
-/// subscriber of every key: the longer of `stall` and [`START_WAIT_MIN`].
-pub fn start_wait(stall: Duration) -> Duration {
-    stall.max(START_WAIT_MIN)
+/// How long a lossless bridge waits at the start for a Zenoh subscriber of every key:
+/// `--start-timeout` if given, else the longer of its stall timeout and [`START_WAIT_MIN`].
+pub fn start_wait(start_timeout: Option<Duration>, stall: Duration) -> Duration {
+    start_timeout.unwrap_or(stall.max(START_WAIT_MIN))
 }
 
 /// iceoryx2 → Zenoh.
-fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link, stall: Duration) -> Result<()> {
+fn to_zenoh(
+    a: &BridgeArgs,
+    topics: &[Topic],
+    link: &strapsim_bridge::Link,
+    stall: Duration,
+    limit: Duration,
+) -> Result<()> {
     strapsim_bus::init();
     let delivery = if a.lossless { Delivery::Lossless } else { Delivery::Tap };
     let block = strapsim_bridge::link::block_wait(stall);
@@ -176,14 +193,13 @@ fn to_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link, stal
                 outlets.iter().map(|o| o.key()).collect::<Vec<_>>().join(", ")
             );
         }
-        let limit = start_wait(stall);
         if wait_for_matching(&outlets, |_| true, Some(limit))?.is_some() {
             let missing: Vec<&str> = outlets.iter().filter(|o| !o.matching()).map(|o| o.key()).collect();
             bail!(
                 "bridge: no Zenoh subscriber of key {} appeared within {:.1} s ({link}; {} of {} key(s) had one); \
                  a lossless bridge holds the run until every key has a receiver: start the receiver first \
                  (e.g. `strapsim record --zenoh --run {} --topics {} --listen ...`), or wait longer with \
-                 --stall-timeout (the bridge waits the longer of it and {:.0} s)",
+                 --start-timeout (by default the bridge waits the longer of --stall-timeout and {:.0} s)",
                 missing.join(", "),
                 limit.as_secs_f64(),
                 outlets.len() - missing.len(),
@@ -513,4 +529,18 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
     drop(intake);
     let _ = strapsim_bridge::close(session);
     result.with_context(|| format!("bridging into run {}", a.run))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_start_wait_is_the_start_timeout_or_the_longer_of_the_stall_timeout_and_10_s() {
+        let s = Duration::from_secs_f64;
+        assert_eq!(start_wait(None, s(1.0)), s(10.0));
+        assert_eq!(start_wait(None, s(30.0)), s(30.0));
+        assert_eq!(start_wait(Some(s(2.5)), s(30.0)), s(2.5));
+        assert_eq!(start_wait(Some(s(60.0)), s(1.0)), s(60.0));
+    }
 }

@@ -180,6 +180,7 @@ fn bridged(
         from_zenoh: false,
         expect: Vec::new(),
         stall_timeout: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        start_timeout: None,
         idle: crate::args::IdleArgs::default(),
         wait: args.wait,
     };

@@ -58,6 +58,10 @@ pub struct RunArgs {
     /// away longer than --stall-timeout. Needs --connect, --listen or --zenoh-config.
     #[arg(long, value_delimiter = ',', value_parser = parse_topic, value_name = "TOPICS")]
     pub bridge: Option<Vec<Topic>>,
+    /// With --bridge: how long the bridge waits at the start for a Zenoh subscriber of every
+    /// key before the run fails, s [default: the longer of --stall-timeout and 10 s].
+    #[arg(long, value_name = "S", requires = "bridge")]
+    pub start_timeout: Option<f64>,
     #[command(flatten)]
     pub link: LinkArgs,
 }
@@ -294,9 +298,13 @@ fn bridge_argv(a: &RunArgs, run: &str, topics: &[Topic]) -> Result<Vec<String>> 
         from_zenoh: false,
         expect: Vec::new(),
         stall_timeout: a.stall_timeout,
+        start_timeout: a.start_timeout,
         idle: crate::args::IdleArgs::default(),
         wait: a.wait,
     };
+    if let Some(t) = a.start_timeout {
+        crate::args::seconds("--start-timeout", t)?;
+    }
     Ok(b.argv())
 }
 
