@@ -218,6 +218,18 @@ impl Sending {
         }
     }
 
+    /// A guard that calls [`Sending::restore_signals`] when dropped: around a send, so that
+    /// the mask comes back however the send ends.
+    pub(crate) fn restore_on_drop(&self) -> impl Drop + '_ {
+        struct Restore<'a>(&'a Sending);
+        impl Drop for Restore<'_> {
+            fn drop(&mut self) {
+                self.0.restore_signals();
+            }
+        }
+        Restore(self)
+    }
+
     /// Gives the sending thread its signal mask back after a send whose wait
     /// [`Sending::defer_signals`] changed it; a deferred signal is delivered now.
     pub(crate) fn restore_signals(&self) {

@@ -213,11 +213,20 @@ fn with_signals_held(f: impl FnOnce()) {
             libc::sigaddset(&mut held, *sig);
         }
         let mut old: libc::sigset_t = core::mem::zeroed();
-        let blocked = libc::pthread_sigmask(libc::SIG_BLOCK, &held, &mut old) == 0;
-        f();
-        if blocked {
-            libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        if libc::pthread_sigmask(libc::SIG_BLOCK, &held, &mut old) != 0 {
+            f();
+            return;
         }
+        // The old mask comes back however `f` ends (an unwinding panic included).
+        struct Restore(libc::sigset_t);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                // SAFETY: a mask pthread_sigmask returned for this thread.
+                unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &self.0, std::ptr::null_mut()) };
+            }
+        }
+        let _restore = Restore(old);
+        f();
     }
 }
 

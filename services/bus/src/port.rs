@@ -404,13 +404,13 @@ impl<T: Sample> Publisher<T> {
         let slot = self.port.loan_slice_uninit(n).map_err(|source| SendError::Loan { topic, source })?;
         let slot = slot.write_from_slice(&self.block);
         self.block.clear();
-        let sent = slot.send();
         // A send that waited for a full buffer deferred some signals (see
-        // `delivery::DEFERRED_SIGNALS`): they are delivered now.
-        let waited = self.sending.masked.load(Ordering::Relaxed);
-        if waited {
-            self.sending.restore_signals();
-        }
+        // `delivery::DEFERRED_SIGNALS`): they are delivered once it returns (or unwinds).
+        let (sent, waited) = {
+            let _restore = self.sending.restore_on_drop();
+            let sent = slot.send();
+            (sent, self.sending.masked.load(Ordering::Relaxed))
+        };
         match sent {
             Ok(_) => {}
             Err(_) if stop_requested() => {
