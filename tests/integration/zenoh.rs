@@ -287,15 +287,15 @@ fn a_lossless_bridge_whose_receiver_never_appears_fails_the_run_saying_what_to_d
     );
     assert!(!err.contains("InternalError") && !err.contains("panicked"), "{err}");
     // The processes that waited for the bridge slept: far less CPU than the wait lasted (each
-    // spends ~0.1 s starting; one that polls every millisecond, as the stages' start barrier
-    // once did, uses 20–40 % of the wait, and a waitset left with a pending wake-up, as the
-    // recorder's once was, all of it).
+    // spends 0.02–0.06 s starting, allowed 0.25 s; one that polls every millisecond, as the
+    // stages' start barrier once did, uses 20–40 % of the wait, and a waitset left with a
+    // pending wake-up, as the recorder's once was, all of it).
     let summary = summary(&dir.path("local"));
     let wall = summary["wall_s"].as_f64().unwrap();
     for stage in summary["stages"].as_array().unwrap() {
         let cpu = stage["cpu_s"].as_f64().unwrap();
         assert!(
-            cpu < 0.1 * wall,
+            cpu < 0.05 * wall + 0.25,
             "stage {} used {cpu:.1} s of CPU in a {wall:.1} s run: {summary}",
             stage["name"]
         );

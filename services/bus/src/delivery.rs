@@ -346,7 +346,7 @@ pub(crate) fn handler(
                     let _ = std::io::Write::write_fmt(
                         &mut std::io::stderr(),
                         format_args!(
-                            "strapsim: topic {topic}: waiting for chain member {stall} for {:.1} s (stopped, too slow, or held up itself: a chain member that waits for the next one logs so too, and the last to log it holds the run)\n",
+                            "strapsim: topic {topic}: waiting for chain member {stall} for {:.1} s (stopped, too slow, or held up itself: a chain member that waits for the next one logs so too, and the one holding the run is named by the earliest such message and logs none)\n",
                             info.elapsed_time.as_secs_f64()
                         ),
                     );

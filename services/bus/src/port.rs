@@ -414,7 +414,9 @@ impl<T: Sample> Publisher<T> {
         match sent {
             Ok(_) => {}
             Err(_) if stop_requested() => {
-                self.receivers.lock().unwrap_or_else(|e| e.into_inner()).waiting = None;
+                let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
+                r.waiting = None;
+                r.stalled = None;
                 return Err(BusError::Stopped);
             }
             Err(source) => {

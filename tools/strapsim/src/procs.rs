@@ -217,7 +217,6 @@ pub fn set_process_affinity(set: &libc::cpu_set_t) -> Result<()> {
     Ok(())
 }
 
-/// Pins process `pid` (0: this one) to `cpu`.
 /// Runs the child of `cmd` on `cpu` from its start: set between fork and exec, so every thread
 /// it creates inherits it (a process pinned after its spawn has threads that may not be).
 pub fn pin_at_start(cmd: &mut Command, cpu: usize) -> &mut Command {
@@ -235,6 +234,7 @@ pub fn pin_at_start(cmd: &mut Command, cpu: usize) -> &mut Command {
     }
 }
 
+/// Pins process `pid` (0: this one) to `cpu`.
 pub fn pin(pid: u32, cpu: usize) -> Result<()> {
     let set = one_cpu(cpu);
     // SAFETY: a valid cpu set for an existing process.

@@ -32,7 +32,8 @@ pub struct BridgeArgs {
     /// Be a lossless member of the run's chain (port `chain/bridge`, counted by the start
     /// barrier like the recorder): waits for a Zenoh subscriber of every key before it
     /// subscribes, puts with congestion control Block, and holds the chain while the other side
-    /// is slow or gone; fails after --stall-timeout without a Zenoh subscriber. Without it the
+    /// is slow or gone; fails when there is no Zenoh subscriber at the start within
+    /// --start-timeout, or later for longer than --stall-timeout. Without it the
     /// bridge is a tap: it never holds the chain, puts with congestion control Drop, and reports
     /// the samples that went out while no subscriber was there.
     #[arg(long)]
@@ -100,7 +101,9 @@ pub fn run(a: &BridgeArgs) -> Result<()> {
     let stall = crate::args::seconds("--stall-timeout", a.stall_timeout)?;
     let start = a.start_timeout.map(|t| crate::args::seconds("--start-timeout", t)).transpose()?;
     if start.is_some() && !a.lossless {
-        bail!("--start-timeout is for --lossless (a tap does not wait for a Zenoh subscriber)");
+        bail!(
+            "--start-timeout is for --lossless (a tap or --from-zenoh does not wait for a Zenoh subscriber)"
+        );
     }
     let mut topics: Vec<Topic> = Vec::with_capacity(a.topics.len());
     for t in &a.topics {

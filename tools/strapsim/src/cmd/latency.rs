@@ -89,15 +89,31 @@ fn baseline(
         .args(["--samples", &samples.to_string()])
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
-    if let Some(cpu) = pins.cpu_of("truth") {
+    let pub_cpu = pins.cpu_of("truth");
+    if let Some(cpu) = pub_cpu {
         procs::pin_at_start(&mut cmd, cpu);
     }
-    let mut publisher = cmd.spawn().context("cannot start the baseline publisher")?;
-    if let Some(cpu) = sub_cpu {
-        procs::pin(0, cpu)?;
-    }
-    let bus = Bus::new(&run, "baseline")?;
-    let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
+    let mut publisher = cmd.spawn().with_context(|| match pub_cpu {
+        Some(cpu) => format!("cannot start the baseline publisher on CPU {cpu}"),
+        None => "cannot start the baseline publisher".to_owned(),
+    })?;
+    // This process subscribes (pinned only now: the publisher would inherit its affinity).
+    let subscribed = (|| -> Result<_> {
+        if let Some(cpu) = sub_cpu {
+            procs::pin(0, cpu)?;
+        }
+        let bus = Bus::new(&run, "baseline")?;
+        let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
+        Ok((bus, sub))
+    })();
+    let (_bus, sub) = match subscribed {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = publisher.kill();
+            let _ = publisher.wait();
+            return Err(e);
+        }
+    };
     let mut hop = Distribution::new();
     let opts = SinkOptions { strategy, check_upstream: false };
     let result = run_sink(&[sub.as_ref()], &opts, |e| -> Result<Flow> {

@@ -111,10 +111,14 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distri
         .stderr(Stdio::inherit());
     // The publisher puts on Zenoh like the bridge does: it runs where the bridge does, every
     // thread of its Zenoh runtime included.
-    if let Some(cpu) = pins.cpu_of("bridge") {
+    let pub_cpu = pins.cpu_of("bridge");
+    if let Some(cpu) = pub_cpu {
         procs::pin_at_start(&mut cmd, cpu);
     }
-    let mut publisher = cmd.spawn().context("cannot start the bare Zenoh publisher")?;
+    let mut publisher = cmd.spawn().with_context(|| match pub_cpu {
+        Some(cpu) => format!("cannot start the bare Zenoh publisher on CPU {cpu}"),
+        None => "cannot start the bare Zenoh publisher".to_owned(),
+    })?;
     if let Err(e) = probe.pin() {
         let _ = publisher.kill();
         let _ = publisher.wait();

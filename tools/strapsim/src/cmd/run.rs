@@ -54,8 +54,9 @@ pub struct RunArgs {
     pub replay: RunReplayArgs,
     /// Bridge these topics to Zenoh (keys `strapsim/v1/<RUN>/<topic>`) with a lossless
     /// `strapsim bridge` process of the run, a chain member like the recorder: the run starts
-    /// once a Zenoh subscriber of every key is there, and fails naming the bridge if one stays
-    /// away longer than --stall-timeout. Needs --connect, --listen or --zenoh-config.
+    /// once a Zenoh subscriber of every key is there, and fails naming the bridge if none comes
+    /// within --start-timeout, or one goes away for longer than --stall-timeout. Needs
+    /// --connect, --listen or --zenoh-config.
     #[arg(long, value_delimiter = ',', value_parser = parse_topic, value_name = "TOPICS")]
     pub bridge: Option<Vec<Topic>>,
     /// With --bridge: how long the bridge waits at the start for a Zenoh subscriber of every
