@@ -390,6 +390,10 @@ pub fn with_default_signals(cmd: &mut std::process::Command) -> &mut std::proces
 /// ([`INHERITED_IGNORED_SIGNALS`]). Every process that uses iceoryx2 calls it: [`Bus::new`]
 /// does, before it creates the node (iceoryx2 installs its handlers at the first use of its
 /// signal handler, not with the node), and so do the launcher and the tools that make no node.
+///
+/// While it changes the dispositions it holds those signals in the calling thread only: call it
+/// before starting other threads (strapsim's processes call it first), or a process-directed
+/// signal arriving meanwhile may be taken by another thread under the disposition being replaced.
 pub fn init() {
     set_log_level_from_env_or(LogLevel::Error);
     install_signal_handlers();
