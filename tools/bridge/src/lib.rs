@@ -791,11 +791,7 @@ mod tests {
         let run = format!("t-gone-{}", std::process::id());
         let mut intake = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
         let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 1).unwrap();
-        let start = Instant::now();
-        while !out.matching() {
-            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        wait_for_receivers(&out, 0);
         for seq in 0..5 {
             out.push(&nav(seq)).unwrap();
         }
@@ -830,6 +826,36 @@ mod tests {
         }
     }
 
+    /// Waits until `out` has a matching subscriber and knows `receivers` receivers (a 60 s
+    /// guard against hanging).
+    fn wait_for_receivers(out: &Outlet, receivers: usize) {
+        let start = Instant::now();
+        while !out.matching() || out.receivers() < receivers {
+            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Puts nav samples 0, 1, 2 and the end of stream (seq 3): one frame when the outlet's
+    /// frames hold four samples.
+    fn put_three_and_end(out: &mut Outlet) {
+        use strapsim_protocol::Sample;
+        for seq in 0..3 {
+            out.push(&nav(seq)).unwrap();
+        }
+        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+    }
+
+    /// Reads `intake` until its end of stream (a 60 s guard against hanging).
+    fn read_to_end(intake: &mut Intake) {
+        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
+        let start = Instant::now();
+        while !intake.has_ended(0) {
+            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
+            intake.next(Duration::from_millis(50), idle).unwrap();
+        }
+    }
+
     #[test]
     fn a_lossless_outlet_learns_which_receivers_confirmed_the_end_of_stream() {
         let (tx, rx) = linked();
@@ -838,28 +864,17 @@ mod tests {
         let mut taker = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
         let quitter = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
         let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
-        let start = Instant::now();
         // Matching comes before the receivers' tokens: both must be known when the end goes out.
-        while !out.matching() || out.receivers() < 2 {
-            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        wait_for_receivers(&out, 2);
         assert_eq!(out.confirmation(), Confirmation::Confirmed, "nothing is owed before the end");
-        for seq in 0..3 {
-            out.push(&nav(seq)).unwrap();
-        }
-        use strapsim_protocol::Sample;
-        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        put_three_and_end(&mut out);
         assert!(
             matches!(out.confirmation(), Confirmation::Pending { owed: 2, .. }),
             "{:?}",
             out.confirmation()
         );
-        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
-        while !taker.has_ended(0) {
-            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
-            taker.next(Duration::from_millis(50), idle).unwrap();
-        }
+        read_to_end(&mut taker);
+        let start = Instant::now();
         // The taker's confirmation arrives; the quitter, still there, has not confirmed.
         loop {
             match out.confirmation() {
@@ -883,30 +898,18 @@ mod tests {
         let run = format!("t-query-{}", std::process::id());
         let mut taker = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
         let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
-        let start = Instant::now();
-        while !out.matching() || out.receivers() < 1 {
-            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
-            std::thread::sleep(Duration::from_millis(1));
-        }
+        wait_for_receivers(&out, 1);
         // As if the receiver's `@recv` token had not reached the liveliness subscriber yet
         // (it may arrive after the receiver matched): only the query at the end finds it.
         out.receivers.as_ref().unwrap().lock().unwrap().alive.clear();
         assert_eq!(out.receivers(), 0);
-        use strapsim_protocol::Sample;
-        for seq in 0..3 {
-            out.push(&nav(seq)).unwrap();
-        }
-        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        put_three_and_end(&mut out);
         assert!(
             matches!(out.confirmation(), Confirmation::Pending { owed: 1, .. }),
             "{:?}",
             out.confirmation()
         );
-        let idle = IdleLimit { limit: Duration::from_secs(3600), before_first: true };
-        while !taker.has_ended(0) {
-            assert!(start.elapsed() < Duration::from_secs(60), "no end of stream");
-            taker.next(Duration::from_millis(50), idle).unwrap();
-        }
+        read_to_end(&mut taker);
         assert_eq!(settled(&out), Confirmation::Confirmed);
         drop(taker);
         close(rx).unwrap();
@@ -920,17 +923,10 @@ mod tests {
         let run = format!("t-confirm-fails-{}", std::process::id());
         let mut intake = Intake::declare(&rx, &run, &[Topic::NAV]).unwrap();
         let mut out = Outlet::declare(&tx, &run, Topic::NAV, Delivery::Lossless, 4).unwrap();
-        let start = Instant::now();
-        while !out.matching() {
-            assert!(start.elapsed() < Duration::from_secs(60), "no subscriber");
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        use strapsim_protocol::Sample;
-        for seq in 0..3 {
-            out.push(&nav(seq)).unwrap();
-        }
+        wait_for_receivers(&out, 0);
         // One frame: three samples and the end of stream.
-        out.push(&strapsim_protocol::NavSample::end_of_stream(3, 0).into_any()).unwrap();
+        put_three_and_end(&mut out);
+        let start = Instant::now();
         while intake.stamps[0].load(Ordering::Relaxed) == 0 {
             assert!(start.elapsed() < Duration::from_secs(60), "no frame");
             std::thread::sleep(Duration::from_millis(1));
