@@ -234,6 +234,18 @@ pub fn pin_at_start(cmd: &mut Command, cpu: usize) -> &mut Command {
     }
 }
 
+/// Starts `cmd`, on `cpu` from its start if given ([`pin_at_start`]); `what` names the
+/// process in the error.
+pub fn spawn_on(cmd: &mut Command, cpu: Option<usize>, what: &str) -> Result<Child> {
+    if let Some(cpu) = cpu {
+        pin_at_start(cmd, cpu);
+    }
+    cmd.spawn().with_context(|| match cpu {
+        Some(cpu) => format!("cannot start {what} on CPU {cpu}"),
+        None => format!("cannot start {what}"),
+    })
+}
+
 /// Pins process `pid` (0: this one) to `cpu`.
 pub fn pin(pid: u32, cpu: usize) -> Result<()> {
     let set = one_cpu(cpu);

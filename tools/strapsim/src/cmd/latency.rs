@@ -89,14 +89,7 @@ fn baseline(
         .args(["--samples", &samples.to_string()])
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
-    let pub_cpu = pins.cpu_of("truth");
-    if let Some(cpu) = pub_cpu {
-        procs::pin_at_start(&mut cmd, cpu);
-    }
-    let mut publisher = cmd.spawn().with_context(|| match pub_cpu {
-        Some(cpu) => format!("cannot start the baseline publisher on CPU {cpu}"),
-        None => "cannot start the baseline publisher".to_owned(),
-    })?;
+    let mut publisher = procs::spawn_on(&mut cmd, pins.cpu_of("truth"), "the baseline publisher")?;
     // This process subscribes (pinned only now: the publisher would inherit its affinity).
     let subscribed = (|| -> Result<_> {
         if let Some(cpu) = sub_cpu {

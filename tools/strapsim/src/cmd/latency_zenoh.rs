@@ -111,14 +111,7 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distri
         .stderr(Stdio::inherit());
     // The publisher puts on Zenoh like the bridge does: it runs where the bridge does, every
     // thread of its Zenoh runtime included.
-    let pub_cpu = pins.cpu_of("bridge");
-    if let Some(cpu) = pub_cpu {
-        procs::pin_at_start(&mut cmd, cpu);
-    }
-    let mut publisher = cmd.spawn().with_context(|| match pub_cpu {
-        Some(cpu) => format!("cannot start the bare Zenoh publisher on CPU {cpu}"),
-        None => "cannot start the bare Zenoh publisher".to_owned(),
-    })?;
+    let mut publisher = procs::spawn_on(&mut cmd, pins.cpu_of("bridge"), "the bare Zenoh publisher")?;
     if let Err(e) = probe.pin() {
         let _ = publisher.kill();
         let _ = publisher.wait();
