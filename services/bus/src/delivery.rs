@@ -268,10 +268,9 @@ impl Receivers {
         self.order.iter().map(|id| (*id, self.by_id[id].dropped)).collect()
     }
 
-    /// The subscriber the last blocked send waited for, and how long, as a [`Stall`] (its node
-    /// looked up now); cleared.
-    pub(crate) fn take_waiting(&mut self) -> Option<Stall> {
-        let (id, waited) = self.waiting.take()?;
+    /// The wait `waiting` noted (a subscriber's id, how long) as a [`Stall`], its node looked
+    /// up now.
+    pub(crate) fn stall(&self, (id, waited): (u128, Duration)) -> Option<Stall> {
         let rx = self.by_id.get(&id)?;
         Some(Stall { port_name: rx.port_name.clone(), node: node_info(rx.node_id), waited })
     }

@@ -411,28 +411,26 @@ impl<T: Sample> Publisher<T> {
             let sent = slot.send();
             (sent, self.sending.masked.load(Ordering::Relaxed))
         };
+        // What the handler noted of this send (whom it waited for, who stalled it) is this
+        // send's alone: cleared whatever the outcome.
+        let (stalled, waiting) = if waited || sent.is_err() {
+            let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
+            (r.stalled.take(), r.waiting.take())
+        } else {
+            (None, None)
+        };
         match sent {
             Ok(_) => {}
-            Err(_) if stop_requested() => {
-                let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
-                r.waiting = None;
-                r.stalled = None;
-                return Err(BusError::Stopped);
-            }
+            Err(_) if stop_requested() => return Err(BusError::Stopped),
             Err(source) => {
-                let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
-                let stalled = r.stalled.take();
-                let waiting = r.take_waiting();
-                drop(r);
+                let waiting =
+                    waiting.and_then(|w| self.receivers.lock().unwrap_or_else(|e| e.into_inner()).stall(w));
                 return Err(match (stalled, waiting) {
                     (Some(stall), _) => BusError::Stalled { topic, stall },
                     (None, Some(stall)) => BusError::SendWhileWaiting { topic, stall, source },
                     (None, None) => SendError::Send { topic, source }.into(),
                 });
             }
-        }
-        if waited {
-            self.receivers.lock().unwrap_or_else(|e| e.into_inner()).waiting = None;
         }
         self.sent += n as u64;
         self.pending += n as u32;

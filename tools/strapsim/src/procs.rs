@@ -246,6 +246,16 @@ pub fn spawn_on(cmd: &mut Command, cpu: Option<usize>, what: &str) -> Result<Chi
     })
 }
 
+/// `result`, after stopping and reaping `child` if it is an error (a helper process that
+/// would otherwise run on alone).
+pub fn stop_on_error<T>(child: &mut Child, result: Result<T>) -> Result<T> {
+    if result.is_err() {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    result
+}
+
 /// Pins process `pid` (0: this one) to `cpu`.
 pub fn pin(pid: u32, cpu: usize) -> Result<()> {
     let set = one_cpu(cpu);

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use strapsim_analysis::latency::{Distribution, Summary, Tracker};
-use strapsim_bus::{Bus, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink};
+use strapsim_bus::{Bus, Flow, Inlet, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink};
 use strapsim_protocol::Topic;
 
 use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArg, WaitArgs};
@@ -74,6 +74,16 @@ pub enum Via {
 /// bridge (the baseline runs where truth and the first stage do).
 const UNUSED_PINS: [&str; 2] = ["bridge", "record"];
 
+/// The baseline's subscriber in this process, pinned to `cpu` if given (and its bus).
+fn baseline_subscriber(run: &str, cpu: Option<usize>) -> Result<(Bus, Box<dyn Inlet>)> {
+    if let Some(cpu) = cpu {
+        procs::pin(0, cpu)?;
+    }
+    let bus = Bus::new(run, "baseline")?;
+    let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
+    Ok((bus, sub))
+}
+
 /// The bare hop: a paced publisher process (`strapsim bench hop-pub`) and a subscriber here.
 fn baseline(
     samples: u64,
@@ -91,22 +101,7 @@ fn baseline(
         .stderr(Stdio::inherit());
     let mut publisher = procs::spawn_on(&mut cmd, pins.cpu_of("truth"), "the baseline publisher")?;
     // This process subscribes (pinned only now: the publisher would inherit its affinity).
-    let subscribed = (|| -> Result<_> {
-        if let Some(cpu) = sub_cpu {
-            procs::pin(0, cpu)?;
-        }
-        let bus = Bus::new(&run, "baseline")?;
-        let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
-        Ok((bus, sub))
-    })();
-    let (_bus, sub) = match subscribed {
-        Ok(s) => s,
-        Err(e) => {
-            let _ = publisher.kill();
-            let _ = publisher.wait();
-            return Err(e);
-        }
-    };
+    let (_bus, sub) = procs::stop_on_error(&mut publisher, baseline_subscriber(&run, sub_cpu))?;
     let mut hop = Distribution::new();
     let opts = SinkOptions { strategy, check_upstream: false };
     let result = run_sink(&[sub.as_ref()], &opts, |e| -> Result<Flow> {

@@ -112,11 +112,7 @@ fn bare(samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distri
     // The publisher puts on Zenoh like the bridge does: it runs where the bridge does, every
     // thread of its Zenoh runtime included.
     let mut publisher = procs::spawn_on(&mut cmd, pins.cpu_of("bridge"), "the bare Zenoh publisher")?;
-    if let Err(e) = probe.pin() {
-        let _ = publisher.kill();
-        let _ = publisher.wait();
-        return Err(e);
-    }
+    procs::stop_on_error(&mut publisher, probe.pin())?;
     let mut hop = Distribution::new();
     let result = receive(
         &mut intake,
