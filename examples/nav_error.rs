@@ -13,6 +13,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
@@ -44,7 +45,7 @@ fn main() -> Result<(), Box<dyn core::error::Error>> {
     let (mut truth_at, mut waiting) = (BTreeMap::new(), BTreeMap::new());
     let (mut next_seq, mut n, mut lost, mut gaps) = (None::<u64>, 0u64, 0u64, 0u64);
     loop {
-        node.wait(Duration::from_millis(1))?;
+        nap(&node, 1)?;
         while let Some(block) = truth.receive()? {
             for s in block.payload().iter().filter(|s| !s.header.is_end_of_stream()) {
                 match waiting.remove(&s.header.sim_time_ns) {
@@ -109,6 +110,16 @@ fn open<T: Sample>(
         {
             return Ok(service);
         }
-        node.wait(Duration::from_millis(10))?;
+        nap(node, 10)?;
+    }
+}
+
+/// `node.wait` for `ms`, through a signal: iceoryx2's handlers end a wait early on any signal,
+/// with `Interrupt` for a SIGCONT (`fg` after Ctrl-Z) or a SIGUSR1, which are no reason to stop;
+/// a Ctrl-C or SIGTERM is a `TerminationRequest` (from the next wait on), returned as the error.
+fn nap(node: &Node<ipc::Service>, ms: u64) -> Result<(), NodeWaitFailure> {
+    match node.wait(Duration::from_millis(ms)) {
+        Err(NodeWaitFailure::Interrupt) => Ok(()),
+        other => other,
     }
 }

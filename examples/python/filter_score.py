@@ -141,6 +141,18 @@ def check_layout(path):
         print(f"{t['type_name']}: size {t['size']}, {len(theirs)} fields match")
 
 
+def nap(node, ms):
+    """Waits up to `ms` on the node; True once a termination was requested (Ctrl-C, SIGTERM).
+    iceoryx2's signal handler ends a wait early on any signal, with NodeWaitFailure: `Interrupt`
+    for SIGCONT (`fg` after Ctrl-Z), SIGUSR1 or the first wait after a Ctrl-C, then
+    `TerminationRequest` from the next wait on. Only the latter stops the consumer."""
+    try:
+        node.wait(iox2.Duration.from_millis(ms))
+    except iox2.NodeWaitFailure as e:
+        return "TerminationRequest" in str(e)
+    return False
+
+
 def subscribe(node, run, topic, payload):
     """Opens the topic once it has a publisher and subscribes (see nav_consumer.py)."""
     name = iox2.ServiceName.new(f"strapsim/v{PROTOCOL_VERSION}/{run}/{topic}")
@@ -151,7 +163,8 @@ def subscribe(node, run, topic, payload):
                 return service, service.subscriber_builder().buffer_size(128).create()
         except iox2.PublishSubscribeOpenError:
             pass
-        node.wait(iox2.Duration.from_millis(10))
+        if nap(node, 10):
+            raise SystemExit(130)
 
 
 def elements(block, cls):
@@ -188,7 +201,9 @@ def score(run, state_topic, against, every):
     axes = ["gyro x", "gyro y", "gyro z", "accel x", "accel y", "accel z"]
     unmatched = 0
     while True:
-        node.wait(iox2.Duration.from_millis(1))
+        if nap(node, 1):
+            print(f"interrupted after scoring {scored} filter states", file=sys.stderr)
+            return 130
         while (s := errors_sub.receive()) is not None:
             for e in elements(s, ImuErrorsSample):
                 gaps["imu/errors"].see(e.header.seq)

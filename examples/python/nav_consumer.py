@@ -110,6 +110,18 @@ def check_layout(path):
         print(f"{t['type_name']}: size {t['size']}, {len(theirs)} fields match")
 
 
+def nap(node, ms):
+    """Waits up to `ms` on the node; True once a termination was requested (Ctrl-C, SIGTERM).
+    iceoryx2's signal handler ends a wait early on any signal, with NodeWaitFailure: `Interrupt`
+    for SIGCONT (`fg` after Ctrl-Z), SIGUSR1 or the first wait after a Ctrl-C, then
+    `TerminationRequest` from the next wait on. Only the latter stops the consumer."""
+    try:
+        node.wait(iox2.Duration.from_millis(ms))
+    except iox2.NodeWaitFailure as e:
+        return "TerminationRequest" in str(e)
+    return False
+
+
 def subscribe(node, run, topic, payload, port_name=None):
     """Opens the topic once it has a publisher (a subscriber created before would miss the
     publisher's first samples) and subscribes; `open`, not `open_or_create`: the run creates its
@@ -127,7 +139,8 @@ def subscribe(node, run, topic, payload, port_name=None):
                 return service, builder.create()
         except iox2.PublishSubscribeOpenError:
             pass
-        node.wait(iox2.Duration.from_millis(10))
+        if nap(node, 10):
+            raise SystemExit(130)
 
 
 BLOCK = 32  # samples per block at most
@@ -227,7 +240,9 @@ def follow(run, every, lossless):
                 return 0
         if got:
             continue
-        node.wait(iox2.Duration.from_millis(1))
+        if nap(node, 1):
+            print(totals() + " (interrupted)")
+            return 130
         if nav_service.dynamic_config.number_of_publishers == 0 and not nav_sub.has_samples():
             # A tap that fell behind may lose the end-of-stream marker too.
             print(totals() + " (the end of the stream was lost)")

@@ -92,6 +92,11 @@ pub trait CsvRecord: Sized {
     /// Builds the record from parsed cells: `seq`, then every other column as a finite f64
     /// (`time_s` already converted to ns).
     fn from_cells(seq: u64, sim_time_ns: i64, values: &[f64]) -> Self;
+    /// Checks what `from_cells` will be given beyond finiteness (integer codes, signs, orders):
+    /// `Err((k, message))` names the column `COLUMNS[k]`. Every value is fine by default.
+    fn check_cells(_sim_time_ns: i64, _values: &[f64]) -> Result<(), (usize, String)> {
+        Ok(())
+    }
 }
 
 const IMU_COLUMNS: [&str; 9] = [
@@ -368,6 +373,10 @@ pub struct CsvReader<R: Read, T: CsvRecord> {
     last_time_ns: Option<i64>,
     last_seq: Option<u64>,
     rows: u64,
+    /// Whether the header ended in CRLF (see [`CsvReader::last_line`]).
+    crlf: bool,
+    /// The file line of the last record read.
+    line: u64,
     done: bool,
     _t: core::marker::PhantomData<T>,
 }
@@ -397,6 +406,9 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
         if !got || found != T::HEADER {
             return Err(CsvError::Header { path: name, expected: T::HEADER, found });
         }
+        // After a header ending in `\n` the reader is on line 2; after `\r\n`, still on line 1
+        // (the csv crate stops at the `\r` and consumes the `\n` with the next record).
+        let crlf = inner.position().line() == 1 && !inner.is_done();
         Ok(Self {
             inner,
             path: name,
@@ -405,6 +417,8 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
             last_time_ns: None,
             last_seq: None,
             rows: 0,
+            crlf,
+            line: 1,
             done: false,
             _t: core::marker::PhantomData,
         })
@@ -413,6 +427,27 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
     /// Number of data rows returned so far.
     pub fn rows(&self) -> u64 {
         self.rows
+    }
+
+    /// The line of the file that the last row returned (or the row that failed) is on, counting
+    /// the blank lines the reader skips, in files with `\n` or `\r\n` line ends. The csv crate's
+    /// record position is the reader's position before the record (before the blank lines it skips,
+    /// and in a CRLF file before the previous line's `\n`); its position after the record counts
+    /// every `\n` consumed: the record's own with `\n` ends, not yet with `\r\n`. One case stays
+    /// ambiguous: a last line without a line end right after blank lines is named one line early.
+    pub fn last_line(&self) -> u64 {
+        self.line
+    }
+
+    /// The rows left, each with its [`last_line`](Self::last_line).
+    pub fn numbered(mut self) -> impl Iterator<Item = Result<(u64, T), CsvError>> {
+        std::iter::from_fn(move || self.next().map(|row| row.map(|r| (self.line, r))))
+    }
+
+    fn record_line(&self) -> u64 {
+        let before = self.record.position().map_or(0, |p| p.line());
+        let after = self.inner.position().line();
+        if self.crlf { after } else { before.max(after.saturating_sub(1)) }
     }
 
     fn field_err(&self, line: u64, column: &'static str, message: String) -> CsvError {
@@ -427,7 +462,8 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
         if !got {
             return Ok(None);
         }
-        let line = self.record.position().map_or(0, |p| p.line());
+        let line = self.record_line();
+        self.line = line;
         if self.record.len() != T::COLUMNS.len() {
             return Err(CsvError::Width {
                 path: self.path.clone(),
@@ -513,6 +549,9 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
         self.last_time_ns = Some(ns);
         self.last_seq = Some(seq);
         self.rows += 1;
+        if let Err((k, message)) = T::check_cells(ns, &self.values[1..]) {
+            return Err(self.field_err(line, T::COLUMNS[k], message));
+        }
         Ok(Some(T::from_cells(seq, ns, &self.values[1..])))
     }
 }
@@ -897,6 +936,32 @@ mod tests {
         let text = format!("{IMU_HEADER}\n0,0.01,0,0,0,0,0,0,25\n1,0.02,0,abc,0,0,0,0,25\n");
         let err = read_str::<ImuSample>(&text).unwrap_err().to_string();
         assert_eq!(err, "t.csv:3: gyro_y_rad_s: expected a number, found `abc`");
+    }
+
+    #[test]
+    fn reader_names_the_file_line_with_crlf_ends_blank_lines_and_no_last_line_end() {
+        let ok = "0,0.01,0,0,0,0,0,0,25";
+        let bad = "1,0.02,0,abc,0,0,0,0,25";
+        let want = |line: u64| format!("t.csv:{line}: gyro_y_rad_s: expected a number, found `abc`");
+        let cases = [
+            (format!("{IMU_HEADER}\r\n{ok}\r\n{bad}\r\n"), 3),
+            (format!("{IMU_HEADER}\r\n{ok}\r\n{bad}"), 3),
+            (format!("{IMU_HEADER}\r\n{ok}\r\n\r\n\r\n{bad}\r\n"), 5),
+            (format!("{IMU_HEADER}\n{ok}\n\n\n{bad}\n"), 5),
+            (format!("{IMU_HEADER}\n\n{ok}\n{bad}\n2,0.03,0,0,0,0,0,0,25\n"), 4),
+            (format!("{IMU_HEADER}\n{ok}\n{bad}"), 3),
+            (format!("{IMU_HEADER}\r\n{ok}\r\n\r\n{bad}"), 4),
+        ];
+        for (text, line) in cases {
+            let err = read_str::<ImuSample>(&text).unwrap_err().to_string();
+            assert_eq!(err, want(line), "{text:?}");
+        }
+        // And the line of every row read, for the commands that name it in their own errors.
+        let text = format!("{IMU_HEADER}\r\n{ok}\r\n\r\n1,0.02,0,0,0,0,0,0,25\r\n");
+        let mut r = CsvReader::<_, ImuSample>::new(text.as_bytes(), "t.csv".into()).unwrap();
+        let lines: Vec<u64> =
+            std::iter::from_fn(|| r.next().map(|row| row.map(|_| r.last_line()).unwrap())).collect();
+        assert_eq!(lines, [2, 4]);
     }
 
     #[test]

@@ -73,7 +73,24 @@ fn an_output_that_is_an_input_is_refused_before_anything_is_written() {
     rejects(&["ins", &ideal, "--init-from", &truth, "--out", &truth], "--out");
     rejects(&["denoise", &ideal, "--out", &ideal], "is the same file as the input");
     rejects(&["truth", "straight", "--truth-out", &truth, "--imu-out", &truth], "--imu-out");
+    let truth_before = std::fs::read(&truth).unwrap();
+    rejects(&["gnss", &truth, "--out", &truth], "--out");
+    let gnss = dir.arg("g.csv");
+    run_ok(&["gnss", &truth, "--out", &gnss]);
+    let gnss_before = std::fs::read(&gnss).unwrap();
+    let ekf = ["ekf", &ideal, "--gnss", &gnss, "--init-from", &truth, "--scenario", "aided"];
+    rejects(&[&ekf[..], &["--out", &gnss]].concat(), "--out");
+    rejects(&[&ekf[..], &["--out", &dir.arg("n.csv"), "--state-out", &ideal]].concat(), "--state-out");
+    rejects(
+        &[&ekf[..], &["--out", &dir.arg("n.csv"), "--state-out", &dir.arg("n.csv")]].concat(),
+        "--state-out",
+    );
+    assert!(!Path::new(&dir.arg("n.csv")).exists(), "nothing is written");
+    // Both outputs to /dev/null is not one file overwriting another.
+    run_ok(&["truth", "straight", "--duration", "2", "--truth-out", "/dev/null", "--imu-out", "/dev/null"]);
     assert_eq!(std::fs::read(&ideal).unwrap(), before, "the input is untouched");
+    assert_eq!(std::fs::read(&truth).unwrap(), truth_before, "the truth is untouched");
+    assert_eq!(std::fs::read(&gnss).unwrap(), gnss_before, "the fixes are untouched");
 }
 
 #[test]
@@ -85,10 +102,11 @@ fn a_full_disk_is_an_error_naming_the_file_and_the_os_error() {
         &["imu", &ideal, "--preset", "hg1700", "--out", "/dev/full"],
         "/dev/full: No space left on device",
     );
-    rejects(
+    let err = rejects(
         &["ins", &ideal, "--init-from", &truth, "--out", "/dev/full"],
         "/dev/full: No space left on device",
     );
+    assert_eq!(err.matches("No space left on device").count(), 1, "the OS error once: {err}");
     // Standard output on a full disk.
     let o = strapsim().arg("presets").stdout(std::fs::File::create("/dev/full").unwrap()).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
@@ -204,4 +222,26 @@ fn a_dev_shm_too_small_is_named_with_what_the_run_needs_before_any_sample() {
     assert!(err.contains("/dev/shm has 1.0 MB free, the samples of 6 topic(s) need about"), "{err}");
     assert!(err.contains("mount -o remount,size=256M /dev/shm"), "{err}");
     assert!(!err.contains("panicked") && !err.contains("SIGBUS"), "{err}");
+}
+
+#[test]
+fn a_folder_being_written_is_refused_and_a_reused_one_describes_only_the_new_run() {
+    let dir = TempDir::new("folder-lock");
+    let out = dir.arg("run");
+    let name = run_name("lock");
+    let mut first = start_flowing_run(&name, &out, 100_000, Stdio::null());
+    let err = rejects(
+        &["run", "straight", "--offline", "--duration", "2", "--out", &out],
+        "is writing into this folder; give another --out (or wait until it ends)",
+    );
+    assert!(err.contains(&format!("--out: {out}: pid {} (", first.id())), "{err}");
+    rejects(&["record", "--run", &name, "--topic", "nav", "--out", &out], "is writing into this folder");
+    run_kill(first.id(), "-INT");
+    wait_with_limit(&mut first, Duration::from_secs(20));
+    // The folder again, twice: the report of the second run names its own files only.
+    run_ok(&["run", "demo", "--offline", "--duration", "20", "--out", &out]);
+    run_ok(&["run", "straight", "--offline", "--duration", "10", "--format", "raw", "--out", &out]);
+    let md = std::fs::read_to_string(Path::new(&out).join("report.md")).unwrap();
+    assert!(md.contains("| recorded files | truth.raw, imu_ideal.raw, nav.raw |"), "{md}");
+    assert!(md.contains("| recorded duration, s | 10.00 |"), "{md}");
 }

@@ -117,7 +117,7 @@ fn bad_recorded_trajectories_are_rejected_with_file_line_and_column() {
     let row = |t: f64| format!("{t},45,7,100,0,0,90\n");
     let table = |times: &[f64]| head.to_owned() + &times.iter().map(|&t| row(t)).collect::<String>();
     let (t, imu) = (dir.arg("t.csv"), dir.arg("i.csv"));
-    let cases: [(&str, String, &str); 6] = [
+    let cases: [(&str, String, &str); 8] = [
         (
             "back.csv",
             table(&[0.0, 0.1, 0.2, 0.15, 0.3]),
@@ -144,6 +144,16 @@ fn bad_recorded_trajectories_are_rejected_with_file_line_and_column() {
             "cols.csv:1: header: no yaw_deg column (named `yaw_deg` or `ref_Yaw (deg)`)",
         ),
         ("one.csv", table(&[0.0]), "one.csv: 1 row(s): a trajectory needs at least two"),
+        (
+            "pole.csv",
+            head.to_owned() + &row(0.0) + "0.1,95,7,100,0,0,90\n",
+            "pole.csv:3:1: lat_deg: expected a latitude within ±89.9° (the navigation frame is singular at the poles), found 95",
+        ),
+        (
+            "deep.csv",
+            head.to_owned() + &row(0.0) + "0.1,45,7,-1e7,0,0,90\n",
+            "deep.csv:3:1: alt_m: expected a height in [-1000, 100000] m, found -10000000",
+        ),
     ];
     for (file, text, message) in &cases {
         let path = dir.write(file, text);

@@ -5,7 +5,7 @@
 //! integers.
 
 use super::{CsvRecord, push_f64, push_head, push_time};
-use crate::{EkfStateSample, GnssSample, ImuErrorsSample, SampleHeader, s_to_ns};
+use crate::{EkfStateSample, GnssSample, ImuErrorsSample, SampleHeader, fix, s_to_ns};
 
 pub const GNSS_HEADER: &str = concat!(
     "seq,time_s,valid_time_s,fix_quality,satellites,content,lat_deg,lon_deg,alt_m",
@@ -214,6 +214,36 @@ impl CsvRecord for GnssSample {
         push3(out, &self.pos_sigma_ned_m);
         push3(out, &self.vel_sigma_ned_m_s);
     }
+    /// The counts and codes are whole numbers, `content` holds only the position and velocity
+    /// bits, the sigmas are not negative and a fix is valid no later than it arrives.
+    fn check_cells(sim_time_ns: i64, v: &[f64]) -> Result<(), (usize, String)> {
+        // v[k] is column k + 2 (after seq and time_s).
+        for (k, x) in v.iter().enumerate().take(4).skip(1) {
+            if !(x.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(x)) {
+                return Err((k + 2, format!("expected a whole number in [0, 4294967295], found {x}")));
+            }
+        }
+        if v[3] as u32 & !(fix::POSITION | fix::VELOCITY) != 0 {
+            return Err((5, format!("expected 0-3 (1 position, 2 velocity, 3 both), found {}", v[3])));
+        }
+        for (k, x) in v.iter().enumerate().take(16).skip(10) {
+            if *x < 0.0 {
+                return Err((k + 2, format!("expected a standard deviation ≥ 0, found {x}")));
+            }
+        }
+        let valid_ns = s_to_ns(v[0]);
+        if valid_ns > sim_time_ns {
+            return Err((
+                2,
+                format!(
+                    "a fix is valid no later than it arrives: {} s is after time_s {} s",
+                    v[0],
+                    crate::ns_to_s(sim_time_ns)
+                ),
+            ));
+        }
+        Ok(())
+    }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         GnssSample {
             header: SampleHeader::new(seq, sim_time_ns),
@@ -370,6 +400,33 @@ mod tests {
             .unwrap();
         assert_eq!(rows.len(), 1);
         rows.remove(0)
+    }
+
+    #[test]
+    fn gnss_cells_that_are_no_count_code_sigma_or_validity_time_are_named() {
+        let good = [2.0, 1.9, 1.0, 9.0, 3.0, 45.0, 7.0, 100.0, 1.0, 2.0, 3.0, 1.5, 1.5, 3.0, 0.1, 0.1, 0.2];
+        let row = |v: &[f64]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
+        let read = |v: &[f64]| {
+            let text = format!("{GNSS_HEADER}\n0,{}\n", row(v));
+            CsvReader::<_, GnssSample>::new(text.as_bytes(), "g.csv".into()).unwrap().next().unwrap()
+        };
+        assert!(read(&good).is_ok());
+        let cases = [
+            (2, 7.5, "g.csv:2: fix_quality: expected a whole number in [0, 4294967295], found 7.5"),
+            (3, -3.0, "g.csv:2: satellites: expected a whole number in [0, 4294967295], found -3"),
+            (4, 99.0, "g.csv:2: content: expected 0-3 (1 position, 2 velocity, 3 both), found 99"),
+            (12, -1.5, "g.csv:2: sigma_pos_e_m: expected a standard deviation ≥ 0, found -1.5"),
+            (
+                1,
+                2.5,
+                "g.csv:2: valid_time_s: a fix is valid no later than it arrives: 2.5 s is after time_s 2 s",
+            ),
+        ];
+        for (k, bad, want) in cases {
+            let mut v = good;
+            v[k] = bad;
+            assert_eq!(read(&v).unwrap_err().to_string(), want);
+        }
     }
 
     #[test]

@@ -119,6 +119,7 @@ impl core::fmt::Display for Stall {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(f, "subscriber `{}`", self.port_name)?;
         match &self.node {
+            Some(n) if n.name.is_empty() => write!(f, " of an unnamed node (pid {})", n.pid),
             Some(n) => write!(f, " of node `{}` (pid {})", n.name, n.pid),
             None => write!(f, " (its node is gone)"),
         }
@@ -192,6 +193,8 @@ pub(crate) struct Sending {
     pub(crate) saved_mask: Mutex<Option<libc::sigset_t>>,
     /// `saved_mask` holds a mask (read without the lock on every send).
     pub(crate) masked: AtomicBool,
+    /// The handler dropped samples for a tap since the drop board was last written.
+    pub(crate) dropped: AtomicBool,
 }
 
 impl Sending {
@@ -319,6 +322,7 @@ pub(crate) fn handler(
                 rx.dropped += len;
                 rx.last_drop = sends;
                 r.dropped_changed = true;
+                sending.dropped.store(true, Ordering::Relaxed);
                 BackpressureAction::DiscardData
             }
             Policy::Lossless if stalled => {

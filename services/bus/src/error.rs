@@ -119,7 +119,8 @@ pub enum BusError {
     )]
     SubscriberTimeout { topic: Topic, expected: usize, found: usize, waited: Duration },
     #[error(
-        "topic {topic}: the publisher went away before the end of the stream (after sample {last_seq:?})"
+        "topic {topic}: the publisher went away before the end of the stream ({})",
+        match last_seq { Some(s) => format!("after sample {s}"), None => "before any sample".to_owned() }
     )]
     UpstreamGone { topic: Topic, last_seq: Option<u64> },
     #[error("topic {topic}: {source}")]

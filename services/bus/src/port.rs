@@ -171,12 +171,13 @@ impl Bus {
             notifier,
             receivers,
             sending,
-            known_subscribers: usize::MAX.into(),
+            known_subscribers: (usize::MAX, 0, 0).into(),
             block: Vec::with_capacity(BLOCK),
             block_len: block_len.clamp(1, BLOCK),
             pending: 0,
             batch: notify_batch.max(1),
             sent: 0,
+            drops_due_ns: 0,
         })
     }
 
@@ -262,12 +263,18 @@ pub struct Publisher<T: Sample> {
     sending: Arc<Sending>,
     /// What `strapsim topics` reads of the drops (None if it could not be made).
     drops: Option<DropBoard>,
-    /// Subscribers at the last update of `receivers`.
-    known_subscribers: core::cell::Cell<usize>,
+    /// The fingerprint of the subscriber set the table was last updated for (count, and two
+    /// combinations of the ids; see [`Self::update_receivers`]).
+    known_subscribers: core::cell::Cell<(usize, u128, u128)>,
     pending: u32,
     batch: u32,
     sent: u64,
+    /// Monotonic time from which the drop board may be written again, ns.
+    drops_due_ns: u64,
 }
+
+/// How often a publisher writes its drop board while taps lose samples, ns.
+const DROPS_EVERY_NS: u64 = 100_000_000;
 
 impl<T: Sample> core::fmt::Debug for Publisher<T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -312,12 +319,23 @@ impl<T: Sample> Publisher<T> {
         self.receivers.lock().unwrap_or_else(|e| e.into_inner()).all()
     }
 
-    /// Brings the table of subscribers up to date when their number changed.
+    /// Brings the table of subscribers up to date when the set of them changed. Not only their
+    /// number: a consumer that leaves and another that joins between two sends (easily, on a
+    /// 1 Hz topic) leave the number as it was, and a subscriber missing from the table is one the
+    /// handler cannot hold the publisher for, whatever its policy. The set is told by a
+    /// fingerprint of the subscriber ids (a walk over the service's few subscriber slots in shared
+    /// memory, without a lock); the table, under its lock, is updated only when it changes.
     fn update_receivers(&self) {
         let d = self.factory.dynamic_config();
-        let n = d.number_of_subscribers();
-        if n != self.known_subscribers.get() {
-            self.known_subscribers.set(n);
+        let mut fingerprint = (0usize, 0u128, 0u128);
+        d.list_subscribers(|s| {
+            let id = s.subscriber_id.value();
+            fingerprint =
+                (fingerprint.0 + 1, fingerprint.1 ^ id, fingerprint.2.wrapping_add(id.rotate_left(17)));
+            CallbackProgression::Continue
+        });
+        if fingerprint != self.known_subscribers.get() {
+            self.known_subscribers.set(fingerprint);
             let mut r = self.receivers.lock().unwrap_or_else(|e| e.into_inner());
             d.list_subscribers(|s| {
                 r.update(s);
@@ -436,6 +454,13 @@ impl<T: Sample> Publisher<T> {
         self.pending += n as u32;
         if self.pending >= self.batch {
             self.notify()?;
+        }
+        // `strapsim topics` sees a tap's drops while the run goes on, also on a source's topics
+        // (which flush only at the end): the board is written at most every DROPS_EVERY_NS.
+        if self.sending.dropped.load(Ordering::Relaxed) && now >= self.drops_due_ns {
+            self.sending.dropped.store(false, Ordering::Relaxed);
+            self.publish_drops();
+            self.drops_due_ns = now + DROPS_EVERY_NS;
         }
         Ok(())
     }

@@ -30,6 +30,9 @@ use crate::profile::{Command, Kinematics, Law, compile, predict_end};
 /// The temperature stamped on ideal IMU samples: the reference T0 of the error models (°C).
 pub const IDEAL_TEMPERATURE_C: f64 = 25.0;
 
+/// The largest |latitude| a generated trajectory may reach, degrees.
+pub const MAX_LAT_DEG: f64 = 89.9;
+
 /// A trajectory that cannot be generated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{origin}: segment {index} ({kind}) starting at t = {start_s:.3} s: {message}")]
@@ -395,6 +398,7 @@ impl TruthGenerator {
         let n = (self.y[..4].iter().map(|v| v * v).sum::<f64>()).sqrt();
         self.y[..4].iter_mut().for_each(|v| *v /= n);
         self.y_comp[..4].fill(0.0);
+        self.check_domain(t1)?;
         self.k += 1;
         let imu = ImuSample {
             header: SampleHeader::new(self.k - 1, t1_ns),
@@ -404,6 +408,44 @@ impl TruthGenerator {
         };
         let truth = TruthSample { header: SampleHeader::new(self.k, t1_ns), state: self.state() };
         Ok(Some((imu, truth)))
+    }
+
+    /// Fails once the state leaves the domain the models hold in: a latitude within ±89.9° (the
+    /// nav frame's longitude rate has 1/cos φ), a height in [-1000, 100000] m (the initial
+    /// height's range, the gravity model's), a speed of at most [`MAX_SPEED_M_S`]. The plan
+    /// checks each segment's speed from its start; a segment that runs the speed through zero
+    /// (a deceleration for longer than the speed lasts), a climb far below the ground or a
+    /// cruise over the pole is caught here, naming the segment and the time.
+    fn check_domain(&self, t_s: f64) -> Result<(), TruthError> {
+        let (lat, alt) = (self.y[7], self.y[9]);
+        let speed = (self.y[4] * self.y[4] + self.y[5] * self.y[5] + self.y[6] * self.y[6]).sqrt();
+        let lat_max = MAX_LAT_DEG.to_radians();
+        let message = if !(-lat_max..=lat_max).contains(&lat) {
+            format!(
+                "latitude {:.4}°, beyond ±{MAX_LAT_DEG}° (the navigation frame is singular at the poles)",
+                lat.to_degrees()
+            )
+        } else if !(-1000.0..=100_000.0).contains(&alt) {
+            format!("height {} m, outside [-1000, 100000] m", num(alt))
+        } else if !(0.0..=MAX_SPEED_M_S).contains(&speed) {
+            format!("speed {} m/s, above {} m/s", num(speed), num(MAX_SPEED_M_S))
+        } else {
+            return Ok(());
+        };
+        let mut at = format!("at t = {} s the trajectory reaches {message}", num(t_s));
+        let i = match self.active.index {
+            Some(i) => i,
+            None => {
+                // A --duration past the last segment: the trajectory cruises on after it.
+                at.push_str(" (cruising on after the last segment)");
+                self.traj.segments.len().saturating_sub(1)
+            }
+        };
+        if self.traj.segments.is_empty() {
+            let origin = self.traj.file.clone();
+            return Err(TruthError { origin, index: 0, kind: "cruise", start_s: 0.0, message: at });
+        }
+        Err(segment_error(&self.traj, i, self.active.start_s, at))
     }
 
     /// RK4 over offsets `ua..ub` of the interval starting at absolute time `t0`, within the

@@ -25,6 +25,6 @@ mod source;
 pub use config::{InitialSpec, Motion, SegmentKind, SegmentSpec, Trajectory, TrajectoryDoc};
 pub use fitted::{Fit, FitError, FittedGenerator, Knot};
 pub use generator::{
-    IDEAL_TEMPERATURE_C, PlannedSegment, TruthError, TruthGenerator, initial_state, inverse_mechanization,
-    plan,
+    IDEAL_TEMPERATURE_C, MAX_LAT_DEG, PlannedSegment, TruthError, TruthGenerator, initial_state,
+    inverse_mechanization, plan,
 };

@@ -326,3 +326,37 @@ fn duration_override_cruises_on_after_the_last_segment() {
     let last = &samples.last().unwrap().1;
     assert_eq!(last.header.sim_time_ns, 200_000_000_000);
 }
+
+#[test]
+fn a_trajectory_that_leaves_the_models_domain_fails_naming_the_segment_and_the_time() {
+    let cases = [
+        // Decelerating through zero speed: the plan's speed check cannot see it (it clamps at 0).
+        (
+            "lat_deg = 1.0\nspeed_m_s = 100\n[[segment]]\nkind = \"body\"\nduration_s = 1000\naccel_m_s2 = [-5000, 0, 0]\n",
+            "test.toml:7: segment 1 (body) starting at t = 0.000 s: at t = ",
+            "m/s, above 10000 m/s",
+        ),
+        (
+            "lat_deg = 89.0\nspeed_m_s = 200\n[[segment]]\nkind = \"cruise\"\nduration_s = 600\n",
+            "test.toml:7: segment 1 (cruise) starting at t = 0.000 s: at t = ",
+            "beyond ±89.9° (the navigation frame is singular at the poles)",
+        ),
+        (
+            "lat_deg = 1.0\nspeed_m_s = 100\n[[segment]]\nkind = \"climb\"\naltitude_change_m = -1e6\npitch_deg = 10\n",
+            "test.toml:7: segment 1 (climb) starting at t = 0.000 s: at t = ",
+            "m, outside [-1000, 100000] m",
+        ),
+    ];
+    for (body, start, end) in cases {
+        let t = trajectory(&format!("imu_rate_hz = 100.0\n[initial]\nlon_deg = 2.0\nalt_m = 3.0\n{body}"));
+        let mut g = TruthGenerator::new(&t).unwrap();
+        let err = loop {
+            match g.step() {
+                Ok(Some(_)) => {}
+                Ok(None) => panic!("{body}: generated to the end"),
+                Err(e) => break e.to_string(),
+            }
+        };
+        assert!(err.starts_with(start) && err.ends_with(end), "{body}\n gave {err}");
+    }
+}

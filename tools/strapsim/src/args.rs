@@ -158,7 +158,7 @@ pub struct PaceArgs {
     #[arg(long)]
     pub realtime: bool,
     /// Real-time speed (with --realtime): 1 real time, 2 twice as fast.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, requires = "realtime")]
     pub speed: f64,
 }
 
@@ -251,7 +251,9 @@ pub fn ensure_distinct(
     inputs: &[(&str, &std::path::Path)],
     outputs: &[(&str, &std::path::Path)],
 ) -> anyhow::Result<()> {
+    use std::os::unix::fs::FileTypeExt;
     use std::os::unix::fs::MetadataExt;
+    let device = |p: &std::path::Path| std::fs::metadata(p).is_ok_and(|m| m.file_type().is_char_device());
     let id = |p: &std::path::Path| std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()));
     let canonical = |p: &std::path::Path| -> Option<std::path::PathBuf> {
         let parent = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
@@ -260,6 +262,10 @@ pub fn ensure_distinct(
     for (i, (oname, out)) in outputs.iter().enumerate() {
         let others = inputs.iter().chain(&outputs[..i]);
         for (iname, input) in others {
+            // `/dev/null` (or a terminal) twice is not one file overwriting another.
+            if device(out) {
+                continue;
+            }
             let same = match (id(out), id(input)) {
                 (Some(a), Some(b)) => a == b,
                 _ => canonical(out).is_some_and(|o| canonical(input).is_some_and(|i| i == o)),

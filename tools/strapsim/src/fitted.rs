@@ -113,10 +113,8 @@ fn read_protocol(path: &Path) -> Result<Vec<Recorded>> {
     let name = path.display().to_string();
     let mut out = Vec::new();
     let mut reader = CsvReader::<_, StateRow>::open(path)?;
-    loop {
-        let line = reader.rows() + 2;
-        let Some(r) = reader.next() else { break };
-        let r = r?;
+    while let Some(r) = reader.next() {
+        let (r, line) = (r?, reader.last_line());
         let v = [r.lat_deg, r.lon_deg, r.alt_m, r.roll_deg, r.pitch_deg, r.yaw_deg];
         out.push(Recorded { at: format!("{name}:{line}"), knot: knot(r.time_s(), v, Some(r.vel_ned_m_s)) });
     }
@@ -197,6 +195,20 @@ pub fn read(path: &Path) -> Result<Vec<Knot>> {
     };
     if rows.len() < 2 {
         bail!("{}: {} row(s): a trajectory needs at least two", path.display(), rows.len());
+    }
+    // The domain of a generated trajectory (strapsim_truth::MAX_LAT_DEG, the initial height's range).
+    for r in &rows {
+        let (lat_deg, alt_m) = (r.knot.lat_rad.to_degrees(), r.knot.alt_m);
+        let lat_max = strapsim_truth::MAX_LAT_DEG;
+        if !(-lat_max..=lat_max).contains(&lat_deg) {
+            bail!(
+                "{}: lat_deg: expected a latitude within ±{lat_max}° (the navigation frame is singular at the poles), found {lat_deg}",
+                r.at
+            );
+        }
+        if !(-1000.0..=100_000.0).contains(&alt_m) {
+            bail!("{}: alt_m: expected a height in [-1000, 100000] m, found {alt_m}", r.at);
+        }
     }
     let dts: Vec<i64> = rows.windows(2).map(|w| w[1].knot.t_ns - w[0].knot.t_ns).collect();
     for (w, dt) in rows.windows(2).zip(&dts) {

@@ -11,7 +11,7 @@ fn main() -> ExitCode {
     match cli::run(args) {
         Ok(code) => code,
         Err(err) => {
-            strapsim::note(&format!("strapsim: error: {err:#}"));
+            strapsim::note(&format!("strapsim: error: {}", strapsim::error_text(&err)));
             // Stopped by a signal: the conventional status (130 SIGINT, 143 SIGTERM, 129 SIGHUP).
             match strapsim_bus::stop_signal() {
                 Some(s) => ExitCode::from(strapsim_bus::signal_exit_code(s)),

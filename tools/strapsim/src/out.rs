@@ -43,3 +43,58 @@ macro_rules! outln {
 macro_rules! note {
     ($($t:tt)*) => { $crate::out::write_err(format_args!("{}\n", format_args!($($t)*))) };
 }
+
+/// A run folder held by one writer: an exclusive `flock` on the folder itself (no file is added
+/// to it), released when dropped or when the process ends, however it ends (a SIGKILLed run does
+/// not keep the folder). Two runs, or a run and a `strapsim record`, writing one folder would
+/// truncate each other's files.
+#[derive(Debug)]
+pub struct FolderLock {
+    _dir: std::fs::File,
+}
+
+impl FolderLock {
+    /// Takes the lock of `dir` (which must exist), or fails naming the process that holds it.
+    pub fn take(dir: &std::path::Path) -> anyhow::Result<FolderLock> {
+        use std::os::fd::AsRawFd;
+        let file =
+            std::fs::File::open(dir).map_err(|e| anyhow::anyhow!("{}: cannot open: {e}", dir.display()))?;
+        // SAFETY: flock on a descriptor this function owns.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+            return Ok(FolderLock { _dir: file });
+        }
+        let e = std::io::Error::last_os_error();
+        if e.raw_os_error() != Some(libc::EWOULDBLOCK) {
+            anyhow::bail!("{}: cannot lock the folder: {e}", dir.display());
+        }
+        let holder = file.metadata().ok().and_then(|m| {
+            use std::os::unix::fs::MetadataExt;
+            lock_holder(m.ino())
+        });
+        anyhow::bail!(
+            "{}: {} is writing into this folder; give another --out (or wait until it ends)",
+            dir.display(),
+            holder.as_deref().unwrap_or("another strapsim process")
+        )
+    }
+}
+
+/// `pid N (strapsim run demo …)` of the process holding a `flock` on inode `ino`, from
+/// /proc/locks (`1: FLOCK  ADVISORY  WRITE 9614 08:01:123456 0 EOF`).
+fn lock_holder(ino: u64) -> Option<String> {
+    let locks = std::fs::read_to_string("/proc/locks").ok()?;
+    let suffix = format!(":{ino}");
+    let pid = locks.lines().find_map(|l| {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        (f.get(1) == Some(&"FLOCK") && f.get(5).is_some_and(|d| d.ends_with(&suffix)))
+            .then(|| f[4].to_owned())
+    })?;
+    let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    let words: Vec<String> = cmdline
+        .split(|&b| b == 0)
+        .filter(|w| !w.is_empty())
+        .take(6)
+        .map(|w| String::from_utf8_lossy(w).into_owned())
+        .collect();
+    Some(if words.is_empty() { format!("pid {pid}") } else { format!("pid {pid} ({} …)", words.join(" ")) })
+}

@@ -435,13 +435,22 @@ pub fn fail_run(run: &str, procs: &mut [Process], why: StopReason) -> anyhow::Er
         StopReason::Failed(i) => {
             let p = &procs[i];
             let e = p.exit.expect("reaped");
+            let tail = log_tail(&p.log, 8);
+            if tail.trim().is_empty() {
+                return anyhow::anyhow!(
+                    "stage `{}` (pid {}) {}; the run was stopped. Its log {} is empty",
+                    p.name,
+                    p.child.id(),
+                    e.describe(),
+                    p.log.display()
+                );
+            }
             anyhow::anyhow!(
-                "stage `{}` (pid {}) {}; the run was stopped. Last lines of {}:\n{}",
+                "stage `{}` (pid {}) {}; the run was stopped. Last lines of {}:\n{tail}",
                 p.name,
                 p.child.id(),
                 e.describe(),
-                p.log.display(),
-                log_tail(&p.log, 8)
+                p.log.display()
             )
         }
         StopReason::Interrupted => anyhow::anyhow!(

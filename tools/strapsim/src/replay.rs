@@ -130,10 +130,7 @@ impl Rows {
 
     fn next(&mut self) -> Result<Option<Row>> {
         match self {
-            Rows::Protocol(r) => {
-                let at = r.rows() + 2;
-                Ok(r.next().transpose()?.map(|sample| Row { at, sample }))
-            }
+            Rows::Protocol(r) => Ok(r.next().transpose()?.map(|sample| Row { at: r.last_line(), sample })),
             Rows::Raw { file, header, record, path } => {
                 let size = size_of::<ImuSample>();
                 let mut buf = header.clone();
@@ -404,7 +401,7 @@ impl Source for Replay {
                 Ok(true)
             }
             Ok(None) => Ok(false),
-            Err(e) => Err(format!("{e:#}").into()),
+            Err(e) => Err(crate::error_text(&e).into()),
         }
     }
 }

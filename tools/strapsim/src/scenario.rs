@@ -175,6 +175,40 @@ impl Scenario {
         Ok(())
     }
 
+    /// The scenario's text with the command line's overrides written into it (`seed`,
+    /// `imu_rate_hz`, `duration_s`, `[imu] preset`; the rest of the text, comments included, as
+    /// it was), headed by a comment naming them: the run folder's `scenario.toml`, which the
+    /// report reads and which runs the same chain again. Without overrides, the text itself.
+    pub fn text_with(&self, o: &Overrides) -> Result<String> {
+        let mut flags = Vec::new();
+        let mut doc: toml_edit::DocumentMut =
+            self.text.parse().with_context(|| format!("{}: cannot edit the scenario", self.origin))?;
+        if let Some(seed) = o.seed {
+            flags.push(format!("--seed {seed}"));
+            doc["seed"] =
+                toml_edit::value(i64::try_from(seed).context("--seed: at most 2^63 - 1 in a scenario file")?);
+        }
+        if let Some(r) = o.rate {
+            flags.push(format!("--rate {}", crate::args::num(r)));
+            doc["imu_rate_hz"] = toml_edit::value(r);
+        }
+        if let Some(d) = o.duration {
+            flags.push(format!("--duration {}", crate::args::num(d)));
+            doc["duration_s"] = toml_edit::value(d);
+        }
+        if let Some(p) = o.preset {
+            flags.push(format!("--preset {p}"));
+            if !doc.contains_table("imu") {
+                doc["imu"] = toml_edit::table();
+            }
+            doc["imu"]["preset"] = toml_edit::value(p);
+        }
+        if flags.is_empty() {
+            return Ok(self.text.clone());
+        }
+        Ok(format!("# strapsim run: {} of {}, with {}\n{doc}", self.name, self.origin, flags.join(" ")))
+    }
+
     /// Builds every stage of the scenario's chain from its table once, as `run` does before it
     /// starts a process: a bad `[imu]` or `[denoise]` table is an error here.
     pub fn check_stages(&self) -> Result<()> {

@@ -144,7 +144,7 @@ pub const STAGES: &[StageDef] = &[
 /// have it.
 pub static REPLAY: StageDef = StageDef {
     name: "replay",
-    about: "a recorded IMU log (protocol CSV, raw or EuRoC) on an IMU topic; runs with [replay]",
+    about: "a recorded IMU log (protocol CSV, raw or EuRoC) on an IMU topic",
     table: Table::Enables("replay"),
     inputs: &[],
     outputs: &[Topic::IMU_RAW],

@@ -201,7 +201,7 @@ fn to_zenoh(
             bail!(
                 "bridge: no Zenoh subscriber of key {} appeared within {:.1} s ({link}; {} of {} key(s) had one); \
                  a lossless bridge holds the run until every key has a receiver: start the receiver first \
-                 (e.g. `strapsim record --zenoh --run {} --topics {} --listen ...`), or wait longer with \
+                 (e.g. `strapsim record --zenoh --run {} --topics {} {}`), or wait longer with \
                  --start-timeout (by default the bridge waits the longer of --stall-timeout and {:.0} s)",
                 missing.join(", "),
                 limit.as_secs_f64(),
@@ -209,6 +209,7 @@ fn to_zenoh(
                 outlets.len(),
                 a.key_run(),
                 outlets.iter().map(|o| o.topic().as_str()).collect::<Vec<_>>().join(","),
+                receiver_link(&a.link),
                 START_WAIT_MIN.as_secs_f64()
             );
         }
@@ -532,6 +533,18 @@ fn from_zenoh(a: &BridgeArgs, topics: &[Topic], link: &strapsim_bridge::Link) ->
     drop(intake);
     let _ = strapsim_bridge::close(session);
     result.with_context(|| format!("bridging into run {}", a.run))
+}
+
+/// The link a receiver of this bridge gives: `--connect` to what the bridge listens on,
+/// `--listen` where the bridge connects to.
+fn receiver_link(link: &LinkArgs) -> String {
+    if !link.listen.is_empty() {
+        format!("--connect {}", link.listen.join(","))
+    } else if !link.connect.is_empty() {
+        format!("--listen {}", link.connect.join(","))
+    } else {
+        "--zenoh-config FILE".to_owned()
+    }
 }
 
 #[cfg(test)]

@@ -62,6 +62,18 @@ pub fn run(a: &EkfArgs) -> Result<()> {
     else {
         bail!("offline ekf needs IMU.csv, --gnss, --init-from and --out (or --live)")
     };
+    let mut outputs = vec![("--out", out.as_path())];
+    if let Some(s) = &a.state_out {
+        outputs.push(("--state-out", s.as_path()));
+    }
+    crate::args::ensure_distinct(
+        &[
+            ("the IMU", imu_path.as_path()),
+            ("--gnss", gnss_path.as_path()),
+            ("--init-from", init_path.as_path()),
+        ],
+        &outputs,
+    )?;
     let mut scenario = Scenario::load(&a.scenario)?;
     if let Some(seed) = a.seed {
         scenario.seed = seed;

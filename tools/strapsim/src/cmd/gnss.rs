@@ -67,6 +67,11 @@ pub fn run(a: &GnssArgs) -> Result<()> {
     let (Some(truth_path), Some(out)) = (&a.truth, &a.out) else {
         bail!("offline gnss needs TRUTH.csv and --out (or --live)")
     };
+    let mut inputs = vec![("the truth", truth_path.as_path())];
+    if let Some(c) = &a.config {
+        inputs.push(("--config", c.as_path()));
+    }
+    crate::args::ensure_distinct(&inputs, &[("--out", out.as_path())])?;
     let (cfg, seed) = match (&a.preset, &a.config, &a.scenario) {
         (Some(name), _, _) => (GnssConfig::preset(name).ok_or_else(|| anyhow!(unknown_preset(name)))?, 0),
         (_, Some(path), _) => {
@@ -82,16 +87,17 @@ pub fn run(a: &GnssArgs) -> Result<()> {
     };
     let seed = a.seed.unwrap_or(seed);
     let path = truth_path.display().to_string();
-    let mut rows = CsvReader::<_, StateRow>::open(truth_path)?.peekable();
+    let mut rows = CsvReader::<_, StateRow>::open(truth_path)?;
     let first = match rows.next() {
         Some(r) => r?,
         None => bail!("{path}: no data rows after the header"),
     };
-    let rate = match rows.peek() {
-        Some(Ok(second)) => 1e9 / (second.sim_time_ns - first.sim_time_ns) as f64,
-        Some(Err(_)) => return Err(rows.next().and_then(Result::err).expect("peeked an error").into()),
-        None => bail!("{path}: one row is not enough to know the truth sample rate"),
+    let first_line = rows.last_line();
+    let Some(second) = rows.next().transpose()? else {
+        bail!("{path}: one row is not enough to know the truth sample rate")
     };
+    let second_line = rows.last_line();
+    let rate = 1e9 / (second.sim_time_ns - first.sim_time_ns) as f64;
     let receiver = Receiver::new(&cfg, seed, rate).with_context(|| format!("{path} at {rate} Hz"))?;
     let mut driver = Driver::new(receiver);
     let mut w = CsvWriter::create::<GnssSample>(out)?;
@@ -105,8 +111,9 @@ pub fn run(a: &GnssArgs) -> Result<()> {
         }
         Ok(())
     };
-    for (line, row) in (2u64..).zip(std::iter::once(Ok(first)).chain(rows)) {
-        let row = row?;
+    let rows = [Ok((first_line, first)), Ok((second_line, second))].into_iter().chain(rows.numbered());
+    for row in rows {
+        let (line, row) = row?;
         let truth = TruthSample {
             header: SampleHeader::new(row.seq, row.sim_time_ns),
             state: State::from_row(&row).to_wire(),

@@ -119,7 +119,9 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     let path = ideal.display().to_string();
     let mut reader = crate::progress::open_csv::<ImuSample>(ideal, "imu")?;
     let Some(first) = reader.next().transpose()? else { bail!("{path}: no data rows after the header") };
+    let first_line = reader.last_line();
     let second = reader.next().transpose()?;
+    let second_line = reader.last_line();
     let rate = match a.rate {
         Some(r) if r.is_finite() && r > 0.0 => r,
         Some(r) => bail!("--rate: expected a rate > 0 Hz, found {r}"),
@@ -133,7 +135,9 @@ pub fn run(a: &ImuArgs) -> Result<()> {
             1e9 / period_ns as f64
         }
     };
-    let rows = std::iter::once(Ok(first)).chain(second.map(Ok)).chain(reader);
+    let rows = std::iter::once(Ok((first_line, first)))
+        .chain(second.map(|s| Ok((second_line, s))))
+        .chain(reader.numbered());
     let seed = a.seed.unwrap_or(0);
     let mut stage = ImuStage::new(&cfg, seed, rate)?;
     if let Some(cal) = calibration {
@@ -143,8 +147,8 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     let mut errors = a.errors_out.as_deref().map(CsvWriter::create::<ImuErrorsSample>).transpose()?;
     // The outputs of one step (the sample and its errors), written once the step is done.
     let mut outs = Vec::with_capacity(2);
-    for (line, sample) in (2u64..).zip(rows) {
-        let sample = sample?;
+    for row in rows {
+        let (line, sample) = row?;
         stage.step(&sample, &mut |o| outs.push(o)).map_err(|e| anyhow!("{path}:{line}: {e}"))?;
         for o in outs.drain(..) {
             match (o, &mut errors) {

@@ -91,16 +91,14 @@ pub fn run(a: &InsArgs) -> Result<()> {
     };
     crate::args::ensure_distinct(&[("the IMU", imu_path), ("--init-from", init_path)], &[("--out", out)])?;
     let (scheme, convention): (Scheme, SampleConvention) = (a.scheme.into(), a.sample_convention.into());
-    let mut reader = crate::progress::open_csv::<ImuSample>(imu_path, "ins")?.peekable();
+    let mut reader = crate::progress::open_csv::<ImuSample>(imu_path, "ins")?;
     let first = match reader.next() {
         Some(r) => r?,
         None => bail!("{}: no data rows after the header", imu_path.display()),
     };
-    let second = match reader.peek() {
-        Some(Ok(s)) => Some(*s),
-        Some(Err(_)) => return Err(reader.next().and_then(Result::err).expect("peeked an error").into()),
-        None => None,
-    };
+    let first_line = reader.last_line();
+    let second = reader.next().transpose()?;
+    let second_line = reader.last_line();
     let period_ns = match second {
         Some(s) => s.header.sim_time_ns - first.header.sim_time_ns,
         None if convention == SampleConvention::Interval => first.header.sim_time_ns,
@@ -132,8 +130,11 @@ pub fn run(a: &InsArgs) -> Result<()> {
         Ok(())
     };
     write(&mut w, &ins)?;
-    for (line, sample) in (2u64..).zip(std::iter::once(Ok(first)).chain(reader)) {
-        let sample = sample?;
+    let rows = std::iter::once(Ok((first_line, first)))
+        .chain(second.map(|s| Ok((second_line, s))))
+        .chain(reader.numbered());
+    for row in rows {
+        let (line, sample) = row?;
         ins.step(&sample).with_context(|| format!("{}:{line}", imu_path.display()))?;
         write(&mut w, &ins)?;
     }

@@ -84,6 +84,15 @@ pub fn run(a: &RecordArgs) -> Result<()> {
     if !a.zenoh && a.idle.is_given() {
         bail!("--idle-timeout-s is for --zenoh (a local recorder sees its publishers leave)");
     }
+    // The run's own recorder (--from-start, started by `strapsim run`) writes into the folder
+    // the run holds; any other recorder takes the folder for itself.
+    let _lock = if a.from_start {
+        None
+    } else {
+        std::fs::create_dir_all(&a.out)
+            .with_context(|| format!("--out: cannot create {}", a.out.display()))?;
+        Some(crate::out::FolderLock::take(&a.out).context("--out")?)
+    };
     let mut opts = LiveOptions {
         topics: a.topic.clone(),
         dir: a.out.clone(),

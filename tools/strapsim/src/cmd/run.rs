@@ -189,8 +189,20 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs)
         .with_context(|| format!("cannot create the run folder {}", dir.display()))?;
+    let _lock = crate::out::FolderLock::take(&dir).context("--out")?;
+    // An earlier run's summary and report in this folder would describe files this run is
+    // replacing (and a run that is killed writes none of its own).
+    for stale in ["summary.json", "summary.txt", "report.html", "report.md", "pacing.json"] {
+        let path = dir.join(stale);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(e).with_context(|| format!("cannot remove the earlier run's {}", path.display()));
+            }
+            _ => {}
+        }
+    }
     let scenario_path = dir.join("scenario.toml");
-    std::fs::write(&scenario_path, &scenario.text)
+    std::fs::write(&scenario_path, scenario.text_with(&a.overrides)?)
         .with_context(|| format!("cannot write {}", scenario_path.display()))?;
     let pacing_out = speed.map(|_| dir.join("pacing.json"));
     let format: Format = a.format.into();
@@ -241,7 +253,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     let reason = match &ended {
         Ended::Complete => None,
         Ended::Interrupted => Some(interruption()),
-        Ended::Failed(e) => Some(format!("{e:#}")),
+        Ended::Failed(e) => Some(crate::error_text(e)),
     };
     let run_info = RunInfo { run: &run, scenario: &scenario, dir: &dir, offline: a.offline, format };
     let summary_ended = write_summary(&run_info, samples, wall, stages, &summaries, pacing, reason)?;
@@ -252,6 +264,17 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             Ok(ExitCode::from(strapsim_bus::stop_signal().map_or(1, strapsim_bus::signal_exit_code)))
         }
         (Ended::Complete, true) => {
+            // A termination signal after the last sample still ends the run as one: the report
+            // is skipped if it comes first, and the status says it came.
+            let stopped = || strapsim_bus::stop_signal().map(strapsim_bus::signal_exit_code);
+            if let Some(code) = stopped() {
+                note!(
+                    "strapsim run: {} before the report (the recorded files and the summary are complete; `strapsim report {}` writes it)",
+                    interruption(),
+                    dir.display()
+                );
+                return Ok(ExitCode::from(code));
+            }
             let w = crate::figures::write(&dir).with_context(|| {
                 format!(
                     "writing the run report (the recorded files are complete; `strapsim report {}` retries)",
@@ -259,6 +282,10 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
                 )
             })?;
             note!("strapsim run: report {} ({} figures)", w.html.display(), w.svgs.len());
+            if let Some(code) = stopped() {
+                note!("strapsim run: {} while the report was written (it is complete)", interruption());
+                return Ok(ExitCode::from(code));
+            }
             Ok(ExitCode::SUCCESS)
         }
     }

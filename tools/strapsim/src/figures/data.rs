@@ -53,11 +53,19 @@ pub struct RunData {
 
 /// The recorded topic files of `dir` (one per topic; CSV preferred over raw).
 pub fn recorded_files(dir: &Path) -> Result<Vec<Recorded>> {
+    recorded_files_where(dir, |_| true)
+}
+
+/// [`recorded_files`] among the files whose name `keep` accepts.
+fn recorded_files_where(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<Recorded>> {
     let mut out: Vec<Recorded> = Vec::new();
     let entries =
         std::fs::read_dir(dir).with_context(|| format!("cannot read the run folder {}", dir.display()))?;
     for e in entries {
         let path = e?.path();
+        if !path.file_name().and_then(|f| f.to_str()).is_some_and(&keep) {
+            continue;
+        }
         let ext = path.extension().and_then(|x| x.to_str()).unwrap_or("");
         if ext != "csv" && ext != "raw" {
             continue;
@@ -213,7 +221,14 @@ pub fn load(dir: &Path) -> Result<RunData> {
         (None, None)
     };
     let chain = scenario.as_ref().and_then(|s| Chain::of(s).ok());
-    let files = recorded_files(dir)?;
+    // A run's summary lists the files it wrote: others in the folder (an earlier run's into the
+    // same --out, in another format or of other topics) are not this run's.
+    let files = match &summary {
+        Some(s) => {
+            recorded_files_where(dir, |name| s.recorded.iter().any(|row| row.file.as_deref() == Some(name)))?
+        }
+        None => recorded_files(dir)?,
+    };
     let mut max_rows = 0;
     for r in files
         .iter()
