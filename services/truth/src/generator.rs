@@ -422,7 +422,7 @@ impl TruthGenerator {
         let lat_max = MAX_LAT_DEG.to_radians();
         let message = if !(-lat_max..=lat_max).contains(&lat) {
             format!(
-                "latitude {:.4}°, beyond ±{MAX_LAT_DEG}° (the navigation frame is singular at the poles)",
+                "latitude {:.6}°, beyond ±{MAX_LAT_DEG}° (the navigation frame is singular at the poles)",
                 lat.to_degrees()
             )
         } else if !(-1000.0..=100_000.0).contains(&alt) {
