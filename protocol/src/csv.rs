@@ -434,7 +434,8 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
     /// record position is the reader's position before the record (before the blank lines it skips,
     /// and in a CRLF file before the previous line's `\n`); its position after the record counts
     /// every `\n` consumed: the record's own with `\n` ends, not yet with `\r\n`. One case stays
-    /// ambiguous: a last line without a line end right after blank lines is named one line early.
+    /// ambiguous: a last line without a line end right after blank lines is named one line early;
+    /// and a file that mixes `\n` and `\r\n` ends is numbered as its header line ends.
     pub fn last_line(&self) -> u64 {
         self.line
     }

@@ -236,6 +236,11 @@ fn a_folder_being_written_is_refused_and_a_reused_one_describes_only_the_new_run
     );
     assert!(err.contains(&format!("--out: {out}: pid {} (", first.id())), "{err}");
     rejects(&["record", "--run", &name, "--topic", "nav", "--out", &out], "is writing into this folder");
+    // --from-start is the run's own recorder's flag, not a way in.
+    rejects(
+        &["record", "--run", &name, "--topic", "nav", "--from-start", "--out", &out],
+        "is writing into this folder",
+    );
     run_kill(first.id(), "-INT");
     wait_with_limit(&mut first, Duration::from_secs(20));
     // The folder again, twice: the report of the second run names its own files only.

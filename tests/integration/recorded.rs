@@ -147,12 +147,12 @@ fn bad_recorded_trajectories_are_rejected_with_file_line_and_column() {
         (
             "pole.csv",
             head.to_owned() + &row(0.0) + "0.1,95,7,100,0,0,90\n",
-            "pole.csv:3:1: lat_deg: expected a latitude within ±89.9° (the navigation frame is singular at the poles), found 95",
+            "pole.csv:3: lat_deg: expected a latitude within ±89.9° (the navigation frame is singular at the poles), found 95",
         ),
         (
             "deep.csv",
             head.to_owned() + &row(0.0) + "0.1,45,7,-1e7,0,0,90\n",
-            "deep.csv:3:1: alt_m: expected a height in [-1000, 100000] m, found -10000000",
+            "deep.csv:3: alt_m: expected a height in [-1000, 100000] m, found -10000000",
         ),
     ];
     for (file, text, message) in &cases {

@@ -33,6 +33,10 @@ pub const IDEAL_TEMPERATURE_C: f64 = 25.0;
 /// The largest |latitude| a generated trajectory may reach, degrees.
 pub const MAX_LAT_DEG: f64 = 89.9;
 
+/// How far beyond the height range (the initial height's) a generated state may be, m: a
+/// trajectory that starts on a bound (-1000 m) and turns rounds to just past it.
+const DOMAIN_SLACK_M: f64 = 1e-3;
+
 /// A trajectory that cannot be generated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{origin}: segment {index} ({kind}) starting at t = {start_s:.3} s: {message}")]
@@ -425,9 +429,9 @@ impl TruthGenerator {
                 "latitude {:.6}°, beyond ±{MAX_LAT_DEG}° (the navigation frame is singular at the poles)",
                 lat.to_degrees()
             )
-        } else if !(-1000.0..=100_000.0).contains(&alt) {
+        } else if !(-1000.0 - DOMAIN_SLACK_M..=100_000.0 + DOMAIN_SLACK_M).contains(&alt) {
             format!("height {} m, outside [-1000, 100000] m", num(alt))
-        } else if !(0.0..=MAX_SPEED_M_S).contains(&speed) {
+        } else if !(0.0..=MAX_SPEED_M_S * (1.0 + 1e-9)).contains(&speed) {
             format!("speed {} m/s, above {} m/s", num(speed), num(MAX_SPEED_M_S))
         } else {
             return Ok(());

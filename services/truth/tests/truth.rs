@@ -347,6 +347,12 @@ fn a_trajectory_that_leaves_the_models_domain_fails_naming_the_segment_and_the_t
             "m, outside [-1000, 100000] m",
         ),
     ];
+    // On a bound of the domain (the lowest initial height) a turn rounds to just past it: fine.
+    let t = trajectory(
+        "imu_rate_hz = 100.0\n[initial]\nlat_deg = 1.0\nlon_deg = 2.0\nalt_m = -1000\nspeed_m_s = 100\n\
+         [[segment]]\nkind = \"turn\"\nheading_change_deg = 180\nbank_deg = 30\n",
+    );
+    assert!(!run(&mut TruthGenerator::new(&t).unwrap()).is_empty());
     for (body, start, end) in cases {
         let t = trajectory(&format!("imu_rate_hz = 100.0\n[initial]\nlon_deg = 2.0\nalt_m = 3.0\n{body}"));
         let mut g = TruthGenerator::new(&t).unwrap();

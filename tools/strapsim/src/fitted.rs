@@ -55,6 +55,8 @@ const COLUMNS: [(&str, &[&str]); 7] = [
 /// A recorded row and where it came from.
 struct Recorded {
     at: String,
+    /// `file:line` of the row's position cells.
+    pos_at: String,
     knot: Knot,
 }
 
@@ -116,7 +118,8 @@ fn read_protocol(path: &Path) -> Result<Vec<Recorded>> {
     while let Some(r) = reader.next() {
         let (r, line) = (r?, reader.last_line());
         let v = [r.lat_deg, r.lon_deg, r.alt_m, r.roll_deg, r.pitch_deg, r.yaw_deg];
-        out.push(Recorded { at: format!("{name}:{line}"), knot: knot(r.time_s(), v, Some(r.vel_ned_m_s)) });
+        let at = format!("{name}:{line}");
+        out.push(Recorded { pos_at: at.clone(), at, knot: knot(r.time_s(), v, Some(r.vel_ned_m_s)) });
     }
     Ok(out)
 }
@@ -133,6 +136,7 @@ fn read_table(path: &Path) -> Result<Vec<Recorded>> {
         }
         out.push(Recorded {
             at: format!("{name}:{line}:{}", cols[0] + 1),
+            pos_at: format!("{name}:{line}"),
             knot: knot(v[0], [v[1], v[2], v[3], v[4], v[5], v[6]], None),
         });
     }
@@ -172,8 +176,9 @@ fn read_gnss_ins_sim(dir: &Path) -> Result<Vec<Recorded>> {
         .iter()
         .zip(&pos)
         .zip(&att)
-        .map(|(((line, t), (_, p)), (_, a))| Recorded {
+        .map(|(((line, t), (pline, p)), (_, a))| Recorded {
             at: format!("{tname}:{line}:1"),
+            pos_at: format!("{pname}:{pline}"),
             knot: knot(t[0], [p[0], p[1], p[2], a[0], a[1], a[2]], None),
         })
         .collect())
@@ -203,11 +208,11 @@ pub fn read(path: &Path) -> Result<Vec<Knot>> {
         if !(-lat_max..=lat_max).contains(&lat_deg) {
             bail!(
                 "{}: lat_deg: expected a latitude within ±{lat_max}° (the navigation frame is singular at the poles), found {lat_deg}",
-                r.at
+                r.pos_at
             );
         }
         if !(-1000.0..=100_000.0).contains(&alt_m) {
-            bail!("{}: alt_m: expected a height in [-1000, 100000] m, found {alt_m}", r.at);
+            bail!("{}: alt_m: expected a height in [-1000, 100000] m, found {alt_m}", r.pos_at);
         }
     }
     let dts: Vec<i64> = rows.windows(2).map(|w| w[1].knot.t_ns - w[0].knot.t_ns).collect();

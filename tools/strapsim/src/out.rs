@@ -54,22 +54,31 @@ pub struct FolderLock {
 }
 
 impl FolderLock {
-    /// Takes the lock of `dir` (which must exist), or fails naming the process that holds it.
-    pub fn take(dir: &std::path::Path) -> anyhow::Result<FolderLock> {
+    /// Takes the lock of `dir` (which must exist), or fails naming the process that holds it. On
+    /// a file system without `flock` (some FUSE mounts) the folder is used unlocked, with a note.
+    pub fn take(dir: &std::path::Path) -> anyhow::Result<Option<FolderLock>> {
         use std::os::fd::AsRawFd;
         let file =
             std::fs::File::open(dir).map_err(|e| anyhow::anyhow!("{}: cannot open: {e}", dir.display()))?;
         // SAFETY: flock on a descriptor this function owns.
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
-            return Ok(FolderLock { _dir: file });
+            return Ok(Some(FolderLock { _dir: file }));
         }
         let e = std::io::Error::last_os_error();
-        if e.raw_os_error() != Some(libc::EWOULDBLOCK) {
-            anyhow::bail!("{}: cannot lock the folder: {e}", dir.display());
+        match e.raw_os_error() {
+            Some(libc::EWOULDBLOCK) => {}
+            Some(libc::ENOSYS | libc::EOPNOTSUPP | libc::ENOLCK | libc::EINVAL) => {
+                crate::note(&format!(
+                    "strapsim: note: {}: cannot lock the folder ({e}); nothing keeps another run from writing into it",
+                    dir.display()
+                ));
+                return Ok(None);
+            }
+            _ => anyhow::bail!("{}: cannot lock the folder: {e}", dir.display()),
         }
         let holder = file.metadata().ok().and_then(|m| {
             use std::os::unix::fs::MetadataExt;
-            lock_holder(m.ino())
+            lock_holder(m.dev(), m.ino())
         });
         anyhow::bail!(
             "{}: {} is writing into this folder; give another --out (or wait until it ends)",
@@ -79,15 +88,14 @@ impl FolderLock {
     }
 }
 
-/// `pid N (strapsim run demo …)` of the process holding a `flock` on inode `ino`, from
-/// /proc/locks (`1: FLOCK  ADVISORY  WRITE 9614 08:01:123456 0 EOF`).
-fn lock_holder(ino: u64) -> Option<String> {
+/// `pid N (strapsim run demo …)` of the process holding a `flock` on the file `dev`, `ino`, from
+/// /proc/locks (`1: FLOCK  ADVISORY  WRITE 9614 08:01:123456 0 EOF`: major and minor in hex).
+fn lock_holder(dev: u64, ino: u64) -> Option<String> {
     let locks = std::fs::read_to_string("/proc/locks").ok()?;
-    let suffix = format!(":{ino}");
+    let id = format!("{:02x}:{:02x}:{ino}", libc::major(dev), libc::minor(dev));
     let pid = locks.lines().find_map(|l| {
         let f: Vec<&str> = l.split_whitespace().collect();
-        (f.get(1) == Some(&"FLOCK") && f.get(5).is_some_and(|d| d.ends_with(&suffix)))
-            .then(|| f[4].to_owned())
+        (f.get(1) == Some(&"FLOCK") && f.get(5) == Some(&id.as_str())).then(|| f[4].to_owned())
     })?;
     let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
     let words: Vec<String> = cmdline

@@ -184,9 +184,16 @@ impl Scenario {
         let mut doc: toml_edit::DocumentMut =
             self.text.parse().with_context(|| format!("{}: cannot edit the scenario", self.origin))?;
         if let Some(seed) = o.seed {
-            flags.push(format!("--seed {seed}"));
-            doc["seed"] =
-                toml_edit::value(i64::try_from(seed).context("--seed: at most 2^63 - 1 in a scenario file")?);
+            match i64::try_from(seed) {
+                Ok(seed) => {
+                    flags.push(format!("--seed {seed}"));
+                    doc["seed"] = toml_edit::value(seed);
+                }
+                // A TOML integer is an i64: such a seed is named, and the stages get it from
+                // the command line as before.
+                Err(_) => flags
+                    .push(format!("--seed {seed} (above a TOML integer: give it again to run this file)")),
+            }
         }
         if let Some(r) = o.rate {
             flags.push(format!("--rate {}", crate::args::num(r)));
@@ -198,7 +205,8 @@ impl Scenario {
         }
         if let Some(p) = o.preset {
             flags.push(format!("--preset {p}"));
-            if !doc.contains_table("imu") {
+            // `[imu]` or `imu = { … }`: its other keys stay.
+            if !doc.get("imu").is_some_and(toml_edit::Item::is_table_like) {
                 doc["imu"] = toml_edit::table();
             }
             doc["imu"]["preset"] = toml_edit::value(p);
@@ -249,6 +257,35 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn overrides_are_written_into_the_scenario_text_keeping_the_rest() {
+        let text = "# mine\nname = \"x\"\nimu_rate_hz = 100\nimu = { preset = \"adis16465\", temperature = { kind = \"constant\", value_c = 60.0 } }\n\
+                    [initial]\nlat_deg = 1\nlon_deg = 2\nalt_m = 3\nspeed_m_s = 50\n\
+                    [[segment]]\nkind = \"cruise\"\nduration_s = 10\n";
+        let s = Scenario::parse("x.toml", text).unwrap();
+        assert_eq!(s.text_with(&Overrides::default()).unwrap(), text);
+        let o =
+            Overrides { rate: Some(200.0), seed: Some(7), preset: Some("mpu6050"), ..Overrides::default() };
+        let out = s.text_with(&o).unwrap();
+        assert!(
+            out.starts_with(
+                "# strapsim run: x of x.toml, with --seed 7 --rate 200 --preset mpu6050\n# mine\n"
+            ),
+            "{out}"
+        );
+        let t: toml::Table = toml::from_str(&out).unwrap();
+        assert_eq!(t["imu_rate_hz"].as_float(), Some(200.0));
+        assert_eq!(t["seed"].as_integer(), Some(7));
+        assert_eq!(t["imu"]["preset"].as_str(), Some("mpu6050"));
+        assert_eq!(
+            t["imu"]["temperature"]["value_c"].as_float(),
+            Some(60.0),
+            "the inline table's other keys stay"
+        );
+        let huge = Overrides { seed: Some(u64::MAX), ..Overrides::default() };
+        assert!(s.text_with(&huge).unwrap().contains("--seed 18446744073709551615 (above a TOML integer"));
+    }
 
     #[test]
     fn every_builtin_scenario_parses_and_can_be_flown() {

@@ -84,14 +84,17 @@ pub fn run(a: &RecordArgs) -> Result<()> {
     if !a.zenoh && a.idle.is_given() {
         bail!("--idle-timeout-s is for --zenoh (a local recorder sees its publishers leave)");
     }
-    // The run's own recorder (--from-start, started by `strapsim run`) writes into the folder
-    // the run holds; any other recorder takes the folder for itself.
-    let _lock = if a.from_start {
+    // The run's own recorder (started by `strapsim run`, which holds the folder and is its
+    // parent) writes into that folder; any other recorder takes the folder for itself.
+    // SAFETY: getppid has no preconditions.
+    let parent = unsafe { libc::getppid() }.to_string();
+    let own = std::env::var(strapsim_bus::LAUNCHER_PID_ENV).is_ok_and(|pid| pid == parent);
+    let _lock = if own {
         None
     } else {
         std::fs::create_dir_all(&a.out)
             .with_context(|| format!("--out: cannot create {}", a.out.display()))?;
-        Some(crate::out::FolderLock::take(&a.out).context("--out")?)
+        crate::out::FolderLock::take(&a.out).context("--out")?
     };
     let mut opts = LiveOptions {
         topics: a.topic.clone(),

@@ -190,6 +190,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&logs)
         .with_context(|| format!("cannot create the run folder {}", dir.display()))?;
     let _lock = crate::out::FolderLock::take(&dir).context("--out")?;
+    let scenario_text = scenario.text_with(&a.overrides)?;
     // An earlier run's summary and report in this folder would describe files this run is
     // replacing (and a run that is killed writes none of its own).
     for stale in ["summary.json", "summary.txt", "report.html", "report.md", "pacing.json"] {
@@ -202,7 +203,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         }
     }
     let scenario_path = dir.join("scenario.toml");
-    std::fs::write(&scenario_path, scenario.text_with(&a.overrides)?)
+    std::fs::write(&scenario_path, scenario_text)
         .with_context(|| format!("cannot write {}", scenario_path.display()))?;
     let pacing_out = speed.map(|_| dir.join("pacing.json"));
     let format: Format = a.format.into();
