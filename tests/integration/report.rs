@@ -167,12 +167,26 @@ fn bad_instance_tables_are_rejected_with_their_line_and_key() {
         ("[ins.x]\n", "ins.x.input"),
         ("[ins.raw]\ninput = \"imu/raw\"\nschem = \"rk4\"\n", "unknown field `schem`"),
         ("[ins]\nscheme = \"first-order\"\n[ins.y]\ninput = \"imu/errors\"\n", "ins.y.input"),
+        ("[ins]\nscheme = \"fast\"\n", "ins.scheme: unknown variant `fast`"),
     ] {
         let scenario = with_raw_ins(&dir, extra);
         let err = run_err(&["run", &scenario, "--offline", "--duration", "1", "--out", &dir.arg("bad")]);
         assert!(err.contains(expect), "{extra:?}: {err}");
         assert!(err.contains("demo-raw.toml:"), "{extra:?}: no file:line in {err}");
     }
+    // The place of a key of [ins] or [ins.NAME]: the key's line, not the first `[ins` of the
+    // text (here in a comment) nor the table's header.
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/straight.toml"))
+        .unwrap();
+    let head = format!("# a comment naming [ins\n{text}\n[ins.raw]\ninput = \"imu/ideal\"\n");
+    let line = head.lines().count() + 3;
+    let scenario = dir.write("placed.toml", &format!("{head}\n[ins]\nscheme = \"fast\"\n"));
+    let err = run_err(&["run", &scenario, "--offline", "--duration", "1", "--out", &dir.arg("bad")]);
+    assert!(err.contains(&format!("placed.toml:{line}:10: ins.scheme: unknown variant `fast`")), "{err}");
+    let scenario = dir.write("placed.toml", &format!("{head}schem = \"rk4\"\n"));
+    let line = head.lines().count() + 1;
+    let err = run_err(&["run", &scenario, "--offline", "--duration", "1", "--out", &dir.arg("bad")]);
+    assert!(err.contains(&format!("placed.toml:{line}:1: ins.raw.schem: unknown field `schem`")), "{err}");
     let err = run_err(&["report", &dir.arg("no-such-run")]);
     assert!(err.contains("not a run folder"), "{err}");
     std::fs::create_dir_all(dir.path("empty")).unwrap();

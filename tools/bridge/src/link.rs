@@ -103,7 +103,7 @@ impl Link {
         let mut config = match self {
             Link::ConfigFile(path) => zenoh::Config::from_file(path).map_err(|e| LinkError::ConfigFile {
                 path: path.display().to_string(),
-                message: e.to_string(),
+                message: without_source_location(&e.to_string()),
             })?,
             _ => zenoh::Config::default(),
         };
@@ -111,7 +111,7 @@ impl Link {
             config.insert_json5(key, &value).map_err(|e| LinkError::ConfigKey {
                 key,
                 value: value.clone(),
-                message: e.to_string(),
+                message: without_source_location(&e.to_string()),
             })?;
         }
         Ok(config)
@@ -165,6 +165,15 @@ impl core::fmt::Display for Link {
             Link::Listen(eps) => write!(f, "listen on {}", eps.join(", ")),
             Link::ConfigFile(p) => write!(f, "configuration {}", p.display()),
         }
+    }
+}
+
+/// A Zenoh error's text without the place in Zenoh's source it was made at (its errors end in
+/// ` at /…/zenoh-config-1.10.2/src/lib.rs:1507.`), which says nothing to a user.
+fn without_source_location(message: &str) -> String {
+    match message.rfind(" at /") {
+        Some(i) if message[i..].contains(".rs:") => message[..i].trim_end().to_owned(),
+        _ => message.to_owned(),
     }
 }
 
@@ -232,5 +241,6 @@ mod tests {
     fn a_missing_config_file_names_the_file() {
         let e = Link::ConfigFile("no/such/zenoh.json5".into()).config().unwrap_err();
         assert!(e.to_string().starts_with("no/such/zenoh.json5: "), "{e}");
+        assert!(!e.to_string().contains(".rs:"), "no place in Zenoh's source: {e}");
     }
 }

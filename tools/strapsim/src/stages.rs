@@ -250,13 +250,41 @@ struct InsInstanceSpec {
     scheme: Option<Scheme>,
 }
 
+/// The first key of `t` that `T` refuses on its own, with the message: which key of a table a
+/// deserialization error is about (a table read as a plain `toml::Table` has lost its places).
+fn refused_key<T: serde::de::DeserializeOwned>(t: &toml::Table) -> Option<(String, String)> {
+    t.iter().find_map(|(k, v)| {
+        let one = toml::Table::from_iter([(k.clone(), v.clone())]);
+        toml::Value::Table(one)
+            .try_into::<T>()
+            .err()
+            .map(|e: toml::de::Error| (k.clone(), e.message().to_owned()))
+    })
+}
+
 /// The `[ins]` table: its keys, and its sub-tables `[ins.NAME]` in file order.
 fn ins_table(s: &Scenario) -> Result<(InsSpec, Vec<(String, InsInstanceSpec)>)> {
     let Some(table) = s.section::<toml::Table>("ins")? else { return Ok((InsSpec::default(), Vec::new())) };
+    // Where each key of the table is written (a sub-table's span starts at its first key).
+    let places: std::collections::BTreeMap<String, toml::Spanned<toml::Value>> =
+        s.section("ins")?.unwrap_or_default();
+    let place = |k: &str| places.get(k).map(|v| v.span().start);
+    let header = |name: &str| s.text.find(&format!("[ins.{name}]"));
     let at = |name: &str, msg: String| {
-        let pos = s.text.find(&format!("[ins.{name}]")).or_else(|| s.text.find("[ins")).unwrap_or(0);
+        let pos = header(name).or_else(|| place(name)).unwrap_or(0);
         let key = if name.is_empty() { "ins".to_owned() } else { format!("ins.{name}") };
         s.source().error_at(pos, key, msg)
+    };
+    // An error about a key of `[ins.NAME]` (`name`) or of `[ins]` itself (""), at that key.
+    let at_key = |name: &str, key: &str, msg: String| {
+        let pos = if name.is_empty() {
+            place(key)
+        } else {
+            let from = header(name).or_else(|| place(name)).unwrap_or(0);
+            s.text[from..].find(&format!("\n{key}")).map(|i| from + i + 1)
+        };
+        let path = if name.is_empty() { format!("ins.{key}") } else { format!("ins.{name}.{key}") };
+        s.source().error_at(pos.unwrap_or(0), path, msg)
     };
     let mut own = toml::Table::new();
     let mut instances = Vec::new();
@@ -273,14 +301,24 @@ fn ins_table(s: &Scenario) -> Result<(InsSpec, Vec<(String, InsInstanceSpec)>)> 
                  name a well-known topic (nav/{k})"
             )))?;
         }
-        let spec: InsInstanceSpec =
-            toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| err(e.message().to_owned()))?;
+        let spec: InsInstanceSpec = match toml::Value::Table(t.clone()).try_into() {
+            Ok(spec) => spec,
+            Err(e) => Err(match refused_key::<InsInstanceSpec>(&t) {
+                Some((key, msg)) => at_key(&k, &key, msg),
+                None => err(toml::de::Error::message(&e).to_owned()),
+            })?,
+        };
         instances.push((k, spec));
     }
     // The order of the file, not of the map.
     instances.sort_by_key(|(k, _)| s.text.find(&format!("[ins.{k}]")).unwrap_or(usize::MAX));
-    let spec: InsSpec =
-        toml::Value::Table(own).try_into().map_err(|e: toml::de::Error| at("", e.message().to_owned()))?;
+    let spec: InsSpec = match toml::Value::Table(own.clone()).try_into() {
+        Ok(spec) => spec,
+        Err(e) => Err(match refused_key::<InsSpec>(&own) {
+            Some((key, msg)) => at_key("", &key, msg),
+            None => at("", toml::de::Error::message(&e).to_owned()),
+        })?,
+    };
     Ok((spec, instances))
 }
 
