@@ -440,9 +440,14 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
         self.line
     }
 
+    /// The next row with its [`last_line`](Self::last_line).
+    pub fn next_numbered(&mut self) -> Option<Result<(u64, T), CsvError>> {
+        self.next().map(|row| row.map(|r| (self.line, r)))
+    }
+
     /// The rows left, each with its [`last_line`](Self::last_line).
     pub fn numbered(mut self) -> impl Iterator<Item = Result<(u64, T), CsvError>> {
-        std::iter::from_fn(move || self.next().map(|row| row.map(|r| (self.line, r))))
+        std::iter::from_fn(move || self.next_numbered())
     }
 
     fn record_line(&self) -> u64 {
@@ -547,12 +552,12 @@ impl<R: Read, T: CsvRecord> CsvReader<R, T> {
             };
             return Err(self.field_err(line, "seq", message));
         }
-        self.last_time_ns = Some(ns);
-        self.last_seq = Some(seq);
-        self.rows += 1;
         if let Err((k, message)) = T::check_cells(ns, &self.values[1..]) {
             return Err(self.field_err(line, T::COLUMNS[k], message));
         }
+        self.last_time_ns = Some(ns);
+        self.last_seq = Some(seq);
+        self.rows += 1;
         Ok(Some(T::from_cells(seq, ns, &self.values[1..])))
     }
 }

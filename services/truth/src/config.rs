@@ -201,6 +201,9 @@ pub const DURATION_S: Range = Range::above(0.0, MAX_DURATION_S);
 pub const MAX_DURATION_S: f64 = 1e7;
 /// The fastest vehicle, m/s (three times a re-entry capsule's speed in a dive).
 pub const MAX_SPEED_M_S: f64 = 1e4;
+/// Heights of a trajectory, m (the initial one's, and every generated or recorded one's: where
+/// the gravity model holds).
+pub const HEIGHT_M: core::ops::RangeInclusive<f64> = -1000.0..=100_000.0;
 /// Speeds along body x, m/s.
 pub const SPEED_M_S: Range = Range::closed(0.0, MAX_SPEED_M_S);
 /// Speed changes of an `accelerate` segment, m/s.
@@ -239,7 +242,7 @@ impl Trajectory {
                 x.abs() <= 180.0
             })?;
         let alt = src.check(&initial.alt_m, "initial.alt_m", "a height in [-1000, 100000] m", |x| {
-            (-1000.0..=100_000.0).contains(&x)
+            HEIGHT_M.contains(&x)
         })?;
         let speed = match &initial.speed_m_s {
             Some(v) => {

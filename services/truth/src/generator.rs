@@ -24,7 +24,7 @@ use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
 
 use strapsim_config::num;
 
-use crate::config::{MAX_DURATION_S, MAX_SPEED_M_S, Trajectory};
+use crate::config::{HEIGHT_M, MAX_DURATION_S, MAX_SPEED_M_S, Trajectory};
 use crate::profile::{Command, Kinematics, Law, compile, predict_end};
 
 /// The temperature stamped on ideal IMU samples: the reference T0 of the error models (°C).
@@ -429,7 +429,7 @@ impl TruthGenerator {
                 "latitude {:.6}°, beyond ±{MAX_LAT_DEG}° (the navigation frame is singular at the poles)",
                 lat.to_degrees()
             )
-        } else if !(-1000.0 - DOMAIN_SLACK_M..=100_000.0 + DOMAIN_SLACK_M).contains(&alt) {
+        } else if !(HEIGHT_M.start() - DOMAIN_SLACK_M..=HEIGHT_M.end() + DOMAIN_SLACK_M).contains(&alt) {
             format!("height {} m, outside [-1000, 100000] m", num(alt))
         } else if !(0.0..=MAX_SPEED_M_S * (1.0 + 1e-9)).contains(&speed) {
             format!("speed {} m/s, above {} m/s", num(speed), num(MAX_SPEED_M_S))

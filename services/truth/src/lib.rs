@@ -22,7 +22,7 @@ pub mod generator;
 pub mod profile;
 mod source;
 
-pub use config::{InitialSpec, Motion, SegmentKind, SegmentSpec, Trajectory, TrajectoryDoc};
+pub use config::{HEIGHT_M, InitialSpec, Motion, SegmentKind, SegmentSpec, Trajectory, TrajectoryDoc};
 pub use fitted::{Fit, FitError, FittedGenerator, Knot};
 pub use generator::{
     IDEAL_TEMPERATURE_C, MAX_LAT_DEG, PlannedSegment, TruthError, TruthGenerator, initial_state,

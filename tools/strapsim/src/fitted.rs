@@ -211,7 +211,7 @@ pub fn read(path: &Path) -> Result<Vec<Knot>> {
                 r.pos_at
             );
         }
-        if !(-1000.0..=100_000.0).contains(&alt_m) {
+        if !strapsim_truth::HEIGHT_M.contains(&alt_m) {
             bail!("{}: alt_m: expected a height in [-1000, 100000] m, found {alt_m}", r.pos_at);
         }
     }

@@ -436,21 +436,15 @@ pub fn fail_run(run: &str, procs: &mut [Process], why: StopReason) -> anyhow::Er
             let p = &procs[i];
             let e = p.exit.expect("reaped");
             let tail = log_tail(&p.log, 8);
-            if tail.trim().is_empty() {
-                return anyhow::anyhow!(
-                    "stage `{}` (pid {}) {}; the run was stopped. Its log {} is empty",
-                    p.name,
-                    p.child.id(),
-                    e.describe(),
-                    p.log.display()
-                );
-            }
+            let log = match tail.trim() {
+                "" => format!("Its log {} is empty", p.log.display()),
+                _ => format!("Last lines of {}:\n{tail}", p.log.display()),
+            };
             anyhow::anyhow!(
-                "stage `{}` (pid {}) {}; the run was stopped. Last lines of {}:\n{tail}",
+                "stage `{}` (pid {}) {}; the run was stopped. {log}",
                 p.name,
                 p.child.id(),
-                e.describe(),
-                p.log.display()
+                e.describe()
             )
         }
         StopReason::Interrupted => anyhow::anyhow!(

@@ -180,6 +180,9 @@ impl Scenario {
     /// it was), headed by a comment naming them: the run folder's `scenario.toml`, which the
     /// report reads and which runs the same chain again. Without overrides, the text itself.
     pub fn text_with(&self, o: &Overrides) -> Result<String> {
+        if *o == Overrides::default() {
+            return Ok(self.text.clone());
+        }
         let mut flags = Vec::new();
         let mut doc: toml_edit::DocumentMut =
             self.text.parse().with_context(|| format!("{}: cannot edit the scenario", self.origin))?;
@@ -210,9 +213,6 @@ impl Scenario {
                 doc["imu"] = toml_edit::table();
             }
             doc["imu"]["preset"] = toml_edit::value(p);
-        }
-        if flags.is_empty() {
-            return Ok(self.text.clone());
         }
         Ok(format!("# strapsim run: {} of {}, with {}\n{doc}", self.name, self.origin, flags.join(" ")))
     }

@@ -250,24 +250,35 @@ struct InsInstanceSpec {
     scheme: Option<Scheme>,
 }
 
-/// The first key of `t` that `T` refuses on its own, with the message: which key of a table a
-/// deserialization error is about (a table read as a plain `toml::Table` has lost its places).
-fn refused_key<T: serde::de::DeserializeOwned>(t: &toml::Table) -> Option<(String, String)> {
-    t.iter().find_map(|(k, v)| {
+/// `t` as `T`, or the error placed where it is: at the first key `T` refuses on its own
+/// (`at_key`; a table read as a plain `toml::Table` has lost its places), or at the table
+/// (`whole`) when no key alone is refused.
+fn table_as<T: serde::de::DeserializeOwned, E>(
+    t: toml::Table,
+    at_key: impl Fn(&str, String) -> E,
+    whole: impl FnOnce(String) -> E,
+) -> Result<T, E> {
+    let e: toml::de::Error = match toml::Value::Table(t.clone()).try_into() {
+        Ok(v) => return Ok(v),
+        Err(e) => e,
+    };
+    let refused = t.iter().find_map(|(k, v)| {
         let one = toml::Table::from_iter([(k.clone(), v.clone())]);
-        toml::Value::Table(one)
-            .try_into::<T>()
-            .err()
-            .map(|e: toml::de::Error| (k.clone(), e.message().to_owned()))
+        toml::Value::Table(one).try_into::<T>().err().map(|e: toml::de::Error| (k, e.message().to_owned()))
+    });
+    Err(match refused {
+        Some((k, message)) => at_key(k, message),
+        None => whole(e.message().to_owned()),
     })
 }
 
 /// The `[ins]` table: its keys, and its sub-tables `[ins.NAME]` in file order.
 fn ins_table(s: &Scenario) -> Result<(InsSpec, Vec<(String, InsInstanceSpec)>)> {
-    let Some(table) = s.section::<toml::Table>("ins")? else { return Ok((InsSpec::default(), Vec::new())) };
-    // Where each key of the table is written (a sub-table's span starts at its first key).
-    let places: std::collections::BTreeMap<String, toml::Spanned<toml::Value>> =
-        s.section("ins")?.unwrap_or_default();
+    // Each key with where it is written (a sub-table's span starts at its first key).
+    let Some(places) = s.section::<std::collections::BTreeMap<String, toml::Spanned<toml::Value>>>("ins")?
+    else {
+        return Ok((InsSpec::default(), Vec::new()));
+    };
     let place = |k: &str| places.get(k).map(|v| v.span().start);
     let header = |name: &str| s.text.find(&format!("[ins.{name}]"));
     let at = |name: &str, msg: String| {
@@ -288,37 +299,30 @@ fn ins_table(s: &Scenario) -> Result<(InsSpec, Vec<(String, InsInstanceSpec)>)> 
     };
     let mut own = toml::Table::new();
     let mut instances = Vec::new();
-    for (k, v) in table {
-        let toml::Value::Table(t) = v else {
-            own.insert(k, v);
+    // In the order of the file, as a `toml::Table` keeps it.
+    let mut entries: Vec<_> = places.iter().collect();
+    entries.sort_by_key(|(_, v)| v.span().start);
+    for (k, v) in entries {
+        let toml::Value::Table(t) = v.get_ref() else {
+            own.insert(k.clone(), v.get_ref().clone());
             continue;
         };
-        let err = |msg: String| at(&k, msg);
         let valid = Topic::parse(&format!("nav/{k}")).is_some_and(|t| !Topic::WELL_KNOWN.contains(&t));
         if !valid {
-            Err(err(format!(
-                "`{k}` is not an instance name: expected 1-32 characters of [a-z0-9-] that do not \
-                 name a well-known topic (nav/{k})"
-            )))?;
+            Err(at(
+                k,
+                format!(
+                    "`{k}` is not an instance name: expected 1-32 characters of [a-z0-9-] that do not \
+                     name a well-known topic (nav/{k})"
+                ),
+            ))?;
         }
-        let spec: InsInstanceSpec = match toml::Value::Table(t.clone()).try_into() {
-            Ok(spec) => spec,
-            Err(e) => Err(match refused_key::<InsInstanceSpec>(&t) {
-                Some((key, msg)) => at_key(&k, &key, msg),
-                None => err(toml::de::Error::message(&e).to_owned()),
-            })?,
-        };
-        instances.push((k, spec));
+        let spec: InsInstanceSpec = table_as(t.clone(), |key, msg| at_key(k, key, msg), |msg| at(k, msg))?;
+        instances.push((k.clone(), spec));
     }
     // The order of the file, not of the map.
     instances.sort_by_key(|(k, _)| s.text.find(&format!("[ins.{k}]")).unwrap_or(usize::MAX));
-    let spec: InsSpec = match toml::Value::Table(own.clone()).try_into() {
-        Ok(spec) => spec,
-        Err(e) => Err(match refused_key::<InsSpec>(&own) {
-            Some((key, msg)) => at_key("", &key, msg),
-            None => at("", toml::de::Error::message(&e).to_owned()),
-        })?,
-    };
+    let spec: InsSpec = table_as(own, |key, msg| at_key("", key, msg), |msg| at("", msg))?;
     Ok((spec, instances))
 }
 

@@ -88,16 +88,13 @@ pub fn run(a: &GnssArgs) -> Result<()> {
     let seed = a.seed.unwrap_or(seed);
     let path = truth_path.display().to_string();
     let mut rows = CsvReader::<_, StateRow>::open(truth_path)?;
-    let first = match rows.next() {
-        Some(r) => r?,
-        None => bail!("{path}: no data rows after the header"),
+    let Some(first) = rows.next_numbered().transpose()? else {
+        bail!("{path}: no data rows after the header")
     };
-    let first_line = rows.last_line();
-    let Some(second) = rows.next().transpose()? else {
+    let Some(second) = rows.next_numbered().transpose()? else {
         bail!("{path}: one row is not enough to know the truth sample rate")
     };
-    let second_line = rows.last_line();
-    let rate = 1e9 / (second.sim_time_ns - first.sim_time_ns) as f64;
+    let rate = 1e9 / (second.1.sim_time_ns - first.1.sim_time_ns) as f64;
     let receiver = Receiver::new(&cfg, seed, rate).with_context(|| format!("{path} at {rate} Hz"))?;
     let mut driver = Driver::new(receiver);
     let mut w = CsvWriter::create::<GnssSample>(out)?;
@@ -111,7 +108,7 @@ pub fn run(a: &GnssArgs) -> Result<()> {
         }
         Ok(())
     };
-    let rows = [Ok((first_line, first)), Ok((second_line, second))].into_iter().chain(rows.numbered());
+    let rows = [first, second].into_iter().map(Ok).chain(rows.numbered());
     for row in rows {
         let (line, row) = row?;
         let truth = TruthSample {

@@ -118,26 +118,24 @@ pub fn run(a: &ImuArgs) -> Result<()> {
     };
     let path = ideal.display().to_string();
     let mut reader = crate::progress::open_csv::<ImuSample>(ideal, "imu")?;
-    let Some(first) = reader.next().transpose()? else { bail!("{path}: no data rows after the header") };
-    let first_line = reader.last_line();
-    let second = reader.next().transpose()?;
-    let second_line = reader.last_line();
+    let Some((first_line, first)) = reader.next_numbered().transpose()? else {
+        bail!("{path}: no data rows after the header")
+    };
+    let second = reader.next_numbered().transpose()?;
     let rate = match a.rate {
         Some(r) if r.is_finite() && r > 0.0 => r,
         Some(r) => bail!("--rate: expected a rate > 0 Hz, found {r}"),
         None => {
             // A lone row covers (0, t]: its time is the period (the interval convention).
-            let period_ns =
-                second.map_or(first.header.sim_time_ns, |s| s.header.sim_time_ns - first.header.sim_time_ns);
+            let period_ns = second
+                .map_or(first.header.sim_time_ns, |(_, s)| s.header.sim_time_ns - first.header.sim_time_ns);
             if period_ns <= 0 {
                 bail!("{path}: cannot take the sample rate from the first rows (give --rate)");
             }
             1e9 / period_ns as f64
         }
     };
-    let rows = std::iter::once(Ok((first_line, first)))
-        .chain(second.map(|s| Ok((second_line, s))))
-        .chain(reader.numbered());
+    let rows = std::iter::once((first_line, first)).chain(second).map(Ok).chain(reader.numbered());
     let seed = a.seed.unwrap_or(0);
     let mut stage = ImuStage::new(&cfg, seed, rate)?;
     if let Some(cal) = calibration {

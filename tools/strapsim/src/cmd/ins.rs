@@ -92,15 +92,12 @@ pub fn run(a: &InsArgs) -> Result<()> {
     crate::args::ensure_distinct(&[("the IMU", imu_path), ("--init-from", init_path)], &[("--out", out)])?;
     let (scheme, convention): (Scheme, SampleConvention) = (a.scheme.into(), a.sample_convention.into());
     let mut reader = crate::progress::open_csv::<ImuSample>(imu_path, "ins")?;
-    let first = match reader.next() {
-        Some(r) => r?,
-        None => bail!("{}: no data rows after the header", imu_path.display()),
+    let Some((first_line, first)) = reader.next_numbered().transpose()? else {
+        bail!("{}: no data rows after the header", imu_path.display())
     };
-    let first_line = reader.last_line();
-    let second = reader.next().transpose()?;
-    let second_line = reader.last_line();
+    let second = reader.next_numbered().transpose()?;
     let period_ns = match second {
-        Some(s) => s.header.sim_time_ns - first.header.sim_time_ns,
+        Some((_, s)) => s.header.sim_time_ns - first.header.sim_time_ns,
         None if convention == SampleConvention::Interval => first.header.sim_time_ns,
         None => bail!("{}: one row is not enough to know the sample period", imu_path.display()),
     };
@@ -130,9 +127,7 @@ pub fn run(a: &InsArgs) -> Result<()> {
         Ok(())
     };
     write(&mut w, &ins)?;
-    let rows = std::iter::once(Ok((first_line, first)))
-        .chain(second.map(|s| Ok((second_line, s))))
-        .chain(reader.numbered());
+    let rows = std::iter::once((first_line, first)).chain(second).map(Ok).chain(reader.numbered());
     for row in rows {
         let (line, sample) = row?;
         ins.step(&sample).with_context(|| format!("{}:{line}", imu_path.display()))?;
