@@ -117,7 +117,8 @@ pub fn radii(lat_rad: f64) -> Radii {
     radii_from_sin(lat_rad.sin())
 }
 
-fn gravity_from_sin(sin_lat: f64, h: f64) -> f64 {
+/// Normal gravity g(φ, h) from sin φ (eq. 3.43), m/s²: [`gravity`] for a caller that has sin φ.
+pub fn gravity_from_sin(sin_lat: f64, h: f64) -> f64 {
     let [a1, a2, a3, a4, a5, a6] = GRAVITY_A;
     let s2 = sin_lat * sin_lat;
     a1 * (1.0 + a2 * s2 + a3 * s2 * s2) + (a4 + a5 * s2) * h + a6 * h * h

@@ -23,6 +23,7 @@
 
 pub mod earth;
 pub mod frame;
+pub mod near;
 
 pub use earth::{EarthFrame, Geodetic, PositionRates, Radii};
 pub use frame::{Attitude, Body, Dcm, Euler, Ned, Rotation, Vec3};

@@ -1,5 +1,6 @@
 //! Truth generator throughput on one core: samples/s (truth state + ideal IMU) for a
-//! manoeuvring flight at 100 Hz (4 RK4 substeps per sample) and at 1 kHz (1 substep).
+//! manoeuvring flight at 100 Hz (one RK6 step of 7 evaluations per sample) and at 1 kHz (one
+//! RK4 step of 4), the median and the best of 7 passes.
 //!
 //! Run: `cargo bench -p strapsim-truth --bench truth_samples`
 
@@ -18,14 +19,17 @@ fn flight(rate_hz: f64) -> String {
     )
 }
 
+/// Timed passes over the whole flight per rate.
+const ROUNDS: usize = 7;
+
 fn main() {
     println!("truth_samples: manoeuvring flight (turn, climb, cruise), one core");
     for rate in [100.0, 1000.0] {
         let text = flight(rate);
         let t = TrajectoryDoc::parse(&Source::new("bench.toml", &text)).expect("valid trajectory");
-        let mut best = f64::INFINITY;
+        let mut times = Vec::with_capacity(ROUNDS);
         let mut n = 0;
-        for _ in 0..3 {
+        for _ in 0..ROUNDS {
             let mut g = TruthGenerator::new(&t).expect("flyable");
             n = 0;
             let start = Instant::now();
@@ -33,13 +37,16 @@ fn main() {
                 black_box(s);
                 n += 1;
             }
-            best = best.min(start.elapsed().as_secs_f64());
+            times.push(start.elapsed().as_secs_f64());
         }
-        let r = n as f64 / best;
+        times.sort_by(f64::total_cmp);
+        let (best, median) = (times[0], times[ROUNDS / 2]);
         println!(
-            "  {rate} Hz: {n} samples, {:.3} M samples/s ({:.0} ns/sample, best of 3)",
-            r / 1e6,
-            1e9 / r
+            "  {rate} Hz: {n} samples, {:.3} M samples/s median of {ROUNDS} rounds ({:.0} ns/sample), \
+             best {:.3} M/s",
+            n as f64 / median / 1e6,
+            1e9 * median / n as f64,
+            n as f64 / best / 1e6
         );
     }
 }

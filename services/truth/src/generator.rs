@@ -2,11 +2,22 @@
 //! IMU interval, the truth state at its end and the ideal IMU sample averaged over it (SPEC §3).
 //!
 //! One ODE carries the attitude quaternion q_nb, the NED velocity, the geodetic position and two
-//! accumulators, ∫ω_ib_b dt and ∫f_b dt. It is integrated with classical Runge–Kutta (4th
-//! order) in substeps of at most [`TruthGenerator::DEFAULT_MAX_SUBSTEP_S`], split at segment
-//! boundaries so that no step straddles a change of command law. The accumulators make each IMU
-//! sample the exact interval average to the integrator's order (RK4 on a pure quadrature is
-//! Simpson's rule), consistent with the integrated position, velocity and attitude.
+//! accumulators, ∫ω_ib_b dt and ∫f_b dt. Each IMU interval is split at segment boundaries and at
+//! the command laws' breakpoints, so that no step straddles a jump of a command's derivatives,
+//! and each piece is integrated with whichever explicit Runge–Kutta method takes fewer
+//! right-hand-side evaluations for the same accuracy: Butcher's 7-stage 6th-order method in
+//! steps of at most 4 × [`TruthGenerator::DEFAULT_MAX_SUBSTEP_S`] (10 ms: one step, 7
+//! evaluations, per 100 Hz interval), or classical RK4 in steps of at most
+//! [`TruthGenerator::DEFAULT_MAX_SUBSTEP_S`] (2.5 ms: one step per 1 kHz interval, and the short
+//! pieces next to a breakpoint). RK6 in 10 ms steps is about 50 times closer to the converged
+//! solution than RK4 in 2.5 ms steps (tested against RK4 in 1 ms steps). The accumulators make
+//! each IMU sample the exact interval average to the integrator's order (RK4 on a pure
+//! quadrature is Simpson's rule), consistent with the integrated position, velocity and attitude.
+//!
+//! The right-hand side takes sin φ, cos φ and 1/(R + h) from anchors near the last position
+//! ([`strapsim_nav::near`]), the DCM from the stage's quaternion with one division, and the
+//! sines and cosines of roll and pitch from the DCM: no `sin_cos`, `atan2` or square root per
+//! evaluation except the commanded turn's `tan` of the roll.
 //!
 //! Inverse mechanization (SPEC §3):
 //! `ω_ib_b = ω_nb_b + C_bn (ω_ie_n + ω_en_n)`, `f_b = C_bn (v̇_n + (2ω_ie_n + ω_en_n) × v_n − g_n)`.
@@ -16,9 +27,10 @@
 
 use core::cell::Cell;
 
-use nalgebra::{Quaternion, UnitQuaternion};
-use strapsim_nav::earth::{EarthFrame, PositionRates, gravity};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion};
+use strapsim_nav::earth::{EarthFrame, OMEGA_IE, gravity, gravity_from_sin};
 use strapsim_nav::frame::{Attitude, Dcm, Euler, Rotation};
+use strapsim_nav::near::{InvRadii, LatTrig};
 use strapsim_nav::{Body, Ned, State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
 
@@ -128,13 +140,41 @@ pub fn inverse_mechanization(
     w_nb_b: Vec3<Body>,
     vdot_n: Vec3<Ned>,
 ) -> (Vec3<Body>, Vec3<Body>) {
-    let w_ie = earth.omega_ie_n();
-    let w_en = earth.omega_en_n(v_n);
-    let g = earth.gravity_n();
+    let terms = (earth.omega_ie_n(), earth.omega_en_n(v_n), earth.gravity_n());
+    inverse_mechanization_with(terms, c_bn, v_n, w_nb_b, vdot_n)
+}
+
+/// [`inverse_mechanization`] with the Earth terms `(ω_ie_n, ω_en_n, g_n)` computed by the caller.
+fn inverse_mechanization_with(
+    (w_ie, w_en, g): (Vec3<Ned>, Vec3<Ned>, Vec3<Ned>),
+    c_bn: Dcm<Ned, Body>,
+    v_n: Vec3<Ned>,
+    w_nb_b: Vec3<Body>,
+    vdot_n: Vec3<Ned>,
+) -> (Vec3<Body>, Vec3<Body>) {
     let w_ib_b = w_nb_b + c_bn * (w_ie + w_en);
     let f_b = c_bn * (vdot_n + (2.0 * w_ie + w_en).cross(&v_n) - g);
     (w_ib_b, f_b)
 }
+
+/// RK6 substeps are at most this many times the RK4 substep: RK6's error in 10 ms steps is
+/// about 1/50 of RK4's in 2.5 ms steps (gyro 4e-15 against 2.5e-13 rad/s, accelerometer 1e-13
+/// against 6e-12 m/s² on the tests' turn, climb and body-rate flight).
+const RK6_SUBSTEPS: f64 = 4.0;
+
+/// Butcher's 7-stage, 6th-order explicit Runge–Kutta method (Butcher, Numerical Methods for
+/// Ordinary Differential Equations, 2016, §324): nodes, stage coefficients, weights.
+const RK6_C: [f64; 7] = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 0.5, 0.5, 1.0];
+const RK6_A: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [1.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [0.0, 2.0 / 3.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0, 0.0, 0.0, 0.0],
+    [-1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0, 0.0, 0.0],
+    [0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 0.5, 0.0],
+    [9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0],
+];
+const RK6_B: [f64; 7] = [11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0, 11.0 / 120.0];
 
 /// ODE state: q (4), v_n (3), lat, lon, h, ∫ω_ib_b (3), ∫f_b (3).
 type Y = [f64; 16];
@@ -174,12 +214,13 @@ pub struct TruthGenerator {
     max_substep_s: f64,
     dt_ns_exact: Option<i64>,
     done: bool,
-    /// The active law's command at the last segment time asked for (bits of τ): RK4's two
-    /// midpoint evaluations, and a substep's end and the next one's start, share it.
-    last_command: Cell<Option<(u64, Command)>>,
-    /// The Earth terms at the last (latitude, height) asked for (bits): RK4's two midpoint
-    /// states mostly share them, their latitudes differing by less than an ulp.
-    last_earth: Cell<Option<(u64, u64, EarthFrame)>>,
+    /// The active law's commands at the last two segment times asked for (bits of τ, the newer
+    /// first): the stages of a substep at the same node (RK4's two midpoints, RK6's two at h/3
+    /// and at h/2), and a substep's end and the next one's start, share them.
+    last_commands: Cell<[Option<(u64, Command)>; 2]>,
+    /// sin φ, cos φ and the radii's reciprocals near the last position asked for.
+    lat_trig: Cell<LatTrig>,
+    inv_radii: Cell<InvRadii>,
 }
 
 impl core::fmt::Debug for TruthGenerator {
@@ -192,7 +233,8 @@ impl core::fmt::Debug for TruthGenerator {
 }
 
 impl TruthGenerator {
-    /// Longest RK4 substep, s. Halving it changes the IMU output by less than 1e-12 relative (tested).
+    /// Longest RK4 substep, s (RK6 steps are at most 4 times longer). Halving it changes the IMU
+    /// output by less than 1e-12 relative (tested).
     pub const DEFAULT_MAX_SUBSTEP_S: f64 = 2.5e-3;
 
     /// A generator for the whole trajectory; fails if a segment cannot be flown.
@@ -224,8 +266,9 @@ impl TruthGenerator {
             max_substep_s: Self::DEFAULT_MAX_SUBSTEP_S,
             dt_ns_exact,
             done: false,
-            last_command: Cell::new(None),
-            last_earth: Cell::new(None),
+            last_commands: Cell::new([None; 2]),
+            lat_trig: Cell::new(LatTrig::at(init.pos.lat_rad)),
+            inv_radii: Cell::new(InvRadii::at(init.pos.lat_rad, init.pos.alt_m)),
         };
         g.activate_next()?;
         Ok(g)
@@ -318,33 +361,21 @@ impl TruthGenerator {
             .filter(|&b| b > start_s && b < end_s)
             .collect();
         self.active = Active { index, start_s, end_s, breaks, law, idle };
-        self.last_command.set(None);
+        self.last_commands.set([None; 2]);
         Ok(())
     }
 
-    /// [`EarthFrame::at`] (cached for a repeated latitude and height).
-    fn earth(&self, lat: f64, h: f64) -> EarthFrame {
-        let key = (lat.to_bits(), h.to_bits());
-        if let Some((a, b, e)) = self.last_earth.get()
-            && (a, b) == key
-        {
-            return e;
-        }
-        let e = EarthFrame::at(lat, h);
-        self.last_earth.set(Some((key.0, key.1, e)));
-        e
-    }
-
-    /// The active law's command at segment time `tau` (cached for a repeated `tau`).
+    /// The active law's command at segment time `tau` (cached for the last two `tau`).
     fn command(&self, tau: f64) -> Command {
         let key = tau.to_bits();
-        if let Some((k, c)) = self.last_command.get()
-            && k == key
-        {
-            return c;
+        let [newer, older] = self.last_commands.get();
+        for (k, c) in [newer, older].into_iter().flatten() {
+            if k == key {
+                return c;
+            }
         }
         let c = self.active.law.command(tau);
-        self.last_command.set(Some((key, c)));
+        self.last_commands.set([Some((key, c)), newer]);
         c
     }
 
@@ -452,51 +483,100 @@ impl TruthGenerator {
         Err(segment_error(&self.traj, i, self.active.start_s, at))
     }
 
-    /// RK4 over offsets `ua..ub` of the interval starting at absolute time `t0`, within the
-    /// active segment.
+    /// Integrates over offsets `ua..ub` of the interval starting at absolute time `t0`, within
+    /// the active segment, with whichever of RK4 (substeps of at most `max_substep_s`) and RK6
+    /// (substeps of at most [`RK6_SUBSTEPS`] times that) takes fewer evaluations.
     fn integrate(&mut self, t0: f64, ua: f64, ub: f64) {
         if ub <= ua {
             return;
         }
-        let n = ((ub - ua) / self.max_substep_s - 1e-9).ceil().max(1.0) as usize;
-        let h = (ub - ua) / n as f64;
-        for i in 0..n {
-            let t = t0 + ua + h * i as f64;
-            let y = &self.y;
-            let k1 = self.deriv(t, y);
-            let k2 = self.deriv(t + 0.5 * h, &axpy(y, 0.5 * h, &k1));
-            let k3 = self.deriv(t + 0.5 * h, &axpy(y, 0.5 * h, &k2));
-            let k4 = self.deriv(t + h, &axpy(y, h, &k3));
-            let mut next = *y;
-            for j in 0..16 {
-                kahan_add(
-                    &mut next[j],
-                    &mut self.y_comp[j],
-                    h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]),
-                );
+        let substeps = |h_max: f64| ((ub - ua) / h_max - 1e-9).ceil().max(1.0) as usize;
+        let n4 = substeps(self.max_substep_s);
+        let n6 = substeps(self.max_substep_s * RK6_SUBSTEPS);
+        if 7 * n6 < 4 * n4 {
+            let h = (ub - ua) / n6 as f64;
+            for i in 0..n6 {
+                self.rk6_substep(t0 + ua + h * i as f64, t0 + ua + h * (i + 1) as f64, h);
             }
-            self.y = next;
+        } else {
+            let h = (ub - ua) / n4 as f64;
+            for i in 0..n4 {
+                self.rk4_substep(t0 + ua + h * i as f64, t0 + ua + h * (i + 1) as f64, h);
+            }
         }
+    }
+
+    /// One classical RK4 step of length `h` from `t` to `t_end` (the next step's start time, so
+    /// that the two evaluate the command at the same τ).
+    fn rk4_substep(&mut self, t: f64, t_end: f64, h: f64) {
+        let y = &self.y;
+        let k1 = self.deriv(t, y);
+        let k2 = self.deriv(t + 0.5 * h, &axpy(y, 0.5 * h, &k1));
+        let k3 = self.deriv(t + 0.5 * h, &axpy(y, 0.5 * h, &k2));
+        let k4 = self.deriv(t_end, &axpy(y, h, &k3));
+        let mut next = *y;
+        for j in 0..16 {
+            kahan_add(
+                &mut next[j],
+                &mut self.y_comp[j],
+                h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]),
+            );
+        }
+        self.y = next;
+    }
+
+    /// One step of Butcher's 7-stage, 6th-order method ([`RK6_A`], [`RK6_B`], [`RK6_C`]) from `t`
+    /// to `t_end`, as [`rk4_substep`](Self::rk4_substep).
+    fn rk6_substep(&mut self, t: f64, t_end: f64, h: f64) {
+        let mut k = [[0.0; 16]; 7];
+        for i in 0..7 {
+            let mut yi = self.y;
+            for (s, a) in RK6_A[i][..i].iter().enumerate() {
+                if *a != 0.0 {
+                    let ha = h * a;
+                    for j in 0..16 {
+                        yi[j] += ha * k[s][j];
+                    }
+                }
+            }
+            let ti = if i == 6 { t_end } else { t + RK6_C[i] * h };
+            k[i] = self.deriv(ti, &yi);
+        }
+        let mut next = self.y;
+        for j in 0..16 {
+            let incr = RK6_B[0] * (k[0][j] + k[6][j])
+                + RK6_B[2] * (k[2][j] + k[3][j])
+                + RK6_B[4] * (k[4][j] + k[5][j]);
+            kahan_add(&mut next[j], &mut self.y_comp[j], h * incr);
+        }
+        self.y = next;
     }
 
     /// The ODE right-hand side at time `t` (s since start).
     fn deriv(&self, t: f64, y: &Y) -> Y {
         let q = Quaternion::new(y[0], y[1], y[2], y[3]);
-        let att: Attitude = Rotation::from_unit_quaternion(UnitQuaternion::from_quaternion(q));
-        let c_nb: Dcm<Body, Ned> = att.dcm();
+        let c_nb = dcm_of(&q);
         let c_bn: Dcm<Ned, Body> = c_nb.transpose();
         let v_n = Vec3::<Ned>::new(y[4], y[5], y[6]);
         let (lat, h) = (y[7], y[9]);
-        let earth = self.earth(lat, h);
+        // The Earth terms from sin φ, cos φ and 1/(R + h) near the last position (SPEC §2).
+        let mut trig = self.lat_trig.get();
+        let (sin_lat, cos_lat) = trig.sin_cos(lat);
+        self.lat_trig.set(trig);
+        let mut radii = self.inv_radii.get();
+        let (inv_rm_h, inv_rn_h) = radii.get(lat, h);
+        self.inv_radii.set(radii);
+        let w_ie = Vec3::<Ned>::new(OMEGA_IE * cos_lat, 0.0, -OMEGA_IE * sin_lat);
+        let east_rate = v_n.y() * inv_rn_h;
+        let w_en = Vec3::<Ned>::new(east_rate, -v_n.x() * inv_rm_h, -east_rate * (sin_lat / cos_lat));
+        let g = Vec3::<Ned>::new(0.0, 0.0, gravity_from_sin(sin_lat, h));
 
         let (w_nb_b, vdot_n): (Vec3<Body>, Vec3<Ned>) = if self.active.idle {
             (Vec3::zero(), Vec3::zero())
         } else {
             match self.command(t - self.active.start_s) {
                 Command::Euler { rates, along_accel_m_s2 } => {
-                    // body_rates reads roll and pitch only.
-                    let (roll, pitch) = att.roll_pitch();
-                    let w = Euler::new(roll, pitch, 0.0).body_rates(&rates);
+                    let w = body_rates(&q, &c_nb, &rates);
                     let v_b = c_bn * v_n;
                     let vdot_b = Vec3::new(along_accel_m_s2, 0.0, 0.0) + w.cross(&v_b);
                     (w, c_nb * vdot_b)
@@ -505,14 +585,59 @@ impl TruthGenerator {
             }
         };
 
-        let (w_ib_b, f_b) = inverse_mechanization(&earth, c_bn, v_n, w_nb_b, vdot_n);
+        let (w_ib_b, f_b) = inverse_mechanization_with((w_ie, w_en, g), c_bn, v_n, w_nb_b, vdot_n);
         // q̇ = ½ q ⊗ [0, ω_nb_b]
         let qd = q * Quaternion::new(0.0, w_nb_b.x(), w_nb_b.y(), w_nb_b.z()) * 0.5;
-        let PositionRates { lat_rad_s, lon_rad_s, alt_m_s } = earth.position_rates(v_n);
+        let (lat_rad_s, lon_rad_s, alt_m_s) = (v_n.x() * inv_rm_h, east_rate / cos_lat, -v_n.z());
         let [vdot_n, w_ib_b, f_b] = [vdot_n.to_array(), w_ib_b.to_array(), f_b.to_array()];
         [
             qd.w, qd.i, qd.j, qd.k, vdot_n[0], vdot_n[1], vdot_n[2], lat_rad_s, lon_rad_s, alt_m_s,
             w_ib_b[0], w_ib_b[1], w_ib_b[2], f_b[0], f_b[1], f_b[2],
         ]
     }
+}
+
+/// C_nb of the RK stage's quaternion `q` (within a few 1e-16 of the unit sphere), as of `q/|q|`:
+/// `C = I + s [w u× + u×u×]` terms with `s = 2/|q|²`, one division instead of a square root
+/// and four.
+fn dcm_of(q: &Quaternion<f64>) -> Dcm<Body, Ned> {
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    let s = 2.0 / (w * w + x * x + y * y + z * z);
+    let (xx, yy, zz) = (s * x * x, s * y * y, s * z * z);
+    let (xy, xz, yz) = (s * x * y, s * x * z, s * y * z);
+    let (wx, wy, wz) = (s * w * x, s * w * y, s * w * z);
+    Dcm::from_matrix(Matrix3::new(
+        1.0 - (yy + zz),
+        xy - wz,
+        xz + wy,
+        xy + wz,
+        1.0 - (xx + zz),
+        yz - wx,
+        xz - wy,
+        yz + wx,
+        1.0 - (xx + yy),
+    ))
+}
+
+/// Body rates ω_nb_b from Euler angle rates at attitude `q` (its DCM `c_nb`) ([`Euler::body_rates`], SPEC §3),
+/// with the sines and cosines of roll and pitch read off the DCM's last row,
+/// `[−sin θ, sin φ cos θ, cos φ cos θ]`, instead of from the angles: one square root and one
+/// division instead of two inverse and two direct trigonometric calls.
+fn body_rates(q: &Quaternion<f64>, c_nb: &Dcm<Body, Ned>, rates: &Euler) -> Vec3<Body> {
+    let m = c_nb.matrix();
+    let (sr_cp, cr_cp, sp) = (m[(2, 1)], m[(2, 2)], -m[(2, 0)]);
+    let cp = (sr_cp * sr_cp + cr_cp * cr_cp).sqrt();
+    if cp == 0.0 {
+        // Pitched up or down vertically: the roll is undefined; the angles' convention decides.
+        let att: Attitude = Rotation::from_unit_quaternion(UnitQuaternion::from_quaternion(*q));
+        let (roll, pitch) = att.roll_pitch();
+        return Euler::new(roll, pitch, 0.0).body_rates(rates);
+    }
+    let inv_cp = 1.0 / cp;
+    let (sr, cr) = (sr_cp * inv_cp, cr_cp * inv_cp);
+    Vec3::new(
+        rates.roll - rates.yaw * sp,
+        rates.pitch * cr + rates.yaw * sr_cp,
+        -rates.pitch * sr + rates.yaw * cr_cp,
+    )
 }

@@ -137,7 +137,7 @@ impl Law {
     }
 
     /// Times (since the segment start) where the command's derivatives jump: the ends of its
-    /// pieces. The integrator never steps across one, so that RK4 keeps its order.
+    /// pieces. The integrator never steps across one, so that RK4 and RK6 keep their order.
     pub fn breakpoints(&self) -> Vec<f64> {
         match self {
             Law::Euler { roll, pitch, yaw, speed } => {

@@ -366,3 +366,38 @@ fn a_trajectory_that_leaves_the_models_domain_fails_naming_the_segment_and_the_t
         assert!(err.starts_with(start) && err.ends_with(end), "{body}\n gave {err}");
     }
 }
+
+/// The default 100 Hz generation (Butcher's RK6 in 10 ms steps, see `TruthGenerator::integrate`)
+/// against the same trajectory at 1 kHz (classical RK4 in 1 ms steps, a different method on a
+/// finer grid), its IMU samples averaged in tens: both integrate the same ODE, so they agree to
+/// their truncation errors (RK4's at 1 ms: about 1.5e-13 m/s², 6e-15 rad/s).
+#[test]
+fn the_100_hz_rk6_steps_agree_with_1_khz_rk4_steps() {
+    let t100 = trajectory(TURN);
+    let t1k = trajectory(&TURN.replace("imu_rate_hz = 100.0", "imu_rate_hz = 1000.0"));
+    let a = run(&mut TruthGenerator::new(&t100).unwrap());
+    let b = run(&mut TruthGenerator::new(&t1k).unwrap());
+    // Both end with the first sample at or after the end: the 100 Hz run up to 9 ms later.
+    assert_eq!(a.len(), b.len().div_ceil(10));
+    let (mut gyro, mut accel, mut pos, mut vel, mut att) = (0f64, 0f64, 0f64, 0f64, 0f64);
+    for ((ia, ta), tens) in a.iter().zip(b.chunks_exact(10)) {
+        let (ib, tb) = (&tens.iter().map(|(i, _)| *i).collect::<Vec<_>>(), &tens[9].1);
+        assert_eq!(ta.header.sim_time_ns, tb.header.sim_time_ns);
+        for i in 0..3 {
+            let g = ib.iter().map(|s| s.gyro_rad_s[i]).sum::<f64>() / 10.0;
+            let f = ib.iter().map(|s| s.accel_m_s2[i]).sum::<f64>() / 10.0;
+            gyro = gyro.max((ia.gyro_rad_s[i] - g).abs());
+            accel = accel.max((ia.accel_m_s2[i] - f).abs());
+            vel = vel.max((ta.state.vel_ned_m_s[i] - tb.state.vel_ned_m_s[i]).abs());
+        }
+        let (sa, sb) = (State::from_wire(&ta.state), State::from_wire(&tb.state));
+        let north = (sa.pos.lat_rad - sb.pos.lat_rad) * 6.4e6;
+        let east = (sa.pos.lon_rad - sb.pos.lon_rad) * 6.4e6;
+        pos = pos.max(north.hypot(east)).max((sa.pos.alt_m - sb.pos.alt_m).abs());
+        att = att.max(sa.att.angle_to(&sb.att));
+    }
+    // Measured: 9.0e-15 rad/s, 3.5e-13 m/s², 7.1e-10 m (an ulp of latitude), 3.3e-13 m/s,
+    // 1.1e-13 rad; RK4 in 10 ms steps would be 6e-11 rad/s and 1.5e-9 m/s² off.
+    assert!(gyro < 2e-14 && accel < 1e-12, "gyro {gyro:e}, accel {accel:e}");
+    assert!(pos < 2e-9 && vel < 1e-12 && att < 5e-13, "pos {pos:e} m, vel {vel:e} m/s, att {att:e} rad");
+}
