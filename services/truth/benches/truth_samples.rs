@@ -1,6 +1,6 @@
 //! Truth generator throughput on one core: samples/s (truth state + ideal IMU) for a
 //! manoeuvring flight at 100 Hz (one RK6 step of 7 evaluations per sample) and at 1 kHz (one
-//! RK4 step of 4), the median and the best of 7 passes.
+//! RK4 step of 4), the median and the best of 15 passes.
 //!
 //! Run: `cargo bench -p strapsim-truth --bench truth_samples`
 
@@ -20,7 +20,7 @@ fn flight(rate_hz: f64) -> String {
 }
 
 /// Timed passes over the whole flight per rate.
-const ROUNDS: usize = 7;
+const ROUNDS: usize = 15;
 
 fn main() {
     println!("truth_samples: manoeuvring flight (turn, climb, cruise), one core");

@@ -179,9 +179,14 @@ const RK6_B: [f64; 7] = [11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.
 /// ODE state: q (4), v_n (3), lat, lon, h, ∫ω_ib_b (3), ∫f_b (3).
 type Y = [f64; 16];
 
+/// The components of [`Y`] the right-hand side reads (q, v_n, lat, lon, h; not the
+/// accumulators): a stage's input is computed for these only.
+const READ: usize = 10;
+
+/// `y + h d` on the components the right-hand side reads (the accumulators are left as in `y`).
 fn axpy(y: &Y, h: f64, d: &Y) -> Y {
     let mut out = *y;
-    for (o, d) in out.iter_mut().zip(d) {
+    for (o, d) in out[..READ].iter_mut().zip(d) {
         *o += h * d;
     }
     out
@@ -534,8 +539,8 @@ impl TruthGenerator {
             for (s, a) in RK6_A[i][..i].iter().enumerate() {
                 if *a != 0.0 {
                     let ha = h * a;
-                    for j in 0..16 {
-                        yi[j] += ha * k[s][j];
+                    for (y, k) in yi[..READ].iter_mut().zip(&k[s]) {
+                        *y += ha * k;
                     }
                 }
             }
