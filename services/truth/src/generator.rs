@@ -16,8 +16,8 @@
 //!
 //! The right-hand side takes sin φ, cos φ and 1/(R + h) from anchors near the last position
 //! ([`strapsim_nav::near`]), the DCM from the stage's quaternion with one division, and the
-//! sines and cosines of roll and pitch from the DCM: no `sin_cos`, `atan2` or square root per
-//! evaluation except the commanded turn's `tan` of the roll.
+//! sines and cosines of roll and pitch from the DCM (one square root): no `sin_cos` or `atan2`
+//! per evaluation, and no transcendental call but the commanded turn's `tan` of the roll.
 //!
 //! Inverse mechanization (SPEC §3):
 //! `ω_ib_b = ω_nb_b + C_bn (ω_ie_n + ω_en_n)`, `f_b = C_bn (v̇_n + (2ω_ie_n + ω_en_n) × v_n − g_n)`.
@@ -286,7 +286,8 @@ impl TruthGenerator {
         self
     }
 
-    /// Sets the longest RK4 substep (for refinement studies).
+    /// Sets the longest RK4 substep, and with it the longest RK6 step (4 times longer), for
+    /// refinement studies.
     pub fn with_max_substep(mut self, max_substep_s: f64) -> Self {
         self.max_substep_s = max_substep_s;
         self
@@ -603,8 +604,8 @@ impl TruthGenerator {
 }
 
 /// C_nb of the RK stage's quaternion `q` (within a few 1e-16 of the unit sphere), as of `q/|q|`:
-/// `C = I + s [w u× + u×u×]` terms with `s = 2/|q|²`, one division instead of a square root
-/// and four.
+/// `C = I + s (w [u×] + [u×]²)` with `u` the vector part and `s = 2/|q|²`, one division
+/// instead of a square root and four.
 fn dcm_of(q: &Quaternion<f64>) -> Dcm<Body, Ned> {
     let (w, x, y, z) = (q.w, q.i, q.j, q.k);
     let s = 2.0 / (w * w + x * x + y * y + z * z);
@@ -624,8 +625,8 @@ fn dcm_of(q: &Quaternion<f64>) -> Dcm<Body, Ned> {
     ))
 }
 
-/// Body rates ω_nb_b from Euler angle rates at attitude `q` (its DCM `c_nb`) ([`Euler::body_rates`], SPEC §3),
-/// with the sines and cosines of roll and pitch read off the DCM's last row,
+/// Body rates ω_nb_b from Euler angle rates at attitude `q` (its DCM `c_nb`; see
+/// [`Euler::body_rates`], SPEC §3), with the sines and cosines of roll and pitch read off the DCM's last row,
 /// `[−sin θ, sin φ cos θ, cos φ cos θ]`, instead of from the angles: one square root and one
 /// division instead of two inverse and two direct trigonometric calls.
 fn body_rates(q: &Quaternion<f64>, c_nb: &Dcm<Body, Ned>, rates: &Euler) -> Vec3<Body> {

@@ -45,6 +45,33 @@ body_rates_deg_s = [3.0, -2.0, 1.0]
 accel_m_s2 = [1.0, 0.5, -0.2]
 "#;
 
+/// The largest differences between two runs' samples, pair by pair: IMU in rad/s and m/s²,
+/// position in m, velocity in m/s, attitude in rad.
+struct Worst {
+    gyro: f64,
+    accel: f64,
+    pos: f64,
+    vel: f64,
+    att: f64,
+}
+
+fn worst(a: &[(ImuSample, TruthSample)], b: &[(ImuSample, TruthSample)]) -> Worst {
+    let mut w = Worst { gyro: 0.0, accel: 0.0, pos: 0.0, vel: 0.0, att: 0.0 };
+    for ((ia, ta), (ib, tb)) in a.iter().zip(b) {
+        for i in 0..3 {
+            w.gyro = w.gyro.max((ia.gyro_rad_s[i] - ib.gyro_rad_s[i]).abs());
+            w.accel = w.accel.max((ia.accel_m_s2[i] - ib.accel_m_s2[i]).abs());
+            w.vel = w.vel.max((ta.state.vel_ned_m_s[i] - tb.state.vel_ned_m_s[i]).abs());
+        }
+        let (sa, sb) = (State::from_wire(&ta.state), State::from_wire(&tb.state));
+        let north = (sa.pos.lat_rad - sb.pos.lat_rad) * 6.4e6;
+        let east = (sa.pos.lon_rad - sb.pos.lon_rad) * 6.4e6;
+        w.pos = w.pos.max(north.hypot(east)).max((sa.pos.alt_m - sb.pos.alt_m).abs());
+        w.att = w.att.max(sa.att.angle_to(&sb.att));
+    }
+    w
+}
+
 #[test]
 fn halving_the_substep_changes_the_output_by_less_than_1e_12_relative() {
     let t = trajectory(TURN);
@@ -53,19 +80,7 @@ fn halving_the_substep_changes_the_output_by_less_than_1e_12_relative() {
         .unwrap()
         .with_max_substep(TruthGenerator::DEFAULT_MAX_SUBSTEP_S / 2.0));
     assert_eq!(a.len(), b.len());
-    let (mut gyro, mut accel, mut pos, mut vel, mut att) = (0f64, 0f64, 0f64, 0f64, 0f64);
-    for ((ia, ta), (ib, tb)) in a.iter().zip(&b) {
-        for i in 0..3 {
-            gyro = gyro.max((ia.gyro_rad_s[i] - ib.gyro_rad_s[i]).abs());
-            accel = accel.max((ia.accel_m_s2[i] - ib.accel_m_s2[i]).abs());
-            vel = vel.max((ta.state.vel_ned_m_s[i] - tb.state.vel_ned_m_s[i]).abs());
-        }
-        let (sa, sb) = (State::from_wire(&ta.state), State::from_wire(&tb.state));
-        let north = (sa.pos.lat_rad - sb.pos.lat_rad) * 6.4e6;
-        let east = (sa.pos.lon_rad - sb.pos.lon_rad) * 6.4e6;
-        pos = pos.max(north.hypot(east)).max((sa.pos.alt_m - sb.pos.alt_m).abs());
-        att = att.max(sa.att.angle_to(&sb.att));
-    }
+    let Worst { gyro, accel, pos, vel, att } = worst(&a, &b);
     // Position in m, velocity in m/s, attitude in rad, IMU in rad/s and m/s² (|f| ≈ 10 m/s²).
     assert!(gyro < 1e-12 && accel < 1e-11, "gyro {gyro:e}, accel {accel:e}");
     assert!(pos < 1e-9 && vel < 1e-11 && att < 1e-12, "pos {pos:e} m, vel {vel:e} m/s, att {att:e} rad");
@@ -379,23 +394,24 @@ fn the_100_hz_rk6_steps_agree_with_1_khz_rk4_steps() {
     let b = run(&mut TruthGenerator::new(&t1k).unwrap());
     // Both end with the first sample at or after the end: the 100 Hz run up to 9 ms later.
     assert_eq!(a.len(), b.len().div_ceil(10));
-    let (mut gyro, mut accel, mut pos, mut vel, mut att) = (0f64, 0f64, 0f64, 0f64, 0f64);
-    for ((ia, ta), tens) in a.iter().zip(b.chunks_exact(10)) {
-        let (ib, tb) = (&tens.iter().map(|(i, _)| *i).collect::<Vec<_>>(), &tens[9].1);
+    let averaged: Vec<(ImuSample, TruthSample)> = b
+        .chunks_exact(10)
+        .map(|tens| {
+            let mean = |f: &dyn Fn(&ImuSample) -> [f64; 3]| -> [f64; 3] {
+                std::array::from_fn(|i| tens.iter().map(|(s, _)| f(s)[i]).sum::<f64>() / 10.0)
+            };
+            let imu = ImuSample {
+                gyro_rad_s: mean(&|s| s.gyro_rad_s),
+                accel_m_s2: mean(&|s| s.accel_m_s2),
+                ..tens[9].0
+            };
+            (imu, tens[9].1)
+        })
+        .collect();
+    for ((_, ta), (_, tb)) in a.iter().zip(&averaged) {
         assert_eq!(ta.header.sim_time_ns, tb.header.sim_time_ns);
-        for i in 0..3 {
-            let g = ib.iter().map(|s| s.gyro_rad_s[i]).sum::<f64>() / 10.0;
-            let f = ib.iter().map(|s| s.accel_m_s2[i]).sum::<f64>() / 10.0;
-            gyro = gyro.max((ia.gyro_rad_s[i] - g).abs());
-            accel = accel.max((ia.accel_m_s2[i] - f).abs());
-            vel = vel.max((ta.state.vel_ned_m_s[i] - tb.state.vel_ned_m_s[i]).abs());
-        }
-        let (sa, sb) = (State::from_wire(&ta.state), State::from_wire(&tb.state));
-        let north = (sa.pos.lat_rad - sb.pos.lat_rad) * 6.4e6;
-        let east = (sa.pos.lon_rad - sb.pos.lon_rad) * 6.4e6;
-        pos = pos.max(north.hypot(east)).max((sa.pos.alt_m - sb.pos.alt_m).abs());
-        att = att.max(sa.att.angle_to(&sb.att));
     }
+    let Worst { gyro, accel, pos, vel, att } = worst(&a[..averaged.len()], &averaged);
     // Measured: 9.0e-15 rad/s, 3.5e-13 m/s², 7.1e-10 m (an ulp of latitude), 3.3e-13 m/s,
     // 1.1e-13 rad; RK4 in 10 ms steps would be 6e-11 rad/s and 1.5e-9 m/s² off.
     assert!(gyro < 2e-14 && accel < 1e-12, "gyro {gyro:e}, accel {accel:e}");
