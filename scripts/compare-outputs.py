@@ -10,7 +10,8 @@ same, and each number is compared:
 
 - CSV columns: the largest |difference| over the column, relative to the scale of the
   column's unit in that file (the largest |value| in BASE of the columns whose names end in
-  the same unit, `_m_s2`, `_rad_s`, `_deg`, …: a vector's components share its magnitude), so
+  the same unit, `_m_s2`, `_rad_s`, `_deg`, …: a vector's components share its magnitude;
+  latitude and longitude each on their own), so
   that a component near zero does not read as a large change; cells beyond the bound are
   counted (a quantized output steps by a whole quantum where its input crosses a level);
 - numbers in JSON, Markdown, HTML, SVG and text: |difference| relative to max(|a|, |b|), and,
@@ -18,9 +19,14 @@ same, and each number is compared:
   text), also in units of the last printed digit (a value printed with 4 digits may change in
   its last digit when the value moves by 1e-15 across a rounding boundary).
 
-Prints the worst file and column per kind, and exits 1 when a CSV column's relative change
-exceeds --bound, when the non-numeric text differs, or when a printed number changes by more
-than one unit of its last printed digit.
+Prints every differing file, and the worst per kind. Exits 1 when anything exceeds its bound,
+listing what: a CSV column's change beyond --bound of its unit's scale, a number printed with
+at most 10 digits that moves by more than one unit of its last digit, a full-precision number
+(JSON, text) that moves by more than --text-bound relative, text around the numbers that
+differs (a plot's points, a table's layout), a `.raw` file that differs without a `.csv` twin
+to compare, or a file in one folder only. A numerical change that moves derived quantities
+(error statistics: differences of nearly equal values, positions of maxima, plots) exits 1
+by design: the report says by how much, and the change's note says why that is expected.
 """
 import argparse
 import csv
@@ -61,14 +67,16 @@ def compare_csv(a, b):
         if len(x) != len(y):
             return f"line {line}: {len(x)} vs {len(y)} cells"
         for i, (p, q) in enumerate(zip(x, y)):
+            if i >= len(header):
+                return f"line {line}: more cells than the header's {len(header)}"
             if p == q:
                 fp = as_float(p)
-                if fp is not None and i < len(scale):
+                if fp is not None:
                     scale[i] = max(scale[i], abs(fp))
                 continue
             fp, fq = as_float(p), as_float(q)
             if fp is None or fq is None:
-                return f"line {line}, column {header[i] if i < len(header) else i}: {p!r} vs {q!r}"
+                return f"line {line}, column {header[i]}: {p!r} vs {q!r}"
             scale[i] = max(scale[i], abs(fp))
             diff[i] = max(diff[i], abs(fp - fq))
             changes.append((i, abs(fp - fq)))
@@ -88,7 +96,9 @@ def compare_csv(a, b):
 
 def unit(name):
     """A column's unit: what follows its quantity's name (`accel_x_m_s2` → `m_s2`)."""
-    for u in ("rad_s2", "rad_s", "m_s2", "m_s", "rad", "deg", "m", "ns", "s", "c"):
+    if name in ("lat_deg", "lon_deg", "lat_rad", "lon_rad"):
+        return name  # a position, not an angle of attitude
+    for u in ("rad_s2", "rad_s", "deg_s", "deg_h", "m_s2", "m_s", "rad", "deg", "m", "ns", "s", "c"):
         if name.endswith("_" + u):
             return u
     return name
@@ -114,15 +124,18 @@ def compare_text(a, b):
     na, nb = NUMBER.findall(a), NUMBER.findall(b)
     if ta != tb or len(na) != len(nb):
         return "the text around the numbers differs"
-    rel, units = 0.0, 0.0
+    rel, units, full_rel = 0.0, 0.0, 0.0
     for p, q in zip(na, nb):
-        if p == q:
-            continue
         fp, fq = float(p), float(q)
-        rel = max(rel, abs(fp - fq) / max(abs(fp), abs(fq)))
+        if fp == fq:
+            continue
+        r = abs(fp - fq) / max(abs(fp), abs(fq))
+        rel = max(rel, r)
         if max(significant(p), significant(q)) <= 10:
             units = max(units, abs(fp - fq) / max(last_digit(p), last_digit(q)))
-    return rel, units
+        else:
+            full_rel = max(full_rel, r)
+    return rel, units, full_rel
 
 
 def main():
@@ -130,6 +143,7 @@ def main():
     ap.add_argument("base")
     ap.add_argument("head")
     ap.add_argument("--bound", type=float, default=1e-12)
+    ap.add_argument("--text-bound", type=float, default=1e-12)
     args = ap.parse_args()
     global BOUND
     BOUND = args.bound
@@ -140,6 +154,7 @@ def main():
             print(f"only in {where}: {f}")
             bad = True
     same = 0
+    beyond = []
     csv_worst = (0.0, "", "", 0.0)
     text_worst = (0.0, "")
     units_worst = (0.0, "")
@@ -150,36 +165,51 @@ def main():
             same += 1
             continue
         if f.endswith(".raw"):
-            print(f"{f}: binary files differ (compared through their CSV twins)")
+            twin = f[: -len(".raw")] + ".csv"
+            if twin in fa & fb:
+                print(f"{f}: binary files differ (compared through {twin})")
+            else:
+                print(f"{f}: binary files differ, and there is no {twin} to compare them through")
+                bad = True
+                beyond.append(f)
             continue
         if f.endswith(".csv"):
             r = compare_csv(a, b)
             if isinstance(r, str):
                 print(f"{f}: {r}")
                 bad = True
+                beyond.append(f)
                 continue
             more = f"; {r[3]} cells beyond the bound" if r[3] else ""
             print(f"{f}: column {r[1]} changes by {r[2]:.3g}, {r[0]:.3g} of its unit's scale{more}")
             if r[0] > csv_worst[0]:
                 csv_worst = (r[0], f, r[1], r[2])
-            bad |= r[0] > args.bound
+            if r[0] > args.bound:
+                bad = True
+                beyond.append(f)
         else:
             r = compare_text(a, b)
             if isinstance(r, str):
                 print(f"{f}: {r}")
                 bad = True
+                beyond.append(f)
                 continue
-            print(f"{f}: numbers change by {r[0]:.3g} relative, {r[1]:.3g} units of the last printed digit")
+            print(f"{f}: numbers change by {r[0]:.3g} relative, {r[1]:.3g} units of the last printed digit "
+                  f"(printed with ≤ 10 digits), {r[2]:.3g} relative (full precision)")
             if r[0] > text_worst[0]:
                 text_worst = (r[0], f)
             if r[1] > units_worst[0]:
                 units_worst = (r[1], f)
-            bad |= r[1] > 1.0 + 1e-9
+            if r[1] > 1.0 + 1e-9 or r[2] > args.text_bound:
+                bad = True
+                beyond.append(f)
     print(f"identical: {same} of {len(fa & fb)} files")
     print(f"worst CSV column: {csv_worst[0]:.3g} of its scale ({csv_worst[2]} of {csv_worst[1]}, "
           f"|difference| {csv_worst[3]:.3g}); bound {args.bound:g}")
     print(f"worst printed number: {text_worst[0]:.3g} relative ({text_worst[1]}), "
           f"{units_worst[0]:.3g} units of the last printed digit ({units_worst[1]})")
+    if beyond:
+        print(f"beyond the bounds: {len(beyond)} files: {', '.join(beyond)}")
     sys.exit(1 if bad else 0)
 
 

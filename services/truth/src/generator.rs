@@ -10,7 +10,8 @@
 //! evaluations, per 100 Hz interval), or classical RK4 in steps of at most
 //! [`TruthGenerator::DEFAULT_MAX_SUBSTEP_S`] (2.5 ms: one step per 1 kHz interval, and the short
 //! pieces next to a breakpoint). RK6 in 10 ms steps is about 50 times closer to the converged
-//! solution than RK4 in 2.5 ms steps (tested against RK4 in 1 ms steps). The accumulators make
+//! solution than RK4 in 2.5 ms steps (measured against each method in 8 times shorter steps;
+//! the tests hold RK6 at 100 Hz to RK4 in 1 ms steps, and RK4 at 400 Hz to RK6). The accumulators make
 //! each IMU sample the exact interval average to the integrator's order (RK4 on a pure
 //! quadrature is Simpson's rule), consistent with the integrated position, velocity and attitude.
 //!
@@ -159,7 +160,8 @@ fn inverse_mechanization_with(
 
 /// RK6 substeps are at most this many times the RK4 substep: RK6's error in 10 ms steps is
 /// about 1/50 of RK4's in 2.5 ms steps (gyro 4e-15 against 2.5e-13 rad/s, accelerometer 1e-13
-/// against 6e-12 m/s² on the tests' turn, climb and body-rate flight).
+/// against 6e-12 m/s² on the tests' turn, climb and body-rate flight, each against itself in
+/// 8 times shorter steps).
 const RK6_SUBSTEPS: f64 = 4.0;
 
 /// Butcher's 7-stage, 6th-order explicit Runge–Kutta method (Butcher, Numerical Methods for
@@ -238,8 +240,9 @@ impl core::fmt::Debug for TruthGenerator {
 }
 
 impl TruthGenerator {
-    /// Longest RK4 substep, s (RK6 steps are at most 4 times longer). Halving it changes the IMU
-    /// output by less than 1e-12 relative (tested).
+    /// Longest RK4 substep, s (RK6 steps are at most 4 times longer). Halving it (at 100 Hz:
+    /// RK6 in 10 and in 5 ms steps) changes the IMU output by less than 1e-12 relative, and RK4
+    /// at this substep is within that bound of RK6 (tested at 400 Hz).
     pub const DEFAULT_MAX_SUBSTEP_S: f64 = 2.5e-3;
 
     /// A generator for the whole trajectory; fails if a segment cannot be flown.
@@ -416,7 +419,7 @@ impl TruthGenerator {
         let mut u = 0.0;
         const EPS: f64 = 1e-9;
         loop {
-            // Step to each breakpoint inside the interval; they change nothing but the RK4 grid.
+            // Step to each breakpoint inside the interval; they change nothing but the integrator's grid.
             while let Some(&b) = self.active.breaks.iter().find(|&&b| b > t0 + u + EPS && b < t1 - EPS) {
                 self.integrate(t0, u, b - t0);
                 u = b - t0;
@@ -603,7 +606,8 @@ impl TruthGenerator {
     }
 }
 
-/// C_nb of the RK stage's quaternion `q` (within a few 1e-16 of the unit sphere), as of `q/|q|`:
+/// C_nb of the RK stage's quaternion `q` as of `q/|q|` (a stage's predicted quaternion is off the
+/// unit sphere by up to ~1e-8 in 10 ms steps, so the division by |q|² is needed):
 /// `C = I + s (w [u×] + [u×]²)` with `u` the vector part and `s = 2/|q|²`, one division
 /// instead of a square root and four.
 fn dcm_of(q: &Quaternion<f64>) -> Dcm<Body, Ned> {

@@ -86,6 +86,24 @@ fn halving_the_substep_changes_the_output_by_less_than_1e_12_relative() {
     assert!(pos < 1e-9 && vel < 1e-11 && att < 1e-12, "pos {pos:e} m, vel {vel:e} m/s, att {att:e} rad");
 }
 
+/// At 400 Hz an interval is one RK4 step of 2.5 ms (fewer evaluations than RK6); a quarter of
+/// the substep makes it one RK6 step of the same length. Their difference is RK4's error at
+/// 2.5 ms (measured: 2.5e-13 rad/s, 6.0e-12 m/s²), held to the old halving test's bounds.
+#[test]
+fn at_400_hz_the_rk4_steps_agree_with_rk6_steps() {
+    let t = trajectory(&TURN.replace("imu_rate_hz = 100.0", "imu_rate_hz = 400.0"));
+    let a = run(&mut TruthGenerator::new(&t).unwrap());
+    let b = run(&mut TruthGenerator::new(&t)
+        .unwrap()
+        .with_max_substep(TruthGenerator::DEFAULT_MAX_SUBSTEP_S / 4.0));
+    assert_eq!(a.len(), b.len());
+    let Worst { gyro, accel, pos, vel, att } = worst(&a, &b);
+    assert!(gyro < 1e-12 && accel < 1e-11, "gyro {gyro:e}, accel {accel:e}");
+    assert!(pos < 1e-9 && vel < 1e-11 && att < 1e-12, "pos {pos:e} m, vel {vel:e} m/s, att {att:e} rad");
+    // And they are two different methods: RK4 at 2.5 ms is not within RK6's error.
+    assert!(accel > 1e-13, "accel {accel:e}: the same method twice?");
+}
+
 #[test]
 fn stationary_vehicle_senses_earth_rate_and_gravity_exactly() {
     let t = trajectory(
