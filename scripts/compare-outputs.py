@@ -170,30 +170,21 @@ def main():
                 print(f"{f}: binary files differ (compared through {twin})")
             else:
                 print(f"{f}: binary files differ, and there is no {twin} to compare them through")
-                bad = True
                 beyond.append(f)
             continue
+        r = compare_csv(a, b) if f.endswith(".csv") else compare_text(a, b)
+        if isinstance(r, str):
+            print(f"{f}: {r}")
+            beyond.append(f)
+            continue
         if f.endswith(".csv"):
-            r = compare_csv(a, b)
-            if isinstance(r, str):
-                print(f"{f}: {r}")
-                bad = True
-                beyond.append(f)
-                continue
             more = f"; {r[3]} cells beyond the bound" if r[3] else ""
             print(f"{f}: column {r[1]} changes by {r[2]:.3g}, {r[0]:.3g} of its unit's scale{more}")
             if r[0] > csv_worst[0]:
                 csv_worst = (r[0], f, r[1], r[2])
             if r[0] > args.bound:
-                bad = True
                 beyond.append(f)
         else:
-            r = compare_text(a, b)
-            if isinstance(r, str):
-                print(f"{f}: {r}")
-                bad = True
-                beyond.append(f)
-                continue
             print(f"{f}: numbers change by {r[0]:.3g} relative, {r[1]:.3g} units of the last printed digit "
                   f"(printed with ≤ 10 digits), {r[2]:.3g} relative (full precision)")
             if r[0] > text_worst[0]:
@@ -201,7 +192,6 @@ def main():
             if r[1] > units_worst[0]:
                 units_worst = (r[1], f)
             if r[1] > 1.0 + 1e-9 or r[2] > args.text_bound:
-                bad = True
                 beyond.append(f)
     print(f"identical: {same} of {len(fa & fb)} files")
     print(f"worst CSV column: {csv_worst[0]:.3g} of its scale ({csv_worst[2]} of {csv_worst[1]}, "
@@ -210,7 +200,7 @@ def main():
           f"{units_worst[0]:.3g} units of the last printed digit ({units_worst[1]})")
     if beyond:
         print(f"beyond the bounds: {len(beyond)} files: {', '.join(beyond)}")
-    sys.exit(1 if bad else 0)
+    sys.exit(1 if bad or beyond else 0)
 
 
 if __name__ == "__main__":
