@@ -371,8 +371,39 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
     Ok(procs)
 }
 
-/// Reaps the children that have ended; returns the index of the first that failed.
+/// How long the launcher waits, after a stage failed only because its upstream went away, for
+/// the failure that caused it: a stage that fails drops its publishers at once, and its
+/// subscribers may exit before it does.
+const CAUSE_GRACE: Duration = Duration::from_millis(250);
+
+/// What a stage's log ends with when it failed only because its upstream ended early
+/// (`BusError::UpstreamGone`): a consequence of another process's failure.
+const UPSTREAM_GONE: &str = "the publisher went away before the end of the stream";
+
+/// Reaps the children that have ended; returns the index of the first that failed, preferring a
+/// cause to a consequence: a stage that failed because its upstream went away is named only if
+/// no other failure shows up within [`CAUSE_GRACE`].
 pub fn poll(procs: &mut [Process]) -> Option<usize> {
+    let first = reap_ended(procs)?;
+    let consequence = |p: &Process| log_tail(&p.log, 8).contains(UPSTREAM_GONE);
+    let cause = |procs: &[Process]| {
+        procs.iter().position(|p| matches!(p.exit, Some(e) if !e.ok()) && !consequence(p))
+    };
+    let start = Instant::now();
+    loop {
+        if let Some(i) = cause(procs) {
+            return Some(i);
+        }
+        if start.elapsed() >= CAUSE_GRACE || all_ended(procs) {
+            return Some(first);
+        }
+        std::thread::sleep(Duration::from_millis(2));
+        reap_ended(procs);
+    }
+}
+
+/// Reaps the children that have ended; the index of the first of them that failed.
+fn reap_ended(procs: &mut [Process]) -> Option<usize> {
     let mut failed = None;
     for (i, p) in procs.iter_mut().enumerate().filter(|(_, p)| p.exit.is_none()) {
         p.exit = reap(p.child.id(), false);
