@@ -54,7 +54,8 @@ def as_float(s):
 
 
 def compare_csv(a, b):
-    """(worst relative-to-scale change, its column, worst absolute change) or an error text."""
+    """(worst relative-to-scale change, its column, worst absolute change, cells beyond the bound)
+    or an error text."""
     ra = list(csv.reader(a.decode().splitlines()))
     rb = list(csv.reader(b.decode().splitlines()))
     if len(ra) != len(rb) or (ra and ra[0] != rb[0]):
@@ -85,13 +86,13 @@ def compare_csv(a, b):
     for u, s in zip(units, scale):
         unit_scale[u] = max(unit_scale.get(u, 0.0), s)
     col_scale = [unit_scale[u] for u in units]
-    worst = (0.0, "", 0.0, 0)
+    worst = (0.0, "", 0.0)
     for i, name in enumerate(header):
         rel = diff[i] / col_scale[i] if col_scale[i] > 0 else (0.0 if diff[i] == 0 else float("inf"))
         if rel > worst[0]:
-            worst = (rel, name, diff[i], 0)
+            worst = (rel, name, diff[i])
     beyond = sum(1 for i, d in changes if d > BOUND * col_scale[i])
-    return worst[:3] + (beyond,)
+    return worst + (beyond,)
 
 
 def unit(name):

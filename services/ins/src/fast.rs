@@ -1,13 +1,12 @@
 //! Scalar kernels of the default scheme's step: plain `[f64; 3]` arithmetic the compiler keeps in
 //! registers, reciprocals instead of repeated divisions, and the sine and cosine of latitude
-//! rotated from a cached anchor instead of a `sin_cos` per evaluation.
+//! rotated from a cached anchor ([`strapsim_nav::near`]) instead of a `sin_cos` per evaluation.
 //!
 //! Each kernel rounds differently from the one-call-per-equation reference
 //! ([`crate::reference`]) by a few ulps at most; the bound on the whole mechanization is tested
 //! in `tests/reference.rs`.
 
-use strapsim_nav::earth::{GRAVITY_A, OMEGA_IE};
-pub(crate) use strapsim_nav::near::{InvRadii, LatTrig};
+use strapsim_nav::earth::OMEGA_IE;
 
 pub(crate) type V3 = [f64; 3];
 
@@ -101,12 +100,4 @@ impl Earth {
         let x = v[1] * self.inv_rn_h;
         [x, -v[0] * self.inv_rm_h, -x * (self.sin_lat * self.inv_cos)]
     }
-}
-
-/// Normal gravity g(φ, h) from sin φ (SPEC §2, the same operations as `strapsim_nav`'s).
-#[inline(always)]
-pub(crate) fn gravity(sin_lat: f64, h: f64) -> f64 {
-    let [a1, a2, a3, a4, a5, a6] = GRAVITY_A;
-    let s2 = sin_lat * sin_lat;
-    a1 * (1.0 + a2 * s2 + a3 * s2 * s2) + (a4 + a5 * s2) * h + a6 * h * h
 }

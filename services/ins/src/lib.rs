@@ -40,8 +40,9 @@ pub mod reference;
 
 use nalgebra::{Quaternion, UnitQuaternion};
 use serde::{Deserialize, Serialize};
-use strapsim_nav::earth::{EarthFrame, PositionRates};
+use strapsim_nav::earth::{EarthFrame, PositionRates, gravity_from_sin};
 use strapsim_nav::frame::Rotation;
+use strapsim_nav::near::{InvRadii, LatTrig};
 use strapsim_nav::{Body, Ned, State, Vec3, kahan_add};
 use strapsim_protocol::{ImuSample, NavSample, NavState, SampleHeader};
 
@@ -113,8 +114,8 @@ pub struct Ins {
     /// plain addition would lose ~1e-10 m per step to rounding.
     pos_comp: [f64; 3],
     /// sin and cos of latitude, and the radii terms, near the current position.
-    lat_trig: fast::LatTrig,
-    inv_radii: fast::InvRadii,
+    lat_trig: LatTrig,
+    inv_radii: InvRadii,
 }
 
 impl Ins {
@@ -134,8 +135,8 @@ impl Ins {
             prev_dv_n: [0.0; 3],
             rates_now,
             pos_comp: [0.0; 3],
-            lat_trig: fast::LatTrig::at(state.pos.lat_rad),
-            inv_radii: fast::InvRadii::at(state.pos.lat_rad, state.pos.alt_m),
+            lat_trig: LatTrig::at(state.pos.lat_rad),
+            inv_radii: InvRadii::at(state.pos.lat_rad, state.pos.alt_m),
         }
     }
 
@@ -242,7 +243,7 @@ impl Ins {
         let mid = fast::Earth { sin_lat: s_mid, cos_lat: c_mid, inv_rm_h, inv_rn_h, inv_cos: 1.0 / c_mid };
         let w_ie = mid.omega_ie_n();
         let w_en = mid.omega_en_n(v_mid);
-        let g = fast::gravity(s_mid, h_mid);
+        let g = gravity_from_sin(s_mid, h_mid);
         let zeta = fast::scale(dt, fast::add(w_ie, w_en));
 
         // Velocity: specific-force increment in the start-of-step body frame, then in n.

@@ -384,31 +384,30 @@ const UPSTREAM_GONE: &str = "the publisher went away before the end of the strea
 /// cause to a consequence: a stage that failed because its upstream went away is named only if
 /// no other failure shows up within [`CAUSE_GRACE`].
 pub fn poll(procs: &mut [Process]) -> Option<usize> {
-    let first = reap_ended(procs)?;
+    // Each failure's log is read once, when it is reaped.
     let consequence = |p: &Process| log_tail(&p.log, 8).contains(UPSTREAM_GONE);
-    let cause = |procs: &[Process]| {
-        procs.iter().position(|p| matches!(p.exit, Some(e) if !e.ok()) && !consequence(p))
-    };
+    let mut failed = reap_ended(procs);
+    let first = *failed.first()?;
     let start = Instant::now();
     loop {
-        if let Some(i) = cause(procs) {
+        if let Some(&i) = failed.iter().find(|&&i| !consequence(&procs[i])) {
             return Some(i);
         }
         if start.elapsed() >= CAUSE_GRACE || all_ended(procs) {
             return Some(first);
         }
         std::thread::sleep(Duration::from_millis(2));
-        reap_ended(procs);
+        failed = reap_ended(procs);
     }
 }
 
-/// Reaps the children that have ended; the index of the first of them that failed.
-fn reap_ended(procs: &mut [Process]) -> Option<usize> {
-    let mut failed = None;
+/// Reaps the children that have ended; the indices of those that failed.
+fn reap_ended(procs: &mut [Process]) -> Vec<usize> {
+    let mut failed = Vec::new();
     for (i, p) in procs.iter_mut().enumerate().filter(|(_, p)| p.exit.is_none()) {
         p.exit = reap(p.child.id(), false);
-        if matches!(p.exit, Some(e) if !e.ok()) && failed.is_none() {
-            failed = Some(i);
+        if matches!(p.exit, Some(e) if !e.ok()) {
+            failed.push(i);
         }
     }
     failed
