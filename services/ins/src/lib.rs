@@ -116,6 +116,8 @@ pub struct Ins {
     /// sin and cos of latitude, and the radii terms, near the current position.
     lat_trig: LatTrig,
     inv_radii: InvRadii,
+    /// The last step in ns and in s.
+    dt_cache: (i64, f64),
 }
 
 impl Ins {
@@ -137,6 +139,7 @@ impl Ins {
             pos_comp: [0.0; 3],
             lat_trig: LatTrig::at(state.pos.lat_rad),
             inv_radii: InvRadii::at(state.pos.lat_rad, state.pos.alt_m),
+            dt_cache: (0, 0.0),
         }
     }
 
@@ -184,19 +187,20 @@ impl Ins {
     /// Consumes one IMU sample and returns the state at the end of its interval.
     pub fn step(&mut self, imu: &ImuSample) -> Result<NavSample, InsError> {
         let t = imu.header.sim_time_ns;
-        let time_s = imu.header.time_s();
-        let state_time_s = strapsim_protocol::ns_to_s(self.t_ns);
+        // The times of an error message, computed only for one (two divisions a step otherwise).
+        let times = |ins: &Self| (imu.header.time_s(), strapsim_protocol::ns_to_s(ins.t_ns));
         let seq = imu.header.seq;
         let [gx, gy, gz] = imu.gyro_rad_s;
         let [ax, ay, az] = imu.accel_m_s2;
         if !(gx + gy + gz + ax + ay + az).is_finite()
             && !imu.gyro_rad_s.iter().chain(&imu.accel_m_s2).all(|v| v.is_finite())
         {
-            return Err(InsError::NonFinite { seq, time_s });
+            return Err(InsError::NonFinite { seq, time_s: times(self).0 });
         }
         let t_end = match self.config.convention {
             SampleConvention::Interval => {
                 if t <= self.t_ns {
+                    let (time_s, state_time_s) = times(self);
                     return Err(InsError::TimeNotIncreasing { seq, time_s, state_time_s });
                 }
                 t
@@ -204,12 +208,18 @@ impl Ins {
             SampleConvention::Instantaneous => {
                 let period = self.config.sample_period_ns;
                 if (t - self.t_ns).abs() * 2 >= period {
+                    let (time_s, state_time_s) = times(self);
                     return Err(InsError::NotContiguous { seq, time_s, state_time_s });
                 }
                 t + period
             }
         };
-        let dt = (t_end - self.t_ns) as f64 / 1e9;
+        // The step in s, divided out only when it changes (a uniform record: once).
+        let dt_ns = t_end - self.t_ns;
+        if dt_ns != self.dt_cache.0 {
+            self.dt_cache = (dt_ns, dt_ns as f64 / 1e9);
+        }
+        let dt = self.dt_cache.1;
         let dtheta = Vec3::<Body>::from_array(imu.gyro_rad_s) * dt;
         let dv = Vec3::<Body>::from_array(imu.accel_m_s2) * dt;
         match self.config.scheme {
@@ -222,7 +232,9 @@ impl Ins {
     }
 
     /// The default scheme on plain arrays (see [`fast`]): the equations of
-    /// [`reference::Ins`]'s default step, rounded differently by a few ulps per step.
+    /// [`reference::Ins`]'s default step, rounded differently by a few ulps per step. Inlined
+    /// into [`Ins::step`]: called, the step measured about 10 % slower.
+    #[inline(always)]
     fn step_default(&mut self, dtheta: Vec3<Body>, dv: Vec3<Body>, dt: f64) {
         let held = self.config.convention == SampleConvention::Instantaneous;
         let (dth, dvb) = (dtheta.to_array(), dv.to_array());
@@ -274,11 +286,13 @@ impl Ins {
         let q_new = UnitQuaternion::new_normalize(Quaternion::new(nw, nx, ny, nz) * q_body.into_inner());
 
         // Trapezoidal position, the end rates at the end height and a predicted end latitude.
+        // The prediction takes the mid-interval 1/(R_M + h) (the reference takes it at the end
+        // height: millimetres higher, 1e-16 rad less predicted latitude, under an ulp of the end
+        // rates; a second radius evaluation here is 10 % of the step's time, on its critical path).
         let now = self.rates_now;
         let dh = -half_dt * (v[2] + v_new[2]);
         let h_new = p.alt_m + dh;
-        let lat_pred =
-            p.lat_rad + half_dt * (now.lat_rad_s + v_new[0] * self.inv_radii.get(lat_mid, h_new).0);
+        let lat_pred = p.lat_rad + half_dt * (now.lat_rad_s + v_new[0] * inv_rm_h);
         let (_, c_end) = self.lat_trig.sin_cos(lat_pred);
         let (f_m, f_n) = self.inv_radii.get(lat_pred, h_new);
         let (lat_rate, lon_rate) = (v_new[0] * f_m, v_new[1] * f_n / c_end);
