@@ -549,7 +549,7 @@ impl TruthGenerator {
                 }
             }
             let ti = if i == 6 { t_end } else { t + RK6_C[i] * h };
-            k[i] = self.deriv(ti, &yi);
+            k[i] = self.deriv_inlined(ti, &yi);
         }
         let mut next = self.y;
         for j in 0..16 {
@@ -561,8 +561,16 @@ impl TruthGenerator {
         self.y = next;
     }
 
-    /// The ODE right-hand side at time `t` (s since start).
+    /// The ODE right-hand side at time `t` (s since start), called (RK4's four evaluations:
+    /// inlined there, the 1 kHz generator measured 10 % slower).
+    #[inline(never)]
     fn deriv(&self, t: f64, y: &Y) -> Y {
+        self.deriv_inlined(t, y)
+    }
+
+    /// [`Self::deriv`] inlined into its caller (RK6's stage loop: 10 % faster at 100 Hz).
+    #[inline(always)]
+    fn deriv_inlined(&self, t: f64, y: &Y) -> Y {
         let q = Quaternion::new(y[0], y[1], y[2], y[3]);
         let c_nb = dcm_of(&q);
         let c_bn: Dcm<Ned, Body> = c_nb.transpose();
