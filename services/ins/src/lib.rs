@@ -286,9 +286,10 @@ impl Ins {
         let q_new = UnitQuaternion::new_normalize(Quaternion::new(nw, nx, ny, nz) * q_body.into_inner());
 
         // Trapezoidal position, the end rates at the end height and a predicted end latitude.
-        // The prediction takes the mid-interval 1/(R_M + h) (the reference takes it at the end
-        // height: millimetres higher, 1e-16 rad less predicted latitude, under an ulp of the end
-        // rates; a second radius evaluation here is 10 % of the step's time, on its critical path).
+        // The prediction takes the mid-interval 1/(R_M + h). The reference takes it at the end
+        // height, millimetres away: that moves the predicted latitude by ~1e-16 rad, under an ulp
+        // of the end rates, and a second radius evaluation here cost 10 % of the step's time (it
+        // is on the critical path: the end height needs the new velocity).
         let now = self.rates_now;
         let dh = -half_dt * (v[2] + v_new[2]);
         let h_new = p.alt_m + dh;

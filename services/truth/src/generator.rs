@@ -561,14 +561,15 @@ impl TruthGenerator {
         self.y = next;
     }
 
-    /// The ODE right-hand side at time `t` (s since start), called (RK4's four evaluations:
-    /// inlined there, the 1 kHz generator measured 10 % slower).
+    /// The ODE right-hand side at time `t` (s since start), as a call: RK4 evaluates it in four
+    /// places, and with all four inlined the 1 kHz generator measured 10 % slower.
     #[inline(never)]
     fn deriv(&self, t: f64, y: &Y) -> Y {
         self.deriv_inlined(t, y)
     }
 
-    /// [`Self::deriv`] inlined into its caller (RK6's stage loop: 10 % faster at 100 Hz).
+    /// [`Self::deriv`], inlined into its caller: RK6's stage loop, which measured 5–10 % faster
+    /// at 100 Hz with it.
     #[inline(always)]
     fn deriv_inlined(&self, t: f64, y: &Y) -> Y {
         let q = Quaternion::new(y[0], y[1], y[2], y[3]);
