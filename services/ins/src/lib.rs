@@ -287,9 +287,12 @@ impl Ins {
 
         // Trapezoidal position, the end rates at the end height and a predicted end latitude.
         // The prediction takes the mid-interval 1/(R_M + h). The reference takes it at the end
-        // height, millimetres away: that moves the predicted latitude by ~1e-16 rad, under an ulp
-        // of the end rates, and a second radius evaluation here cost 10 % of the step's time (it
-        // is on the critical path: the end height needs the new velocity).
+        // height, half a step of vertical travel away (centimetres in a 100 Hz climb): the
+        // predicted latitude moves by ≲ 1e-15 rad, which moves the end rates by ~tan φ · 1e-15
+        // relative. A second radius evaluation here cost 10 % of the step's time (it is on the
+        // critical path: the end height needs the new velocity). Without it, a height-triggered
+        // re-anchoring of the radii happens at the predicted latitude instead, so later Earth
+        // terms can differ by an ulp (both anchors are within 4 ulps of the exact radii).
         let now = self.rates_now;
         let dh = -half_dt * (v[2] + v_new[2]);
         let h_new = p.alt_m + dh;
