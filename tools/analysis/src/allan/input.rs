@@ -864,12 +864,37 @@ impl Merge {
             }
         }
         for (k, dst) in self.data.iter_mut().enumerate() {
+            populate_spare(dst, part.rows);
             dst.extend(part.data.iter().map(|r| r[k]));
         }
         self.line_base += part.lines;
         Ok(())
     }
 }
+
+/// Asks the kernel to back the next `rows` elements of `v`'s reserved capacity with pages in
+/// one call (`MADV_POPULATE_WRITE`, Linux 5.14), instead of one page fault per 4 KiB as they are
+/// written: 415 MB of columns for a day at 100 Hz, 101 k faults. Advice only: where it fails
+/// (older kernels), the writes fault as before.
+#[cfg(target_os = "linux")]
+fn populate_spare(v: &mut Vec<f64>, rows: usize) {
+    let spare = v.spare_capacity_mut();
+    let rows = rows.min(spare.len());
+    if rows == 0 {
+        return;
+    }
+    let start = spare.as_mut_ptr() as usize;
+    let bytes = rows * std::mem::size_of::<f64>();
+    let (begin, end) = (start / PAGE * PAGE, (start + bytes).div_ceil(PAGE) * PAGE);
+    // SAFETY: the call changes no byte of memory: it only maps in the pages of the range that
+    // are not yet present (as a write fault would) and leaves present ones as they are. The
+    // range is the pages the next writes touch; if its ends reach past the allocation, the
+    // kernel maps those pages in (or fails on them) just the same, with no effect on contents.
+    unsafe { libc::madvise(begin as *mut libc::c_void, end - begin, libc::MADV_POPULATE_WRITE) };
+}
+
+#[cfg(not(target_os = "linux"))]
+fn populate_spare(_: &mut Vec<f64>, _: usize) {}
 
 /// Where the lines of task `i` (those starting in `[i·task, (i+1)·task)`) begin.
 fn task_begin(body: &[u8], i: usize, task: usize) -> usize {
