@@ -138,21 +138,26 @@ pub fn analyze_with(
         }
         work();
     });
+    let mut spent = Vec::with_capacity(count);
     let curves: Vec<_> = columns
         .into_iter()
         .zip(means)
         .zip(ms.iter().zip(&sums))
         .map(|((col, mean), (ms, sums))| {
             let samples = col.data.len();
-            drop(col.data);
+            spent.push(col.data);
             (col.name, col.kind, curve_of_sums(samples, mean, rate_hz, ms, combined(samples, ms, sums)))
         })
         .collect();
     // The fits (a few thousand candidate solves per column, independent of the record's length)
     // run one column per task, shared out like the sums; each result goes to its column's slot.
+    // The first thread here frees the integrated columns while the others fit: unmapping them
+    // (415 MB for a day at 100 Hz) took ~40 ms on one thread while the others waited.
+    let spent = Mutex::new(Some(spent));
     let queue = Mutex::new(curves.into_iter().enumerate());
     let done = Mutex::new(Vec::with_capacity(count));
     let fit_work = || {
+        drop(spent.lock().expect("no panics while locked").take());
         loop {
             let Some((i, (name, kind, curve))) = queue.lock().expect("no panics while locked").next() else {
                 break;
