@@ -887,9 +887,11 @@ fn populate_spare(v: &mut Vec<f64>, rows: usize) {
     let bytes = rows * std::mem::size_of::<f64>();
     let (begin, end) = (start / PAGE * PAGE, (start + bytes).div_ceil(PAGE) * PAGE);
     // SAFETY: the call changes no byte of memory: it only maps in the pages of the range that
-    // are not yet present (as a write fault would) and leaves present ones as they are. The
-    // range is the pages the next writes touch; if its ends reach past the allocation, the
-    // kernel maps those pages in (or fails on them) just the same, with no effect on contents.
+    // are not yet present (zero-fill or a copy-on-write break, as a write fault would) and
+    // leaves present ones as they are. Every page of the range holds a byte of the next rows,
+    // which lie inside the allocation (`rows` ≤ the spare capacity), so the range lies in its
+    // writable mapping; bytes of other objects on the two edge pages are not changed. With
+    // pages other than 4 KiB the call fails (EINVAL) and the writes fault as before.
     unsafe { libc::madvise(begin as *mut libc::c_void, end - begin, libc::MADV_POPULATE_WRITE) };
 }
 

@@ -157,7 +157,10 @@ pub fn analyze_with(
     let queue = Mutex::new(curves.into_iter().enumerate());
     let done = Mutex::new(Vec::with_capacity(count));
     let fit_work = || {
-        drop(spent.lock().expect("no panics while locked").take());
+        // Taken under the lock, freed after it (a guard in the same statement would hold the
+        // lock until the columns are freed, and the other threads would wait for it).
+        let columns = spent.lock().expect("no panics while locked").take();
+        drop(columns);
         loop {
             let Some((i, (name, kind, curve))) = queue.lock().expect("no panics while locked").next() else {
                 break;
