@@ -90,6 +90,11 @@ pub enum WaitError {
 }
 
 /// What ended a process loop of the bus other than the end of its streams.
+/// The words of [`BusError::UpstreamGone`]'s message after its topic: a process that failed only
+/// because its upstream ended early (the launcher looks for them in a stage's log to name the
+/// cause of a failed run, not this consequence).
+pub const UPSTREAM_GONE_MESSAGE: &str = "the publisher went away before the end of the stream";
+
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
     #[error(transparent)]
@@ -119,7 +124,8 @@ pub enum BusError {
     )]
     SubscriberTimeout { topic: Topic, expected: usize, found: usize, waited: Duration },
     #[error(
-        "topic {topic}: the publisher went away before the end of the stream ({})",
+        "topic {topic}: {} ({})",
+        UPSTREAM_GONE_MESSAGE,
         match last_seq { Some(s) => format!("after sample {s}"), None => "before any sample".to_owned() }
     )]
     UpstreamGone { topic: Topic, last_seq: Option<u64> },

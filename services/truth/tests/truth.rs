@@ -72,15 +72,21 @@ fn worst(a: &[(ImuSample, TruthSample)], b: &[(ImuSample, TruthSample)]) -> Wors
     w
 }
 
-#[test]
-fn halving_the_substep_changes_the_output_by_less_than_1e_12_relative() {
-    let t = trajectory(TURN);
+/// [`worst`] of the trajectory `toml` flown with the default substep and with it divided by
+/// `divisor` (the same number of samples).
+fn against_shorter_substeps(toml: &str, divisor: f64) -> Worst {
+    let t = trajectory(toml);
     let a = run(&mut TruthGenerator::new(&t).unwrap());
     let b = run(&mut TruthGenerator::new(&t)
         .unwrap()
-        .with_max_substep(TruthGenerator::DEFAULT_MAX_SUBSTEP_S / 2.0));
+        .with_max_substep(TruthGenerator::DEFAULT_MAX_SUBSTEP_S / divisor));
     assert_eq!(a.len(), b.len());
-    let Worst { gyro, accel, pos, vel, att } = worst(&a, &b);
+    worst(&a, &b)
+}
+
+#[test]
+fn halving_the_substep_changes_the_output_by_less_than_1e_12_relative() {
+    let Worst { gyro, accel, pos, vel, att } = against_shorter_substeps(TURN, 2.0);
     // Position in m, velocity in m/s, attitude in rad, IMU in rad/s and m/s² (|f| ≈ 10 m/s²).
     assert!(gyro < 1e-12 && accel < 1e-11, "gyro {gyro:e}, accel {accel:e}");
     assert!(pos < 1e-9 && vel < 1e-11 && att < 1e-12, "pos {pos:e} m, vel {vel:e} m/s, att {att:e} rad");
@@ -91,13 +97,8 @@ fn halving_the_substep_changes_the_output_by_less_than_1e_12_relative() {
 /// 2.5 ms (measured: 2.5e-13 rad/s, 6.0e-12 m/s²), held to the old halving test's bounds.
 #[test]
 fn at_400_hz_the_rk4_steps_agree_with_rk6_steps() {
-    let t = trajectory(&TURN.replace("imu_rate_hz = 100.0", "imu_rate_hz = 400.0"));
-    let a = run(&mut TruthGenerator::new(&t).unwrap());
-    let b = run(&mut TruthGenerator::new(&t)
-        .unwrap()
-        .with_max_substep(TruthGenerator::DEFAULT_MAX_SUBSTEP_S / 4.0));
-    assert_eq!(a.len(), b.len());
-    let Worst { gyro, accel, pos, vel, att } = worst(&a, &b);
+    let turn_400_hz = TURN.replace("imu_rate_hz = 100.0", "imu_rate_hz = 400.0");
+    let Worst { gyro, accel, pos, vel, att } = against_shorter_substeps(&turn_400_hz, 4.0);
     assert!(gyro < 1e-12 && accel < 1e-11, "gyro {gyro:e}, accel {accel:e}");
     assert!(pos < 1e-9 && vel < 1e-11 && att < 1e-12, "pos {pos:e} m, vel {vel:e} m/s, att {att:e} rad");
     // And they are two different methods: RK4 at 2.5 ms is not within RK6's error.

@@ -376,16 +376,12 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
 /// subscribers may exit before it does.
 const CAUSE_GRACE: Duration = Duration::from_millis(250);
 
-/// What a stage's log ends with when it failed only because its upstream ended early
-/// (`BusError::UpstreamGone`): a consequence of another process's failure.
-const UPSTREAM_GONE: &str = "the publisher went away before the end of the stream";
-
 /// Reaps the children that have ended; returns the index of the first that failed, preferring a
 /// cause to a consequence: a stage that failed because its upstream went away is named only if
 /// no other failure shows up within [`CAUSE_GRACE`].
 pub fn poll(procs: &mut [Process]) -> Option<usize> {
     // Each failure's log is read once, when it is reaped.
-    let consequence = |p: &Process| log_tail(&p.log, 8).contains(UPSTREAM_GONE);
+    let consequence = |p: &Process| log_tail(&p.log, 8).contains(strapsim_bus::error::UPSTREAM_GONE_MESSAGE);
     let mut failed = reap_ended(procs);
     let first = *failed.first()?;
     let start = Instant::now();
