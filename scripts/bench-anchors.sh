@@ -11,7 +11,9 @@
 # - Chain: the live chain as fast as possible vs the bare iceoryx2 hop (strapsim bench chain).
 # - Recording: the demo chain writing CSV (every topic, and the five without the IMU error
 #   terms) vs the bare hop, medians of 3 rounds (strapsim bench record).
-# - Latency: every hop of the demo chain at 1 kHz vs the bare hop (strapsim latency).
+# - Latency: every hop of the demo chain at 1 kHz vs the bare hop (strapsim latency), under the
+#   normal scheduler and, where this user may use SCHED_FIFO, at the best placement measured
+#   (--rt-priority 10 --pin all=0).
 # - INS steps/s and truth samples/s (no anchor: their goals are absolute rates; read them next
 #   to the anchors' times of the same run).
 #
@@ -53,6 +55,9 @@ echo "== demo chain recording CSV vs bare iceoryx2 hop (3 rounds, medians)"
 
 echo "== latency vs bare hop (demo at 1 kHz, 20 s)"
 "$bin" latency demo --rate 1000 --duration 20 --out target/bench-runs/latency
+echo "== the same under SCHED_FIFO on one core (--rt-priority 10 --pin all=0)"
+"$bin" latency demo --rate 1000 --duration 20 --rt-priority 10 --pin all=0 --out target/bench-runs/latency-rt \
+    || echo "(not measured: this user may not use SCHED_FIFO here)"
 
 echo "== INS and truth"
 cargo bench --quiet -p strapsim-ins --bench ins_steps

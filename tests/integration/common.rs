@@ -256,6 +256,16 @@ pub fn cpus_allowed(pid: u32) -> Option<String> {
     status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|c| c.trim().to_owned())
 }
 
+/// The scheduling policy and real-time priority of process `pid` (`/proc/PID/stat` fields 41
+/// and 40: policy 1 is SCHED_FIFO, 0 the normal scheduler).
+pub fn sched_of(pid: u32) -> Option<(u32, u32)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name, which is in parentheses and may hold spaces.
+    let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    // `rest[0]` is field 3 (state).
+    Some((rest.get(41 - 3)?.parse().ok()?, rest.get(40 - 3)?.parse().ok()?))
+}
+
 /// Whether this process may run on CPUs 0 and 1 (a test that pins to them is skipped, with a
 /// note, where it may not).
 pub fn owns_cpus_0_and_1() -> bool {

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use crate::common::{
     Proc, TempDir, assert_no_topics_left, children, cpus_allowed, owns_cpus_0_and_1, read_stderr, run,
-    run_err, run_kill, run_name, run_ok, start_flowing_run, strapsim, summary, wait_with_limit,
+    run_err, run_kill, run_name, run_ok, sched_of, start_flowing_run, strapsim, summary, wait_with_limit,
 };
 
 #[test]
@@ -374,6 +374,14 @@ fn the_latency_test_reports_every_hop_with_no_sample_lost() {
         assert_eq!(n, want, "{}", h["name"]);
     }
     assert_eq!(v["pacing"]["samples"], 400);
+    // Beyond the delay: measured from truth's publish of the completing input, so well under
+    // the 112 samples (560 ms at 200 Hz) of end to end.
+    let beyond = &v["end_to_end_beyond_delay"];
+    assert_eq!(beyond["count"], 400 - 112);
+    let e2e = v["end_to_end"]["p50_us"].as_f64().unwrap();
+    assert!(e2e > 112.0 / 200.0 * 1e6, "{e2e}");
+    assert!(beyond["p50_us"].as_f64().unwrap() < e2e - 500_000.0, "{beyond}");
+    assert_eq!(v["rt_priority"], serde_json::Value::Null);
     let svg = std::fs::read_to_string(&plot).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("end to end") && svg.contains("bare hop"));
 }
@@ -414,6 +422,108 @@ fn latency_pins_its_stages_and_probe_and_leaves_the_others_on_every_cpu() {
     assert!(status.success(), "{}", read_stderr(&mut latency));
     seen.sort();
     assert_eq!(seen, [("ins".to_owned(), "1".to_owned()), ("truth".to_owned(), ours)]);
+}
+
+/// Whether a command's error says that SCHED_FIFO is not permitted here (a test of
+/// --rt-priority checks that message and stops where the machine allows no real-time policy).
+fn fifo_not_permitted(stderr: &str) -> bool {
+    let refused = stderr.contains("cannot run under SCHED_FIFO priority")
+        && stderr.contains("needs root, CAP_SYS_NICE or `ulimit -r`");
+    if refused {
+        eprintln!("skipped: this machine refuses SCHED_FIFO to the tests:\n{stderr}");
+    }
+    refused
+}
+
+#[test]
+fn rt_priority_runs_each_stage_one_above_its_producer_and_the_recorder_normally() {
+    let dir = TempDir::new("rt-priority");
+    let mut run = Proc::spawn(
+        strapsim()
+            .args(["run", "demo", "--realtime", "--rate", "200", "--duration", "3", "--record", "nav"])
+            .args(["--rt-priority", "20", "--out", &dir.arg("run")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    // (process, policy, priority) as seen while it runs.
+    let mut seen: Vec<(String, u32, u32)> = Vec::new();
+    let start = Instant::now();
+    while run.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
+        for (pid, args) in children(run.id()) {
+            let name = match args.split_once(" stage ") {
+                Some((_, a)) => a.split(' ').next().unwrap_or_default(),
+                None if args.contains(" record ") => "record",
+                None => continue,
+            };
+            if let Some((policy, prio)) = sched_of(pid)
+                && !seen.iter().any(|(s, _, _)| s == name)
+            {
+                seen.push((name.to_owned(), policy, prio));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = wait_with_limit(&mut run, Duration::from_secs(300));
+    let stderr = read_stderr(&mut run);
+    if !status.success() && fifo_not_permitted(&stderr) {
+        return;
+    }
+    assert!(status.success(), "{stderr}");
+    seen.sort();
+    let fifo = |name: &str, prio| (name.to_owned(), 1, prio);
+    // truth → imu → denoise → ins, the recorder under the normal scheduler.
+    let want = [
+        fifo("denoise", 22),
+        fifo("imu", 21),
+        fifo("ins", 23),
+        ("record".to_owned(), 0, 0),
+        fifo("truth", 20),
+    ];
+    assert_eq!(seen, want);
+}
+
+#[test]
+fn the_latency_test_runs_its_baseline_and_chain_under_rt_priority() {
+    let dir = TempDir::new("latency-rt");
+    let o = run(&[
+        "latency",
+        "--rate",
+        "200",
+        "--duration",
+        "1",
+        "--baseline-samples",
+        "100",
+        "--rt-priority",
+        "10",
+        "--json",
+        "--out",
+        &dir.arg("run"),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    if !o.status.success() && fifo_not_permitted(&stderr) {
+        return;
+    }
+    assert!(o.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["rt_priority"], 10);
+    assert_eq!(v["samples_lost"], 0);
+    assert_eq!(v["baseline"]["count"], 100);
+    let ins = std::fs::read_to_string(dir.path("run/logs/ins.log")).unwrap();
+    assert!(ins.contains("200 samples in"), "{ins}");
+}
+
+#[test]
+fn rt_priority_is_refused_where_it_cannot_work() {
+    let e = run_err(&["run", "straight", "--rt-priority", "10"]);
+    assert!(e.contains("--rt-priority 10: only with --realtime"), "{e}");
+    let e = run_err(&["latency", "--rt-priority", "10", "--wait", "spin"]);
+    assert!(e.contains("--rt-priority with --wait spin"), "{e}");
+    // straight: truth, ins one above, the probe above that.
+    let e = run_err(&["latency", "--rt-priority", "98"]);
+    assert!(e.contains("the chain needs 2 priorities above it, up to 100, and SCHED_FIFO ends at 99"), "{e}");
+    assert!(e.contains("use --rt-priority 97 or lower"), "{e}");
+    let o = run(&["latency", "--rt-priority", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 #[test]

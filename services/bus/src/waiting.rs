@@ -7,7 +7,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::error::{BusError, WaitError};
 use crate::port::Listener;
-use crate::{LIVENESS_TICK, cleanup_dead_nodes, request_stop, stop_requested};
+use crate::{LIVENESS_TICK, cleanup_dead_nodes, request_stop, start_housekeeping, stop_requested};
 
 /// How a consumer waits for its next input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,9 +73,12 @@ pub(crate) fn wait_loop(
     let tick = waitset.attach_interval(LIVENESS_TICK).map_err(WaitError::Attach)?;
     let mut last_tick = Instant::now();
     let last_progress = core::cell::Cell::new(Instant::now());
-    // Calls back, with the housekeeping of a tick and the bookkeeping of progress.
+    // Dead nodes are cleaned up beside this loop, not in its ticks (a dead upstream shows in
+    // the publisher count of the next tick after that).
+    let cleaning = start_housekeeping();
+    // Calls back, with the bookkeeping of progress.
     let mut wake = |w: Wake| -> Result<Flow, BusError> {
-        if w == Wake::Tick {
+        if w == Wake::Tick && !cleaning {
             cleanup_dead_nodes();
         }
         let flow = on_wake(w)?;

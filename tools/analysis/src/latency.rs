@@ -11,7 +11,11 @@
 //!   completed the output: the transport and processing, not the algorithmic delay);
 //! - the delivery to the probe: `receive(last topic, t) − publish(last topic, t)`;
 //! - end to end: `receive(last topic, t) − origin(t)`, which includes the algorithmic delay
-//!   (reported separately).
+//!   (reported separately);
+//! - end to end beyond the algorithmic delay: `receive(last topic, t) − origin(t + d·Δt)`, from
+//!   the source's publish of the input that completed the output (`d` the last topic's
+//!   `delay_samples`), like the hops: the chain's own time at microsecond resolution, without
+//!   the source's lateness (its pacing reports that).
 //!
 //! Percentiles come from HdrHistogram (3 significant digits, 1 ns to 1 h).
 
@@ -100,6 +104,7 @@ pub struct Hop {
 pub struct Tracker {
     hops: Vec<Hop>,
     period_ns: i64,
+    first: Topic,
     last: Topic,
     /// Publish time and delay by (topic, sim time), for every topic but the last.
     published: HashMap<(Topic, i64), (u64, u32)>,
@@ -109,6 +114,10 @@ pub struct Tracker {
     pushes: u64,
     hop_latency: Vec<Distribution>,
     end_to_end: Distribution,
+    beyond_delay: Distribution,
+    /// Samples of the last topic whose completing input has not been received yet: (its sim
+    /// time, receive time).
+    beyond_waiting: Vec<(i64, u64)>,
     seq: HashMap<Topic, SeqCheck>,
     /// Samples missing in the streams (gaps), per topic.
     pub lost: HashMap<Topic, u64>,
@@ -135,6 +144,7 @@ impl Tracker {
         Tracker {
             hops,
             period_ns,
+            first: chain[0].0,
             last,
             published: HashMap::new(),
             waiting: Vec::new(),
@@ -142,6 +152,8 @@ impl Tracker {
             pushes: 0,
             hop_latency: vec![Distribution::new(); n],
             end_to_end: Distribution::new(),
+            beyond_delay: Distribution::new(),
+            beyond_waiting: Vec::new(),
             seq: chain.iter().map(|(t, _)| (*t, SeqCheck::from_start())).collect(),
             lost: chain.iter().map(|(t, _)| (*t, 0)).collect(),
             algorithmic_delay_samples: 0,
@@ -171,6 +183,19 @@ impl Tracker {
         true
     }
 
+    /// The time beyond the algorithmic delay of a sample of the last topic received at
+    /// `recv_ns`, if the source's publish of the input that completed it (at sim time
+    /// `completed_by`) is known.
+    fn resolve_beyond(&mut self, completed_by: i64, recv_ns: u64) -> bool {
+        if self.first == self.last {
+            // A chain of one topic: nothing to measure from (and nothing to wait for).
+            return true;
+        }
+        let Some(&(published, _)) = self.published.get(&(self.first, completed_by)) else { return false };
+        self.beyond_delay.record(recv_ns as i64 - published as i64);
+        true
+    }
+
     /// A sample of `topic` with header `h`, received by the probe at `recv_ns`.
     pub fn push(&mut self, topic: Topic, h: &SampleHeader, recv_ns: u64) {
         if let Some(c) = self.seq.get_mut(&topic) {
@@ -196,9 +221,21 @@ impl Tracker {
             if h.origin_mono_ns > 0 {
                 self.end_to_end.record(recv_ns as i64 - h.origin_mono_ns as i64);
             }
+            let completed_by = t + i64::from(h.delay_samples) * self.period_ns;
+            if !self.resolve_beyond(completed_by, recv_ns) {
+                self.beyond_waiting.push((completed_by, recv_ns));
+            }
             self.algorithmic_delay_samples = self.algorithmic_delay_samples.max(h.delay_samples);
         } else {
             self.published.insert((topic, t), (h.publish_mono_ns, h.delay_samples));
+            if topic == self.first && !self.beyond_waiting.is_empty() {
+                let waiting = std::mem::take(&mut self.beyond_waiting);
+                for w in waiting {
+                    if !self.resolve_beyond(w.0, w.1) {
+                        self.beyond_waiting.push(w);
+                    }
+                }
+            }
             // Outputs that were waiting for this input.
             if self.waiting.iter().any(|w| self.hops[w.0].input == topic) {
                 let waiting = std::mem::take(&mut self.waiting);
@@ -215,6 +252,7 @@ impl Tracker {
             let horizon = self.newest_ns - KEEP_NS;
             self.published.retain(|&(_, t), _| t >= horizon);
             self.waiting.retain(|w| w.1 >= horizon);
+            self.beyond_waiting.retain(|w| w.0 >= horizon);
         }
     }
 
@@ -224,6 +262,11 @@ impl Tracker {
 
     pub fn end_to_end(&self) -> &Distribution {
         &self.end_to_end
+    }
+
+    /// End to end from the source's publish of the input that completed each output.
+    pub fn beyond_delay(&self) -> &Distribution {
+        &self.beyond_delay
     }
 }
 
@@ -342,6 +385,31 @@ mod tests {
         let s = t.hop_latency(0).summary();
         assert_eq!(s.count, 47);
         assert!((s.p50_us - 7.0).abs() < 0.01 && (s.max_us - 7.0).abs() < 0.01, "{s:?}");
+    }
+
+    #[test]
+    fn end_to_end_beyond_the_delay_starts_at_the_completing_input() {
+        // denoise emits the output for t when raw t + 3 periods arrives, 7 µs after truth
+        // published it; ins takes 5 µs, the probe gets nav 2 µs later: 14 µs beyond the delay.
+        // Truth publishes sample 20 (and with it the origin of 17's output) 400 µs late, and the
+        // probe reads each input only after the nav sample it completed.
+        let period = 1_000_000;
+        let chain = [(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")];
+        let mut t = Tracker::new(&chain, period);
+        let origin = |k: i64| 500 + k as u64 * 1_000_000 + if k == 20 { 400_000 } else { 0 };
+        for k in 0..50i64 {
+            if k >= 3 {
+                let (out_t, done) = ((k - 3) * period, origin(k));
+                let nav = h((k - 3) as u64, out_t, origin(k - 3), done + 12_000, 3);
+                t.push(Topic::NAV, &nav, done + 14_000);
+            }
+            t.push(Topic::IMU_RAW, &h(k as u64, k * period, origin(k), origin(k), 0), origin(k) + 1_000);
+        }
+        let b = t.beyond_delay().summary();
+        assert_eq!(b.count, 47);
+        assert!((b.min_us - 14.0).abs() < 0.01 && (b.max_us - 14.0).abs() < 0.01, "{b:?}");
+        let e = t.end_to_end().summary();
+        assert!((e.max_us - 3414.0).abs() < 3.0, "the late input is in end to end: {e:?}");
     }
 
     #[test]

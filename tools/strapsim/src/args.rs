@@ -130,6 +130,51 @@ impl PinArgs {
     }
 }
 
+/// Real-time scheduling of a run's processes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Args)]
+pub struct RtArgs {
+    /// Run the chain under SCHED_FIFO: the sources at PRIO, every stage one above the stages it
+    /// reads (so a woken consumer preempts its producer at once), the latency probe above them
+    /// all; the recorder and the bridge stay under the normal scheduler. Needs root,
+    /// CAP_SYS_NICE or `ulimit -r` ≥ the highest priority; not with --wait spin.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=98))]
+    pub rt_priority: Option<u8>,
+}
+
+impl RtArgs {
+    /// The base priority if set, after checking that the chain's priorities (`levels` above the
+    /// base) fit under SCHED_FIFO's maximum and that nobody busy-polls under it.
+    pub fn check(&self, wait: &WaitArgs, levels: usize) -> anyhow::Result<Option<i32>> {
+        let Some(base) = self.rt_priority else { return Ok(None) };
+        if wait.wait == WaitArg::Spin {
+            anyhow::bail!(
+                "--rt-priority with --wait spin: a polling process under SCHED_FIFO never leaves its \
+                 core to the processes below it (use --wait event or spin-then-block)"
+            );
+        }
+        let top = i32::from(base) + levels as i32;
+        // SAFETY: a plain query.
+        let max = unsafe { libc::sched_get_priority_max(libc::SCHED_FIFO) };
+        if top > max {
+            anyhow::bail!(
+                "--rt-priority {base}: the chain needs {levels} priorities above it, up to {top}, and \
+                 SCHED_FIFO ends at {max} (use --rt-priority {} or lower)",
+                max - levels as i32
+            );
+        }
+        crate::procs::check_fifo(top)?;
+        Ok(Some(i32::from(base)))
+    }
+
+    /// `SCHED_FIFO 10 and up`, or "normal scheduling".
+    pub fn describe(&self) -> String {
+        match self.rt_priority {
+            Some(p) => format!("SCHED_FIFO from {p}"),
+            None => "normal scheduling".into(),
+        }
+    }
+}
+
 /// Processes that are not stages but can be pinned.
 pub const TOOL_PROCESSES: [&str; 4] = ["all", "record", "probe", "bridge"];
 

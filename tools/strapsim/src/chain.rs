@@ -155,6 +155,32 @@ impl Chain {
         self.members.iter().filter(|m| m.inputs.contains(&topic)).count()
     }
 
+    /// How many stages lie between a member and the sources, on its longest input path (0: a
+    /// source; 0 for a name that is not a member).
+    pub fn depth(&self, name: &str) -> usize {
+        // Members are in table order: every input is published by a member before its reader.
+        let mut depth: Vec<usize> = Vec::with_capacity(self.members.len());
+        for m in &self.members {
+            let d = m
+                .inputs
+                .iter()
+                .filter_map(|t| self.members.iter().position(|p| p.outputs.contains(t)))
+                .filter_map(|p| depth.get(p).map(|d| d + 1))
+                .max()
+                .unwrap_or(0);
+            if m.name() == name {
+                return d;
+            }
+            depth.push(d);
+        }
+        0
+    }
+
+    /// The deepest member's [`Chain::depth`].
+    pub fn max_depth(&self) -> usize {
+        self.members.iter().map(|m| self.depth(m.name())).max().unwrap_or(0)
+    }
+
     /// The names of the processes, for messages.
     pub fn names(&self) -> Vec<&'static str> {
         self.members.iter().map(Member::name).collect()

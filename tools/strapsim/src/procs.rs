@@ -112,8 +112,14 @@ pub fn own_usage(name: &str) -> StageRow {
 ///
 /// With `cpu`, the process runs on that CPU from its first instruction (its affinity is set
 /// between fork and exec, so every thread it starts inherits it and nothing of it ever runs
-/// elsewhere).
-pub fn spawn(name: &'static str, args: &[String], logs: &Path, cpu: Option<usize>) -> Result<Process> {
+/// elsewhere). With `fifo`, it runs under SCHED_FIFO at that priority from its start too.
+pub fn spawn(
+    name: &'static str,
+    args: &[String],
+    logs: &Path,
+    cpu: Option<usize>,
+    fifo: Option<i32>,
+) -> Result<Process> {
     use std::os::unix::process::CommandExt;
     let exe = std::env::current_exe().context("cannot find the strapsim executable")?;
     let log = logs.join(format!("{name}.log"));
@@ -129,6 +135,9 @@ pub fn spawn(name: &'static str, args: &[String], logs: &Path, cpu: Option<usize
     if let Some(cpu) = cpu {
         pin_at_start(&mut cmd, cpu);
     }
+    if let Some(prio) = fifo {
+        fifo_at_start(&mut cmd, prio);
+    }
     // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, raise).
     unsafe {
         cmd.pre_exec(move || {
@@ -142,9 +151,10 @@ pub fn spawn(name: &'static str, args: &[String], logs: &Path, cpu: Option<usize
             Ok(())
         });
     }
-    let child = cmd.spawn().with_context(|| match cpu {
-        Some(cpu) => format!("cannot start the {name} process on CPU {cpu}"),
-        None => format!("cannot start the {name} process"),
+    let child = cmd.spawn().with_context(|| {
+        let on = cpu.map(|c| format!(" on CPU {c}")).unwrap_or_default();
+        let fifo = fifo.map(|p| format!(" under SCHED_FIFO priority {p}")).unwrap_or_default();
+        format!("cannot start the {name} process{on}{fifo}")
     })?;
     Ok(Process { name, child, log, exit: None })
 }
@@ -234,6 +244,72 @@ pub fn pin_at_start(cmd: &mut Command, cpu: usize) -> &mut Command {
     }
 }
 
+/// The scheduling parameters of SCHED_FIFO at `prio`, or of the normal scheduler (None).
+fn sched_param(prio: Option<i32>) -> (libc::c_int, libc::sched_param) {
+    match prio {
+        Some(p) => (libc::SCHED_FIFO, libc::sched_param { sched_priority: p }),
+        None => (libc::SCHED_OTHER, libc::sched_param { sched_priority: 0 }),
+    }
+}
+
+/// Runs the child of `cmd` under SCHED_FIFO at `prio` from its start (set between fork and
+/// exec, like [`pin_at_start`]).
+pub fn fifo_at_start(cmd: &mut Command, prio: i32) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    let (policy, param) = sched_param(Some(prio));
+    // SAFETY: between fork and exec only sched_setscheduler (async-signal-safe), on parameters
+    // made before the fork.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::sched_setscheduler(0, policy, &param) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        })
+    }
+}
+
+/// Puts the calling thread under SCHED_FIFO at `prio`, or back under the normal scheduler
+/// (None); the bus's clean-up thread stays where it is.
+pub fn set_scheduler(prio: Option<i32>) -> Result<()> {
+    let (policy, param) = sched_param(prio);
+    // SAFETY: valid parameters for the calling thread.
+    if unsafe { libc::sched_setscheduler(0, policy, &param) } != 0 {
+        return Err(fifo_error(prio, std::io::Error::last_os_error()));
+    }
+    Ok(())
+}
+
+fn fifo_error(prio: Option<i32>, e: std::io::Error) -> anyhow::Error {
+    match prio {
+        Some(p) => anyhow::anyhow!(
+            "cannot run under SCHED_FIFO priority {p}: {e} (needs root, CAP_SYS_NICE or `ulimit -r` ≥ {p})"
+        ),
+        None => anyhow::anyhow!("cannot return to the normal scheduler: {e}"),
+    }
+}
+
+/// Whether this process may use SCHED_FIFO up to `prio`: tried on the calling thread, which is
+/// put back under its policy after.
+pub fn check_fifo(prio: i32) -> Result<()> {
+    // SAFETY: plain queries and settings of the calling thread.
+    unsafe {
+        let policy = libc::sched_getscheduler(0);
+        let mut old = libc::sched_param { sched_priority: 0 };
+        if policy < 0 || libc::sched_getparam(0, &mut old) != 0 {
+            bail!("cannot read this process's scheduling policy: {}", std::io::Error::last_os_error());
+        }
+        let (fifo, param) = sched_param(Some(prio));
+        if libc::sched_setscheduler(0, fifo, &param) != 0 {
+            return Err(fifo_error(Some(prio), std::io::Error::last_os_error()).context("--rt-priority"));
+        }
+        if libc::sched_setscheduler(0, policy, &old) != 0 {
+            bail!("cannot restore this process's scheduling policy: {}", std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
 /// Starts `cmd`, on `cpu` from its start if given ([`pin_at_start`]); `what` names the
 /// process in the error.
 pub fn spawn_on(cmd: &mut Command, cpu: Option<usize>, what: &str) -> Result<Child> {
@@ -289,6 +365,9 @@ pub struct ChainSpec<'a> {
     pub pacing_out: Option<PathBuf>,
     /// The stages' stall limit, s.
     pub stall_timeout_s: f64,
+    /// SCHED_FIFO priority of the sources (`--rt-priority`); every stage runs at it plus its
+    /// depth in the chain ([`Chain::depth`]). None: the normal scheduler.
+    pub fifo: Option<i32>,
     /// Further chain members the launcher starts (the Zenoh bridge): counted by the start
     /// barrier of the topics they read, watched like the stages.
     pub extra: &'a [Extra],
@@ -316,7 +395,8 @@ impl ChainSpec<'_> {
 
 /// Starts the processes of a chain (recorder first, sources last), pinned as asked.
 pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
-    let mut specs: Vec<(&'static str, Vec<String>)> = Vec::new();
+    // (name, arguments, SCHED_FIFO priority)
+    let mut specs: Vec<(&'static str, Vec<String>, Option<i32>)> = Vec::new();
     if !c.recorded.is_empty() {
         let rec = RecordArgs {
             run: c.run.to_owned(),
@@ -330,10 +410,10 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             idle: crate::args::IdleArgs::default(),
             wait: c.wait,
         };
-        specs.push(("record", rec.argv()));
+        specs.push(("record", rec.argv(), None));
     }
     for e in c.extra {
-        specs.push((e.name, e.argv.clone()));
+        specs.push((e.name, e.argv.clone(), None));
     }
     let (sources, stages): (Vec<_>, Vec<_>) = c.chain.members.iter().partition(|m| m.is_source());
     for m in stages.into_iter().chain(sources) {
@@ -349,11 +429,12 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             pacing_out: if m.is_source() && c.pace.realtime { c.pacing_out.clone() } else { None },
             stall_timeout: c.stall_timeout_s,
         };
-        specs.push((m.name(), stage.argv()));
+        let fifo = c.fifo.map(|base| base + c.chain.depth(m.name()) as i32);
+        specs.push((m.name(), stage.argv(), fifo));
     }
     let mut procs = Vec::new();
-    for (name, args) in specs {
-        let started = spawn(name, &args, c.logs, c.pins.cpu_of(name));
+    for (name, args, fifo) in specs {
+        let started = spawn(name, &args, c.logs, c.pins.cpu_of(name), fifo);
         match started {
             Ok(p) => procs.push(p),
             Err(e) => {

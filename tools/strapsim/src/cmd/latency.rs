@@ -15,7 +15,7 @@ use strapsim_analysis::latency::{Distribution, Summary, Tracker};
 use strapsim_bus::{Bus, Flow, Inlet, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink};
 use strapsim_protocol::Topic;
 
-use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, WaitArg, WaitArgs};
+use crate::args::{FormatArg, Overrides, PaceArgs, PinArgs, RtArgs, WaitArg, WaitArgs};
 use crate::chain::Chain;
 use crate::procs::{self, ChainSpec, StopReason};
 use crate::report::{PacingReport, StageRow};
@@ -44,6 +44,10 @@ pub struct LatencyArgs {
     /// `probe` this process (the Zenoh subscriber of both).
     #[command(flatten)]
     pub pins: PinArgs,
+    /// The baseline's publisher runs at PRIO and its subscriber one above, like truth and the
+    /// first stage; the probe (this process) runs above the chain's deepest stage.
+    #[command(flatten)]
+    pub rt: RtArgs,
     /// Print JSON (schema `strapsim.latency/1`, see README).
     #[arg(long)]
     pub json: bool,
@@ -75,9 +79,12 @@ pub enum Via {
 const UNUSED_PINS: [&str; 2] = ["bridge", "record"];
 
 /// The baseline's subscriber in this process, pinned to `cpu` if given (and its bus).
-fn baseline_subscriber(run: &str, cpu: Option<usize>) -> Result<(Bus, Box<dyn Inlet>)> {
+fn baseline_subscriber(run: &str, cpu: Option<usize>, fifo: Option<i32>) -> Result<(Bus, Box<dyn Inlet>)> {
     if let Some(cpu) = cpu {
         procs::pin(0, cpu)?;
+    }
+    if let Some(prio) = fifo {
+        procs::set_scheduler(Some(prio))?;
     }
     let bus = Bus::new(run, "baseline")?;
     let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
@@ -91,6 +98,7 @@ fn baseline(
     strategy: WaitStrategy,
     pins: &PinArgs,
     sub_cpu: Option<usize>,
+    fifo: Option<i32>,
 ) -> Result<Distribution> {
     let run = format!("lat-hop-{}", std::process::id());
     let exe = std::env::current_exe()?;
@@ -99,9 +107,13 @@ fn baseline(
         .args(["--samples", &samples.to_string()])
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());
+    if let Some(prio) = fifo {
+        procs::fifo_at_start(&mut cmd, prio);
+    }
     let mut publisher = procs::spawn_on(&mut cmd, pins.cpu_of("truth"), "the baseline publisher")?;
     // This process subscribes (pinned only now: the publisher would inherit its affinity).
-    let (_bus, sub) = procs::stop_on_error(&mut publisher, baseline_subscriber(&run, sub_cpu))?;
+    let (_bus, sub) =
+        procs::stop_on_error(&mut publisher, baseline_subscriber(&run, sub_cpu, fifo.map(|p| p + 1)))?;
     let mut hop = Distribution::new();
     let opts = SinkOptions { strategy, check_upstream: false };
     let result = run_sink(&[sub.as_ref()], &opts, |e| -> Result<Flow> {
@@ -123,6 +135,11 @@ fn baseline(
 }
 
 pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
+    if let Some(p) = args.rt.rt_priority
+        && args.via == Via::Zenoh
+    {
+        bail!("--rt-priority {p}: only over iceoryx2 (the Zenoh bridge runs under the normal scheduler)");
+    }
     if args.via == Via::Zenoh {
         #[cfg(feature = "zenoh")]
         return crate::cmd::latency_zenoh::run(args, args.throughput_samples);
@@ -152,6 +169,8 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let strategy = args.wait.strategy();
     let path = chain.imu_path();
     let first_stage = path.first().map_or("ins", |m| m.name());
+    // The probe runs above the deepest stage.
+    let fifo = args.rt.check(&args.wait, chain.max_depth() + 1)?;
 
     let run = format!("latency-{}", std::process::id());
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&run));
@@ -164,8 +183,11 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     // 1. The bare iceoryx2 hop, same strategy and placement.
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
     note!("strapsim latency: baseline: {base_n} samples over the bare iceoryx2 hop at {} Hz", args.rate);
-    let bare = baseline(base_n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage))?;
+    let bare = baseline(base_n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage), fifo)?;
     procs::set_process_affinity(&free)?;
+    if fifo.is_some() {
+        procs::set_scheduler(None)?;
+    }
 
     // 2. The chain in real time, with this process as the probe: every topic of the IMU path.
     let mut probed: Vec<Topic> = vec![Topic::IMU_IDEAL];
@@ -186,12 +208,20 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         pace: PaceArgs { realtime: true, speed: 1.0 },
         pacing_out: Some(pacing_path.clone()),
         stall_timeout_s: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        fifo,
         extra: &[],
     };
     let mut children = procs::spawn_chain(&spec)?;
     // Only once the chain runs, so that no unpinned stage inherits the probe's CPU.
     if let Some(cpu) = args.pins.cpu_of("probe") {
         procs::set_process_affinity(&procs::one_cpu(cpu))?;
+    }
+    if let Some(base) = fifo {
+        let prio = base + chain.max_depth() as i32 + 1;
+        if let Err(e) = procs::set_scheduler(Some(prio)) {
+            let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
+            return Err(e);
+        }
     }
     let hops: Vec<(Topic, &str)> = {
         let mut c: Vec<(Topic, &str)> = path.iter().map(|m| (m.inputs[0], m.name())).collect();
@@ -231,6 +261,9 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         }
         Ok(())
     })();
+    if fifo.is_some() {
+        procs::set_scheduler(None)?;
+    }
     if let Err(e) = result {
         if !procs::all_ended(&children) {
             let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
@@ -285,11 +318,15 @@ struct LatencyReport {
     wait: &'static str,
     spin_us: u64,
     pins: Vec<PinRow>,
+    /// `--rt-priority`: the sources' SCHED_FIFO priority (null: the normal scheduler).
+    rt_priority: Option<u8>,
     pacing: PacingReport,
     samples_lost: u64,
     baseline: Summary,
     hops: Vec<HopRow>,
     end_to_end: Summary,
+    /// End to end less each sample's algorithmic delay.
+    end_to_end_beyond_delay: Summary,
     algorithmic_delay_samples: u32,
     algorithmic_delay_s: f64,
     stages: Vec<StageRow>,
@@ -344,7 +381,10 @@ impl Report<'_> {
     }
 
     fn placement(&self) -> String {
-        self.args.pins.describe()
+        match self.args.rt.rt_priority {
+            Some(_) => format!("{}, {}", self.args.pins.describe(), self.args.rt.describe()),
+            None => self.args.pins.describe(),
+        }
     }
 
     fn wait(&self) -> String {
@@ -384,11 +424,13 @@ impl Report<'_> {
             wait: self.args.wait.name(),
             spin_us: self.args.wait.spin_us,
             pins: self.args.pins.pin.iter().map(|(n, c)| PinRow { process: n.clone(), cpu: *c }).collect(),
+            rt_priority: self.args.rt.rt_priority,
             pacing: self.pacing.clone(),
             samples_lost: self.tracker.lost.values().sum::<u64>(),
             baseline: bare,
             hops,
             end_to_end: self.tracker.end_to_end().summary(),
+            end_to_end_beyond_delay: self.tracker.beyond_delay().summary(),
             algorithmic_delay_samples: delay,
             algorithmic_delay_s: f64::from(delay) / self.args.rate,
             stages: self.stages.clone(),
@@ -449,6 +491,7 @@ impl Report<'_> {
         row(&mut out, "end to end (truth → probe)", &self.tracker.end_to_end().summary(), false);
         let delay = self.tracker.algorithmic_delay_samples;
         if delay > 0 {
+            row(&mut out, "  beyond the algorithmic delay", &self.tracker.beyond_delay().summary(), false);
             let _ = writeln!(
                 out,
                 "  (end to end includes {delay} samples = {:.3} s of algorithmic delay; hops are measured from the input that completed each output)",

@@ -193,6 +193,7 @@ fn bridged(
         pace: PaceArgs { realtime: paced, speed: 1.0 },
         pacing_out: None,
         stall_timeout_s: strapsim_bus::DEFAULT_STALL_TIMEOUT.as_secs_f64(),
+        fifo: None,
         extra: &extra,
     };
     probe.release()?;

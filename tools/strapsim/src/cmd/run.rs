@@ -13,7 +13,7 @@ use strapsim_protocol::csv::{CsvReader, StateRow};
 use strapsim_protocol::{NavSample, Topic, TruthSample};
 use strapsim_record::{Format, TopicSummary, topic_path};
 
-use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs, WaitArgs, parse_topic};
+use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs, RtArgs, WaitArgs, parse_topic};
 use crate::chain::{Chain, run_offline};
 use crate::procs::{self, ChainSpec, StopReason};
 use crate::progress::{Progress, Unit};
@@ -46,6 +46,9 @@ pub struct RunArgs {
     pub wait: WaitArgs,
     #[command(flatten)]
     pub pins: PinArgs,
+    /// With --realtime.
+    #[command(flatten)]
+    pub rt: RtArgs,
     /// How long a lossless opt-in consumer (port `lossless/...`) may block the chain before the
     /// run fails naming it, s; a stalled chain member is reported after it too.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
@@ -173,6 +176,15 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     if speed.is_some() && a.offline {
         bail!("--realtime paces the live chain; it has no meaning with --offline");
     }
+    if let Some(p) = a.rt.rt_priority
+        && speed.is_none()
+    {
+        bail!(
+            "--rt-priority {p}: only with --realtime (a chain as fast as possible under SCHED_FIFO \
+             would hold the CPUs from everything else)"
+        );
+    }
+    let fifo = a.rt.check(&a.wait, chain.max_depth())?;
     let mut recorded = a.record.clone().unwrap_or_else(|| chain.topics.clone());
     recorded.sort();
     recorded.dedup();
@@ -231,6 +243,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
             pace: a.pace,
             pacing_out: pacing_out.clone(),
             stall_timeout_s: a.stall_timeout,
+            fifo,
             extra: &extra,
         };
         let watch = LiveProgress::new(&scenario, &dir, &recorded, format)?;
