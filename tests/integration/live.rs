@@ -513,11 +513,41 @@ fn the_latency_test_runs_its_baseline_and_chain_under_rt_priority() {
 }
 
 #[test]
+fn a_termination_signal_during_the_latency_baseline_stops_its_publisher_too() {
+    let dir = TempDir::new("latency-term");
+    let mut latency = Proc::spawn(
+        strapsim()
+            .args(["latency", "--rate", "200", "--duration", "1", "--baseline-samples", "1000"])
+            .args(["--out", &dir.arg("run")])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
+    let start = Instant::now();
+    let publisher = loop {
+        if let Some((pid, _)) = children(latency.id()).into_iter().find(|(_, a)| a.contains(" hop-pub ")) {
+            break pid;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no baseline publisher started");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    run_kill(latency.id(), "-TERM");
+    // Before, the subscriber stopped reading and waited for the publisher, which waited for it.
+    let status = wait_with_limit(&mut latency, Duration::from_secs(60));
+    let stderr = read_stderr(&mut latency);
+    assert_eq!(status.code(), Some(143), "{stderr}");
+    assert!(stderr.contains("stopped by a termination signal"), "{stderr}");
+    assert!(!Path::new(&format!("/proc/{publisher}")).exists(), "the baseline publisher {publisher} runs on");
+}
+
+#[test]
 fn rt_priority_is_refused_where_it_cannot_work() {
     let e = run_err(&["run", "straight", "--rt-priority", "10"]);
     assert!(e.contains("--rt-priority 10: only with --realtime"), "{e}");
-    let e = run_err(&["latency", "--rt-priority", "10", "--wait", "spin"]);
-    assert!(e.contains("--rt-priority with --wait spin"), "{e}");
+    for wait in ["spin", "spin-then-block"] {
+        let e = run_err(&["latency", "--rt-priority", "10", "--wait", wait]);
+        assert!(e.contains(&format!("--rt-priority with --wait {wait}: a polling process")), "{e}");
+    }
     // straight: truth, ins one above, the probe above that.
     let e = run_err(&["latency", "--rt-priority", "98"]);
     assert!(e.contains("the chain needs 2 priorities above it, up to 100, and SCHED_FIFO ends at 99"), "{e}");

@@ -103,20 +103,22 @@ pub struct Hop {
 #[derive(Debug)]
 pub struct Tracker {
     hops: Vec<Hop>,
-    period_ns: i64,
+    /// The source's sample rate, Hz: sample times are numbered by it (`k = t · rate`), since
+    /// the source rounds each time to the ns where the period is not a whole number of ns.
+    rate_hz: f64,
     first: Topic,
     last: Topic,
-    /// Publish time and delay by (topic, sim time), for every topic but the last.
+    /// Publish time and delay by (topic, sample number), for every topic but the last.
     published: HashMap<(Topic, i64), (u64, u32)>,
-    /// Outputs whose inputs have not been received yet: (hop, sim time, publish, delay).
+    /// Outputs whose inputs have not been received yet: (hop, sample number, publish, delay).
     waiting: Vec<(usize, i64, u64, u32)>,
-    newest_ns: i64,
+    newest: i64,
     pushes: u64,
     hop_latency: Vec<Distribution>,
     end_to_end: Distribution,
     beyond_delay: Distribution,
-    /// Samples of the last topic whose completing input has not been received yet: (its sim
-    /// time, receive time).
+    /// Samples of the last topic whose completing input has not been received yet: (the
+    /// input's sample number, receive time).
     beyond_waiting: Vec<(i64, u64)>,
     seq: HashMap<Topic, SeqCheck>,
     /// Samples missing in the streams (gaps), per topic.
@@ -128,12 +130,13 @@ pub struct Tracker {
 
 /// Stamps older than this (sim time) behind the newest are dropped: far more than any block
 /// stage's delay.
-const KEEP_NS: i64 = 10_000_000_000;
+const KEEP_S: f64 = 10.0;
 
 impl Tracker {
     /// `chain`: the topics from the source's output to the last one, with the stage between
-    /// each pair (`[(imu/ideal, "imu"), (imu/raw, "ins"), (nav, "")]`: the last name is unused).
-    pub fn new(chain: &[(Topic, &str)], period_ns: i64) -> Tracker {
+    /// each pair (`[(imu/ideal, "imu"), (imu/raw, "ins"), (nav, "")]`: the last name is unused);
+    /// `rate_hz` the source's sample rate.
+    pub fn new(chain: &[(Topic, &str)], rate_hz: f64) -> Tracker {
         let mut hops = Vec::new();
         for w in chain.windows(2) {
             hops.push(Hop { name: w[0].1.to_owned(), input: w[0].0, output: Some(w[1].0) });
@@ -143,12 +146,12 @@ impl Tracker {
         let n = hops.len();
         Tracker {
             hops,
-            period_ns,
+            rate_hz,
             first: chain[0].0,
             last,
             published: HashMap::new(),
             waiting: Vec::new(),
-            newest_ns: 0,
+            newest: 0,
             pushes: 0,
             hop_latency: vec![Distribution::new(); n],
             end_to_end: Distribution::new(),
@@ -170,13 +173,18 @@ impl Tracker {
         self.ended.len() == self.seq.len()
     }
 
-    /// The hop latency of an output (hop `i`, time `t`) if its inputs are known: measured from
-    /// the input that completed it (`t` plus the delay the stage added).
-    fn resolve(&mut self, i: usize, t: i64, publish: u64, delay: u32) -> bool {
+    /// The number of the sample at sim time `t_ns` (the source's `round(k / rate)` inverted).
+    fn sample_number(&self, t_ns: i64) -> i64 {
+        (t_ns as f64 * self.rate_hz / 1e9).round() as i64
+    }
+
+    /// The hop latency of an output (hop `i`, sample number `k`) if its inputs are known:
+    /// measured from the input that completed it (`k` plus the delay the stage added).
+    fn resolve(&mut self, i: usize, k: i64, publish: u64, delay: u32) -> bool {
         let input = self.hops[i].input;
-        let Some(&(_, in_delay)) = self.published.get(&(input, t)) else { return false };
+        let Some(&(_, in_delay)) = self.published.get(&(input, k)) else { return false };
         let added = delay.saturating_sub(in_delay);
-        let Some(&(in_pub, _)) = self.published.get(&(input, t + i64::from(added) * self.period_ns)) else {
+        let Some(&(in_pub, _)) = self.published.get(&(input, k + i64::from(added))) else {
             return false;
         };
         self.hop_latency[i].record(publish as i64 - in_pub as i64);
@@ -184,7 +192,7 @@ impl Tracker {
     }
 
     /// The time beyond the algorithmic delay of a sample of the last topic received at
-    /// `recv_ns`, if the source's publish of the input that completed it (at sim time
+    /// `recv_ns`, if the source's publish of the input that completed it (sample number
     /// `completed_by`) is known.
     fn resolve_beyond(&mut self, completed_by: i64, recv_ns: u64) -> bool {
         if self.first == self.last {
@@ -209,11 +217,11 @@ impl Tracker {
             self.ended.push(topic);
             return;
         }
-        let t = h.sim_time_ns;
+        let k = self.sample_number(h.sim_time_ns);
         if let Some(i) = self.hops.iter().position(|hop| hop.output == Some(topic))
-            && !self.resolve(i, t, h.publish_mono_ns, h.delay_samples)
+            && !self.resolve(i, k, h.publish_mono_ns, h.delay_samples)
         {
-            self.waiting.push((i, t, h.publish_mono_ns, h.delay_samples));
+            self.waiting.push((i, k, h.publish_mono_ns, h.delay_samples));
         }
         if topic == self.last {
             let probe = self.hops.len() - 1;
@@ -221,13 +229,13 @@ impl Tracker {
             if h.origin_mono_ns > 0 {
                 self.end_to_end.record(recv_ns as i64 - h.origin_mono_ns as i64);
             }
-            let completed_by = t + i64::from(h.delay_samples) * self.period_ns;
+            let completed_by = k + i64::from(h.delay_samples);
             if !self.resolve_beyond(completed_by, recv_ns) {
                 self.beyond_waiting.push((completed_by, recv_ns));
             }
             self.algorithmic_delay_samples = self.algorithmic_delay_samples.max(h.delay_samples);
         } else {
-            self.published.insert((topic, t), (h.publish_mono_ns, h.delay_samples));
+            self.published.insert((topic, k), (h.publish_mono_ns, h.delay_samples));
             if topic == self.first && !self.beyond_waiting.is_empty() {
                 let waiting = std::mem::take(&mut self.beyond_waiting);
                 for w in waiting {
@@ -246,11 +254,11 @@ impl Tracker {
                 }
             }
         }
-        self.newest_ns = self.newest_ns.max(t);
+        self.newest = self.newest.max(k);
         self.pushes += 1;
         if self.pushes.is_multiple_of(4096) {
-            let horizon = self.newest_ns - KEEP_NS;
-            self.published.retain(|&(_, t), _| t >= horizon);
+            let horizon = self.newest - (KEEP_S * self.rate_hz).ceil() as i64;
+            self.published.retain(|&(_, k), _| k >= horizon);
             self.waiting.retain(|w| w.1 >= horizon);
             self.beyond_waiting.retain(|w| w.0 >= horizon);
         }
@@ -351,7 +359,7 @@ mod tests {
         // truth publishes imu/ideal at 1000 + k·1e6 ns; imu adds 10 µs, ins 20 µs; the probe
         // receives nav 5 µs after ins published it.
         let mut t =
-            Tracker::new(&[(Topic::IMU_IDEAL, "imu"), (Topic::IMU_RAW, "ins"), (Topic::NAV, "")], 1_000_000);
+            Tracker::new(&[(Topic::IMU_IDEAL, "imu"), (Topic::IMU_RAW, "ins"), (Topic::NAV, "")], 1000.0);
         for k in 0..100u64 {
             let (time, p0) = (k as i64 * 1_000_000, 1000 + k * 1_000_000);
             t.push(Topic::IMU_IDEAL, &h(k, time, p0, p0, 0), p0 + 3_000);
@@ -373,7 +381,7 @@ mod tests {
         // denoise emits the output for time t when input t + 3 periods has arrived, 7 µs later.
         let period = 1_000_000;
         let mut t =
-            Tracker::new(&[(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")], period);
+            Tracker::new(&[(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")], 1000.0);
         let pub_in = |k: i64| 500 + k as u64 * 1_000_000;
         for k in 0..50i64 {
             t.push(Topic::IMU_RAW, &h(k as u64, k * period, pub_in(k), pub_in(k), 0), pub_in(k));
@@ -395,7 +403,7 @@ mod tests {
         // probe reads each input only after the nav sample it completed.
         let period = 1_000_000;
         let chain = [(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")];
-        let mut t = Tracker::new(&chain, period);
+        let mut t = Tracker::new(&chain, 1000.0);
         let origin = |k: i64| 500 + k as u64 * 1_000_000 + if k == 20 { 400_000 } else { 0 };
         for k in 0..50i64 {
             if k >= 3 {
@@ -413,8 +421,32 @@ mod tests {
     }
 
     #[test]
+    fn a_period_of_no_whole_ns_is_followed_by_sample_number() {
+        // 150 Hz: the source rounds each time to the ns, so t + 3 · period misses t + 3 samples.
+        let time = |k: i64| (k as f64 * 1e9 / 150.0).round() as i64;
+        let origin = |k: i64| 500 + time(k) as u64;
+        let chain = [(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")];
+        let mut t = Tracker::new(&chain, 150.0);
+        for k in 0..50i64 {
+            t.push(Topic::IMU_RAW, &h(k as u64, time(k), origin(k), origin(k), 0), origin(k) + 1_000);
+            if k >= 3 {
+                let clean = h((k - 3) as u64, time(k - 3), origin(k - 3), origin(k) + 7_000, 3);
+                t.push(Topic::IMU_CLEAN, &clean, origin(k) + 8_000);
+                let nav = h((k - 3) as u64, time(k - 3), origin(k - 3), origin(k) + 12_000, 3);
+                t.push(Topic::NAV, &nav, origin(k) + 14_000);
+            }
+        }
+        let denoise = t.hop_latency(0).summary();
+        assert_eq!(denoise.count, 47);
+        assert!((denoise.max_us - 7.0).abs() < 0.01, "{denoise:?}");
+        let b = t.beyond_delay().summary();
+        assert_eq!(b.count, 47);
+        assert!((b.max_us - 14.0).abs() < 0.01, "{b:?}");
+    }
+
+    #[test]
     fn outputs_received_before_their_inputs_are_measured_too() {
-        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1_000_000);
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
         for k in 0..10u64 {
             let (time, p0) = (k as i64 * 1_000_000, 1000 + k * 1_000_000);
             t.push(Topic::NAV, &h(k, time, p0, p0 + 4_000, 0), p0 + 6_000);
@@ -427,7 +459,7 @@ mod tests {
 
     #[test]
     fn gaps_in_a_stream_are_counted_as_lost() {
-        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1_000_000);
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
         for k in [0u64, 1, 2, 5, 6] {
             t.push(Topic::IMU_IDEAL, &h(k, k as i64, 1, 1, 0), 2);
         }

@@ -133,10 +133,12 @@ impl PinArgs {
 /// Real-time scheduling of a run's processes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Args)]
 pub struct RtArgs {
-    /// Run the chain under SCHED_FIFO: the sources at PRIO, every stage one above the stages it
-    /// reads (so a woken consumer preempts its producer at once), the latency probe above them
-    /// all; the recorder and the bridge stay under the normal scheduler. Needs root,
-    /// CAP_SYS_NICE or `ulimit -r` ≥ the highest priority; not with --wait spin.
+    /// Run the real-time chain under SCHED_FIFO: the sources at PRIO, every stage one above the
+    /// stages it reads (so a woken consumer preempts its producer at once); the recorder and
+    /// the bridge stay under the normal scheduler. `strapsim latency`: the baseline's publisher
+    /// at PRIO, its subscriber one above, the probe above the deepest stage. Needs root,
+    /// CAP_SYS_NICE or `ulimit -r` ≥ the highest priority; `run` needs --realtime; only with
+    /// --wait event.
     #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(u8).range(1..=98))]
     pub rt_priority: Option<u8>,
 }
@@ -146,10 +148,12 @@ impl RtArgs {
     /// base) fit under SCHED_FIFO's maximum and that nobody busy-polls under it.
     pub fn check(&self, wait: &WaitArgs, levels: usize) -> anyhow::Result<Option<i32>> {
         let Some(base) = self.rt_priority else { return Ok(None) };
-        if wait.wait == WaitArg::Spin {
+        if wait.wait != WaitArg::Event {
             anyhow::bail!(
-                "--rt-priority with --wait spin: a polling process under SCHED_FIFO never leaves its \
-                 core to the processes below it (use --wait event or spin-then-block)"
+                "--rt-priority with --wait {}: a polling process under SCHED_FIFO holds its core from \
+                 the processes below it, its producer included, for as long as it polls (use --wait \
+                 event)",
+                wait.name()
             );
         }
         let top = i32::from(base) + levels as i32;

@@ -44,8 +44,6 @@ pub struct LatencyArgs {
     /// `probe` this process (the Zenoh subscriber of both).
     #[command(flatten)]
     pub pins: PinArgs,
-    /// The baseline's publisher runs at PRIO and its subscriber one above, like truth and the
-    /// first stage; the probe (this process) runs above the chain's deepest stage.
     #[command(flatten)]
     pub rt: RtArgs,
     /// Print JSON (schema `strapsim.latency/1`, see README).
@@ -126,8 +124,9 @@ fn baseline(
         }
         Ok(Flow::Continue)
     });
+    // A stopped subscriber (SIGTERM) leaves the publisher blocked on its full buffer: stop it.
+    procs::stop_on_error(&mut publisher, result)?;
     let status = publisher.wait()?;
-    result?;
     if !status.success() {
         bail!("the baseline publisher failed");
     }
@@ -162,9 +161,9 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         Overrides { rate: Some(args.rate), duration: Some(args.duration), ..Overrides::default() };
     let scenario = Scenario::load_with(&name, &overrides)?;
     let chain = Chain::of(&scenario)?;
-    let (samples, period_ns) = {
+    let (samples, rate_hz) = {
         let g = scenario.generator()?;
-        (g.planned_samples(), g.period_ns())
+        (g.planned_samples(), g.trajectory().imu_rate_hz)
     };
     let strategy = args.wait.strategy();
     let path = chain.imu_path();
@@ -228,7 +227,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         c.push((*probed.last().expect("the path ends in a topic"), ""));
         c
     };
-    let mut tracker = Tracker::new(&hops, period_ns);
+    let mut tracker = Tracker::new(&hops, rate_hz);
     let probe_start = Instant::now();
     let result = (|| -> Result<()> {
         let bus = Bus::new(&run, "probe")?;

@@ -46,7 +46,6 @@ pub struct RunArgs {
     pub wait: WaitArgs,
     #[command(flatten)]
     pub pins: PinArgs,
-    /// With --realtime.
     #[command(flatten)]
     pub rt: RtArgs,
     /// How long a lossless opt-in consumer (port `lossless/...`) may block the chain before the
