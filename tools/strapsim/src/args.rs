@@ -170,7 +170,7 @@ impl RtArgs {
         Ok(Some(i32::from(base)))
     }
 
-    /// `SCHED_FIFO 10 and up`, or "normal scheduling".
+    /// `SCHED_FIFO from 10`, or "normal scheduling".
     pub fn describe(&self) -> String {
         match self.rt_priority {
             Some(p) => format!("SCHED_FIFO from {p}"),

@@ -245,7 +245,7 @@ pub fn pin_at_start(cmd: &mut Command, cpu: usize) -> &mut Command {
 }
 
 /// The scheduling parameters of SCHED_FIFO at `prio`, or of the normal scheduler (None).
-fn sched_param(prio: Option<i32>) -> (libc::c_int, libc::sched_param) {
+fn sched_params(prio: Option<i32>) -> (libc::c_int, libc::sched_param) {
     match prio {
         Some(p) => (libc::SCHED_FIFO, libc::sched_param { sched_priority: p }),
         None => (libc::SCHED_OTHER, libc::sched_param { sched_priority: 0 }),
@@ -256,7 +256,7 @@ fn sched_param(prio: Option<i32>) -> (libc::c_int, libc::sched_param) {
 /// exec, like [`pin_at_start`]).
 pub fn fifo_at_start(cmd: &mut Command, prio: i32) -> &mut Command {
     use std::os::unix::process::CommandExt;
-    let (policy, param) = sched_param(Some(prio));
+    let (policy, param) = sched_params(Some(prio));
     // SAFETY: between fork and exec only sched_setscheduler (async-signal-safe), on parameters
     // made before the fork.
     unsafe {
@@ -272,7 +272,7 @@ pub fn fifo_at_start(cmd: &mut Command, prio: i32) -> &mut Command {
 /// Puts the calling thread under SCHED_FIFO at `prio`, or back under the normal scheduler
 /// (None); the bus's clean-up thread stays where it is.
 pub fn set_scheduler(prio: Option<i32>) -> Result<()> {
-    let (policy, param) = sched_param(prio);
+    let (policy, param) = sched_params(prio);
     // SAFETY: valid parameters for the calling thread.
     if unsafe { libc::sched_setscheduler(0, policy, &param) } != 0 {
         return Err(fifo_error(prio, std::io::Error::last_os_error()));
@@ -299,7 +299,7 @@ pub fn check_fifo(prio: i32) -> Result<()> {
         if policy < 0 || libc::sched_getparam(0, &mut old) != 0 {
             bail!("cannot read this process's scheduling policy: {}", std::io::Error::last_os_error());
         }
-        let (fifo, param) = sched_param(Some(prio));
+        let (fifo, param) = sched_params(Some(prio));
         if libc::sched_setscheduler(0, fifo, &param) != 0 {
             return Err(fifo_error(Some(prio), std::io::Error::last_os_error()).context("--rt-priority"));
         }

@@ -324,7 +324,7 @@ struct LatencyReport {
     baseline: Summary,
     hops: Vec<HopRow>,
     end_to_end: Summary,
-    /// End to end less each sample's algorithmic delay.
+    /// End to end from truth's publish of the input that completed each output.
     end_to_end_beyond_delay: Summary,
     algorithmic_delay_samples: u32,
     algorithmic_delay_s: f64,
