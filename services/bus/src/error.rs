@@ -89,12 +89,12 @@ pub enum WaitError {
     Run(#[source] WaitSetRunError),
 }
 
-/// What ended a process loop of the bus other than the end of its streams.
 /// The words of [`BusError::UpstreamGone`]'s message after its topic: a process that failed only
 /// because its upstream ended early (the launcher looks for them in a stage's log to name the
 /// cause of a failed run, not this consequence).
 pub const UPSTREAM_GONE_MESSAGE: &str = "the publisher went away before the end of the stream";
 
+/// What ended a process loop of the bus other than the end of its streams.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
     #[error(transparent)]

@@ -169,14 +169,6 @@ impl RtArgs {
         crate::procs::check_fifo(top)?;
         Ok(Some(i32::from(base)))
     }
-
-    /// `SCHED_FIFO from 10`, or "normal scheduling".
-    pub fn describe(&self) -> String {
-        match self.rt_priority {
-            Some(p) => format!("SCHED_FIFO from {p}"),
-            None => "normal scheduling".into(),
-        }
-    }
 }
 
 /// Processes that are not stages but can be pinned.

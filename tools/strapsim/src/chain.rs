@@ -155,30 +155,22 @@ impl Chain {
         self.members.iter().filter(|m| m.inputs.contains(&topic)).count()
     }
 
-    /// How many stages lie between a member and the sources, on its longest input path (0: a
-    /// source; 0 for a name that is not a member).
-    pub fn depth(&self, name: &str) -> usize {
+    /// How many stages lie between each member and the sources, on its longest input path (0: a
+    /// source), in member order.
+    pub fn depths(&self) -> Vec<usize> {
         // Members are in table order: every input is published by a member before its reader.
-        let mut depth: Vec<usize> = Vec::with_capacity(self.members.len());
+        let mut depths: Vec<usize> = Vec::with_capacity(self.members.len());
         for m in &self.members {
-            let d = m
-                .inputs
-                .iter()
-                .filter_map(|t| self.members.iter().position(|p| p.outputs.contains(t)))
-                .filter_map(|p| depth.get(p).map(|d| d + 1))
-                .max()
-                .unwrap_or(0);
-            if m.name() == name {
-                return d;
-            }
-            depth.push(d);
+            let producers =
+                m.inputs.iter().filter_map(|t| self.members.iter().position(|p| p.outputs.contains(t)));
+            depths.push(producers.filter_map(|p| depths.get(p).map(|d| d + 1)).max().unwrap_or(0));
         }
-        0
+        depths
     }
 
-    /// The deepest member's [`Chain::depth`].
+    /// The deepest member's depth ([`Chain::depths`]).
     pub fn max_depth(&self) -> usize {
-        self.members.iter().map(|m| self.depth(m.name())).max().unwrap_or(0)
+        self.depths().into_iter().max().unwrap_or(0)
     }
 
     /// The names of the processes, for messages.

@@ -366,7 +366,7 @@ pub struct ChainSpec<'a> {
     /// The stages' stall limit, s.
     pub stall_timeout_s: f64,
     /// SCHED_FIFO priority of the sources (`--rt-priority`); every stage runs at it plus its
-    /// depth in the chain ([`Chain::depth`]). None: the normal scheduler.
+    /// depth in the chain ([`Chain::depths`]). None: the normal scheduler.
     pub fifo: Option<i32>,
     /// Further chain members the launcher starts (the Zenoh bridge): counted by the start
     /// barrier of the topics they read, watched like the stages.
@@ -415,8 +415,10 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
     for e in c.extra {
         specs.push((e.name, e.argv.clone(), None));
     }
-    let (sources, stages): (Vec<_>, Vec<_>) = c.chain.members.iter().partition(|m| m.is_source());
-    for m in stages.into_iter().chain(sources) {
+    let depths = c.chain.depths();
+    let (sources, stages): (Vec<_>, Vec<_>) =
+        c.chain.members.iter().zip(depths).partition(|(m, _)| m.is_source());
+    for (m, depth) in stages.into_iter().chain(sources) {
         let stage = StageArgs {
             name: m.name().to_owned(),
             scenario: c.scenario_path.display().to_string(),
@@ -429,7 +431,7 @@ pub fn spawn_chain(c: &ChainSpec<'_>) -> Result<Vec<Process>> {
             pacing_out: if m.is_source() && c.pace.realtime { c.pacing_out.clone() } else { None },
             stall_timeout: c.stall_timeout_s,
         };
-        let fifo = c.fifo.map(|base| base + c.chain.depth(m.name()) as i32);
+        let fifo = c.fifo.map(|base| base + depth as i32);
         specs.push((m.name(), stage.argv(), fifo));
     }
     let mut procs = Vec::new();

@@ -169,7 +169,8 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let path = chain.imu_path();
     let first_stage = path.first().map_or("ins", |m| m.name());
     // The probe runs above the deepest stage.
-    let fifo = args.rt.check(&args.wait, chain.max_depth() + 1)?;
+    let probe_level = chain.max_depth() + 1;
+    let fifo = args.rt.check(&args.wait, probe_level)?;
 
     let run = format!("latency-{}", std::process::id());
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&run));
@@ -215,12 +216,11 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     if let Some(cpu) = args.pins.cpu_of("probe") {
         procs::set_process_affinity(&procs::one_cpu(cpu))?;
     }
-    if let Some(base) = fifo {
-        let prio = base + chain.max_depth() as i32 + 1;
-        if let Err(e) = procs::set_scheduler(Some(prio)) {
-            let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
-            return Err(e);
-        }
+    if let Some(base) = fifo
+        && let Err(e) = procs::set_scheduler(Some(base + probe_level as i32))
+    {
+        let _ = procs::fail_run(&run, &mut children, StopReason::LauncherFailed);
+        return Err(e);
     }
     let hops: Vec<(Topic, &str)> = {
         let mut c: Vec<(Topic, &str)> = path.iter().map(|m| (m.inputs[0], m.name())).collect();
@@ -381,7 +381,7 @@ impl Report<'_> {
 
     fn placement(&self) -> String {
         match self.args.rt.rt_priority {
-            Some(_) => format!("{}, {}", self.args.pins.describe(), self.args.rt.describe()),
+            Some(p) => format!("{}, SCHED_FIFO from {p}", self.args.pins.describe()),
             None => self.args.pins.describe(),
         }
     }
