@@ -51,6 +51,7 @@
 
 pub mod delivery;
 pub mod error;
+mod housekeeping;
 pub mod pacing;
 mod port;
 pub mod retry;
@@ -332,49 +333,6 @@ pub fn cleanup_dead_nodes() -> usize {
         CallbackProgression::Continue
     });
     n
-}
-
-/// Starts, once per process, the thread that calls [`cleanup_dead_nodes`] every
-/// [`LIVENESS_TICK`]; false if it could not be started (the wait loop's tick cleans up then).
-///
-/// The clean-up reads every node's files: about 1.4 ms with a demo chain's five nodes on the
-/// 2-core VM, against a 1 ms sample period at 1 kHz. In the wait loop's own tick it held up
-/// the samples that arrived meanwhile, five times a second in every process. The thread runs
-/// under the normal scheduler at nice 19 even in a process under SCHED_FIFO (`--rt-priority`),
-/// so it takes a core only when the process's work leaves one.
-pub(crate) fn start_housekeeping() -> bool {
-    static STARTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *STARTED.get_or_init(|| {
-        // The thread starts with every signal blocked (it inherits this thread's mask, restored
-        // after), so that a signal to the process interrupts the thread that waits for input.
-        // SAFETY: sigset_t is plain data, filled by sigfillset; the masks are this thread's.
-        let mut all: libc::sigset_t = unsafe { core::mem::zeroed() };
-        let mut old: libc::sigset_t = unsafe { core::mem::zeroed() };
-        unsafe {
-            libc::sigfillset(&mut all);
-            libc::pthread_sigmask(libc::SIG_BLOCK, &all, &mut old);
-        }
-        let started = std::thread::Builder::new()
-            .name("strapsim-clean".into())
-            .stack_size(256 * 1024)
-            .spawn(|| {
-                let normal = libc::sched_param { sched_priority: 0 };
-                // SAFETY: settings of the calling thread only (Linux: the nice value is per
-                // thread); lowering them needs no privilege, and a failure only leaves them.
-                unsafe {
-                    libc::sched_setscheduler(0, libc::SCHED_OTHER, &normal);
-                    libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, 19);
-                }
-                loop {
-                    std::thread::sleep(LIVENESS_TICK);
-                    cleanup_dead_nodes();
-                }
-            })
-            .is_ok();
-        // SAFETY: restores the mask read above.
-        unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &old, core::ptr::null_mut()) };
-        started
-    })
 }
 
 /// Where iceoryx2 keeps its shared memory (`shm_open` on Linux).

@@ -6,8 +6,9 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::error::{BusError, WaitError};
+use crate::housekeeping::start_housekeeping;
 use crate::port::Listener;
-use crate::{LIVENESS_TICK, cleanup_dead_nodes, request_stop, start_housekeeping, stop_requested};
+use crate::{LIVENESS_TICK, cleanup_dead_nodes, request_stop, stop_requested};
 
 /// How a consumer waits for its next input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
