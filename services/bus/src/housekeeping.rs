@@ -16,8 +16,8 @@
 //!   up themselves every [`BACKSTOP_TICKS`] ticks in case its holder is stopped (SIGSTOP).
 //!   (Abstract names are per network namespace: processes in different ones each clean up.)
 //!
-//! With the demo chain's five processes each cleaning up on its own, the clean-up took about
-//! 35 ms of CPU per second; one cleaner (with the others' backstops) about a quarter of that.
+//! In a 20 s `strapsim latency demo --rate 1000`, the clean-up threads of the probe and the
+//! three stages took 350 ms of CPU when each cleaned up on its own, 110 ms with one cleaner.
 
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 
