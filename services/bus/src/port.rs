@@ -588,16 +588,23 @@ impl<T: Sample> Subscriber<T> {
         reset: bool,
         mut f: impl FnMut(&[T]) -> Result<bool, E>,
     ) -> Result<(u64, bool), E> {
+        // The samples first, the wake-up reset after them: the reset's reads of the listener
+        // (two system calls for one notification) are not on the way from a notification to
+        // the sample's processing. A sample sent after a receive found the buffer empty is
+        // announced after it was sent: the reset consumes that notification (and the loop
+        // receives again) or it stays pending and wakes the next wait.
         let mut n = 0;
         loop {
-            let notified = if reset { self.clear_wakeups() } else { 0 };
             while let Some(block) = self.receive()? {
                 n += block.payload().len() as u64;
                 if f(block.payload())? {
+                    if reset {
+                        self.clear_wakeups();
+                    }
                     return Ok((n, true));
                 }
             }
-            if notified == 0 {
+            if !reset || self.clear_wakeups() == 0 {
                 return Ok((n, false));
             }
         }

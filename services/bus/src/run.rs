@@ -227,17 +227,22 @@ pub fn run_stage<S: Stage>(bus: &Bus, stage: S, w: &Wiring) -> Result<StageRepor
             }
             return Ok(Flow::Continue);
         }
+        // What is there first, and its outputs sent; then the wake-up reset and what arrived
+        // meanwhile: the reset's system calls come after the outputs' publish, not before.
         let mut received = 0;
-        let reset = wake == Wake::Data;
-        for (port, input) in inputs.iter().enumerate() {
-            let (n, _) = input.drain_into(port, reset, &mut |sample| {
-                let done = driver.push(sample, &mut |o| outputs.send(&o)).map_err(|e| drive_error(w, e))?;
-                outputs.result()?;
-                Ok(done)
-            })?;
-            received += n;
+        let passes: &[bool] = if wake == Wake::Data { &[false, true] } else { &[false] };
+        for &reset in passes {
+            for (port, input) in inputs.iter().enumerate() {
+                let (n, _) = input.drain_into(port, reset, &mut |sample| {
+                    let done =
+                        driver.push(sample, &mut |o| outputs.send(&o)).map_err(|e| drive_error(w, e))?;
+                    outputs.result()?;
+                    Ok(done)
+                })?;
+                received += n;
+            }
+            outputs.flush()?;
         }
-        outputs.flush()?;
         Ok(Flow::after_drain(received, driver.has_ended()))
     })?;
     debug_assert!(driver.has_ended());
