@@ -11,15 +11,18 @@
 //!   input.
 //! - **One cleaner per machine.** The nodes of every run live under one iceoryx2 root, and one
 //!   clean-up serves every process that looks at them. The process that holds the claim (an
-//!   abstract Unix socket name, released by the kernel when the process ends, however it ends)
+//!   abstract Unix socket name of the user and of the root directory's device and inode,
+//!   released by the kernel when the process ends, however it ends)
 //!   cleans up every [`LIVENESS_TICK`]; the others try to take the claim on each tick, and clean
 //!   up themselves every [`BACKSTOP_TICKS`] ticks in case its holder is stopped (SIGSTOP).
-//!   (Abstract names are per network namespace: processes in different ones each clean up.)
+//!   (Abstract names are per network namespace: each network namespace has its own cleaner of
+//!   a root.)
 //!
 //! In a 20 s `strapsim latency demo --rate 1000`, the clean-up threads of the probe and the
 //! three stages took 350 ms of CPU when each cleaned up on its own, 110 ms with one cleaner.
 
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::os::unix::fs::MetadataExt;
 
 use iceoryx2::config::Config;
 
@@ -86,7 +89,13 @@ impl Claim {
     /// cleans up on every tick, as before).
     fn new() -> Option<Claim> {
         let g = &Config::global_config().global;
-        Claim::named(&claim_name(&g.root_path().to_string(), &g.prefix.to_string()))
+        let root = g.root_path().to_string();
+        // The root's identity, not its path: processes with a private /tmp (a container on
+        // the host's network) have other nodes under the same path.
+        let id = std::fs::metadata(&root).map_or(root, |m| format!("{:x}:{:x}", m.dev(), m.ino()));
+        // SAFETY: getuid has no preconditions.
+        let uid = unsafe { libc::getuid() };
+        Claim::named(&claim_name(uid, &id, &g.prefix.to_string()))
     }
 
     /// The claim of the abstract socket name `name`, not yet bound.
@@ -128,9 +137,11 @@ impl Claim {
     }
 }
 
-/// The abstract socket name of the cleaner's claim for the nodes under `root` with `prefix`.
-fn claim_name(root: &str, prefix: &str) -> String {
-    format!("strapsim-clean:{root}:{prefix}")
+/// The abstract socket name of the cleaner's claim of user `uid` for the nodes under the root
+/// `root` (its device and inode) with `prefix`. Per user: anyone may bind an abstract name, and
+/// one user's cleaner may not be allowed to remove another's dead nodes.
+fn claim_name(uid: libc::uid_t, root: &str, prefix: &str) -> String {
+    format!("strapsim-clean:{uid}:{root}:{prefix}")
 }
 
 #[cfg(test)]
@@ -140,7 +151,7 @@ mod tests {
     #[test]
     fn one_claim_per_root_at_a_time() {
         // A root of this test's own, so that no other process's cleaner holds it.
-        let name = claim_name(&format!("/nonexistent/strapsim-test-{}", std::process::id()), "t_");
+        let name = claim_name(0, &format!("test-{}", std::process::id()), "t_");
         let make = || Claim::named(&name).expect("a Unix socket");
         let mut first = make();
         let mut second = make();
