@@ -29,7 +29,7 @@ use iceoryx2::config::Config;
 use crate::{LIVENESS_TICK, cleanup_dead_nodes};
 
 /// A process that does not hold the cleaner's claim cleans up itself every this many ticks.
-pub(crate) const BACKSTOP_TICKS: u32 = 10;
+const BACKSTOP_TICKS: u32 = 10;
 
 /// Starts, once per process, the thread that cleans up dead nodes (see the module docs); false
 /// if it could not be started (the wait loop's tick cleans up then).

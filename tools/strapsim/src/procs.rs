@@ -292,20 +292,16 @@ fn fifo_error(prio: Option<i32>, e: std::io::Error) -> anyhow::Error {
 /// Whether this process may use SCHED_FIFO up to `prio`: tried on the calling thread, which is
 /// put back under its policy after.
 pub fn check_fifo(prio: i32) -> Result<()> {
-    // SAFETY: plain queries and settings of the calling thread.
-    unsafe {
-        let policy = libc::sched_getscheduler(0);
-        let mut old = libc::sched_param { sched_priority: 0 };
-        if policy < 0 || libc::sched_getparam(0, &mut old) != 0 {
-            bail!("cannot read this process's scheduling policy: {}", std::io::Error::last_os_error());
-        }
-        let (fifo, param) = sched_params(Some(prio));
-        if libc::sched_setscheduler(0, fifo, &param) != 0 {
-            return Err(fifo_error(Some(prio), std::io::Error::last_os_error()).context("--rt-priority"));
-        }
-        if libc::sched_setscheduler(0, policy, &old) != 0 {
-            bail!("cannot restore this process's scheduling policy: {}", std::io::Error::last_os_error());
-        }
+    let mut old = libc::sched_param { sched_priority: 0 };
+    // SAFETY: plain queries of the calling thread into a valid sched_param.
+    let policy = unsafe { libc::sched_getscheduler(0) };
+    if policy < 0 || unsafe { libc::sched_getparam(0, &mut old) } != 0 {
+        bail!("cannot read this process's scheduling policy: {}", std::io::Error::last_os_error());
+    }
+    set_scheduler(Some(prio)).context("--rt-priority")?;
+    // SAFETY: the calling thread's own policy and parameters, as read above.
+    if unsafe { libc::sched_setscheduler(0, policy, &old) } != 0 {
+        bail!("cannot restore this process's scheduling policy: {}", std::io::Error::last_os_error());
     }
     Ok(())
 }
