@@ -206,6 +206,15 @@ fn first_digits(v: u64, k: usize) -> u64 {
     parse_8digits(((v & keep) << shift) | fill)
 }
 
+/// The run of ASCII digits at the start of `s[..8]` (`s.len() ≥ 8`): its value and its length
+/// (0 to 8), from one 8-byte load.
+#[inline(always)]
+pub fn digit_run8(s: &[u8]) -> (u64, usize) {
+    let v = u64::from_le_bytes(s[..8].try_into().expect("8 bytes"));
+    let k = (non_digits(v).trailing_zeros() / 8) as usize;
+    (first_digits(v, k), k)
+}
+
 /// [`common_form`], else [`parse_general`].
 #[inline(always)]
 fn parse_impl<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
@@ -226,11 +235,16 @@ fn common_form<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
     let neg = s.first() == Some(&b'-');
     let i = usize::from(neg);
     // The sign, the integer digit, the point and three 8-byte chunks of fraction.
-    if s.len() < i + 26 || s[i].wrapping_sub(b'0') > 9 || s[i + 1] != b'.' {
+    if s.len() < i + 27 || s[i].wrapping_sub(b'0') > 9 || s[i + 1] != b'.' {
         return None;
     }
     let d0 = u64::from(s[i] - b'0');
     let f = i + 2;
+    #[cfg(target_arch = "x86_64")]
+    if SSE41 {
+        // SAFETY: `parse_sse41`'s caller guarantees the features; `s[f..f + 24]` is in bounds.
+        return unsafe { common_fraction_sse41(s, f, d0, neg) };
+    }
     let chunk = |k: usize| u64::from_le_bytes(s[f + 8 * k..f + 8 * k + 8].try_into().expect("8 bytes"));
     let (c1, c2, c3) = (chunk(0), chunk(1), chunk(2));
     // The number of fraction digits: up to the first byte that is not one.
@@ -252,21 +266,85 @@ fn common_form<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
     if sig > 19 {
         return None;
     }
-    #[cfg(target_arch = "x86_64")]
-    let frac16 = if SSE41 {
-        // SAFETY: `parse_sse41`'s caller guarantees the features; `s[f..f + 16]` is in bounds.
-        unsafe { sixteen_digits_sse41(&s[f..f + 16], n) }
-    } else {
-        sixteen_digits_swar(c1, c2, n)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
     let frac16 = sixteen_digits_swar(c1, c2, n);
+    Some((fraction_value(d0, frac16, c3, n, neg), end))
+}
+
+/// The value of the common form from its integer digit `d0`, the first 16 fraction digits
+/// zero-padded (`frac16`), the next 8 bytes `c3` and the number `n` (1 to 23) of fraction digits.
+#[inline(always)]
+fn fraction_value(d0: u64, frac16: u64, c3: u64, n: usize, neg: bool) -> f64 {
     // The 17th to 23rd fraction digits, if any, then the integer digit in front of all of them.
     let extra = n.saturating_sub(16);
     let tail = first_digits(c3, extra);
     let w = (d0 * 10_000_000_000_000_000 + frac16) * POW10_U64[extra] + tail;
-    let v = if w == 0 { 0.0 } else { eisel_lemire(-16 - extra as i32, w)? };
-    Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), end))
+    let v = if w == 0 { 0.0 } else { eisel_lemire_fraction(-16 - extra as i32, w) };
+    f64::from_bits(v.to_bits() | u64::from(neg) << 63)
+}
+
+/// [`common_form`] past the point, by SSSE3 and SSE4.1, with the digit window placed on the
+/// significant digits: the fraction's first 16 bytes are classified in one vector (digit, `0`),
+/// which gives its length `n` and, for `0.…`, its leading zeros `z` (at most 8 are counted);
+/// then the 16 bytes from the first significant digit are converted, zero-padded: `w` holds
+/// every significant digit (ryu writes at most 17: the 17th is added to `w` on its own) and
+/// `w · 10^q` with `q` from −16 to −25 is rounded by Eisel–Lemire, exact there. Declines what
+/// the portable path declines and more (more than 17 significant digits, or 17 with an integer
+/// digit other than 0), which the general path then decides. `f` is where the fraction starts;
+/// `s.len() ≥ f + 25`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn common_fraction_sse41(s: &[u8], f: usize, d0: u64, neg: bool) -> Option<(f64, usize)> {
+    // SAFETY: the caller guarantees SSSE3 and SSE4.1 and 25 readable bytes at `f`; the unaligned
+    // loads read 16 bytes at `f` and at `f + z` (`z ≤ 8`).
+    unsafe {
+        use std::arch::x86_64::*;
+        debug_assert!(s.len() >= f + 25);
+        let ascii0 = _mm_set1_epi8(b'0' as i8);
+        let nine = _mm_set1_epi8(9);
+        let d = _mm_sub_epi8(_mm_loadu_si128(s.as_ptr().add(f).cast::<__m128i>()), ascii0);
+        // A byte is a digit iff its value less '0' is at most 9 (unsigned).
+        let digit = _mm_movemask_epi8(_mm_cmpeq_epi8(_mm_max_epu8(d, nine), nine)) as u32;
+        let zero = _mm_movemask_epi8(_mm_cmpeq_epi8(d, _mm_setzero_si128())) as u32;
+        let non16 = !digit & 0xffff;
+        let n = if non16 != 0 {
+            non16.trailing_zeros() as usize
+        } else {
+            let c3 = u64::from_le_bytes(s[f + 16..f + 24].try_into().expect("8 bytes"));
+            16 + (non_digits(c3).trailing_zeros() / 8) as usize
+        };
+        let end = f + n;
+        if n == 0 || n == 24 || matches!(s[end], b'e' | b'E') {
+            return None;
+        }
+        // Leading zeros of `0.…` (in the first 8 bytes; past them, zeros count as significant,
+        // which only declines numbers), then the significant digits from the window's start.
+        let z = if d0 == 0 { ((!zero | 0x100).trailing_zeros() as usize).min(n) } else { 0 };
+        let sig = n - z;
+        if sig > 17 || (d0 != 0 && sig > 16) {
+            return None;
+        }
+        let dz = _mm_sub_epi8(_mm_loadu_si128(s.as_ptr().add(f + z).cast::<__m128i>()), ascii0);
+        let lane = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let keep = _mm_cmpgt_epi8(_mm_set1_epi8(sig.min(16) as i8), lane);
+        let t = _mm_maddubs_epi16(
+            _mm_and_si128(dz, keep),
+            _mm_setr_epi8(10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1),
+        );
+        let t = _mm_madd_epi16(t, _mm_setr_epi16(100, 1, 100, 1, 100, 1, 100, 1));
+        let t = _mm_packus_epi32(t, t);
+        let t = _mm_madd_epi16(t, _mm_setr_epi16(10000, 1, 10000, 1, 10000, 1, 10000, 1));
+        let v = _mm_cvtsi128_si64(t) as u64;
+        let w16 = (v & 0xffff_ffff) * 100_000_000 + (v >> 32);
+        // The 17th significant digit, if there is one (a digit then: it is inside the fraction).
+        // Arithmetic rather than a choice: 16 and 17 digits come in about equal numbers, in no
+        // order a branch predictor could learn.
+        let long = u64::from(sig > 16);
+        let d17 = u64::from((*s.get_unchecked(f + z + 16)).wrapping_sub(b'0'));
+        let w = w16 * (1 + 9 * long) + (d17 & long.wrapping_neg()) + d0 * 10_000_000_000_000_000;
+        let q = -16 - z as i32 - long as i32;
+        let v = if w == 0 { 0.0 } else { eisel_lemire_fraction(q, w) };
+        Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), end))
+    }
 }
 
 /// The value of the first `n` (1 to 16, more counts as 16) digits of the 16 bytes `c1`, `c2`
@@ -274,28 +352,6 @@ fn common_form<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
 #[inline(always)]
 fn sixteen_digits_swar(c1: u64, c2: u64, n: usize) -> u64 {
     parse_8digits(keep_digits(c1, n)) * 100_000_000 + parse_8digits(keep_digits(c2, n.saturating_sub(8)))
-}
-
-/// The value of the first `n` (1 to 16, more counts as 16) digits of `s[..16]`, followed by
-/// zeros to 16 digits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "ssse3,sse4.1")]
-#[inline]
-unsafe fn sixteen_digits_sse41(s: &[u8], n: usize) -> u64 {
-    use std::arch::x86_64::*;
-    debug_assert!(s.len() >= 16);
-    // SAFETY: 16 readable bytes (unaligned load).
-    let x = unsafe { _mm_loadu_si128(s.as_ptr().cast::<__m128i>()) };
-    let lane = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    let keep = _mm_cmpgt_epi8(_mm_set1_epi8(n.min(16) as i8), lane);
-    let d = _mm_and_si128(_mm_sub_epi8(x, _mm_set1_epi8(b'0' as i8)), keep);
-    // Pairs, then groups of 4 and of 8 digits (the first digit is the most significant).
-    let t = _mm_maddubs_epi16(d, _mm_setr_epi8(10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1, 10, 1));
-    let t = _mm_madd_epi16(t, _mm_setr_epi16(100, 1, 100, 1, 100, 1, 100, 1));
-    let t = _mm_packus_epi32(t, t);
-    let t = _mm_madd_epi16(t, _mm_setr_epi16(10000, 1, 10000, 1, 10000, 1, 10000, 1));
-    let v = _mm_cvtsi128_si64(t) as u64;
-    (v & 0xffff_ffff) * 100_000_000 + (v >> 32)
 }
 
 /// The general fast path: any `-?D+(.D+)?([eE][-+]?D+)?` of at most 19 significant digits, digits
@@ -410,6 +466,42 @@ fn parse_general(s: &[u8]) -> Option<(f64, usize)> {
         eisel_lemire(q, w)?
     };
     Some((if neg { -v } else { v }, i))
+}
+
+/// [`eisel_lemire`] for the common form's exponents, `q` in −25..=−16 (and `w > 0`), where it
+/// always decides: the 128-bit product is exact enough for every `q` in −27..=55, the result is
+/// normal (about 1e-23 at least) and no product of these `q` is halfway between two floats
+/// (that needs −4 ≤ q ≤ 23). The same operations as there, without those checks.
+#[inline(always)]
+fn eisel_lemire_fraction(q: i32, w: u64) -> f64 {
+    const MANTISSA_BITS: i32 = 52;
+    debug_assert!((-25..=-16).contains(&q) && w > 0);
+    let lz = w.leading_zeros();
+    let w = w << lz;
+    let (p_hi, p_lo) = POW5[(q - Q_MIN) as usize];
+    let mask = u64::MAX >> (MANTISSA_BITS + 3);
+    let first = u128::from(w) * u128::from(p_hi);
+    let (mut lo, mut hi) = (first as u64, (first >> 64) as u64);
+    if hi & mask == mask {
+        let second_hi = ((u128::from(w) * u128::from(p_lo)) >> 64) as u64;
+        lo = lo.wrapping_add(second_hi);
+        if second_hi > lo {
+            hi += 1;
+        }
+    }
+    let upperbit = (hi >> 63) as i32;
+    let shift = upperbit + 64 - MANTISSA_BITS - 3;
+    let mut mantissa = hi >> shift;
+    let power = (q.wrapping_mul(152_170 + 65536) >> 16) + 63;
+    let mut power2 = power + upperbit - lz as i32 + 1023;
+    mantissa += mantissa & 1;
+    mantissa >>= 1;
+    if mantissa >= 2 << MANTISSA_BITS {
+        mantissa = 1 << MANTISSA_BITS;
+        power2 += 1;
+    }
+    mantissa &= !(1 << MANTISSA_BITS);
+    f64::from_bits(mantissa | (power2 as u64) << MANTISSA_BITS)
 }
 
 /// `w · 10^q` (w > 0) rounded to nearest-even, or `None` if the 128-bit product cannot decide

@@ -38,7 +38,7 @@ use strapsim_protocol::{ImuSample, NavState, SampleHeader, TruthSample};
 use strapsim_config::num;
 
 use crate::config::{HEIGHT_M, MAX_DURATION_S, MAX_SPEED_M_S, Trajectory};
-use crate::profile::{Command, Kinematics, Law, compile, predict_end};
+use crate::profile::{Command, Kinematics, Law, TanCache, compile, predict_end};
 
 /// The temperature stamped on ideal IMU samples: the reference T0 of the error models (°C).
 pub const IDEAL_TEMPERATURE_C: f64 = 25.0;
@@ -225,6 +225,8 @@ pub struct TruthGenerator {
     /// first): the stages of a substep at the same node (RK4's two midpoints, RK6's two at h/3
     /// and at h/2), and a substep's end and the next one's start, share them.
     last_commands: Cell<[Option<(u64, Command)>; 2]>,
+    /// The tangent of a coordinated turn's last roll (see [`Law::command_with`]).
+    roll_tan: Cell<TanCache>,
     /// sin φ, cos φ and the radii's reciprocals near the last position asked for.
     lat_trig: Cell<LatTrig>,
     inv_radii: Cell<InvRadii>,
@@ -275,6 +277,7 @@ impl TruthGenerator {
             dt_ns_exact,
             done: false,
             last_commands: Cell::new([None; 2]),
+            roll_tan: Cell::new(TanCache::default()),
             lat_trig: Cell::new(LatTrig::at(init.pos.lat_rad)),
             inv_radii: Cell::new(InvRadii::at(init.pos.lat_rad, init.pos.alt_m)),
         };
@@ -383,7 +386,9 @@ impl TruthGenerator {
                 return c;
             }
         }
-        let c = self.active.law.command(tau);
+        let mut tan = self.roll_tan.get();
+        let c = self.active.law.command_with(tau, &mut tan);
+        self.roll_tan.set(tan);
         self.last_commands.set([Some((key, c)), newer]);
         c
     }
@@ -499,7 +504,13 @@ impl TruthGenerator {
         if ub <= ua {
             return;
         }
-        let substeps = |h_max: f64| ((ub - ua) / h_max - 1e-9).ceil().max(1.0) as usize;
+        // ⌈x⌉ of a non-negative x as ⌊x⌋ + (⌊x⌋ < x): the same count without a libm call
+        // (`ceil` is one on baseline x86-64), at least 1.
+        let substeps = |h_max: f64| {
+            let x = (ub - ua) / h_max - 1e-9;
+            let n = x as usize;
+            (n + usize::from((n as f64) < x)).max(1)
+        };
         let n4 = substeps(self.max_substep_s);
         let n6 = substeps(self.max_substep_s * RK6_SUBSTEPS);
         if 7 * n6 < 4 * n4 {

@@ -98,6 +98,28 @@ pub enum Law {
     Body { rates_rad_s: Vec3<Body>, accel_m_s2: Vec3<Body>, ramp_s: f64, duration_s: f64 },
 }
 
+/// The tangent of the last angle it was asked for.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TanCache {
+    /// The angle's bits and its tangent.
+    last: Option<(u64, f64)>,
+}
+
+impl TanCache {
+    /// `x.tan()`, from the cache if `x` has the bits of the last angle.
+    #[inline]
+    pub fn of(&mut self, x: f64) -> f64 {
+        match self.last {
+            Some((bits, t)) if bits == x.to_bits() => t,
+            _ => {
+                let t = x.tan();
+                self.last = Some((x.to_bits(), t));
+                t
+            }
+        }
+    }
+}
+
 /// What the commands of one instant are.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
@@ -118,11 +140,17 @@ impl Law {
     }
 
     pub fn command(&self, tau: f64) -> Command {
+        self.command_with(tau, &mut TanCache::default())
+    }
+
+    /// [`Law::command`], taking the tangent of a coordinated turn's roll from `tan` when the
+    /// roll is the one it was last taken of (the whole steady part of a turn): the same value.
+    pub fn command_with(&self, tau: f64, tan: &mut TanCache) -> Command {
         match self {
             Law::Euler { roll, pitch, yaw, speed } => {
                 let yaw_rate = match yaw {
                     Yaw::Channel(c) => c.rate(tau),
-                    Yaw::Coordinated { g_over_v } => g_over_v * roll.value(tau).tan(),
+                    Yaw::Coordinated { g_over_v } => g_over_v * tan.of(roll.value(tau)),
                 };
                 Command::Euler {
                     rates: Euler::new(roll.rate(tau), pitch.rate(tau), yaw_rate),
@@ -441,6 +469,37 @@ mod tests {
         let want = 2f64.powi(40) / 40.0;
         assert!(((got - want) / want).abs() < 1e-13);
         assert!((gauss_legendre(0.0, std::f64::consts::PI, f64::sin) - 2.0).abs() < 1e-14);
+    }
+
+    /// The cached tangent gives the commands of the uncached law, bit for bit, through a turn's
+    /// roll-in, steady bank and roll-out, with times repeated and revisited as the RK stages do.
+    #[test]
+    fn commands_with_the_tangent_cache_are_those_without() {
+        let k =
+            Kinematics { speed_x_m_s: 100.0, speed_m_s: 100.0, euler: Euler::default(), gravity_m_s2: 9.8 };
+        let m = Motion::Turn {
+            heading_change_rad: 90f64.to_radians(),
+            bank_rad: 30f64.to_radians(),
+            roll_time_s: 2.0,
+        };
+        let (law, d) = compile(&m, &k).unwrap();
+        let mut cache = TanCache::default();
+        let (mut hits, mut steps) = (0, 0);
+        let mut tau = 0.0;
+        while tau < d {
+            for node in [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 0.5, 0.5, 1.0] {
+                let t = tau + node * 0.01;
+                let before = cache;
+                let (got, want) = (law.command_with(t, &mut cache), law.command(t));
+                // Debug shows each value's shortest round-trip digits (and a zero's sign).
+                assert_eq!(format!("{got:?}"), format!("{want:?}"), "τ = {t}");
+                hits += usize::from(before.last == cache.last);
+                steps += 1;
+            }
+            tau += 0.01;
+        }
+        // The steady bank (most of the turn) reuses the tangent.
+        assert!(hits > steps / 2, "{hits} of {steps}");
     }
 
     #[test]

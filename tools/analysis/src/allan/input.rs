@@ -464,10 +464,36 @@ fn float_cell(line: &[u8], pos: usize, column: &'static str) -> Result<(f64, usi
     parse_cell(&line[pos..end], column).map(|v| (v, end))
 }
 
+const TIME_SCALE: [i64; 10] =
+    [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1000, 100, 10, 1];
+
 /// `time_s` in ns for plain decimals `123.456789` with at most 9 decimals and less than 2e6 s,
-/// which is exact and equal to `s_to_ns(parse(text))`; the value and its length.
+/// which is exact and equal to `s_to_ns(parse(text))`; the value and its length. Integer parts
+/// of up to 7 digits and fractions of up to 7 are read 8 bytes at a time, the rest byte by byte
+/// (the same values).
 #[inline(always)]
 fn plain_time(s: &[u8]) -> Option<(i64, usize)> {
+    if s.len() >= 17 {
+        let (int, a) = fastnum::digit_run8(s);
+        if (1..=7).contains(&a) {
+            if int >= 2_000_000 {
+                return None;
+            }
+            let int = int as i64 * 1_000_000_000;
+            if s[a] != b'.' {
+                return Some((int, a));
+            }
+            let (frac, b) = fastnum::digit_run8(&s[a + 1..]);
+            if b < 8 {
+                return Some((int + frac as i64 * TIME_SCALE[b], a + 1 + b));
+            }
+        }
+    }
+    plain_time_bytes(s)
+}
+
+/// [`plain_time`] byte by byte.
+fn plain_time_bytes(s: &[u8]) -> Option<(i64, usize)> {
     let mut i = 0;
     let mut int: i64 = 0;
     while i < s.len() && s[i].is_ascii_digit() && i < 7 {
@@ -487,9 +513,7 @@ fn plain_time(s: &[u8]) -> Option<(i64, usize)> {
             i += 1;
         }
     }
-    const SCALE: [i64; 10] =
-        [1_000_000_000, 100_000_000, 10_000_000, 1_000_000, 100_000, 10_000, 1000, 100, 10, 1];
-    Some((int * 1_000_000_000 + frac * SCALE[digits as usize], i))
+    Some((int * 1_000_000_000 + frac * TIME_SCALE[digits as usize], i))
 }
 
 /// `time_s` of a line in ns: [`plain_time`] if the cell ends there, else through the float.
@@ -539,6 +563,19 @@ fn slow_row(line: &[u8], plan: &Plan, row: &mut Row, time: &mut bool) -> Result<
 /// The end of a skipped cell starting at `pos`: the next `,` or `\n` (or the end of the data).
 #[inline(always)]
 fn skip_cell(bytes: &[u8], mut pos: usize) -> usize {
+    // 8 bytes at a time: the lowest byte that is `,` or `\n` (the zero-byte test marks the
+    // first zero byte exactly; a mark above it can be false, and is not used).
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    let zero_bytes = |x: u64| x.wrapping_sub(ONES) & !x & HIGH;
+    while let Some(chunk) = bytes.get(pos..pos + 8) {
+        let v = u64::from_le_bytes(chunk.try_into().expect("8 bytes"));
+        let marks = zero_bytes(v ^ (ONES * u64::from(b','))) | zero_bytes(v ^ (ONES * u64::from(b'\n')));
+        if marks != 0 {
+            return pos + (marks.trailing_zeros() / 8) as usize;
+        }
+        pos += 8;
+    }
     while pos < bytes.len() && bytes[pos] != b',' && bytes[pos] != b'\n' {
         pos += 1;
     }
@@ -1040,6 +1077,52 @@ mod tests {
     use super::*;
     use strapsim_protocol::csv::CsvRecord;
     use strapsim_protocol::{ImuSample, SampleHeader};
+
+    /// `skip_cell` and `plain_time` read 8 bytes at a time where they can: the same results as
+    /// byte by byte, on cells of every length around the 8-byte boundaries, followed by `,`,
+    /// `\n`, `\r`, other bytes or the end of the data.
+    #[test]
+    fn the_word_scans_agree_with_the_byte_scans() {
+        let bytewise_skip = |b: &[u8], mut pos: usize| {
+            while pos < b.len() && b[pos] != b',' && b[pos] != b'\n' {
+                pos += 1;
+            }
+            pos
+        };
+        let mut state = 5u64;
+        let mut next = |n: u64| {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) % n
+        };
+        let alphabet = b"0123456789.,\n\r-e x";
+        for _ in 0..200_000 {
+            let len = next(30) as usize;
+            let mut cell: Vec<u8> = (0..len)
+                .map(|_| {
+                    if next(4) == 0 {
+                        alphabet[next(alphabet.len() as u64) as usize]
+                    } else {
+                        b'0' + next(10) as u8
+                    }
+                })
+                .collect();
+            let text = String::from_utf8(cell.clone()).expect("ASCII");
+            let pos = next(4) as usize;
+            assert_eq!(skip_cell(&cell, pos.min(len)), bytewise_skip(&cell, pos.min(len)), "`{text}`");
+            assert_eq!(plain_time(&cell), plain_time_bytes(&cell), "`{text}`");
+            cell.extend_from_slice(b",1,2,3,4,5,6,7,8");
+            assert_eq!(plain_time(&cell), plain_time_bytes(&cell), "`{text}` in a row");
+        }
+        // Times as the writer lays them out.
+        for ns in [0i64, 10_000_000, 999_990_000, 86_399_990_000_000, 1_999_999_999_999_999, 123_456_789] {
+            let mut text = format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000);
+            while text.ends_with('0') && !text.ends_with(".0") {
+                text.pop();
+            }
+            let row = format!("{text},0.1,0.2,0.3,0.4,0.5,0.6,25.0");
+            assert_eq!(plain_time(row.as_bytes()), Some((ns, text.len())), "`{text}`");
+        }
+    }
 
     /// Rows as the protocol writer lays them out, with values of every form it writes: the
     /// common `-?D.F`, exponents, tens and more, zeros of either sign.
