@@ -773,8 +773,20 @@ fn nnls_normal(g: &[[f64; COLS]; COLS], h: &[f64; COLS], bb: f64, usable: u32) -
 /// The first subset in mask order with positive coefficients and the smallest residual sum of
 /// squares, among the solved ones (`None`: singular); (x, rss, mask), mask 0 if none is better
 /// than x = 0.
+#[cfg(test)]
 fn best_subset(
     solutions: &[Option<[f64; COLS]>; 1 << COLS],
+    h: &[f64; COLS],
+    bb: f64,
+    usable: u32,
+) -> ([f64; COLS], f64, u32) {
+    best_subset_of(|mask| solutions[mask as usize], h, bb, usable)
+}
+
+/// [`best_subset`] with the solution of each mask from `solution`.
+#[inline]
+fn best_subset_of(
+    solution: impl Fn(u32) -> Option<[f64; COLS]>,
     h: &[f64; COLS],
     bb: f64,
     usable: u32,
@@ -784,7 +796,7 @@ fn best_subset(
         if mask & !usable != 0 {
             continue;
         }
-        if let Some(x) = solutions[mask as usize]
+        if let Some(x) = solution(mask)
             && (0..COLS).all(|j| mask & (1 << j) == 0 || x[j] > 0.0)
         {
             let rss = bb - (0..COLS).map(|j| x[j] * h[j]).sum::<f64>();
@@ -825,6 +837,48 @@ impl Factor {
         }
         self.y[i] = (h[cols[i]] - (0..i).map(|t| self.l[i][t] * self.y[t]).sum::<f64>()) / self.l[i][i];
         true
+    }
+
+    /// What [`Factor::add_row`] of row `i` with column `col` and then
+    /// [`Factor::back_substitute`] of `i + 1` columns give on a copy of the factor, without the
+    /// copy: the new row is kept apart. The same operations in the same order (the same bits);
+    /// `None` if the block is singular.
+    #[inline]
+    fn solve_extended(
+        &self,
+        g: &[[f64; COLS]; COLS],
+        h: &[f64; COLS],
+        i: usize,
+        col: usize,
+    ) -> Option<[f64; COLS]> {
+        let mut cols = self.cols;
+        cols[i] = col;
+        let mut row = [0.0f64; COLS];
+        for j in 0..=i {
+            let s: f64 = g[cols[i]][cols[j]]
+                - (0..j).map(|t| row[t] * if j == i { row[t] } else { self.l[j][t] }).sum::<f64>();
+            if i == j {
+                if s <= 1e-12 * g[cols[i]][cols[i]].max(f64::MIN_POSITIVE) {
+                    return None;
+                }
+                row[i] = s.sqrt();
+            } else {
+                row[j] = s / self.l[j][j];
+            }
+        }
+        let yi = (h[cols[i]] - (0..i).map(|t| row[t] * self.y[t]).sum::<f64>()) / row[i];
+        let k = i + 1;
+        let l = |r: usize, c: usize| if r == i { row[c] } else { self.l[r][c] };
+        let y = |r: usize| if r == i { yi } else { self.y[r] };
+        let mut xs = [0.0; COLS];
+        for r in (0..k).rev() {
+            xs[r] = (y(r) - (r + 1..k).map(|t| l(t, r) * xs[t]).sum::<f64>()) / l(r, r);
+        }
+        let mut x = [0.0; COLS];
+        for (p, &c) in cols[..k].iter().enumerate() {
+            x[c] = xs[p];
+        }
+        Some(x)
     }
 
     /// The solution of the first `k` columns, scattered to their places.
@@ -1240,19 +1294,24 @@ impl<'a> PassSolver<'a> {
         let cross = self.bias_rows.iter().zip(&sine.0).fold(0.0, |acc, (r2, r5)| acc + r2 * r5);
         let (g, h) = self.sums(Some(sine), cross);
         let (g, h, scale, usable) = scaled(g, h);
-        let mut solutions = self.solutions;
+        // The subsets with the sinusoid, each its parent's factor extended by that column (the
+        // others are the cut-off's, solved once in `set_cutoff`).
+        let mut with_sine = [None; 1 << (COLS - 1)];
         if usable & (1 << SINE) != 0 {
             for (t, factor) in self.factors.iter().enumerate() {
-                let Some(factor) = factor else { continue };
-                let k = t.count_ones() as usize;
-                let mut f = *factor;
-                f.cols[k] = SINE;
-                if f.add_row(&g, &h, k) {
-                    solutions[t | (1 << SINE)] = Some(f.back_substitute(k + 1));
+                if let Some(factor) = factor {
+                    with_sine[t] = factor.solve_extended(&g, &h, t.count_ones() as usize, SINE);
                 }
             }
         }
-        let (x, rss, mask) = best_subset(&solutions, &h, self.bb, usable);
+        let solutions = |mask: u32| {
+            if mask & (1 << SINE) != 0 {
+                with_sine[(mask & !(1 << SINE)) as usize]
+            } else {
+                self.solutions[mask as usize]
+            }
+        };
+        let (x, rss, mask) = best_subset_of(solutions, &h, self.bb, usable);
         Solved { f0: self.table.f0s[i0], fs: self.table.fss[is], x, rss, mask, scale, g }
     }
 }
