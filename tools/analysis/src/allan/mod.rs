@@ -342,12 +342,12 @@ pub(crate) fn combined(samples: usize, ms: &[usize], sums: &[f64]) -> Vec<f64> {
 /// tile of 2048 values of k, for the tiles in `tiles` and each m in `ms`, into
 /// `out[(t − tiles.start) · ms.len() + j]` (tiles past m's last term are left alone).
 ///
-/// Memory-bound on a long record, so all m run tile by tile: within a tile every m reads
-/// `θ[k]`, `θ[k+m]`, `θ[k+2m]`, and on the octave grid the `θ[k+2m]` tile of one m is the
-/// `θ[k+m]` tile of the next, still in cache. That reads the record about log2(N) + 1 times
-/// instead of 3 × log2(N). Eight independent lanes (vectorised, no bounds checks) per tile. On
-/// x86-64 with AVX2 the same code is compiled for 256-bit vectors (the same operations in the
-/// same order per lane, so the same bits; no FMA contraction in Rust).
+/// All m run tile by tile: within a tile every m reads `θ[k]`, `θ[k+m]`, `θ[k+2m]`, and on
+/// the octave grid the `θ[k+2m]` tile of one m is the `θ[k+m]` tile of the next, still in
+/// cache. That reads the record about log2(N) + 1 times from memory instead of 3 × log2(N).
+/// Eight independent lanes (vectorised, no bounds checks) per tile. On x86-64 with AVX2,
+/// [`tile_sums_avx2`] also shares the loads between the octave sizes of a tile (the same
+/// operations in the same order per lane, so the same bits; no FMA contraction in Rust).
 pub(crate) fn tile_sums(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
@@ -357,49 +357,153 @@ pub(crate) fn tile_sums(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usi
     tile_sums_generic(theta1, ms, tiles, out)
 }
 
+/// [`tile_sums`] with AVX2: a full tile's sums at up to four consecutive octave sizes
+/// (`m, 2m, 4m, 8m`) are taken in one pass over k by [`octave_tile_sums`], which loads each `θ`
+/// vector once for the sizes that read it (`θ[k+2m]` of one size is `θ[k+m]` of the next)
+/// instead of three loads per term; the other tiles and sizes as [`tile_sums_generic`] does.
+/// The same operations in the same order per lane and per size: the same bits (tested).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn tile_sums_avx2(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
-    tile_sums_generic(theta1, ms, tiles, out)
+    let len = theta1.len() + 1;
+    let first = first_tile(theta1, &tiles);
+    for (t, row) in tiles.zip(out.chunks_exact_mut(ms.len().max(1))) {
+        let k0 = t * TILE;
+        let mut j = 0;
+        while j < ms.len() {
+            // The octave run from ms[j] (at most 4 sizes) whose terms all fill this tile.
+            let mut run = 1;
+            while run < 4 && j + run < ms.len() && ms[j + run] == ms[j] << run {
+                run += 1;
+            }
+            while run > 1 && !(k0 > 0 && k0 + TILE + 2 * ms[j + run - 1] <= len) {
+                run -= 1;
+            }
+            // SAFETY: AVX2 is enabled in this function; the run's terms lie in `theta1`, as
+            // the condition above ensures (and the kernel asserts).
+            unsafe {
+                match run {
+                    4 => octave_tile_sums::<4>(theta1, k0, ms[j], &mut row[j..j + 4]),
+                    3 => octave_tile_sums::<3>(theta1, k0, ms[j], &mut row[j..j + 3]),
+                    2 => octave_tile_sums::<2>(theta1, k0, ms[j], &mut row[j..j + 2]),
+                    _ => {
+                        if let Some(sum) = tile_sum(theta1, &first, len, t, ms[j]) {
+                            row[j] = sum;
+                        }
+                    }
+                }
+            }
+            j += run;
+        }
+    }
 }
 
+/// The sums of squared second differences over the full tile from `k0 > 0` at the `G` sizes
+/// `m0, 2 m0, …, 2^(G−1) m0`, into `out[..G]`: per size, the eight lanes and the operations of
+/// [`tile_sum`] (`d = (z − 2y) + x`, `lane += d·d`, the lanes summed in order), so the same
+/// bits, with `x = θ[k]` loaded once for all sizes and each `θ[k + 2^i m0]` once for the two
+/// sizes that read it.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn octave_tile_sums<const G: usize>(theta1: &[f64], k0: usize, m0: usize, out: &mut [f64]) {
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm256_sub_pd,
+    };
+    // θ[k] is theta1[k − 1]; the largest size's θ[k + 2m] of the tile's last k is the last read.
+    let base = k0 - 1;
+    assert!(k0 > 0 && base + (m0 << G) + TILE <= theta1.len() && out.len() == G);
+    let p = theta1.as_ptr();
+    let mut lo: [__m256d; G] = [_mm256_setzero_pd(); G];
+    let mut hi: [__m256d; G] = [_mm256_setzero_pd(); G];
+    for i in (0..TILE).step_by(8) {
+        // SAFETY: every read is at most at base + TILE − 1 + (m0 << G) < theta1.len()
+        // (asserted above); unaligned loads.
+        unsafe {
+            let o = p.add(base + i);
+            let (x0, x1) = (_mm256_loadu_pd(o), _mm256_loadu_pd(o.add(4)));
+            let (mut y0, mut y1) = (_mm256_loadu_pd(o.add(m0)), _mm256_loadu_pd(o.add(m0 + 4)));
+            for g in 0..G {
+                let q = o.add(m0 << (g + 1));
+                let (z0, z1) = (_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)));
+                let d0 = _mm256_add_pd(_mm256_sub_pd(z0, _mm256_add_pd(y0, y0)), x0);
+                let d1 = _mm256_add_pd(_mm256_sub_pd(z1, _mm256_add_pd(y1, y1)), x1);
+                lo[g] = _mm256_add_pd(lo[g], _mm256_mul_pd(d0, d0));
+                hi[g] = _mm256_add_pd(hi[g], _mm256_mul_pd(d1, d1));
+                (y0, y1) = (z0, z1);
+            }
+        }
+    }
+    for g in 0..G {
+        let mut lanes = [0.0f64; 8];
+        // SAFETY: `lanes` holds 8 values, 4 per store.
+        unsafe {
+            _mm256_storeu_pd(lanes.as_mut_ptr(), lo[g]);
+            _mm256_storeu_pd(lanes.as_mut_ptr().add(4), hi[g]);
+        }
+        // As tile_sum: the lanes in order, then the (empty) remainder's 0.
+        let tile: f64 = lanes.iter().sum();
+        out[g] = tile + 0.0;
+    }
+}
+
+/// The first tile's `θ[k]` values, `θ_0 = 0` then `θ_1 …`, when `tiles` starts at the first
+/// tile (`theta1` starts at θ_1); zeros otherwise (unused).
 #[inline(always)]
-fn tile_sums_generic(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
-    const LANES: usize = 8;
+fn first_tile(theta1: &[f64], tiles: &std::ops::Range<usize>) -> [f64; TILE] {
     let len = theta1.len() + 1; // θ_0 … θ_N
-    // θ[i] is theta1[i − 1]; the first tile's θ[k] slice starts with θ_0 = 0 and is copied.
     let mut first = [0.0f64; TILE];
     if tiles.start == 0 {
         let head = TILE.min(len) - 1;
         first[1..=head].copy_from_slice(&theta1[..head]);
     }
+    first
+}
+
+#[inline(always)]
+fn tile_sums_generic(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, out: &mut [f64]) {
+    let len = theta1.len() + 1; // θ_0 … θ_N
+    let first = first_tile(theta1, &tiles);
     for (t, row) in tiles.zip(out.chunks_exact_mut(ms.len().max(1))) {
-        let k0 = t * TILE;
         for (sum, &m) in row.iter_mut().zip(ms) {
-            let n = len - 2 * m;
-            if k0 >= n {
-                continue;
+            if let Some(s) = tile_sum(theta1, &first, len, t, m) {
+                *sum = s;
             }
-            let end = (k0 + TILE).min(n);
-            let a = if k0 == 0 { &first[..end] } else { &theta1[k0 - 1..end - 1] };
-            let (b, c) = (&theta1[k0 + m - 1..end + m - 1], &theta1[k0 + 2 * m - 1..end + 2 * m - 1]);
-            let mut lanes = [0.0f64; LANES];
-            let (ac, bc, cc) = (a.chunks_exact(LANES), b.chunks_exact(LANES), c.chunks_exact(LANES));
-            let mut tail = 0.0;
-            for ((x, y), z) in ac.remainder().iter().zip(bc.remainder()).zip(cc.remainder()) {
-                let d = z - 2.0 * y + x;
-                tail += d * d;
-            }
-            for ((x, y), z) in ac.zip(bc).zip(cc) {
-                for l in 0..LANES {
-                    let d = z[l] - 2.0 * y[l] + x[l];
-                    lanes[l] += d * d;
-                }
-            }
-            let tile: f64 = lanes.iter().sum();
-            *sum = tile + tail;
         }
     }
+}
+
+/// The sum of squared second differences at size `m` over tile `t` (of a record with
+/// `len = N + 1` values θ_0 … θ_N, the first tile's `θ[k]` in `first`), or `None` past m's last
+/// term. Eight independent lanes (vectorised, no bounds checks), then the remainder.
+#[inline(always)]
+fn tile_sum(theta1: &[f64], first: &[f64; TILE], len: usize, t: usize, m: usize) -> Option<f64> {
+    const LANES: usize = 8;
+    let k0 = t * TILE;
+    let n = len - 2 * m;
+    if k0 >= n {
+        return None;
+    }
+    let end = (k0 + TILE).min(n);
+    // θ[i] is theta1[i − 1]; the first tile's θ[k] slice starts with θ_0 = 0.
+    let a = if k0 == 0 { &first[..end] } else { &theta1[k0 - 1..end - 1] };
+    let (b, c) = (&theta1[k0 + m - 1..end + m - 1], &theta1[k0 + 2 * m - 1..end + 2 * m - 1]);
+    let mut lanes = [0.0f64; LANES];
+    let (ac, bc, cc) = (a.chunks_exact(LANES), b.chunks_exact(LANES), c.chunks_exact(LANES));
+    let mut tail = 0.0;
+    for ((x, y), z) in ac.remainder().iter().zip(bc.remainder()).zip(cc.remainder()) {
+        let d = z - 2.0 * y + x;
+        tail += d * d;
+    }
+    for ((x, y), z) in ac.zip(bc).zip(cc) {
+        for l in 0..LANES {
+            let d = z[l] - 2.0 * y[l] + x[l];
+            lanes[l] += d * d;
+        }
+    }
+    let tile: f64 = lanes.iter().sum();
+    Some(tile + tail)
 }
 
 /// One point of the curve from the sum of squared second differences `s` at cluster size `m`
@@ -464,4 +568,57 @@ pub(crate) fn curve_of_sums(
 ) -> AllanCurve {
     let points = ms.iter().zip(sums).map(|(&m, s)| point(samples, m, s, rate_hz)).collect();
     AllanCurve { rate_hz, samples, mean, points }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random walk of `n` values (fixed seed), as an integrated record looks.
+    fn walk(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        let mut acc = 0.0;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                acc += (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                acc
+            })
+            .collect()
+    }
+
+    /// The dispatched tile sums (AVX2's octave kernel where the CPU has it) are those of the
+    /// portable code, bit for bit: octave grids (runs of 4 and shorter, sizes whose last tiles
+    /// are partial), a grid of every size, non-octave grids, and task ranges from the first
+    /// tile and from later ones.
+    #[test]
+    fn tile_sums_have_the_bits_of_the_portable_code_on_every_grid() {
+        for (n, seed) in [(3usize, 1u64), (2047, 2), (2048, 3), (20_000, 4), (300_001, 5)] {
+            let theta1 = walk(n, seed);
+            let max = max_cluster(n);
+            let octave: Vec<usize> = (0..40).map(|j| 1usize << j).filter(|&m| m <= max).collect();
+            let grids = [
+                octave.clone(),
+                octave.iter().skip(1).copied().collect(),
+                octave.iter().copied().filter(|&m| m != 8).collect(),
+                (1..=max.min(600)).collect(),
+                [3, 6, 12, 24, 48, 1000, 2000, 4000, 8000, 16000].into_iter().filter(|&m| m <= max).collect(),
+                vec![max],
+            ];
+            let tiles = tile_count(n);
+            for ms in &grids {
+                let w = ms.len().max(1);
+                for range in [0..tiles, tiles / 2..tiles, 1.min(tiles)..tiles] {
+                    let mut got = vec![f64::NAN; range.len() * w];
+                    let mut want = got.clone();
+                    tile_sums(&theta1, ms, range.clone(), &mut got);
+                    tile_sums_generic(&theta1, ms, range.clone(), &mut want);
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&got), bits(&want), "n = {n}, ms = {ms:?}, tiles {range:?}");
+                }
+            }
+        }
+    }
 }
