@@ -408,8 +408,8 @@ fn tile_sums_avx2(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, o
 #[inline]
 unsafe fn octave_tile_sums<const G: usize>(theta1: &[f64], k0: usize, m0: usize, out: &mut [f64]) {
     use std::arch::x86_64::{
-        __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_setzero_pd, _mm256_storeu_pd,
-        _mm256_sub_pd,
+        __m256d, _mm256_add_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd, _mm256_sub_pd,
     };
     // θ[k] is theta1[k − 1]; the largest size's θ[k + 2m] of the tile's last k is the last read.
     let base = k0 - 1;
@@ -417,6 +417,9 @@ unsafe fn octave_tile_sums<const G: usize>(theta1: &[f64], k0: usize, m0: usize,
     let p = theta1.as_ptr();
     let mut lo: [__m256d; G] = [_mm256_setzero_pd(); G];
     let mut hi: [__m256d; G] = [_mm256_setzero_pd(); G];
+    // 2y as a product, as in tile_sum's `2.0 * y` (exact either way): the compiler would make
+    // it y + y, and the adds are the kernel's limit (two multiply pipes idle beside them).
+    let two = _mm256_set1_pd(std::hint::black_box(2.0));
     for i in (0..TILE).step_by(8) {
         // SAFETY: every read is at most at base + TILE − 1 + (m0 << G) < theta1.len()
         // (asserted above); unaligned loads.
@@ -427,8 +430,8 @@ unsafe fn octave_tile_sums<const G: usize>(theta1: &[f64], k0: usize, m0: usize,
             for g in 0..G {
                 let q = o.add(m0 << (g + 1));
                 let (z0, z1) = (_mm256_loadu_pd(q), _mm256_loadu_pd(q.add(4)));
-                let d0 = _mm256_add_pd(_mm256_sub_pd(z0, _mm256_add_pd(y0, y0)), x0);
-                let d1 = _mm256_add_pd(_mm256_sub_pd(z1, _mm256_add_pd(y1, y1)), x1);
+                let d0 = _mm256_add_pd(_mm256_sub_pd(z0, _mm256_mul_pd(two, y0)), x0);
+                let d1 = _mm256_add_pd(_mm256_sub_pd(z1, _mm256_mul_pd(two, y1)), x1);
                 lo[g] = _mm256_add_pd(lo[g], _mm256_mul_pd(d0, d0));
                 hi[g] = _mm256_add_pd(hi[g], _mm256_mul_pd(d1, d1));
                 (y0, y1) = (z0, z1);
