@@ -4,8 +4,8 @@
 //!
 //! Two paths. The common form `-?D.F` (one integer digit, 1 to 23 fraction digits, no
 //! exponent: every |v| < 10 from 1e-5 on) is read as a fixed window of digits, zero-padded, and
-//! rounded by Eisel–Lemire, with few data-dependent branches ([`common_form`]; its first 16
-//! fraction digits by SSE4.1 in [`parse_sse41`]). Everything else goes to the general path
+//! rounded by Eisel–Lemire, with few data-dependent branches ([`common_form`]; with SSE4.1, in
+//! [`parse_sse41`], the window starts at the first significant digit). Everything else goes to the general path
 //! ([`parse_general`]): digits are read 8 at a time (SWAR), leading zeros of a fraction are
 //! skipped before counting significant digits, and the decimal `w · 10^q` (at most 19
 //! significant digits, so `w` is an exact u64) is rounded to nearest-even by Clinger's fast path
@@ -167,8 +167,9 @@ pub fn parse(s: &[u8]) -> Option<(f64, usize)> {
     parse_impl::<false>(s)
 }
 
-/// [`parse`] with the 16 first fraction digits of the common form converted by SSSE3 and SSE4.1
-/// instructions instead of 64-bit arithmetic (the same value).
+/// [`parse`] with the common form's digits converted by SSSE3 and SSE4.1 instructions instead of
+/// 64-bit arithmetic, from its first significant digit (the same value; it leaves a few more
+/// forms to the general path, see `common_fraction_sse41`).
 ///
 /// # Safety
 /// The CPU must support SSSE3 and SSE4.1, and the caller should itself be compiled with them
@@ -242,7 +243,8 @@ fn common_form<const SSE41: bool>(s: &[u8]) -> Option<(f64, usize)> {
     let f = i + 2;
     #[cfg(target_arch = "x86_64")]
     if SSE41 {
-        // SAFETY: `parse_sse41`'s caller guarantees the features; `s[f..f + 24]` is in bounds.
+        // SAFETY: `parse_sse41`'s caller guarantees the features; `s.len() ≥ i + 27 = f + 25`
+        // (checked above), as `common_fraction_sse41` needs.
         return unsafe { common_fraction_sse41(s, f, d0, neg) };
     }
     let chunk = |k: usize| u64::from_le_bytes(s[f + 8 * k..f + 8 * k + 8].try_into().expect("8 bytes"));
@@ -287,7 +289,7 @@ fn fraction_value(d0: u64, frac16: u64, c3: u64, n: usize, neg: bool) -> f64 {
 /// which gives its length `n` and, for `0.…`, its leading zeros `z` (at most 8 are counted);
 /// then the 16 bytes from the first significant digit are converted, zero-padded: `w` holds
 /// every significant digit (ryu writes at most 17: the 17th is added to `w` on its own) and
-/// `w · 10^q` with `q` from −16 to −25 is rounded by Eisel–Lemire, exact there. Declines what
+/// `w · 10^q` with `q` from −16 to −24 is rounded by Eisel–Lemire, exact there. Declines what
 /// the portable path declines and more (more than 17 significant digits, or 17 with an integer
 /// digit other than 0), which the general path then decides. `f` is where the fraction starts;
 /// `s.len() ≥ f + 25`.
@@ -579,8 +581,8 @@ mod tests {
     /// Checks `text` against the standard library: where the fast parser decides, it must give
     /// the same bits and consume the whole text. Returns whether it decided.
     ///
-    /// Each text is parsed alone and as the first cell of a row (where the common form's window
-    /// of 24 fraction bytes fits), by the portable path and, where the CPU has SSE4.1, by
+    /// Each text is parsed alone and as the first cell of a row (where the common form's 25 bytes
+    /// past the point fit), by the portable path and, where the CPU has SSE4.1, by
     /// [`parse_sse41`](super::parse_sse41).
     fn agrees(text: &str) -> bool {
         let want: f64 = text.parse().unwrap_or_else(|e| panic!("`{text}` is a test input Rust parses: {e}"));

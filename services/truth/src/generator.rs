@@ -294,7 +294,14 @@ impl TruthGenerator {
 
     /// Sets the longest RK4 substep, and with it the longest RK6 step (4 times longer), for
     /// refinement studies.
+    ///
+    /// # Panics
+    /// If `max_substep_s` is not a positive finite number of seconds.
     pub fn with_max_substep(mut self, max_substep_s: f64) -> Self {
+        assert!(
+            max_substep_s.is_finite() && max_substep_s > 0.0,
+            "max_substep_s = {max_substep_s}: a substep is a positive finite number of seconds"
+        );
         self.max_substep_s = max_substep_s;
         self
     }
@@ -505,11 +512,11 @@ impl TruthGenerator {
             return;
         }
         // ⌈x⌉ of a non-negative x as ⌊x⌋ + (⌊x⌋ < x): the same count without a libm call
-        // (`ceil` is one on baseline x86-64), at least 1.
+        // (`ceil` is one on baseline x86-64), at least 1 (and saturated, as `ceil(x) as usize`).
         let substeps = |h_max: f64| {
             let x = (ub - ua) / h_max - 1e-9;
             let n = x as usize;
-            (n + usize::from((n as f64) < x)).max(1)
+            n.saturating_add(usize::from((n as f64) < x)).max(1)
         };
         let n4 = substeps(self.max_substep_s);
         let n6 = substeps(self.max_substep_s * RK6_SUBSTEPS);

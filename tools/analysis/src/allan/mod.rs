@@ -592,12 +592,17 @@ mod tests {
             .collect()
     }
 
-    /// The dispatched tile sums (AVX2's octave kernel where the CPU has it) are those of the
-    /// portable code, bit for bit: octave grids (runs of 4 and shorter, sizes whose last tiles
-    /// are partial), a grid of every size, non-octave grids, and task ranges from the first
-    /// tile and from later ones.
+    /// AVX2's tile sums (with the octave kernel) are those of the portable code, bit for bit:
+    /// octave grids (runs of 4 and shorter, sizes whose last tiles are partial), a grid of every
+    /// size, non-octave grids, and task ranges from the first tile and from later ones. (On a
+    /// CPU without AVX2 there is nothing to compare: `tile_sums` is the portable code.)
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn tile_sums_have_the_bits_of_the_portable_code_on_every_grid() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("skipped: this CPU has no AVX2");
+            return;
+        }
         for (n, seed) in [(3usize, 1u64), (2047, 2), (2048, 3), (20_000, 4), (300_001, 5)] {
             let theta1 = walk(n, seed);
             let max = max_cluster(n);
@@ -616,7 +621,8 @@ mod tests {
                 for range in [0..tiles, tiles / 2..tiles, 1.min(tiles)..tiles] {
                     let mut got = vec![f64::NAN; range.len() * w];
                     let mut want = got.clone();
-                    tile_sums(&theta1, ms, range.clone(), &mut got);
+                    // SAFETY: the CPU has AVX2 (checked above).
+                    unsafe { tile_sums_avx2(&theta1, ms, range.clone(), &mut got) };
                     tile_sums_generic(&theta1, ms, range.clone(), &mut want);
                     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                     assert_eq!(bits(&got), bits(&want), "n = {n}, ms = {ms:?}, tiles {range:?}");
