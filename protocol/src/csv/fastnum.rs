@@ -476,8 +476,23 @@ fn parse_general(s: &[u8]) -> Option<(f64, usize)> {
 /// (that needs −4 ≤ q ≤ 23). The same operations as there, without those checks.
 #[inline(always)]
 fn eisel_lemire_fraction(q: i32, w: u64) -> f64 {
-    const MANTISSA_BITS: i32 = 52;
     debug_assert!((-25..=-16).contains(&q) && w > 0);
+    let (hi, _, lz) = product(q, w);
+    let upperbit = (hi >> 63) as i32;
+    let mantissa = hi >> (upperbit + 64 - MANTISSA_BITS - 3);
+    let power2 = binary_exponent(q) + upperbit - lz as i32 + 1023;
+    let (mantissa, power2) = round_mantissa(mantissa, power2);
+    f64::from_bits(mantissa | (power2 as u64) << MANTISSA_BITS)
+}
+
+/// Explicit mantissa bits of an f64.
+const MANTISSA_BITS: i32 = 52;
+
+/// Eisel–Lemire's product `w · 5^q` of the normalised `w` to 55 significant bits (the high
+/// word's precision, plus the low word's contribution only where the high word's low bits are
+/// all ones): its high and low words, and the leading zeros taken off `w`.
+#[inline(always)]
+fn product(q: i32, w: u64) -> (u64, u64, u32) {
     let lz = w.leading_zeros();
     let w = w << lz;
     let (p_hi, p_lo) = POW5[(q - Q_MIN) as usize];
@@ -491,19 +506,26 @@ fn eisel_lemire_fraction(q: i32, w: u64) -> f64 {
             hi += 1;
         }
     }
-    let upperbit = (hi >> 63) as i32;
-    let shift = upperbit + 64 - MANTISSA_BITS - 3;
-    let mut mantissa = hi >> shift;
-    let power = (q.wrapping_mul(152_170 + 65536) >> 16) + 63;
-    let mut power2 = power + upperbit - lz as i32 + 1023;
+    (hi, lo, lz)
+}
+
+/// floor(q · log2(10)) + 63 via the 16.16 fixed-point constant.
+#[inline(always)]
+fn binary_exponent(q: i32) -> i32 {
+    (q.wrapping_mul(152_170 + 65536) >> 16) + 63
+}
+
+/// The 54-bit `mantissa` rounded (its last bit decides) to the 53 bits of an f64 with the
+/// biased exponent `power2` (one more where the rounding carries out), without the implicit bit.
+#[inline(always)]
+fn round_mantissa(mut mantissa: u64, mut power2: i32) -> (u64, i32) {
     mantissa += mantissa & 1;
     mantissa >>= 1;
     if mantissa >= 2 << MANTISSA_BITS {
         mantissa = 1 << MANTISSA_BITS;
         power2 += 1;
     }
-    mantissa &= !(1 << MANTISSA_BITS);
-    f64::from_bits(mantissa | (power2 as u64) << MANTISSA_BITS)
+    (mantissa & !(1 << MANTISSA_BITS), power2)
 }
 
 /// `w · 10^q` (w > 0) rounded to nearest-even, or `None` if the 128-bit product cannot decide
@@ -511,34 +533,17 @@ fn eisel_lemire_fraction(q: i32, w: u64) -> f64 {
 /// (which `core::num::dec2flt` also uses) restricted to normal results.
 #[inline(always)]
 pub fn eisel_lemire(q: i32, w: u64) -> Option<f64> {
-    const MANTISSA_BITS: i32 = 52;
     if !(Q_MIN..=Q_MAX).contains(&q) {
         return None;
     }
-    let lz = w.leading_zeros();
-    let w = w << lz;
-    let (p_hi, p_lo) = POW5[(q - Q_MIN) as usize];
-    // The product w · 5^q to 55 significant bits (precision of the high word, plus the low
-    // word's contribution only where the high word's low bits are all ones).
-    let mask = u64::MAX >> (MANTISSA_BITS + 3);
-    let first = u128::from(w) * u128::from(p_hi);
-    let (mut lo, mut hi) = (first as u64, (first >> 64) as u64);
-    if hi & mask == mask {
-        let second_hi = ((u128::from(w) * u128::from(p_lo)) >> 64) as u64;
-        lo = lo.wrapping_add(second_hi);
-        if second_hi > lo {
-            hi += 1;
-        }
-    }
+    let (hi, lo, lz) = product(q, w);
     if lo == u64::MAX && !(-27..=55).contains(&q) {
         return None;
     }
     let upperbit = (hi >> 63) as i32;
     let shift = upperbit + 64 - MANTISSA_BITS - 3;
     let mut mantissa = hi >> shift;
-    // Binary exponent: floor(q · log2(10)) + 63 via the 16.16 fixed-point constant.
-    let power = (q.wrapping_mul(152_170 + 65536) >> 16) + 63;
-    let mut power2 = power + upperbit - lz as i32 + 1023;
+    let power2 = binary_exponent(q) + upperbit - lz as i32 + 1023;
     if power2 <= 0 {
         return None; // subnormal: not on this path
     }
@@ -546,13 +551,7 @@ pub fn eisel_lemire(q: i32, w: u64) -> Option<f64> {
     if lo <= 1 && (-4..=23).contains(&q) && mantissa & 3 == 1 && (mantissa << shift) == hi {
         mantissa &= !1;
     }
-    mantissa += mantissa & 1;
-    mantissa >>= 1;
-    if mantissa >= 2 << MANTISSA_BITS {
-        mantissa = 1 << MANTISSA_BITS;
-        power2 += 1;
-    }
-    mantissa &= !(1 << MANTISSA_BITS);
+    let (mantissa, power2) = round_mantissa(mantissa, power2);
     if power2 >= 0x7FF {
         return None;
     }
