@@ -5,11 +5,11 @@
 //! Two paths. The common form `-?D.F` (one integer digit, 1 to 23 fraction digits, no
 //! exponent: every |v| < 10 from 1e-5 on) is read as a fixed window of digits, zero-padded, and
 //! rounded by Eisel–Lemire, with few data-dependent branches ([`common_form`]; with SSE4.1, in
-//! [`parse_sse41`], the window starts at the first significant digit). Everything else goes to the general path
-//! ([`parse_general`]): digits are read 8 at a time (SWAR), leading zeros of a fraction are
-//! skipped before counting significant digits, and the decimal `w · 10^q` (at most 19
-//! significant digits, so `w` is an exact u64) is rounded to nearest-even by Clinger's fast path
-//! (`w ≤ 2^53`, `|q| ≤ 22`: one exact IEEE division or multiplication) or else by the
+//! [`parse_sse41`], the window starts at the first significant digit). Everything else goes to
+//! the general path ([`parse_general`]): digits are read 8 at a time (SWAR), leading zeros of a
+//! fraction are skipped before counting significant digits, and the decimal `w · 10^q` (at most
+//! 19 significant digits, so `w` is an exact u64) is rounded to nearest-even by Clinger's fast
+//! path (`w ≤ 2^53`, `|q| ≤ 22`: one exact IEEE division or multiplication) or else by the
 //! Eisel–Lemire algorithm on a 128-bit power of five, exactly as fast-float / Rust's
 //! `core::num::dec2flt` do. Anything outside that
 //! form or range (blanks, `+`, `.5`, `1.`, NaN, infinities, more than 19 significant digits,
@@ -280,7 +280,13 @@ fn fraction_value(d0: u64, frac16: u64, c3: u64, n: usize, neg: bool) -> f64 {
     let extra = n.saturating_sub(16);
     let tail = first_digits(c3, extra);
     let w = (d0 * 10_000_000_000_000_000 + frac16) * POW10_U64[extra] + tail;
-    let v = if w == 0 { 0.0 } else { eisel_lemire_fraction(-16 - extra as i32, w) };
+    signed_fraction(w, -16 - extra as i32, neg)
+}
+
+/// `±w · 10^q` of the common form (`q` in −25..=−16), a zero `w` included.
+#[inline(always)]
+fn signed_fraction(w: u64, q: i32, neg: bool) -> f64 {
+    let v = if w == 0 { 0.0 } else { eisel_lemire_fraction(q, w) };
     f64::from_bits(v.to_bits() | u64::from(neg) << 63)
 }
 
@@ -343,9 +349,7 @@ unsafe fn common_fraction_sse41(s: &[u8], f: usize, d0: u64, neg: bool) -> Optio
         let long = u64::from(sig > 16);
         let d17 = u64::from((*s.get_unchecked(f + z + 16)).wrapping_sub(b'0'));
         let w = w16 * (1 + 9 * long) + (d17 & long.wrapping_neg()) + d0 * 10_000_000_000_000_000;
-        let q = -16 - z as i32 - long as i32;
-        let v = if w == 0 { 0.0 } else { eisel_lemire_fraction(q, w) };
-        Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), end))
+        Some((signed_fraction(w, -16 - z as i32 - long as i32, neg), end))
     }
 }
 

@@ -823,20 +823,40 @@ impl Factor {
     /// Row `i` (column `cols[i]`) of the factor and of the forward substitution; false if the
     /// block is singular. The operations of [`solve_subset`] for that row, in its order.
     fn add_row(&mut self, g: &[[f64; COLS]; COLS], h: &[f64; COLS], i: usize) -> bool {
-        let cols = self.cols;
+        match self.row(g, h, &self.cols, i) {
+            Some((row, y)) => {
+                (self.l[i], self.y[i]) = (row, y);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Row `i` of the factor and of the forward substitution for the columns `cols` (whose
+    /// first `i` are this factor's), computed apart; `None` if the block is singular.
+    #[inline(always)]
+    fn row(
+        &self,
+        g: &[[f64; COLS]; COLS],
+        h: &[f64; COLS],
+        cols: &[usize; COLS],
+        i: usize,
+    ) -> Option<([f64; COLS], f64)> {
+        let mut row = [0.0f64; COLS];
         for j in 0..=i {
-            let s: f64 = g[cols[i]][cols[j]] - (0..j).map(|t| self.l[i][t] * self.l[j][t]).sum::<f64>();
+            let s: f64 = g[cols[i]][cols[j]]
+                - (0..j).map(|t| row[t] * if j == i { row[t] } else { self.l[j][t] }).sum::<f64>();
             if i == j {
                 if s <= 1e-12 * g[cols[i]][cols[i]].max(f64::MIN_POSITIVE) {
-                    return false;
+                    return None;
                 }
-                self.l[i][i] = s.sqrt();
+                row[i] = s.sqrt();
             } else {
-                self.l[i][j] = s / self.l[j][j];
+                row[j] = s / self.l[j][j];
             }
         }
-        self.y[i] = (h[cols[i]] - (0..i).map(|t| self.l[i][t] * self.y[t]).sum::<f64>()) / self.l[i][i];
-        true
+        let y = (h[cols[i]] - (0..i).map(|t| row[t] * self.y[t]).sum::<f64>()) / row[i];
+        Some((row, y))
     }
 
     /// What [`Factor::add_row`] of row `i` with column `col` and then
@@ -853,46 +873,39 @@ impl Factor {
     ) -> Option<[f64; COLS]> {
         let mut cols = self.cols;
         cols[i] = col;
-        let mut row = [0.0f64; COLS];
-        for j in 0..=i {
-            let s: f64 = g[cols[i]][cols[j]]
-                - (0..j).map(|t| row[t] * if j == i { row[t] } else { self.l[j][t] }).sum::<f64>();
-            if i == j {
-                if s <= 1e-12 * g[cols[i]][cols[i]].max(f64::MIN_POSITIVE) {
-                    return None;
-                }
-                row[i] = s.sqrt();
-            } else {
-                row[j] = s / self.l[j][j];
-            }
-        }
-        let yi = (h[cols[i]] - (0..i).map(|t| row[t] * self.y[t]).sum::<f64>()) / row[i];
-        let k = i + 1;
-        let l = |r: usize, c: usize| if r == i { row[c] } else { self.l[r][c] };
-        let y = |r: usize| if r == i { yi } else { self.y[r] };
-        let mut xs = [0.0; COLS];
-        for r in (0..k).rev() {
-            xs[r] = (y(r) - (r + 1..k).map(|t| l(t, r) * xs[t]).sum::<f64>()) / l(r, r);
-        }
-        let mut x = [0.0; COLS];
-        for (p, &c) in cols[..k].iter().enumerate() {
-            x[c] = xs[p];
-        }
-        Some(x)
+        let (row, yi) = self.row(g, h, &cols, i)?;
+        Some(back_substitute_with(
+            &cols,
+            i + 1,
+            |r, c| if r == i { row[c] } else { self.l[r][c] },
+            |r| if r == i { yi } else { self.y[r] },
+        ))
     }
 
     /// The solution of the first `k` columns, scattered to their places.
     fn back_substitute(&self, k: usize) -> [f64; COLS] {
-        let mut xs = [0.0; COLS];
-        for i in (0..k).rev() {
-            xs[i] = (self.y[i] - (i + 1..k).map(|t| self.l[t][i] * xs[t]).sum::<f64>()) / self.l[i][i];
-        }
-        let mut x = [0.0; COLS];
-        for (p, &c) in self.cols[..k].iter().enumerate() {
-            x[c] = xs[p];
-        }
-        x
+        back_substitute_with(&self.cols, k, |r, c| self.l[r][c], |r| self.y[r])
     }
+}
+
+/// The solution of the first `k` columns `cols` of a factor with entries `l(row, column)` and
+/// forward substitution `y(row)`, scattered to the columns' places.
+#[inline(always)]
+fn back_substitute_with(
+    cols: &[usize; COLS],
+    k: usize,
+    l: impl Fn(usize, usize) -> f64,
+    y: impl Fn(usize) -> f64,
+) -> [f64; COLS] {
+    let mut xs = [0.0; COLS];
+    for r in (0..k).rev() {
+        xs[r] = (y(r) - (r + 1..k).map(|t| l(t, r) * xs[t]).sum::<f64>()) / l(r, r);
+    }
+    let mut x = [0.0; COLS];
+    for (p, &c) in cols[..k].iter().enumerate() {
+        x[c] = xs[p];
+    }
+    x
 }
 
 /// Solves the sub-systems of every subset of the usable columns, walking the subsets as a tree
