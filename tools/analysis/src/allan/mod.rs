@@ -381,15 +381,13 @@ fn tile_sums_avx2(theta1: &[f64], ms: &[usize], tiles: std::ops::Range<usize>, o
             }
             // SAFETY: AVX2 is enabled in this function; the run's terms lie in `theta1`, as
             // the condition above ensures (and the kernel asserts).
-            unsafe {
-                match run {
-                    4 => octave_tile_sums::<4>(theta1, k0, ms[j], &mut row[j..j + 4]),
-                    3 => octave_tile_sums::<3>(theta1, k0, ms[j], &mut row[j..j + 3]),
-                    2 => octave_tile_sums::<2>(theta1, k0, ms[j], &mut row[j..j + 2]),
-                    _ => {
-                        if let Some(sum) = tile_sum(theta1, &first, len, t, ms[j]) {
-                            row[j] = sum;
-                        }
+            match run {
+                4 => unsafe { octave_tile_sums::<4>(theta1, k0, ms[j], &mut row[j..j + 4]) },
+                3 => unsafe { octave_tile_sums::<3>(theta1, k0, ms[j], &mut row[j..j + 3]) },
+                2 => unsafe { octave_tile_sums::<2>(theta1, k0, ms[j], &mut row[j..j + 2]) },
+                _ => {
+                    if let Some(sum) = tile_sum(theta1, &first, len, t, ms[j]) {
+                        row[j] = sum;
                     }
                 }
             }
@@ -577,16 +575,16 @@ pub(crate) fn curve_of_sums(
 mod tests {
     use super::*;
 
-    /// A random walk of `n` values (fixed seed), as an integrated record looks.
+    /// A random walk of `n` values (fixed seed, the crate's test generator), as an integrated
+    /// record looks.
     fn walk(n: usize, seed: u64) -> Vec<f64> {
-        let mut s = seed;
+        use rand_chacha::ChaCha8Rng;
+        use rand_chacha::rand_core::{Rng, SeedableRng};
+        let mut g = ChaCha8Rng::seed_from_u64(seed);
         let mut acc = 0.0;
         (0..n)
             .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                acc += (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                acc += (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
                 acc
             })
             .collect()
