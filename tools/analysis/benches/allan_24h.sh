@@ -2,8 +2,9 @@
 # Whole-process comparison of `strapsim allan` with allantools on a 24 h, 100 Hz IMU CSV
 # (8.64 M rows x 6 sensor columns, 1.3 GB): wall time and peak RSS of each (GNU time -v), side
 # by side in ROUNDS rounds (default 3; each round runs strapsim on the CSV, strapsim on the raw
-# dump and allantools, in that order), the medians and the ratios, the versions of the anchor's
-# packages, and the largest relative difference of their octave ADEVs on that file.
+# dump and allantools, in that order), the medians and the ratios (of the medians, and the
+# median of each round's ratio), the versions of the anchor's packages, and the largest
+# relative difference of their octave ADEVs on that file.
 #
 #   tools/analysis/benches/allan_24h.sh [WORKDIR]      # ROUNDS=5 for more rounds
 #
@@ -76,6 +77,11 @@ for name in ("strapsim", "strapsim-raw"):
     s = med[name]
     print(f"allan 24 h, {name} vs allantools + pandas: {a[0] / s[0]:.1f}x faster (wall, medians; goal >= 10x), "
           f"{a[1] / s[1]:.1f}x less CPU, {s[2] / a[2]:.2f} of the memory (goal <= 0.25)")
+    # Each round's tools ran minutes apart at most: the ratio within a round is the one least
+    # moved by the machine's slow and fast phases.
+    per_round = [read("allantools", r)[0] / read(name, r)[0] for r in range(1, rounds + 1)]
+    print(f"  {name}, wall ratio round by round: {', '.join(f'{x:.1f}x' for x in per_round)}; "
+          f"median {statistics.median(per_round):.1f}x")
 s = json.load(open(f"{work}/strapsim.json")); ref = json.load(open(f"{work}/allantools.json"))
 worst = 0.0
 for c in s["columns"]:
