@@ -97,6 +97,11 @@ pub trait CsvRecord: Sized {
     fn check_cells(_sim_time_ns: i64, _values: &[f64]) -> Result<(), (usize, String)> {
         Ok(())
     }
+    /// Whether every value the row writes is finite, where the layout can tell from its values;
+    /// `None` (the default) has the writer look for `NaN` and `inf` in the row's text instead.
+    fn all_finite(&self) -> Option<bool> {
+        None
+    }
 }
 
 const IMU_COLUMNS: [&str; 9] = [
@@ -134,8 +139,12 @@ const STATE_COLUMNS: [&str; 11] = [
 /// (`1e+16`), which is dropped here. The tests hold this to `ryu::Buffer::format` on millions of
 /// values.
 pub fn push_float(out: &mut Vec<u8>, v: f64) {
-    let mut b = zmij::Buffer::new();
-    let s = b.format(v).as_bytes();
+    push_text(out, zmij::Buffer::new().format(v).as_bytes());
+}
+
+/// Appends zmij's text `s` of a float without the `+` of a positive exponent.
+#[inline(always)]
+fn push_text(out: &mut Vec<u8>, s: &[u8]) {
     let n = s.len();
     // A positive exponent has 2 or 3 digits (the plain layout covers |v| < 1e16): `e+16`..`e+308`.
     let plus = if n > 3 && s[n - 3] == b'+' {
@@ -149,13 +158,48 @@ pub fn push_float(out: &mut Vec<u8>, v: f64) {
         out.extend_from_slice(&s[..plus]);
         out.extend_from_slice(&s[plus + 1..]);
     } else {
-        out.extend_from_slice(s);
+        extend_short(out, s);
     }
 }
 
 fn push_f64(out: &mut Vec<u8>, v: f64) {
     out.push(b',');
     push_float(out, v);
+}
+
+/// `,` and each of `values` as [`push_f64`] writes them, formatting all of them before copying
+/// any: a copy that reads a number's text right after its formatter stored it waits for those
+/// stores, and by the time the last is formatted the first ones have left the store queue.
+fn push_f64s<const N: usize>(out: &mut Vec<u8>, values: &[f64; N]) {
+    let mut buffers = [(); N].map(|()| zmij::Buffer::new());
+    let mut free = buffers.iter_mut();
+    let texts: [&[u8]; N] = core::array::from_fn(|i| match free.next() {
+        Some(b) => b.format(values[i]).as_bytes(),
+        None => unreachable!("one buffer per value"),
+    });
+    out.reserve(N * 26);
+    for s in texts {
+        out.push(b',');
+        push_text(out, s);
+    }
+}
+
+/// `out.extend_from_slice(s)` for a float's text (at most 24 bytes; up to 32 copied this way),
+/// as two overlapping copies of a fixed size instead of a `memcpy` call of a variable length.
+#[inline(always)]
+fn extend_short(out: &mut Vec<u8>, s: &[u8]) {
+    let (len, n) = (out.len(), s.len());
+    let mut two = |k: usize| {
+        out.extend_from_slice(&s[..k]);
+        out.truncate(len + n - k);
+        out.extend_from_slice(&s[n - k..]);
+    };
+    match n {
+        16..=32 => two(16),
+        8..=15 => two(8),
+        4..=7 => two(4),
+        _ => out.extend_from_slice(s),
+    }
 }
 
 fn push_u64(out: &mut Vec<u8>, v: u64) {
@@ -210,10 +254,13 @@ impl CsvRecord for ImuSample {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.header.seq, self.header.sim_time_ns);
-        for v in self.gyro_rad_s.iter().chain(&self.accel_m_s2) {
-            push_f64(out, *v);
-        }
-        push_f64(out, self.temperature_c);
+        let [gx, gy, gz] = self.gyro_rad_s;
+        let [ax, ay, az] = self.accel_m_s2;
+        push_f64s(out, &[gx, gy, gz, ax, ay, az, self.temperature_c]);
+    }
+    fn all_finite(&self) -> Option<bool> {
+        let finite = self.gyro_rad_s.iter().chain(&self.accel_m_s2).all(|v| v.is_finite());
+        Some(finite && self.temperature_c.is_finite())
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         ImuSample {
@@ -233,13 +280,27 @@ impl CsvRecord for StateRow {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.seq, self.sim_time_ns);
-        for v in [self.lat_deg, self.lon_deg, self.alt_m].iter().chain(&self.vel_ned_m_s).chain(&[
-            self.roll_deg,
-            self.pitch_deg,
-            self.yaw_deg,
-        ]) {
-            push_f64(out, *v);
-        }
+        let [vn, ve, vd] = self.vel_ned_m_s;
+        push_f64s(
+            out,
+            &[
+                self.lat_deg,
+                self.lon_deg,
+                self.alt_m,
+                vn,
+                ve,
+                vd,
+                self.roll_deg,
+                self.pitch_deg,
+                self.yaw_deg,
+            ],
+        );
+    }
+    fn all_finite(&self) -> Option<bool> {
+        let [vn, ve, vd] = self.vel_ned_m_s;
+        let values =
+            [self.lat_deg, self.lon_deg, self.alt_m, vn, ve, vd, self.roll_deg, self.pitch_deg, self.yaw_deg];
+        Some(values.iter().all(|v| v.is_finite()))
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         StateRow {
@@ -322,7 +383,11 @@ impl<W: Write> CsvWriter<W> {
     pub fn write<T: CsvRecord>(&mut self, record: &T) -> Result<(), CsvError> {
         let start = self.buf.len();
         record.write_row(&mut self.buf);
-        if has_non_finite_text(&self.buf[start..]) {
+        let non_finite = match record.all_finite() {
+            Some(finite) => !finite,
+            None => has_non_finite_text(&self.buf[start..]),
+        };
+        if non_finite {
             let text = String::from_utf8_lossy(&self.buf[start..]).into_owned();
             self.buf.truncate(start);
             let cells: Vec<&str> = text.split(',').collect();
@@ -658,6 +723,43 @@ mod tests {
         1
     }
 
+    /// A row's values formatted together (`push_f64s`, which copies each text in two fixed-size
+    /// pieces) are the bytes of the values formatted one at a time (`push_f64`), on every text
+    /// length the formatter writes and on the exponent forms whose `+` is dropped.
+    #[test]
+    fn values_formatted_together_are_the_bytes_of_each_formatted_alone() {
+        let mut rng = SplitMix(7);
+        let (mut together, mut alone) = (Vec::new(), Vec::new());
+        let mut lengths = [0u64; 33];
+        let fixed =
+            [0.0, -0.0, 1.5, 25.0, -9.81, 1e-7, 1e16, -1e16, 1.25e100, 5e-324, f64::MAX, -f64::MIN_POSITIVE];
+        for round in 0..(1 << 18) {
+            let values: [f64; 9] = core::array::from_fn(|i| match (round, i) {
+                (0, i) => fixed[i],
+                (1, i) => fixed[fixed.len() - 1 - i],
+                (_, i) if i % 4 == 0 => f64::from_bits(rng.next()),
+                (_, i) if i % 4 == 1 => {
+                    let b = rng.next();
+                    let exp = 1023 - 40 + (b >> 52) % 64;
+                    f64::from_bits((b & 0x800f_ffff_ffff_ffff) | (exp << 52))
+                }
+                (_, i) if i % 4 == 2 => (rng.next() % 100_000) as f64 / 8.0,
+                _ => (rng.next() % 100_000_000_000) as f64 / 1000.0,
+            });
+            together.clear();
+            alone.clear();
+            push_f64s(&mut together, &values);
+            for v in values {
+                let start = alone.len();
+                push_f64(&mut alone, v);
+                lengths[alone.len() - start - 1] += 1;
+            }
+            assert_eq!(together, alone, "values {values:?}");
+        }
+        // Every length from 3 ("0.0") to 24 characters came up (the cases of the two-piece copy).
+        assert!(lengths[3..=24].iter().all(|&n| n > 0), "lengths seen: {lengths:?}");
+    }
+
     #[test]
     fn float_text_is_ryus_on_millions_of_values() {
         let mut out = Vec::new();
@@ -818,6 +920,39 @@ mod tests {
             text,
             format!("{IMU_HEADER}\n0,0.01,0.0,0.0,0.0,0.0,0.0,0.0,0.0\n2,0.03,0.0,0.0,0.0,0.0,0.0,0.0,0.0\n")
         );
+    }
+
+    /// The layouts that tell their finiteness from their values (`all_finite`) refuse a row
+    /// for a non-finite value in any column, naming it, as the scan of the text does.
+    #[test]
+    fn every_column_of_the_imu_and_state_rows_is_checked_for_finite_values() {
+        fn refused<T: CsvRecord>(row: &T) -> String {
+            let mut w = CsvWriter::new::<T>(Vec::new(), "mem.csv".into()).unwrap();
+            let err = w.write(row).unwrap_err().to_string();
+            let text = String::from_utf8(w.finish().unwrap()).unwrap();
+            assert_eq!(text, format!("{}\n", T::HEADER), "the refused row was written");
+            err
+        }
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for k in 0..7 {
+                let mut v = [0.5; 7];
+                v[k] = bad;
+                let row = ImuSample::from_cells(3, 40_000_000, &v);
+                assert_eq!(row.all_finite(), Some(false));
+                let err = refused(&row);
+                assert!(err.contains(&format!("seq 3: {} is {bad}", IMU_COLUMNS[k + 2])), "{err}");
+            }
+            for k in 0..9 {
+                let mut v = [0.5; 9];
+                v[k] = bad;
+                let row = StateRow::from_cells(3, 40_000_000, &v);
+                assert_eq!(row.all_finite(), Some(false));
+                let err = refused(&row);
+                assert!(err.contains(&format!("seq 3: {} is {bad}", STATE_COLUMNS[k + 2])), "{err}");
+            }
+        }
+        assert_eq!(ImuSample::from_cells(0, 0, &[f64::MAX; 7]).all_finite(), Some(true));
+        assert_eq!(StateRow::from_cells(0, 0, &[-f64::MAX; 9]).all_finite(), Some(true));
     }
 
     #[test]
