@@ -4,7 +4,7 @@
 //! names; times in s; the integer codes (`fix_quality`, `satellites`, `content`, `updated`) as
 //! integers.
 
-use super::{CsvRecord, push_f64, push_head, push_time};
+use super::{CsvRecord, push_f64, push_f64s, push_head, push_time};
 use crate::{EkfStateSample, GnssSample, ImuErrorsSample, SampleHeader, fix, s_to_ns};
 
 pub const GNSS_HEADER: &str = concat!(
@@ -181,9 +181,7 @@ fn push_u32(out: &mut Vec<u8>, v: u32) {
 }
 
 fn push3(out: &mut Vec<u8>, v: &[f64; 3]) {
-    for x in v {
-        push_f64(out, *x);
-    }
+    push_f64s(out, v);
 }
 
 /// A count or code read back from its cell (the reader has checked it is a finite number).
@@ -263,6 +261,16 @@ impl CsvRecord for GnssSample {
 }
 
 impl ImuErrorsSample {
+    /// The row's 49 values in file order: the triads, then the temperature.
+    fn values(&self) -> [f64; 49] {
+        let mut v = [0.0; 49];
+        for (cells, t) in v.chunks_exact_mut(3).zip(self.triads()) {
+            cells.copy_from_slice(t);
+        }
+        v[48] = self.temperature_c;
+        v
+    }
+
     /// The per-axis fields in file order.
     fn triads(&self) -> [&[f64; 3]; 16] {
         [
@@ -294,10 +302,10 @@ impl CsvRecord for ImuErrorsSample {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.header.seq, self.header.sim_time_ns);
-        for t in self.triads() {
-            push3(out, t);
-        }
-        push_f64(out, self.temperature_c);
+        push_f64s(out, &self.values());
+    }
+    fn all_finite(&self) -> Option<bool> {
+        Some(self.values().iter().all(|v| v.is_finite()))
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         let t = |i: usize| take3(v, 3 * i);
@@ -426,6 +434,25 @@ mod tests {
             let mut v = good;
             v[k] = bad;
             assert_eq!(read(&v).unwrap_err().to_string(), want);
+        }
+    }
+
+    /// The IMU error row tells its finiteness from its values: a non-finite value in any of its
+    /// 49 columns is refused, naming the column, and the values go out in the header's order.
+    #[test]
+    fn every_column_of_the_imu_errors_row_is_checked_for_finite_values() {
+        let cells: Vec<f64> = (0..49).map(|k| k as f64 + 0.5).collect();
+        let row = ImuErrorsSample::from_cells(5, 60_000_000, &cells);
+        assert_eq!(row.all_finite(), Some(true));
+        assert_eq!(row.values().to_vec(), cells);
+        for k in 0..49 {
+            let mut v = cells.clone();
+            v[k] = f64::NAN;
+            let bad = ImuErrorsSample::from_cells(5, 60_000_000, &v);
+            assert_eq!(bad.all_finite(), Some(false));
+            let mut w = CsvWriter::new::<ImuErrorsSample>(Vec::new(), "e.csv".into()).unwrap();
+            let err = w.write(&bad).unwrap_err().to_string();
+            assert!(err.contains(&format!("seq 5: {} is NaN", IMU_ERRORS_COLUMNS[k + 2])), "{err}");
         }
     }
 
