@@ -168,8 +168,9 @@ fn push_f64(out: &mut Vec<u8>, v: f64) {
 }
 
 /// `,` and each of `values` as [`push_f64`] writes them, formatting all of them before copying
-/// any: a copy that reads a number's text right after its formatter stored it waits for those
-/// stores, and by the time the last is formatted the first ones have left the store queue.
+/// any: copied right after its formatting, a number's text took 10 % of the recorder's CPU in
+/// `memcpy` (most likely waiting for the formatter's stores); formatted together, a row takes
+/// 0.96 of the time.
 fn push_f64s<const N: usize>(out: &mut Vec<u8>, values: &[f64; N]) {
     let mut buffers = [(); N].map(|()| zmij::Buffer::new());
     let mut free = buffers.iter_mut();
