@@ -923,37 +923,32 @@ mod tests {
         );
     }
 
-    /// The layouts that tell their finiteness from their values (`all_finite`) refuse a row
-    /// for a non-finite value in any column, naming it, as the scan of the text does.
-    #[test]
-    fn every_column_of_the_imu_and_state_rows_is_checked_for_finite_values() {
-        fn refused<T: CsvRecord>(row: &T) -> String {
-            let mut w = CsvWriter::new::<T>(Vec::new(), "mem.csv".into()).unwrap();
-            let err = w.write(row).unwrap_err().to_string();
-            let text = String::from_utf8(w.finish().unwrap()).unwrap();
-            assert_eq!(text, format!("{}\n", T::HEADER), "the refused row was written");
-            err
-        }
+    /// Checks that layout `T`, which tells its finiteness from its values (`all_finite`),
+    /// refuses a row for a NaN or an infinity in any value column, naming the column as the scan
+    /// of the text does, and writes nothing of it; and that it calls the largest values finite.
+    pub(crate) fn every_value_column_is_checked_for_finite_values<T: CsvRecord>() {
+        let n = T::COLUMNS.len() - 2; // after seq and time_s
+        assert_eq!(T::from_cells(0, 0, &vec![f64::MAX; n]).all_finite(), Some(true));
+        assert_eq!(T::from_cells(0, 0, &vec![-f64::MAX; n]).all_finite(), Some(true));
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            for k in 0..7 {
-                let mut v = [0.5; 7];
+            for k in 0..n {
+                let mut v = vec![0.5; n];
                 v[k] = bad;
-                let row = ImuSample::from_cells(3, 40_000_000, &v);
+                let row = T::from_cells(3, 40_000_000, &v);
                 assert_eq!(row.all_finite(), Some(false));
-                let err = refused(&row);
-                assert!(err.contains(&format!("seq 3: {} is {bad}", IMU_COLUMNS[k + 2])), "{err}");
-            }
-            for k in 0..9 {
-                let mut v = [0.5; 9];
-                v[k] = bad;
-                let row = StateRow::from_cells(3, 40_000_000, &v);
-                assert_eq!(row.all_finite(), Some(false));
-                let err = refused(&row);
-                assert!(err.contains(&format!("seq 3: {} is {bad}", STATE_COLUMNS[k + 2])), "{err}");
+                let mut w = CsvWriter::new::<T>(Vec::new(), "mem.csv".into()).unwrap();
+                let err = w.write(&row).unwrap_err().to_string();
+                assert!(err.contains(&format!("seq 3: {} is {bad}", T::COLUMNS[k + 2])), "{err}");
+                let text = String::from_utf8(w.finish().unwrap()).unwrap();
+                assert_eq!(text, format!("{}\n", T::HEADER), "the refused row was written");
             }
         }
-        assert_eq!(ImuSample::from_cells(0, 0, &[f64::MAX; 7]).all_finite(), Some(true));
-        assert_eq!(StateRow::from_cells(0, 0, &[-f64::MAX; 9]).all_finite(), Some(true));
+    }
+
+    #[test]
+    fn every_value_column_of_the_imu_and_state_rows_is_checked_for_finite_values() {
+        every_value_column_is_checked_for_finite_values::<ImuSample>();
+        every_value_column_is_checked_for_finite_values::<StateRow>();
     }
 
     #[test]

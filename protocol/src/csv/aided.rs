@@ -437,23 +437,12 @@ mod tests {
         }
     }
 
-    /// The IMU error row tells its finiteness from its values: a non-finite value in any of its
-    /// 49 columns is refused, naming the column, and the values go out in the header's order.
+    /// The IMU error row tells its finiteness from its values, in the header's column order.
     #[test]
-    fn every_column_of_the_imu_errors_row_is_checked_for_finite_values() {
+    fn every_value_column_of_the_imu_errors_row_is_checked_for_finite_values() {
         let cells: Vec<f64> = (0..49).map(|k| k as f64 + 0.5).collect();
-        let row = ImuErrorsSample::from_cells(5, 60_000_000, &cells);
-        assert_eq!(row.all_finite(), Some(true));
-        assert_eq!(row.values().to_vec(), cells);
-        for k in 0..49 {
-            let mut v = cells.clone();
-            v[k] = f64::NAN;
-            let bad = ImuErrorsSample::from_cells(5, 60_000_000, &v);
-            assert_eq!(bad.all_finite(), Some(false));
-            let mut w = CsvWriter::new::<ImuErrorsSample>(Vec::new(), "e.csv".into()).unwrap();
-            let err = w.write(&bad).unwrap_err().to_string();
-            assert!(err.contains(&format!("seq 5: {} is NaN", IMU_ERRORS_COLUMNS[k + 2])), "{err}");
-        }
+        assert_eq!(ImuErrorsSample::from_cells(5, 60_000_000, &cells).values().to_vec(), cells);
+        crate::csv::tests::every_value_column_is_checked_for_finite_values::<ImuErrorsSample>();
     }
 
     #[test]
