@@ -51,6 +51,12 @@ pub struct StateRow {
 }
 
 impl StateRow {
+    /// The row's values after `seq` and `time_s`, in file order.
+    fn values(&self) -> [f64; 9] {
+        let [vn, ve, vd] = self.vel_ned_m_s;
+        [self.lat_deg, self.lon_deg, self.alt_m, vn, ve, vd, self.roll_deg, self.pitch_deg, self.yaw_deg]
+    }
+
     pub fn time_s(&self) -> f64 {
         ns_to_s(self.sim_time_ns)
     }
@@ -178,7 +184,8 @@ fn push_f64s<const N: usize>(out: &mut Vec<u8>, values: &[f64; N]) {
         Some(b) => b.format(values[i]).as_bytes(),
         None => unreachable!("one buffer per value"),
     });
-    out.reserve(N * 26);
+    // A comma and at most 24 bytes per value.
+    out.reserve(N * 25);
     for s in texts {
         out.push(b',');
         push_text(out, s);
@@ -247,6 +254,12 @@ fn push_head(out: &mut Vec<u8>, seq: u64, sim_time_ns: i64) {
     push_time(out, sim_time_ns);
 }
 
+/// An IMU row's values after `seq` and `time_s`, in file order.
+fn imu_values(s: &ImuSample) -> [f64; 7] {
+    let ([gx, gy, gz], [ax, ay, az]) = (s.gyro_rad_s, s.accel_m_s2);
+    [gx, gy, gz, ax, ay, az, s.temperature_c]
+}
+
 impl CsvRecord for ImuSample {
     const HEADER: &'static str = IMU_HEADER;
     const COLUMNS: &'static [&'static str] = &IMU_COLUMNS;
@@ -255,13 +268,10 @@ impl CsvRecord for ImuSample {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.header.seq, self.header.sim_time_ns);
-        let [gx, gy, gz] = self.gyro_rad_s;
-        let [ax, ay, az] = self.accel_m_s2;
-        push_f64s(out, &[gx, gy, gz, ax, ay, az, self.temperature_c]);
+        push_f64s(out, &imu_values(self));
     }
     fn all_finite(&self) -> Option<bool> {
-        let finite = self.gyro_rad_s.iter().chain(&self.accel_m_s2).all(|v| v.is_finite());
-        Some(finite && self.temperature_c.is_finite())
+        Some(imu_values(self).iter().all(|v| v.is_finite()))
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         ImuSample {
@@ -281,27 +291,10 @@ impl CsvRecord for StateRow {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.seq, self.sim_time_ns);
-        let [vn, ve, vd] = self.vel_ned_m_s;
-        push_f64s(
-            out,
-            &[
-                self.lat_deg,
-                self.lon_deg,
-                self.alt_m,
-                vn,
-                ve,
-                vd,
-                self.roll_deg,
-                self.pitch_deg,
-                self.yaw_deg,
-            ],
-        );
+        push_f64s(out, &self.values());
     }
     fn all_finite(&self) -> Option<bool> {
-        let [vn, ve, vd] = self.vel_ned_m_s;
-        let values =
-            [self.lat_deg, self.lon_deg, self.alt_m, vn, ve, vd, self.roll_deg, self.pitch_deg, self.yaw_deg];
-        Some(values.iter().all(|v| v.is_finite()))
+        Some(self.values().iter().all(|v| v.is_finite()))
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         StateRow {
