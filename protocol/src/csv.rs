@@ -717,9 +717,10 @@ mod tests {
         1
     }
 
-    /// A row's values formatted together (`push_f64s`, which copies each text in two fixed-size
-    /// pieces) are the bytes of the values formatted one at a time (`push_f64`), on every text
-    /// length the formatter writes and on the exponent forms whose `+` is dropped.
+    /// A row's values formatted together (`push_f64s`, one buffer per value, all formatted
+    /// before any is copied) are the bytes of the values formatted one at a time (`push_f64`),
+    /// on every text length the formatter writes and on the exponent forms whose `+` is
+    /// dropped. (The two-piece copy that both use is held to ryu's text by the tests below.)
     #[test]
     fn values_formatted_together_are_the_bytes_of_each_formatted_alone() {
         let mut rng = SplitMix(7);
