@@ -254,10 +254,12 @@ fn push_head(out: &mut Vec<u8>, seq: u64, sim_time_ns: i64) {
     push_time(out, sim_time_ns);
 }
 
-/// An IMU row's values after `seq` and `time_s`, in file order.
-fn imu_values(s: &ImuSample) -> [f64; 7] {
-    let ([gx, gy, gz], [ax, ay, az]) = (s.gyro_rad_s, s.accel_m_s2);
-    [gx, gy, gz, ax, ay, az, s.temperature_c]
+impl ImuSample {
+    /// The row's values after `seq` and `time_s`, in file order.
+    fn values(&self) -> [f64; 7] {
+        let ([gx, gy, gz], [ax, ay, az]) = (self.gyro_rad_s, self.accel_m_s2);
+        [gx, gy, gz, ax, ay, az, self.temperature_c]
+    }
 }
 
 impl CsvRecord for ImuSample {
@@ -268,10 +270,10 @@ impl CsvRecord for ImuSample {
     }
     fn write_row(&self, out: &mut Vec<u8>) {
         push_head(out, self.header.seq, self.header.sim_time_ns);
-        push_f64s(out, &imu_values(self));
+        push_f64s(out, &self.values());
     }
     fn all_finite(&self) -> Option<bool> {
-        Some(imu_values(self).iter().all(|v| v.is_finite()))
+        Some(self.values().iter().all(|v| v.is_finite()))
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {
         ImuSample {

@@ -65,9 +65,9 @@ def read(name, r):
     cpu = sum(float(re.search(rf"{k} time \(seconds\): ([\d.]+)", t).group(1)) for k in ("User", "System"))
     rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", t).group(1)) / 1024
     return secs, cpu, rss
-med = {}
+med, runs_of = {}, {}
 for name in ("strapsim", "strapsim-raw", "allantools"):
-    runs = [read(name, r) for r in range(1, rounds + 1)]
+    runs = runs_of[name] = [read(name, r) for r in range(1, rounds + 1)]
     walls = sorted(x[0] for x in runs)
     med[name] = tuple(statistics.median(x[i] for x in runs) for i in range(3))
     print(f"{name:<12} median of {rounds}: wall {med[name][0]:.2f} s ({walls[0]:.2f}-{walls[-1]:.2f}), "
@@ -79,7 +79,7 @@ for name in ("strapsim", "strapsim-raw"):
           f"{a[1] / s[1]:.1f}x less CPU, {s[2] / a[2]:.2f} of the memory (goal <= 0.25)")
     # Each round's tools ran minutes apart at most: the ratio within a round is the one least
     # moved by the machine's slow and fast phases.
-    per_round = [read("allantools", r)[0] / read(name, r)[0] for r in range(1, rounds + 1)]
+    per_round = [t[0] / x[0] for t, x in zip(runs_of["allantools"], runs_of[name])]
     print(f"  {name}, wall ratio round by round: {', '.join(f'{x:.1f}x' for x in per_round)}; "
           f"median {statistics.median(per_round):.1f}x")
 s = json.load(open(f"{work}/strapsim.json")); ref = json.load(open(f"{work}/allantools.json"))
