@@ -359,19 +359,25 @@ fn the_latency_test_reports_every_hop_with_no_sample_lost() {
     assert_eq!(v["schema"], "strapsim.latency/1");
     assert_eq!(v["samples_lost"], 0);
     assert_eq!(v["baseline"]["count"], 200);
+    // Half of the baseline before the chain, half after it.
+    assert_eq!(v["baseline_before_chain"]["count"], 100);
+    assert_eq!(v["baseline_after_chain"]["count"], 100);
     let hops: Vec<&str> = v["hops"].as_array().unwrap().iter().map(|h| h["name"].as_str().unwrap()).collect();
     assert_eq!(hops, ["imu", "denoise", "ins", "probe"]);
     // Every sample of every hop was measured, but the block denoiser's last outputs, which the
-    // end of the stream flushed without a completing input; its delay is reported apart.
+    // end of the stream flushed without a completing input, in its hop and in the hops after
+    // it (a burst, not a real-time hop), and ins's initial state; its delay is reported apart.
     assert_eq!(v["algorithmic_delay_samples"], 112);
     for h in v["hops"].as_array().unwrap() {
         let n = h["latency"]["count"].as_u64().unwrap();
-        let want = match h["name"].as_str().unwrap() {
-            "denoise" => 400 - 112,
-            "probe" => 401,
-            _ => 400,
+        let (want, left_out) = match h["name"].as_str().unwrap() {
+            "imu" => (400, 0),
+            "denoise" => (400 - 112, 112),
+            "ins" => (400 - 112, 113),
+            "probe" => (401 - 112, 112),
+            other => panic!("hop {other}"),
         };
-        assert_eq!(n, want, "{}", h["name"]);
+        assert_eq!((n, h["left_out"].as_u64().unwrap()), (want, left_out), "{}", h["name"]);
     }
     assert_eq!(v["pacing"]["samples"], 400);
     // Beyond the delay: measured from truth's publish of the completing input, so well under
@@ -402,12 +408,31 @@ fn latency_pins_its_stages_and_probe_and_leaves_the_others_on_every_cpu() {
             .stdout(Stdio::null())
             .stderr(Stdio::piped()),
     );
-    // Each stage with the CPUs it was seen allowed on.
+    // Each stage with the CPUs it was seen allowed on, and what ran in turn: the baseline's
+    // publisher, the chain.
     let mut seen: Vec<(String, String)> = Vec::new();
+    let mut phases: Vec<&str> = Vec::new();
     let start = Instant::now();
     while latency.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
-        for (pid, args) in children(latency.id()) {
-            let Some(stage) = args.split_once(" stage ").and_then(|(_, a)| a.split(' ').next()) else {
+        let now = children(latency.id());
+        let phase = if now.iter().any(|(_, a)| a.contains(" hop-pub ")) {
+            Some("baseline")
+        } else if now.iter().any(|(_, a)| a.contains(" stage ")) {
+            Some("chain")
+        } else {
+            None
+        };
+        if let Some(p) = phase
+            && phases.last() != Some(&p)
+        {
+            phases.push(p);
+        }
+        for (pid, args) in now {
+            let stage = if args.contains(" hop-pub ") {
+                "baseline publisher"
+            } else if let Some(stage) = args.split_once(" stage ").and_then(|(_, a)| a.split(' ').next()) {
+                stage
+            } else {
                 continue;
             };
             if let Some(cpus) = cpus_allowed(pid)
@@ -421,7 +446,20 @@ fn latency_pins_its_stages_and_probe_and_leaves_the_others_on_every_cpu() {
     let status = wait_with_limit(&mut latency, Duration::from_secs(300));
     assert!(status.success(), "{}", read_stderr(&mut latency));
     seen.sort();
-    assert_eq!(seen, [("ins".to_owned(), "1".to_owned()), ("truth".to_owned(), ours)]);
+    // The publisher of the baseline's second part does not inherit the probe's CPU either.
+    assert_eq!(
+        seen,
+        [
+            ("baseline publisher".to_owned(), ours.clone()),
+            ("ins".to_owned(), "1".to_owned()),
+            ("truth".to_owned(), ours)
+        ]
+    );
+    assert_eq!(
+        phases,
+        ["baseline", "chain", "baseline"],
+        "half of the baseline before the chain, half after"
+    );
 }
 
 /// Whether a command's error says that SCHED_FIFO is not permitted here (a test of

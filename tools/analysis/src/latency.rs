@@ -48,6 +48,13 @@ impl Distribution {
         self.hist.record(v).expect("value within the histogram's bounds");
     }
 
+    /// Both distributions' values in one.
+    pub fn merged(&self, other: &Distribution) -> Distribution {
+        let mut hist = self.hist.clone();
+        hist.add(&other.hist).expect("histograms of the same bounds");
+        Distribution { hist }
+    }
+
     /// The summary row: count, mean and the percentiles every report shows.
     pub fn summary(&self) -> Summary {
         let q = |p: f64| self.hist.value_at_quantile(p) as f64 / 1e3;
@@ -126,6 +133,10 @@ pub struct Tracker {
     /// Largest algorithmic delay seen on the last topic, samples.
     pub algorithmic_delay_samples: u32,
     ended: Vec<Topic>,
+    /// Hop latencies whose completing source sample has not been received yet: (hop, the
+    /// source's sample number, latency ns). Those of outputs that a block stage flushed at the
+    /// end of the stream never are, and stay out of the hops.
+    unconfirmed: Vec<(usize, i64, i64)>,
 }
 
 /// Stamps older than this (sim time) behind the newest are dropped: far more than any block
@@ -161,6 +172,7 @@ impl Tracker {
             lost: chain.iter().map(|(t, _)| (*t, 0)).collect(),
             algorithmic_delay_samples: 0,
             ended: Vec::new(),
+            unconfirmed: Vec::new(),
         }
     }
 
@@ -187,8 +199,28 @@ impl Tracker {
         let Some(&(in_pub, _)) = self.published.get(&(input, k + i64::from(added))) else {
             return false;
         };
-        self.hop_latency[i].record(publish as i64 - in_pub as i64);
+        self.record_hop(i, k + i64::from(delay), publish as i64 - in_pub as i64);
         true
+    }
+
+    /// Records a latency of hop `i` for an output that source sample `completed_by` completed,
+    /// once that sample is known to exist: the outputs a block stage flushed at the end of the
+    /// stream, completed by no source sample, are a burst, not a hop's latency in real time
+    /// (their own stage's hop leaves them out for want of a completing input, and so do the
+    /// hops after it).
+    fn record_hop(&mut self, i: usize, completed_by: i64, latency_ns: i64) {
+        if self.first == self.last || self.published.contains_key(&(self.first, completed_by)) {
+            self.hop_latency[i].record(latency_ns);
+        } else {
+            self.unconfirmed.push((i, completed_by, latency_ns));
+        }
+    }
+
+    /// Outputs of hop `i` left out so far: those a block stage flushed at the end of the stream
+    /// (their completing input never came), and any whose input is still to come.
+    pub fn left_out(&self, i: usize) -> u64 {
+        (self.unconfirmed.iter().filter(|u| u.0 == i).count()
+            + self.waiting.iter().filter(|w| w.0 == i).count()) as u64
     }
 
     /// The time beyond the algorithmic delay of a sample of the last topic received at
@@ -225,17 +257,29 @@ impl Tracker {
         }
         if topic == self.last {
             let probe = self.hops.len() - 1;
-            self.hop_latency[probe].record(recv_ns as i64 - h.publish_mono_ns as i64);
+            let completed_by = k + i64::from(h.delay_samples);
+            self.record_hop(probe, completed_by, recv_ns as i64 - h.publish_mono_ns as i64);
             if h.origin_mono_ns > 0 {
                 self.end_to_end.record(recv_ns as i64 - h.origin_mono_ns as i64);
             }
-            let completed_by = k + i64::from(h.delay_samples);
             if !self.resolve_beyond(completed_by, recv_ns) {
                 self.beyond_waiting.push((completed_by, recv_ns));
             }
             self.algorithmic_delay_samples = self.algorithmic_delay_samples.max(h.delay_samples);
         } else {
             self.published.insert((topic, k), (h.publish_mono_ns, h.delay_samples));
+            if topic == self.first && !self.unconfirmed.is_empty() {
+                // The source's samples come in order: this one confirms every earlier one too.
+                let mut hist = std::mem::take(&mut self.hop_latency);
+                self.unconfirmed.retain(|&(i, completed_by, ns)| {
+                    let keep = completed_by > k;
+                    if !keep {
+                        hist[i].record(ns);
+                    }
+                    keep
+                });
+                self.hop_latency = hist;
+            }
             if topic == self.first && !self.beyond_waiting.is_empty() {
                 let waiting = std::mem::take(&mut self.beyond_waiting);
                 for w in waiting {
@@ -261,6 +305,7 @@ impl Tracker {
             self.published.retain(|&(_, k), _| k >= horizon);
             self.waiting.retain(|w| w.1 >= horizon);
             self.beyond_waiting.retain(|w| w.0 >= horizon);
+            self.unconfirmed.retain(|u| u.1 >= horizon);
         }
     }
 
@@ -421,6 +466,39 @@ mod tests {
     }
 
     #[test]
+    fn outputs_flushed_at_the_end_of_the_stream_are_left_out_of_every_hop() {
+        // denoise emits the output for t when raw t + 3 periods arrives; at the end of the
+        // stream (50 samples) it flushes the last 3 at once, and ins takes 800 µs for them.
+        let period = 1_000_000;
+        let chain = [(Topic::IMU_RAW, "denoise"), (Topic::IMU_CLEAN, "ins"), (Topic::NAV, "")];
+        let mut t = Tracker::new(&chain, 1000.0);
+        let pub_in = |k: i64| 500 + k as u64 * 1_000_000;
+        let outputs = |t: &mut Tracker, k: i64, done: u64, ins_ns: u64| {
+            t.push(
+                Topic::NAV,
+                &h(k as u64, k * period, pub_in(k), done + 7_000 + ins_ns, 3),
+                done + 9_000 + ins_ns,
+            );
+            t.push(Topic::IMU_CLEAN, &h(k as u64, k * period, pub_in(k), done + 7_000, 3), done + 10_000);
+        };
+        for k in 0..50i64 {
+            if k >= 3 {
+                outputs(&mut t, k - 3, pub_in(k), 5_000);
+            }
+            t.push(Topic::IMU_RAW, &h(k as u64, k * period, pub_in(k), pub_in(k), 0), pub_in(k) + 11_000);
+        }
+        for k in 47..50 {
+            outputs(&mut t, k, pub_in(50), 800_000);
+        }
+        let s: Vec<_> = (0..3).map(|i| t.hop_latency(i).summary()).collect();
+        assert_eq!(s.iter().map(|s| s.count).collect::<Vec<_>>(), [47, 47, 47]);
+        assert!((s[1].max_us - 5.0).abs() < 0.01, "the flushed burst is not in the ins hop: {:?}", s[1]);
+        assert!((s[2].max_us - 2.0).abs() < 0.01, "nor in the probe's: {:?}", s[2]);
+        assert_eq!((0..3).map(|i| t.left_out(i)).collect::<Vec<_>>(), [3, 3, 3]);
+        assert_eq!(t.end_to_end().summary().count, 50, "end to end counts every output");
+    }
+
+    #[test]
     fn a_period_of_no_whole_ns_is_followed_by_sample_number() {
         // 150 Hz: the source rounds each time to the ns, so t + 3 · period misses t + 3 samples.
         let time = |k: i64| (k as f64 * 1e9 / 150.0).round() as i64;
@@ -455,6 +533,21 @@ mod tests {
         let s = t.hop_latency(0).summary();
         assert_eq!(s.count, 10);
         assert!((s.p50_us - 4.0).abs() < 0.01, "{s:?}");
+    }
+
+    #[test]
+    fn a_merged_distribution_has_the_values_of_both() {
+        let (mut a, mut b) = (Distribution::new(), Distribution::new());
+        (1..=100).for_each(|k| a.record(k * 1_000));
+        (101..=300).for_each(|k| b.record(k * 1_000));
+        let m = a.merged(&b).summary();
+        assert_eq!(m.count, 300);
+        // (3 significant digits: 300 µs is kept as 300.031 µs.)
+        assert_eq!(m.min_us, 1.0);
+        assert!((m.max_us - 300.0).abs() <= 0.1, "{m:?}");
+        assert!((m.p50_us - 150.0).abs() <= 0.1, "{m:?}");
+        assert!((m.mean_us - 150.5).abs() <= 0.1, "{m:?}");
+        assert_eq!(a.summary().count, 100, "the parts are unchanged");
     }
 
     #[test]

@@ -32,7 +32,9 @@ pub struct LatencyArgs {
     /// Real-time duration of the chain run, s.
     #[arg(long, default_value_t = 10.0)]
     pub duration: f64,
-    /// Samples of the bare-hop baseline [default: rate × duration, at most 10 000].
+    /// Samples of the bare-hop baseline [default: rate × duration, at most 10 000]. Over
+    /// iceoryx2, half of them run before the chain and half after it, so that the baseline
+    /// spans the chain's run.
     #[arg(long)]
     pub baseline_samples: Option<u64>,
     #[command(flatten)]
@@ -90,7 +92,9 @@ fn baseline_subscriber(run: &str, cpu: Option<usize>, fifo: Option<i32>) -> Resu
 }
 
 /// The bare hop: a paced publisher process (`strapsim bench hop-pub`) and a subscriber here.
+/// `part` names the run's service (one per part of the baseline).
 fn baseline(
+    part: &str,
     samples: u64,
     rate: f64,
     strategy: WaitStrategy,
@@ -98,7 +102,7 @@ fn baseline(
     sub_cpu: Option<usize>,
     fifo: Option<i32>,
 ) -> Result<Distribution> {
-    let run = format!("lat-hop-{}", std::process::id());
+    let run = format!("lat-hop-{}-{part}", std::process::id());
     let exe = std::env::current_exe()?;
     let mut cmd = Command::new(exe);
     cmd.args(["bench", "hop-pub", "--run", &run, "--rate", &rate.to_string()])
@@ -180,14 +184,24 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     std::fs::write(&scenario_path, &scenario.text)?;
     let pacing_path = dir.join("pacing.json");
 
-    // 1. The bare iceoryx2 hop, same strategy and placement.
+    // 1. The bare iceoryx2 hop, same strategy and placement: half of its samples now, half
+    // after the chain, so that a change of the machine's speed during the run (a shared VM's
+    // slow phases move the bare hop by 2× and more) moves the anchor as it moves the chain.
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
-    note!("strapsim latency: baseline: {base_n} samples over the bare iceoryx2 hop at {} Hz", args.rate);
-    let bare = baseline(base_n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage), fifo)?;
-    procs::set_process_affinity(&free)?;
-    if fifo.is_some() {
-        procs::set_scheduler(None)?;
-    }
+    let (before_n, after_n) = (base_n - base_n / 2, base_n / 2);
+    let bare_part = |part: &str, n: u64| -> Result<Distribution> {
+        let d = baseline(part, n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage), fifo)?;
+        procs::set_process_affinity(&free)?;
+        if fifo.is_some() {
+            procs::set_scheduler(None)?;
+        }
+        Ok(d)
+    };
+    note!(
+        "strapsim latency: baseline: {before_n} of its {base_n} samples over the bare iceoryx2 hop at {} Hz",
+        args.rate
+    );
+    let bare_before = bare_part("before", before_n)?;
 
     // 2. The chain in real time, with this process as the probe: every topic of the IMU path.
     let mut probed: Vec<Topic> = vec![Topic::IMU_IDEAL];
@@ -273,11 +287,22 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     procs::wait_all_ended(&run, &mut children, Duration::from_secs(10))?;
     let probe_s = probe_start.elapsed().as_secs_f64();
     let pacing = PacingReport::read(&pacing_path).context("truth wrote no pacing statistics")?;
+    // 3. The rest of the baseline, the probe's placement undone first (its publisher would
+    // inherit it).
+    procs::set_process_affinity(&free)?;
+    let bare_after = if after_n > 0 {
+        note!("strapsim latency: baseline: the other {after_n} samples over the bare iceoryx2 hop");
+        bare_part("after", after_n)?
+    } else {
+        Distribution::new()
+    };
+    let bare = bare_before.merged(&bare_after);
     let report = Report {
         scenario: &scenario,
         args,
         chain: &chain,
         bare: &bare,
+        bare_parts: [&bare_before, &bare_after],
         tracker: &tracker,
         pacing,
         stages: procs::rows(&children),
@@ -321,7 +346,11 @@ struct LatencyReport {
     rt_priority: Option<u8>,
     pacing: PacingReport,
     samples_lost: u64,
+    /// The bare hop, both parts: the ratios' denominator.
     baseline: Summary,
+    /// Its part measured before the chain and the part after it.
+    baseline_before_chain: Summary,
+    baseline_after_chain: Summary,
     hops: Vec<HopRow>,
     end_to_end: Summary,
     /// End to end from truth's publish of the input that completed each output.
@@ -346,6 +375,10 @@ struct HopRow {
     latency: Summary,
     p50_ratio: f64,
     p99_ratio: f64,
+    /// Outputs not measured because no input of the source completed them: those a block stage
+    /// flushed at the end of the stream (a burst, not the hop's latency in real time), and an
+    /// initial state.
+    left_out: u64,
 }
 
 struct Report<'a> {
@@ -353,6 +386,8 @@ struct Report<'a> {
     args: &'a LatencyArgs,
     chain: &'a Chain,
     bare: &'a Distribution,
+    /// Before and after the chain.
+    bare_parts: [&'a Distribution; 2],
     tracker: &'a Tracker,
     pacing: PacingReport,
     stages: Vec<StageRow>,
@@ -410,6 +445,7 @@ impl Report<'_> {
                     latency: s,
                     p50_ratio: ratio(s.p50_us, bare.p50_us),
                     p99_ratio: ratio(s.p99_us, bare.p99_us),
+                    left_out: self.tracker.left_out(i),
                 }
             })
             .collect();
@@ -427,6 +463,8 @@ impl Report<'_> {
             pacing: self.pacing.clone(),
             samples_lost: self.tracker.lost.values().sum::<u64>(),
             baseline: bare,
+            baseline_before_chain: self.bare_parts[0].summary(),
+            baseline_after_chain: self.bare_parts[1].summary(),
             hops,
             end_to_end: self.tracker.end_to_end().summary(),
             end_to_end_beyond_delay: self.tracker.beyond_delay().summary(),
@@ -484,6 +522,20 @@ impl Report<'_> {
             );
         };
         row(&mut out, "bare iceoryx2 hop (baseline)", &bare, false);
+        let [before, after] = self.bare_parts.map(Distribution::summary);
+        if after.count > 0 {
+            row(&mut out, "  before the chain", &before, false);
+            row(&mut out, "  after the chain", &after, false);
+            let moved = |a: f64, b: f64| !(2.0 / 3.0..=1.5).contains(&ratio(a, b));
+            if moved(after.p50_us, before.p50_us) || moved(after.p99_us, before.p99_us) {
+                let _ = writeln!(
+                    out,
+                    "  (the bare hop moved between its parts, p50 {:.1} → {:.1} µs, p99 {:.1} → {:.1} µs: \
+                     the machine's speed changed during the run; the ratios take both parts)",
+                    before.p50_us, after.p50_us, before.p99_us, after.p99_us
+                );
+            }
+        }
         for (label, s) in self.hop_rows() {
             row(&mut out, &label, &s, true);
         }
@@ -495,6 +547,19 @@ impl Report<'_> {
                 out,
                 "  (end to end includes {delay} samples = {:.3} s of algorithmic delay; hops are measured from the input that completed each output)",
                 f64::from(delay) / self.args.rate
+            );
+        }
+        let left_out: Vec<String> = (self.tracker.hops().iter().enumerate())
+            .filter_map(|(i, h)| {
+                Some(self.tracker.left_out(i)).filter(|&n| n > 0).map(|n| format!("{} {n}", h.name))
+            })
+            .collect();
+        if !left_out.is_empty() {
+            let _ = writeln!(
+                out,
+                "  (the hops leave out the outputs no input completed: the end of the stream's flush out of a block \
+                 stage, an initial state; {})",
+                left_out.join(", ")
             );
         }
         let _ = writeln!(out, "\ncpu per process over the run (s):");
