@@ -137,6 +137,8 @@ pub struct Tracker {
     /// source's sample number, latency ns). Those of outputs that a block stage flushed at the
     /// end of the stream never are, and stay out of the hops.
     unconfirmed: Vec<(usize, i64, i64)>,
+    /// Outputs per hop dropped from `waiting` and `unconfirmed` past the horizon.
+    expired: Vec<u64>,
 }
 
 /// Stamps older than this (sim time) behind the newest are dropped: far more than any block
@@ -173,6 +175,7 @@ impl Tracker {
             algorithmic_delay_samples: 0,
             ended: Vec::new(),
             unconfirmed: Vec::new(),
+            expired: vec![0; n],
         }
     }
 
@@ -219,8 +222,9 @@ impl Tracker {
     /// Outputs of hop `i` left out so far: those a block stage flushed at the end of the stream
     /// (their completing input never came), and any whose input is still to come.
     pub fn left_out(&self, i: usize) -> u64 {
-        (self.unconfirmed.iter().filter(|u| u.0 == i).count()
-            + self.waiting.iter().filter(|w| w.0 == i).count()) as u64
+        let pending = self.unconfirmed.iter().filter(|u| u.0 == i).count()
+            + self.waiting.iter().filter(|w| w.0 == i).count();
+        self.expired[i] + pending as u64
     }
 
     /// The time beyond the algorithmic delay of a sample of the last topic received at
@@ -303,9 +307,18 @@ impl Tracker {
         if self.pushes.is_multiple_of(4096) {
             let horizon = self.newest - (KEEP_S * self.rate_hz).ceil() as i64;
             self.published.retain(|&(_, k), _| k >= horizon);
-            self.waiting.retain(|w| w.1 >= horizon);
+            let expired = &mut self.expired;
+            self.waiting.retain(|w| {
+                let keep = w.1 >= horizon;
+                expired[w.0] += u64::from(!keep);
+                keep
+            });
+            self.unconfirmed.retain(|u| {
+                let keep = u.1 >= horizon;
+                expired[u.0] += u64::from(!keep);
+                keep
+            });
             self.beyond_waiting.retain(|w| w.0 >= horizon);
-            self.unconfirmed.retain(|u| u.1 >= horizon);
         }
     }
 
@@ -496,6 +509,24 @@ mod tests {
         assert!((s[2].max_us - 2.0).abs() < 0.01, "nor in the probe's: {:?}", s[2]);
         assert_eq!((0..3).map(|i| t.left_out(i)).collect::<Vec<_>>(), [3, 3, 3]);
         assert_eq!(t.end_to_end().summary().count, 50, "end to end counts every output");
+    }
+
+    #[test]
+    fn an_output_no_input_completed_stays_left_out_past_the_horizon() {
+        // ins's initial state (sample 0, which no IMU sample completed), then 15 s at 1 kHz: the
+        // stamps older than 10 s are dropped on the way, the count of what was left out is not.
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
+        t.push(Topic::NAV, &h(0, 0, 0, 1000, 0), 2000);
+        for k in 1..=15_000u64 {
+            let (time, p0) = (k as i64 * 1_000_000, 1000 + k * 1_000_000);
+            t.push(Topic::IMU_IDEAL, &h(k - 1, time, p0, p0, 0), p0 + 1_000);
+            t.push(Topic::NAV, &h(k, time, p0, p0 + 4_000, 0), p0 + 6_000);
+        }
+        // (Its delivery to the probe is measured: it comes before the source's first sample, not
+        // after its last.)
+        assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [15_000, 15_001]);
+        assert_eq!([t.left_out(0), t.left_out(1)], [1, 0]);
+        assert!(t.waiting.is_empty(), "dropped past the horizon");
     }
 
     #[test]
