@@ -137,6 +137,8 @@ pub struct Tracker {
     /// source's sample number, latency ns). Those of outputs that a block stage flushed at the
     /// end of the stream never are, and stay out of the hops.
     unconfirmed: Vec<(usize, i64, i64)>,
+    /// The newest sample number received on the first topic.
+    source_newest: i64,
     /// Outputs per hop dropped from `waiting` and `unconfirmed` past the horizon.
     expired: Vec<u64>,
 }
@@ -175,6 +177,7 @@ impl Tracker {
             algorithmic_delay_samples: 0,
             ended: Vec::new(),
             unconfirmed: Vec::new(),
+            source_newest: i64::MIN,
             expired: vec![0; n],
         }
     }
@@ -207,12 +210,13 @@ impl Tracker {
     }
 
     /// Records a latency of hop `i` for an output that source sample `completed_by` completed,
-    /// once that sample is known to exist: the outputs a block stage flushed at the end of the
-    /// stream, completed by no source sample, are a burst, not a hop's latency in real time
+    /// once the source has reached that sample: the outputs a block stage flushed at the end of
+    /// the stream, completed by no source sample, are a burst, not a hop's latency in real time
     /// (their own stage's hop leaves them out for want of a completing input, and so do the
-    /// hops after it).
+    /// hops after it). An output from before the source's first sample (an initial state) is
+    /// measured.
     fn record_hop(&mut self, i: usize, completed_by: i64, latency_ns: i64) {
-        if self.first == self.last || self.published.contains_key(&(self.first, completed_by)) {
+        if self.first == self.last || completed_by <= self.source_newest {
             self.hop_latency[i].record(latency_ns);
         } else {
             self.unconfirmed.push((i, completed_by, latency_ns));
@@ -220,7 +224,8 @@ impl Tracker {
     }
 
     /// Outputs of hop `i` left out so far: those a block stage flushed at the end of the stream
-    /// (their completing input never came), and any whose input is still to come.
+    /// (their completing source sample never came), a stage's initial state in its own hop (no
+    /// input), and any whose input is still to come or was lost.
     pub fn left_out(&self, i: usize) -> u64 {
         let pending = self.unconfirmed.iter().filter(|u| u.0 == i).count()
             + self.waiting.iter().filter(|w| w.0 == i).count();
@@ -272,11 +277,14 @@ impl Tracker {
             self.algorithmic_delay_samples = self.algorithmic_delay_samples.max(h.delay_samples);
         } else {
             self.published.insert((topic, k), (h.publish_mono_ns, h.delay_samples));
+            if topic == self.first {
+                self.source_newest = self.source_newest.max(k);
+            }
             if topic == self.first && !self.unconfirmed.is_empty() {
-                // The source's samples come in order: this one confirms every earlier one too.
+                let newest = self.source_newest;
                 let mut hist = std::mem::take(&mut self.hop_latency);
                 self.unconfirmed.retain(|&(i, completed_by, ns)| {
-                    let keep = completed_by > k;
+                    let keep = completed_by > newest;
                     if !keep {
                         hist[i].record(ns);
                     }
@@ -509,6 +517,23 @@ mod tests {
         assert!((s[2].max_us - 2.0).abs() < 0.01, "nor in the probe's: {:?}", s[2]);
         assert_eq!((0..3).map(|i| t.left_out(i)).collect::<Vec<_>>(), [3, 3, 3]);
         assert_eq!(t.end_to_end().summary().count, 50, "end to end counts every output");
+    }
+
+    #[test]
+    fn an_output_of_a_lost_source_sample_is_still_delivered_to_the_probe() {
+        // The probe misses source sample 5; the nav outputs come after every source sample.
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
+        let p0 = |k: u64| 1000 + k * 1_000_000;
+        for k in (0..10u64).filter(|&k| k != 5) {
+            t.push(Topic::IMU_IDEAL, &h(k, k as i64 * 1_000_000, p0(k), p0(k), 0), p0(k) + 1_000);
+        }
+        for k in 0..10u64 {
+            t.push(Topic::NAV, &h(k, k as i64 * 1_000_000, p0(k), p0(k) + 4_000, 0), p0(k) + 6_000);
+        }
+        assert_eq!(t.lost[&Topic::IMU_IDEAL], 1);
+        // ins's hop of sample 5 has no input to be measured from; its delivery to the probe does.
+        assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [9, 10]);
+        assert_eq!([t.left_out(0), t.left_out(1)], [1, 0]);
     }
 
     #[test]

@@ -288,11 +288,20 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let probe_s = probe_start.elapsed().as_secs_f64();
     let pacing = PacingReport::read(&pacing_path).context("truth wrote no pacing statistics")?;
     // 3. The rest of the baseline, the probe's placement undone first (its publisher would
-    // inherit it).
-    procs::set_process_affinity(&free)?;
+    // inherit it). If it fails, the chain's measurement is still reported, against the first
+    // part alone (a stop request still stops).
     let bare_after = if after_n > 0 {
         note!("strapsim latency: baseline: the other {after_n} samples over the bare iceoryx2 hop");
-        bare_part("after", after_n)?
+        match procs::set_process_affinity(&free).and_then(|()| bare_part("after", after_n)) {
+            Ok(d) => d,
+            Err(e) if strapsim_bus::stop_requested() => return Err(e),
+            Err(e) => {
+                note!(
+                    "strapsim latency: warning: the baseline's part after the chain failed ({e:#}); the ratios take the part before it only"
+                );
+                Distribution::new()
+            }
+        }
     } else {
         Distribution::new()
     };
@@ -375,9 +384,10 @@ struct HopRow {
     latency: Summary,
     p50_ratio: f64,
     p99_ratio: f64,
-    /// Outputs not measured because no input of the source completed them: those a block stage
-    /// flushed at the end of the stream (a burst, not the hop's latency in real time), and an
-    /// initial state.
+    /// Outputs not measured: those a block stage flushed at the end of the stream, which no
+    /// input of the source completed (a burst, not the hop's latency in real time), in every hop
+    /// below it; a stage's initial state, which no input completed, in the stage's own hop; any
+    /// whose input the probe lost.
     left_out: u64,
 }
 
@@ -558,7 +568,7 @@ impl Report<'_> {
             let _ = writeln!(
                 out,
                 "  (the hops leave out the outputs no input completed: the end of the stream's flush out of a block \
-                 stage, an initial state; {})",
+                 stage, and in its own hop a stage's initial state; {})",
                 left_out.join(", ")
             );
         }
