@@ -120,6 +120,10 @@ impl Bus {
             self.node
                 .service_builder(&name)
                 .event()
+                // One event id (0, a notifier's default): a listener's reset swaps the counter
+                // of every id up to this one, 256 atomic swaps at iceoryx2's default of 255,
+                // which took 13 % of a real-time stage's CPU.
+                .event_id_max_value(0)
                 .max_listeners(MAX_SUBSCRIBERS)
                 .max_notifiers(MAX_PUBLISHERS)
                 .open_or_create()

@@ -2,5 +2,6 @@
 //! iceoryx2's generics again). The tests that send signals keep a process each.
 
 mod ended_inlet;
+mod events;
 mod replaced_subscriber;
 mod upstream;
