@@ -362,6 +362,7 @@ fn the_latency_test_reports_every_hop_with_no_sample_lost() {
     // Half of the baseline before the chain, half after it.
     assert_eq!(v["baseline_before_chain"]["count"], 100);
     assert_eq!(v["baseline_after_chain"]["count"], 100);
+    assert_eq!(v["baseline_after_chain_error"], serde_json::Value::Null);
     let hops: Vec<&str> = v["hops"].as_array().unwrap().iter().map(|h| h["name"].as_str().unwrap()).collect();
     assert_eq!(hops, ["imu", "denoise", "ins", "probe"]);
     // Every sample of every hop was measured, but the block denoiser's last outputs, which the

@@ -189,13 +189,15 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     // slow phases move the bare hop by 2× and more) moves the anchor as it moves the chain.
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
     let (before_n, after_n) = (base_n - base_n / 2, base_n / 2);
+    // The baseline's subscriber pins this process and sets its scheduler: both are undone
+    // whether the part succeeds or not.
     let bare_part = |part: &str, n: u64| -> Result<Distribution> {
-        let d = baseline(part, n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage), fifo)?;
+        let d = baseline(part, n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage), fifo);
         procs::set_process_affinity(&free)?;
         if fifo.is_some() {
             procs::set_scheduler(None)?;
         }
-        Ok(d)
+        d
     };
     note!(
         "strapsim latency: baseline: {before_n} of its {base_n} samples over the bare iceoryx2 hop at {} Hz",
@@ -290,6 +292,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     // 3. The rest of the baseline, the probe's placement undone first (its publisher would
     // inherit it). If it fails, the chain's measurement is still reported, against the first
     // part alone (a stop request still stops).
+    let mut after_error = None;
     let bare_after = if after_n > 0 {
         note!("strapsim latency: baseline: the other {after_n} samples over the bare iceoryx2 hop");
         match procs::set_process_affinity(&free).and_then(|()| bare_part("after", after_n)) {
@@ -299,6 +302,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
                 note!(
                     "strapsim latency: warning: the baseline's part after the chain failed ({e:#}); the ratios take the part before it only"
                 );
+                after_error = Some(format!("{e:#}"));
                 Distribution::new()
             }
         }
@@ -312,6 +316,7 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
         chain: &chain,
         bare: &bare,
         bare_parts: [&bare_before, &bare_after],
+        after_error,
         tracker: &tracker,
         pacing,
         stages: procs::rows(&children),
@@ -360,6 +365,9 @@ struct LatencyReport {
     /// Its part measured before the chain and the part after it.
     baseline_before_chain: Summary,
     baseline_after_chain: Summary,
+    /// Why the part after the chain failed (null: it did not; the ratios then take the part
+    /// before only).
+    baseline_after_chain_error: Option<String>,
     hops: Vec<HopRow>,
     end_to_end: Summary,
     /// End to end from truth's publish of the input that completed each output.
@@ -398,6 +406,8 @@ struct Report<'a> {
     bare: &'a Distribution,
     /// Before and after the chain.
     bare_parts: [&'a Distribution; 2],
+    /// Why the part after the chain failed, if it did.
+    after_error: Option<String>,
     tracker: &'a Tracker,
     pacing: PacingReport,
     stages: Vec<StageRow>,
@@ -475,6 +485,7 @@ impl Report<'_> {
             baseline: bare,
             baseline_before_chain: self.bare_parts[0].summary(),
             baseline_after_chain: self.bare_parts[1].summary(),
+            baseline_after_chain_error: self.after_error.clone(),
             hops,
             end_to_end: self.tracker.end_to_end().summary(),
             end_to_end_beyond_delay: self.tracker.beyond_delay().summary(),
@@ -533,6 +544,12 @@ impl Report<'_> {
         };
         row(&mut out, "bare iceoryx2 hop (baseline)", &bare, false);
         let [before, after] = self.bare_parts.map(Distribution::summary);
+        if let Some(e) = &self.after_error {
+            let _ = writeln!(
+                out,
+                "  (the part after the chain failed, {e}: the ratios take the part before it only)"
+            );
+        }
         if after.count > 0 {
             row(&mut out, "  before the chain", &before, false);
             row(&mut out, "  after the chain", &after, false);
