@@ -123,6 +123,10 @@ pub enum BusError {
         "topic {topic}: timed out after {waited:?} waiting for {expected} subscriber(s), {found} present"
     )]
     SubscriberTimeout { topic: Topic, expected: usize, found: usize, waited: Duration },
+    /// A subscriber's wait for the topic's first publisher was given up
+    /// ([`crate::Bus::inlet_while`]): the process that was to publish has ended, say.
+    #[error("topic {topic}: no publisher came ({why})")]
+    NoPublisher { topic: Topic, why: String },
     #[error(
         "topic {topic}: {} ({})",
         UPSTREAM_GONE_MESSAGE,

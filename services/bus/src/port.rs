@@ -192,7 +192,7 @@ impl Bus {
     /// subscriber that has not attached yet drops the sample (0.10 behaviour). So waiting here
     /// is what makes the first buffer-full of a lossless topic block instead of lose data.
     pub fn subscriber<T: Sample>(&self, topic: Topic, port_name: &str) -> Result<Subscriber<T>, BusError> {
-        self.subscriber_with(topic, port_name, true)
+        self.subscriber_with(topic, port_name, true, &mut || None)
     }
 
     /// A subscriber that is never woken for its topic (no listener: the publisher sends it no
@@ -203,14 +203,27 @@ impl Bus {
         topic: Topic,
         port_name: &str,
     ) -> Result<Subscriber<T>, BusError> {
-        self.subscriber_with(topic, port_name, false)
+        self.subscriber_with(topic, port_name, false, &mut || None)
     }
 
     /// A subscriber of `topic`'s payload type behind [`Inlet`] (`wake`: with a listener, as
     /// [`Bus::subscriber`]; without, as [`Bus::quiet_subscriber`]).
     pub fn inlet(&self, topic: Topic, port_name: &str, wake: bool) -> Result<Box<dyn Inlet>, BusError> {
+        self.inlet_while(topic, port_name, wake, &mut || None)
+    }
+
+    /// [`Bus::inlet`], whose wait for the topic's first publisher `give_up` can end: it is
+    /// called every millisecond of the wait, and a reason it returns ends it with
+    /// [`BusError::NoPublisher`] (a launcher that waits for the process it started, say).
+    pub fn inlet_while(
+        &self,
+        topic: Topic,
+        port_name: &str,
+        wake: bool,
+        give_up: &mut dyn FnMut() -> Option<String>,
+    ) -> Result<Box<dyn Inlet>, BusError> {
         with_payload!(topic.payload(), T => {
-            let s = self.subscriber_with::<T>(topic, port_name, wake)?;
+            let s = self.subscriber_with::<T>(topic, port_name, wake, give_up)?;
             Ok(Box::new(s) as Box<dyn Inlet>)
         })
     }
@@ -220,11 +233,15 @@ impl Bus {
         topic: Topic,
         port_name: &str,
         wake: bool,
+        give_up: &mut dyn FnMut() -> Option<String>,
     ) -> Result<Subscriber<T>, BusError> {
         let factory = self.pubsub::<T>(topic)?;
         while factory.dynamic_config().number_of_publishers() == 0 {
             if stop_requested() {
                 return Err(BusError::Stopped);
+            }
+            if let Some(why) = give_up() {
+                return Err(BusError::NoPublisher { topic, why });
             }
             std::thread::sleep(Duration::from_millis(1));
         }

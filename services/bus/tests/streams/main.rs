@@ -3,5 +3,6 @@
 
 mod ended_inlet;
 mod events;
+mod no_publisher;
 mod replaced_subscriber;
 mod upstream;

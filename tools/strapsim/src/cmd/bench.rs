@@ -19,10 +19,12 @@ use clap::{Args, Subcommand};
 use serde::{Deserialize, Serialize};
 use strapsim_bus::pacing::{Monotonic, Pacer};
 use strapsim_bus::{
-    Bus, DEFAULT_NOTIFY_BATCH, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns, run_sink,
+    Bus, BusError, DEFAULT_NOTIFY_BATCH, Flow, SinkEvent, SinkOptions, WaitStrategy, chain_port, mono_ns,
+    run_sink,
 };
 use strapsim_protocol::{ImuSample, SampleHeader, SeqCheck, Topic};
 
+use crate::procs;
 use crate::report::RunSummary;
 
 #[derive(Debug, Subcommand)]
@@ -127,9 +129,22 @@ fn hop(samples: u64, block: usize) -> Result<(f64, f64)> {
         .stdout(Stdio::piped())
         .spawn()
         .context("cannot start the hop subscriber")?;
-    let bus = Bus::new(&run, "bench-pub")?;
-    let mut p = bus.publisher_with_blocks::<ImuSample>(Topic::IMU_IDEAL, DEFAULT_NOTIFY_BATCH, block)?;
-    p.wait_for_subscribers(1, None)?;
+    let mut child = child;
+    let bus = procs::stop_on_error(&mut child, Bus::new(&run, "bench-pub").map_err(Into::into))?;
+    let p = bus.publisher_with_blocks::<ImuSample>(Topic::IMU_IDEAL, DEFAULT_NOTIFY_BATCH, block);
+    let mut p = procs::stop_on_error(&mut child, p.map_err(Into::into))?;
+    // Waits for the subscriber, unless its process ends first.
+    loop {
+        match p.wait_for_subscribers(1, Some(Duration::from_millis(200))) {
+            Ok(()) => break,
+            Err(BusError::SubscriberTimeout { .. }) => {
+                if let Some(status) = child.try_wait()? {
+                    bail!("the hop subscriber exited before it subscribed, {status}");
+                }
+            }
+            Err(e) => return procs::stop_on_error(&mut child, Err(e.into())),
+        }
+    }
     let start = Instant::now();
     for k in 0..samples {
         p.send(ImuSample { header: SampleHeader::new(k, k as i64), ..Default::default() })?;

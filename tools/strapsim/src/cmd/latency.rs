@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::process::{Command, ExitCode, Stdio};
+use std::process::{Child, Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -78,8 +78,14 @@ pub enum Via {
 /// bridge (the baseline runs where truth and the first stage do).
 const UNUSED_PINS: [&str; 2] = ["bridge", "record"];
 
-/// The baseline's subscriber in this process, pinned to `cpu` if given (and its bus).
-fn baseline_subscriber(run: &str, cpu: Option<usize>, fifo: Option<i32>) -> Result<(Bus, Box<dyn Inlet>)> {
+/// The baseline's subscriber in this process, pinned to `cpu` if given (and its bus). Its wait
+/// for the first publisher ends if `publisher` exits first.
+fn baseline_subscriber(
+    run: &str,
+    cpu: Option<usize>,
+    fifo: Option<i32>,
+    publisher: &mut Child,
+) -> Result<(Bus, Box<dyn Inlet>)> {
     if let Some(cpu) = cpu {
         procs::pin(0, cpu)?;
     }
@@ -87,7 +93,12 @@ fn baseline_subscriber(run: &str, cpu: Option<usize>, fifo: Option<i32>) -> Resu
         procs::set_scheduler(Some(prio))?;
     }
     let bus = Bus::new(run, "baseline")?;
-    let sub = bus.inlet(Topic::IMU_IDEAL, &chain_port("baseline"), true)?;
+    let mut exited = || match publisher.try_wait() {
+        Ok(Some(status)) => Some(format!("the baseline publisher exited first, {status}")),
+        Ok(None) => None,
+        Err(e) => Some(format!("cannot wait for the baseline publisher: {e}")),
+    };
+    let sub = bus.inlet_while(Topic::IMU_IDEAL, &chain_port("baseline"), true, &mut exited)?;
     Ok((bus, sub))
 }
 
@@ -114,8 +125,8 @@ fn baseline(
     }
     let mut publisher = procs::spawn_on(&mut cmd, pins.cpu_of("truth"), "the baseline publisher")?;
     // This process subscribes (pinned only now: the publisher would inherit its affinity).
-    let (_bus, sub) =
-        procs::stop_on_error(&mut publisher, baseline_subscriber(&run, sub_cpu, fifo.map(|p| p + 1)))?;
+    let subscribed = baseline_subscriber(&run, sub_cpu, fifo.map(|p| p + 1), &mut publisher);
+    let (_bus, sub) = procs::stop_on_error(&mut publisher, subscribed)?;
     let mut hop = Distribution::new();
     let opts = SinkOptions { strategy, check_upstream: false };
     let result = run_sink(&[sub.as_ref()], &opts, |e| -> Result<Flow> {
