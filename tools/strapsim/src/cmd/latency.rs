@@ -201,14 +201,14 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
     let (before_n, after_n) = (base_n - base_n / 2, base_n / 2);
     // The baseline's subscriber pins this process and sets its scheduler: both are undone
-    // whether the part succeeds or not.
+    // whether the part succeeds or not (the part's own error first).
     let bare_part = |part: &str, n: u64| -> Result<Distribution> {
         let d = baseline(part, n, args.rate, strategy, &args.pins, args.pins.cpu_of(first_stage), fifo);
-        procs::set_process_affinity(&free)?;
-        if fifo.is_some() {
-            procs::set_scheduler(None)?;
-        }
-        d
+        let restored = procs::set_process_affinity(&free)
+            .and_then(|()| if fifo.is_some() { procs::set_scheduler(None) } else { Ok(()) });
+        let d = d?;
+        restored?;
+        Ok(d)
     };
     note!(
         "strapsim latency: baseline: {before_n} of its {base_n} samples over the bare iceoryx2 hop at {} Hz",
@@ -587,7 +587,11 @@ impl Report<'_> {
                 f64::from(delay) / self.args.rate
             );
         }
-        let left_out: Vec<String> = (self.tracker.hops().iter().enumerate())
+        let left_out: Vec<String> = self
+            .tracker
+            .hops()
+            .iter()
+            .enumerate()
             .filter_map(|(i, h)| {
                 Some(self.tracker.left_out(i)).filter(|&n| n > 0).map(|n| format!("{} {n}", h.name))
             })
