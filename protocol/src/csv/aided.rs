@@ -180,10 +180,6 @@ fn push_u32(out: &mut Vec<u8>, v: u32) {
     out.extend_from_slice(itoa::Buffer::new().format(v).as_bytes());
 }
 
-fn push3(out: &mut Vec<u8>, v: &[f64; 3]) {
-    push_f64s(out, v);
-}
-
 /// A count or code read back from its cell (the reader has checked it is a finite number).
 fn to_u32(v: f64) -> u32 {
     v.clamp(0.0, u32::MAX as f64) as u32
@@ -208,9 +204,9 @@ impl CsvRecord for GnssSample {
         for v in [self.lat_rad.to_degrees(), self.lon_rad.to_degrees(), self.alt_m] {
             push_f64(out, v);
         }
-        push3(out, &self.vel_ned_m_s);
-        push3(out, &self.pos_sigma_ned_m);
-        push3(out, &self.vel_sigma_ned_m_s);
+        push_f64s(out, &self.vel_ned_m_s);
+        push_f64s(out, &self.pos_sigma_ned_m);
+        push_f64s(out, &self.vel_sigma_ned_m_s);
     }
     /// The counts and codes are whole numbers, `content` holds only the position and velocity
     /// bits, the sigmas are not negative and a fix is valid no later than it arrives.
@@ -350,7 +346,7 @@ impl CsvRecord for EkfStateSample {
             &self.pos_innovation_ned_m,
             &self.vel_innovation_ned_m_s,
         ] {
-            push3(out, t);
+            push_f64s(out, t);
         }
         push_f64(out, self.nis);
         for t in [
@@ -364,7 +360,7 @@ impl CsvRecord for EkfStateSample {
             &self.vel_corr,
             &self.att_corr,
         ] {
-            push3(out, t);
+            push_f64s(out, t);
         }
     }
     fn from_cells(seq: u64, sim_time_ns: i64, v: &[f64]) -> Self {

@@ -281,8 +281,7 @@ impl Tracker {
                 self.source_newest = self.source_newest.max(k);
             }
             if topic == self.first && !self.unconfirmed.is_empty() {
-                let newest = self.source_newest;
-                let mut hist = std::mem::take(&mut self.hop_latency);
+                let (newest, hist) = (self.source_newest, &mut self.hop_latency);
                 self.unconfirmed.retain(|&(i, completed_by, ns)| {
                     let keep = completed_by > newest;
                     if !keep {
@@ -290,7 +289,6 @@ impl Tracker {
                     }
                     keep
                 });
-                self.hop_latency = hist;
             }
             if topic == self.first && !self.beyond_waiting.is_empty() {
                 let waiting = std::mem::take(&mut self.beyond_waiting);

@@ -124,12 +124,11 @@ fn hop_subscriber(run: &str) -> Result<()> {
 fn hop(samples: u64, block: usize) -> Result<(f64, f64)> {
     let run = format!("bench-hop-{}", std::process::id());
     let exe = std::env::current_exe()?;
-    let child = Command::new(exe)
+    let mut child = Command::new(exe)
         .args(["bench", "hop-sub", "--run", &run])
         .stdout(Stdio::piped())
         .spawn()
         .context("cannot start the hop subscriber")?;
-    let mut child = child;
     let bus = procs::stop_on_error(&mut child, Bus::new(&run, "bench-pub").map_err(Into::into))?;
     let p = bus.publisher_with_blocks::<ImuSample>(Topic::IMU_IDEAL, DEFAULT_NOTIFY_BATCH, block);
     let mut p = procs::stop_on_error(&mut child, p.map_err(Into::into))?;
