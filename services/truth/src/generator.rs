@@ -17,7 +17,7 @@
 //!
 //! The right-hand side takes sin φ, cos φ and 1/(R + h) from anchors near the last position
 //! ([`strapsim_nav::near`]), the DCM from the stage's quaternion with one division, and the
-//! sines and cosines of roll and pitch from the DCM (one square root): no `sin_cos` or `atan2`
+//! sines and cosines of roll and pitch from the DCM (one square root, none without a pitch rate): no `sin_cos` or `atan2`
 //! per evaluation, and no transcendental call but the commanded turn's `tan` of the roll.
 //!
 //! Inverse mechanization (SPEC §3):
@@ -230,6 +230,8 @@ pub struct TruthGenerator {
     /// sin φ, cos φ and the radii's reciprocals near the last position asked for.
     lat_trig: Cell<LatTrig>,
     inv_radii: Cell<InvRadii>,
+    /// RK6's stage derivatives (scratch of [`Self::rk6_substep`]).
+    rk6_k: [Y; 7],
 }
 
 impl core::fmt::Debug for TruthGenerator {
@@ -280,6 +282,7 @@ impl TruthGenerator {
             roll_tan: Cell::new(TanCache::default()),
             lat_trig: Cell::new(LatTrig::at(init.pos.lat_rad)),
             inv_radii: Cell::new(InvRadii::at(init.pos.lat_rad, init.pos.alt_m)),
+            rk6_k: [[0.0; 16]; 7],
         };
         g.activate_next()?;
         Ok(g)
@@ -555,20 +558,23 @@ impl TruthGenerator {
     /// One step of Butcher's 7-stage, 6th-order method ([`RK6_A`], [`RK6_B`], [`RK6_C`]) from `t`
     /// to `t_end`, as [`rk4_substep`](Self::rk4_substep).
     fn rk6_substep(&mut self, t: f64, t_end: f64, h: f64) {
-        let mut k = [[0.0; 16]; 7];
+        // The stages' derivatives, kept in the generator: each is written before it is read, and
+        // a fresh zeroed array per step cost a 896-byte memset.
         for i in 0..7 {
             let mut yi = self.y;
             for (s, a) in RK6_A[i][..i].iter().enumerate() {
                 if *a != 0.0 {
                     let ha = h * a;
-                    for (y, k) in yi[..READ].iter_mut().zip(&k[s]) {
+                    for (y, k) in yi[..READ].iter_mut().zip(&self.rk6_k[s]) {
                         *y += ha * k;
                     }
                 }
             }
             let ti = if i == 6 { t_end } else { t + RK6_C[i] * h };
-            k[i] = self.deriv_inlined(ti, &yi);
+            let d = self.deriv_inlined(ti, &yi);
+            self.rk6_k[i] = d;
         }
+        let k = &self.rk6_k;
         let mut next = self.y;
         for j in 0..16 {
             let incr = RK6_B[0] * (k[0][j] + k[6][j])
@@ -656,6 +662,9 @@ fn dcm_of(q: &Quaternion<f64>) -> Dcm<Body, Ned> {
     ))
 }
 
+/// cos²θ above which 1/cos θ is finite with room to spare (cos θ > 1e-150).
+const MIN_CP2: f64 = 1e-300;
+
 /// Body rates ω_nb_b from Euler angle rates at attitude `q` (its DCM `c_nb`; see
 /// [`Euler::body_rates`], SPEC §3), with the sines and cosines of roll and pitch read off the DCM's last row,
 /// `[−sin θ, sin φ cos θ, cos φ cos θ]`, instead of from the angles: one square root and one
@@ -663,7 +672,19 @@ fn dcm_of(q: &Quaternion<f64>) -> Dcm<Body, Ned> {
 fn body_rates(q: &Quaternion<f64>, c_nb: &Dcm<Body, Ned>, rates: &Euler) -> Vec3<Body> {
     let m = c_nb.matrix();
     let (sr_cp, cr_cp, sp) = (m[(2, 1)], m[(2, 2)], -m[(2, 0)]);
-    let cp = (sr_cp * sr_cp + cr_cp * cr_cp).sqrt();
+    let cp2 = sr_cp * sr_cp + cr_cp * cr_cp;
+    if rates.pitch == 0.0 && cp2 > MIN_CP2 {
+        // No pitch rate (a turn, a held climb): the terms of sin φ and cos φ are zeros, whose
+        // signs are those of sin φ cos θ and cos φ cos θ (1/cos θ is positive and finite here),
+        // so the square root and the division on the stage's critical path are left out with
+        // the same bits.
+        return Vec3::new(
+            rates.roll - rates.yaw * sp,
+            rates.pitch * cr_cp + rates.yaw * sr_cp,
+            -rates.pitch * sr_cp + rates.yaw * cr_cp,
+        );
+    }
+    let cp = cp2.sqrt();
     if cp == 0.0 {
         // Pitched up or down vertically: the roll is undefined; the angles' convention decides.
         let att: Attitude = Rotation::from_unit_quaternion(UnitQuaternion::from_quaternion(*q));
@@ -677,4 +698,53 @@ fn body_rates(q: &Quaternion<f64>, c_nb: &Dcm<Body, Ned>, rates: &Euler) -> Vec3
         rates.pitch * cr + rates.yaw * sr_cp,
         -rates.pitch * sr + rates.yaw * cr_cp,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rates of [`body_rates`]'s general path: the square root and the division.
+    fn with_cos_pitch(c_nb: &Dcm<Body, Ned>, rates: &Euler) -> [u64; 3] {
+        let m = c_nb.matrix();
+        let (sr_cp, cr_cp, sp) = (m[(2, 1)], m[(2, 2)], -m[(2, 0)]);
+        let inv_cp = 1.0 / (sr_cp * sr_cp + cr_cp * cr_cp).sqrt();
+        let (sr, cr) = (sr_cp * inv_cp, cr_cp * inv_cp);
+        [
+            rates.roll - rates.yaw * sp,
+            rates.pitch * cr + rates.yaw * sr_cp,
+            -rates.pitch * sr + rates.yaw * cr_cp,
+        ]
+        .map(f64::to_bits)
+    }
+
+    #[test]
+    fn body_rates_without_a_pitch_rate_have_the_bits_of_the_general_path() {
+        let mut checked = 0;
+        for i in 0..24 {
+            for j in 0..12 {
+                // Rolls all round (cos φ of both signs), pitches short of vertical.
+                let (roll, pitch, yaw) = (-3.1 + 0.27 * i as f64, -1.5 + 0.27 * j as f64, 0.3 * j as f64);
+                let q = *Attitude::from_euler(Euler::new(roll, pitch, yaw)).quaternion().quaternion();
+                let c_nb = dcm_of(&q);
+                for (p, r, y) in [
+                    (0.0, 0.1, 0.05),
+                    (-0.0, 0.1, 0.05),
+                    (0.0, 0.0, 0.0),
+                    (-0.0, -0.0, -0.0),
+                    (0.0, -0.2, 0.0),
+                ] {
+                    let rates = Euler::new(r, p, y);
+                    let got = body_rates(&q, &c_nb, &rates).to_array().map(f64::to_bits);
+                    assert_eq!(
+                        got,
+                        with_cos_pitch(&c_nb, &rates),
+                        "roll {roll}, pitch {pitch}, rates {r} {p} {y}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 24 * 12 * 5);
+    }
 }

@@ -30,9 +30,15 @@ pub struct Piece {
     pub t1: f64,
     pub from: f64,
     pub to: f64,
+    /// (to − from)/(t1 − t0), the factor of [`Piece::rate`], divided once: the same bits as
+    /// dividing at each call, one division fewer per command.
+    slope: f64,
 }
 
 impl Piece {
+    pub fn new(t0: f64, t1: f64, from: f64, to: f64) -> Self {
+        Piece { t0, t1, from, to, slope: (to - from) / (t1 - t0) }
+    }
     fn x(&self, tau: f64) -> f64 {
         (tau - self.t0) / (self.t1 - self.t0)
     }
@@ -40,7 +46,7 @@ impl Piece {
         self.from + (self.to - self.from) * smootherstep(self.x(tau))
     }
     pub fn rate(&self, tau: f64) -> f64 {
-        (self.to - self.from) / (self.t1 - self.t0) * smootherstep_rate(self.x(tau))
+        self.slope * smootherstep_rate(self.x(tau))
     }
 }
 
@@ -50,11 +56,7 @@ pub struct Channel(pub Vec<Piece>);
 
 impl Channel {
     pub fn ramp(duration: f64, from: f64, to: f64) -> Self {
-        if from == to {
-            Channel(Vec::new())
-        } else {
-            Channel(vec![Piece { t0: 0.0, t1: duration, from, to }])
-        }
+        if from == to { Channel(Vec::new()) } else { Channel(vec![Piece::new(0.0, duration, from, to)]) }
     }
 
     fn piece(&self, tau: f64) -> Option<&Piece> {
@@ -335,9 +337,9 @@ pub fn compile(m: &Motion, k: &Kinematics) -> Result<(Law, f64), ProfileError> {
                 )));
             }
             let roll = Channel(vec![
-                Piece { t0: 0.0, t1, from: 0.0, to: bank },
-                Piece { t0: t1, t1: t2, from: bank, to: bank },
-                Piece { t0: t2, t1: t3, from: bank, to: 0.0 },
+                Piece::new(0.0, t1, 0.0, bank),
+                Piece::new(t1, t2, bank, bank),
+                Piece::new(t2, t3, bank, 0.0),
             ]);
             (
                 Law::Euler {
@@ -381,9 +383,9 @@ pub fn compile(m: &Motion, k: &Kinematics) -> Result<(Law, f64), ProfileError> {
                 )));
             }
             let pitch = Channel(vec![
-                Piece { t0: 0.0, t1, from: p0, to: pc },
-                Piece { t0: t1, t1: t2, from: pc, to: pc },
-                Piece { t0: t2, t1: t3, from: pc, to: p0 },
+                Piece::new(0.0, t1, p0, pc),
+                Piece::new(t1, t2, pc, pc),
+                Piece::new(t2, t3, pc, p0),
             ]);
             (
                 Law::Euler {
