@@ -808,6 +808,10 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
     // The unpinned children (the stages) do not inherit the probe's CPU.
     let mut pinned: Vec<&str> = Vec::new();
     let mut on_probe_cpu: Vec<String> = Vec::new();
+    // The Zenoh children in the order they came: the baseline's publisher runs before the
+    // real-time bridge and again after it (then the throughput run's bridge, which may come and
+    // go between two looks).
+    let mut seen: Vec<(u32, &str)> = Vec::new();
     let start = Instant::now();
     while latency.try_wait().unwrap().is_none() && start.elapsed() < Duration::from_secs(300) {
         for (pid, args) in children(latency.id()) {
@@ -824,6 +828,9 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
             } else {
                 continue;
             };
+            if !seen.iter().any(|&(p, _)| p == pid) {
+                seen.push((pid, what));
+            }
             if !pinned.contains(&what) && cpus_allowed(pid).as_deref() == Some("1") {
                 pinned.push(what);
             }
@@ -842,4 +849,12 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
         report["pins"],
         serde_json::json!([{"process": "bridge", "cpu": 1}, {"process": "probe", "cpu": 0}])
     );
+    let order: Vec<&str> = seen.iter().map(|&(_, w)| w).collect();
+    assert_eq!(order[..3], ["zenoh-pub", "bridge", "zenoh-pub"], "{seen:?}");
+    let count = |k: &str| report[k]["count"].as_u64().unwrap();
+    assert_eq!(
+        [count("bare_zenoh_before_bridge"), count("bare_zenoh_after_bridge"), count("bare_zenoh")],
+        [200, 200, 400]
+    );
+    assert!(report["bare_zenoh_after_bridge_error"].is_null(), "{report}");
 }

@@ -3,7 +3,9 @@
 //!
 //! 1. Bare Zenoh: a paced publisher process (`strapsim bench zenoh-pub`) puts one `nav`
 //!    sample per period (congestion control Block, express), this process subscribes: the
-//!    latency is receive time − the sample's publish stamp.
+//!    latency is receive time − the sample's publish stamp. Half of its samples run before the
+//!    bridge hop and half after it, as the local `latency`'s baseline does, so that a change of
+//!    the machine's speed during the run moves the anchor as it moves the bridge hop.
 //! 2. The bridge hop: the scenario's chain in real time with a lossless `strapsim bridge` of
 //!    `nav` (`run --bridge`), this process subscribed to its key: receive time − the `ins`
 //!    stage's publish stamp, i.e. iceoryx2 to the bridge, the bridge, and Zenoh.
@@ -97,9 +99,10 @@ fn receive(
     }
 }
 
-/// The bare Zenoh hop: `samples` puts at `rate` from a publisher process.
-fn bare(samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distribution> {
-    let run = format!("lat-zenoh-hop-{}", std::process::id());
+/// The bare Zenoh hop: `samples` puts at `rate` from a publisher process; `part` names its run
+/// (each part has its own key expressions).
+fn bare(part: &str, samples: u64, rate: f64, pins: &PinArgs, probe: &Probe) -> Result<Distribution> {
+    let run = format!("lat-zenoh-hop-{part}-{}", std::process::id());
     let ep = loopback_endpoint()?;
     let session = Link::Listen(vec![ep.clone()]).open()?;
     let mut intake = Intake::declare(&session, &run, &[Topic::NAV])?;
@@ -244,7 +247,14 @@ struct ZenohLatencyReport {
     rate_hz: f64,
     duration_s: f64,
     pins: Vec<PinRow>,
+    /// The bare Zenoh hop, both parts: the ratios' denominator.
     bare_zenoh: Summary,
+    /// Its part measured before the bridge hop and the part after it.
+    bare_zenoh_before_bridge: Summary,
+    bare_zenoh_after_bridge: Summary,
+    /// Why the part after the bridge hop failed (null: it did not; the ratios then take the
+    /// part before only).
+    bare_zenoh_after_bridge_error: Option<String>,
     bridge_hop: Summary,
     p50_ratio: f64,
     p99_ratio: f64,
@@ -267,15 +277,36 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
 
     let base_n = args.baseline_samples.unwrap_or(samples.min(10_000));
+    let (before_n, after_n) = (base_n - base_n / 2, base_n / 2);
     note!(
-        "strapsim latency: baseline: {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz",
+        "strapsim latency: baseline: {before_n} of its {base_n} puts over the bare Zenoh hop (process to process, tcp loopback) at {} Hz",
         args.rate
     );
     // This process subscribes on Zenoh in both measurements: it runs where the probe does.
     let probe = Probe::new(&args.pins)?;
-    let bare = bare(base_n, args.rate, &args.pins, &probe)?;
+    let bare_before = bare("before", before_n, args.rate, &args.pins, &probe)?;
     note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
     let (hop, _, _) = bridged(args, &name, overrides, &dir, true, &probe)?;
+    // The rest of the baseline. If it fails, the bridge hop is still reported, against the
+    // first part alone (a stop request still stops).
+    let mut after_error = None;
+    let bare_after = if after_n > 0 {
+        note!("strapsim latency: baseline: the other {after_n} puts over the bare Zenoh hop");
+        match bare("after", after_n, args.rate, &args.pins, &probe) {
+            Ok(d) => d,
+            Err(e) if stop_requested() => return Err(e),
+            Err(e) => {
+                note!(
+                    "strapsim latency: warning: the baseline's part after the bridge hop failed ({e:#}); the ratios take the part before it only"
+                );
+                after_error = Some(format!("{e:#}"));
+                Distribution::new()
+            }
+        }
+    } else {
+        Distribution::new()
+    };
+    let bare = bare_before.merged(&bare_after);
     let fast = Overrides {
         rate: Some(args.rate),
         duration: Some(throughput_samples as f64 / args.rate),
@@ -293,6 +324,9 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         duration_s: args.duration,
         pins: args.pins.pin.iter().map(|(n, c)| PinRow { process: n.clone(), cpu: *c }).collect(),
         bare_zenoh: b,
+        bare_zenoh_before_bridge: bare_before.summary(),
+        bare_zenoh_after_bridge: bare_after.summary(),
+        bare_zenoh_after_bridge_error: after_error.clone(),
         bridge_hop: h,
         p50_ratio: ratio(h.p50_us, b.p50_us),
         p99_ratio: ratio(h.p99_us, b.p99_us),
@@ -325,6 +359,24 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
             "max"
         );
         t += &row("bare Zenoh put → subscriber (loopback)", &b);
+        let (before, after) = (&report.bare_zenoh_before_bridge, &report.bare_zenoh_after_bridge);
+        if let Some(e) = &after_error {
+            t += &format!(
+                "  (the part after the bridge hop failed, {e}: the ratios take the part before it only)\n"
+            );
+        }
+        if after.count > 0 {
+            t += &row("  before the bridge hop", before);
+            t += &row("  after the bridge hop", after);
+            let moved = |a: f64, b: f64| !(2.0 / 3.0..=1.5).contains(&ratio(a, b));
+            if moved(after.p50_us, before.p50_us) || moved(after.p99_us, before.p99_us) {
+                t += &format!(
+                    "  (the bare hop moved between its parts, p50 {:.1} → {:.1} µs, p99 {:.1} → {:.1} µs: \
+                     the machine's speed changed during the run; the ratios take both parts)\n",
+                    before.p50_us, after.p50_us, before.p99_us, after.p99_us
+                );
+            }
+        }
         t += &row("bridge: ins publish → bridge → Zenoh → here", &h);
         t += &format!("bridge / bare: p50 {:.2}×, p99 {:.2}×\n", report.p50_ratio, report.p99_ratio);
         t += &format!(
