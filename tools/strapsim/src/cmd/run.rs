@@ -218,13 +218,17 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         .with_context(|| format!("cannot write {}", scenario_path.display()))?;
     let pacing_out = speed.map(|_| dir.join("pacing.json"));
     let format: Format = a.format.into();
+    // The run's wall time ends with the chain: counting the recorded files' rows afterwards is
+    // not the chain's time (a tenth of a second for the 500 MB of CSV of a 600 000-sample demo
+    // run: 5 % of its throughput).
     let start = Instant::now();
-    let (samples, summaries, stages, ended) = if a.offline {
+    let (samples, summaries, stages, ended, wall) = if a.offline {
         let bar = Progress::new(&format!("run {}", scenario.name), samples_planned, Unit::Samples);
         let r = run_offline(&scenario, &chain, &dir, &recorded, format, &mut |steps| bar.set(steps))?;
+        let wall = start.elapsed().as_secs_f64();
         drop(bar);
         let ended = if r.interrupted { Ended::Interrupted } else { Ended::Complete };
-        (r.steps, r.recorded, vec![procs::own_usage("offline")], ended)
+        (r.steps, r.recorded, vec![procs::own_usage("offline")], ended, wall)
     } else {
         strapsim_bus::check_shm(&chain.topics)?;
         let spec = ChainSpec {
@@ -247,6 +251,7 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         };
         let watch = LiveProgress::new(&scenario, &dir, &recorded, format)?;
         let (stages, ended) = run_live(&spec, watch)?;
+        let wall = start.elapsed().as_secs_f64();
         let summaries: Vec<TopicSummary> = recorded
             .iter()
             .map(|&t| {
@@ -259,9 +264,8 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
         let ins_input = chain.member("ins").and_then(|m| m.inputs.first().copied());
         let samples =
             summaries.iter().find(|s| Some(s.topic) == ins_input).map_or(samples_planned, |s| s.rows);
-        (samples, summaries, stages, ended)
+        (samples, summaries, stages, ended, wall)
     };
-    let wall = start.elapsed().as_secs_f64();
     let pacing = pacing_out.as_deref().and_then(|p| PacingReport::read(p).ok());
     let reason = match &ended {
         Ended::Complete => None,
