@@ -17,8 +17,9 @@
 //!
 //! The right-hand side takes sin φ, cos φ and 1/(R + h) from anchors near the last position
 //! ([`strapsim_nav::near`]), the DCM from the stage's quaternion with one division, and the
-//! sines and cosines of roll and pitch from the DCM (one square root, none without a pitch rate): no `sin_cos` or `atan2`
-//! per evaluation, and no transcendental call but the commanded turn's `tan` of the roll.
+//! sines and cosines of roll and pitch from the DCM (one square root, none without a pitch
+//! rate): no `sin_cos` or `atan2` per evaluation, and no transcendental call but the commanded
+//! turn's `tan` of the roll.
 //!
 //! Inverse mechanization (SPEC §3):
 //! `ω_ib_b = ω_nb_b + C_bn (ω_ie_n + ω_en_n)`, `f_b = C_bn (v̇_n + (2ω_ie_n + ω_en_n) × v_n − g_n)`.

@@ -219,8 +219,8 @@ pub fn run(a: &RunArgs) -> Result<ExitCode> {
     let pacing_out = speed.map(|_| dir.join("pacing.json"));
     let format: Format = a.format.into();
     // The run's wall time ends with the chain: counting the recorded files' rows afterwards is
-    // not the chain's time (a tenth of a second for the 500 MB of CSV of a 600 000-sample demo
-    // run: 5 % of its throughput).
+    // not the chain's time (0.3 s for the 500 MB of CSV of a 600 000-sample demo run, 15 % of
+    // the time it took before).
     let start = Instant::now();
     let (samples, summaries, stages, ended, wall) = if a.offline {
         let bar = Progress::new(&format!("run {}", scenario.name), samples_planned, Unit::Samples);
