@@ -367,7 +367,8 @@ fn the_latency_test_reports_every_hop_with_no_sample_lost() {
     assert_eq!(hops, ["imu", "denoise", "ins", "probe"]);
     // Every sample of every hop was measured, but the block denoiser's last outputs, which the
     // end of the stream flushed without a completing input, in its hop and in the hops after
-    // it (a burst, not a real-time hop), and ins's initial state; its delay is reported apart.
+    // it (a burst, not a real-time hop), and ins's initial state, in its hop and the probe's
+    // (published as ins starts, before the stream); its delay is reported apart.
     assert_eq!(v["algorithmic_delay_samples"], 112);
     for h in v["hops"].as_array().unwrap() {
         let n = h["latency"]["count"].as_u64().unwrap();
@@ -375,7 +376,7 @@ fn the_latency_test_reports_every_hop_with_no_sample_lost() {
             "imu" => (400, 0),
             "denoise" => (400 - 112, 112),
             "ins" => (400 - 112, 113),
-            "probe" => (401 - 112, 112),
+            "probe" => (400 - 112, 113),
             other => panic!("hop {other}"),
         };
         assert_eq!((n, h["left_out"].as_u64().unwrap()), (want, left_out), "{}", h["name"]);

@@ -137,8 +137,12 @@ pub struct Tracker {
     /// source's sample number, latency ns). Those of outputs that a block stage flushed at the
     /// end of the stream never are, and stay out of the hops.
     unconfirmed: Vec<(usize, i64, i64)>,
-    /// The newest sample number received on the first topic.
+    /// The first and the newest sample number received on the first topic.
+    source_first: Option<i64>,
     source_newest: i64,
+    /// Outputs per hop from before the source's first sample (an initial state), which no
+    /// source sample completed.
+    before_source: Vec<u64>,
     /// Outputs per hop dropped from `waiting` and `unconfirmed` past the horizon.
     expired: Vec<u64>,
 }
@@ -177,7 +181,9 @@ impl Tracker {
             algorithmic_delay_samples: 0,
             ended: Vec::new(),
             unconfirmed: Vec::new(),
+            source_first: None,
             source_newest: i64::MIN,
+            before_source: vec![0; n],
             expired: vec![0; n],
         }
     }
@@ -213,23 +219,29 @@ impl Tracker {
     /// once the source has reached that sample: the outputs a block stage flushed at the end of
     /// the stream, completed by no source sample, are a burst, not a hop's latency in real time
     /// (their own stage's hop leaves them out for want of a completing input, and so do the
-    /// hops after it). An output from before the source's first sample (an initial state) is
-    /// measured.
+    /// hops after it). An output from before the source's first sample (a stage's initial
+    /// state, published as the stage starts) is left out too: its delivery to the probe
+    /// measures how long the probe took to start draining (11–30 ms at the best placement),
+    /// not the chain.
     fn record_hop(&mut self, i: usize, completed_by: i64, latency_ns: i64) {
-        if self.first == self.last || completed_by <= self.source_newest {
+        if self.first == self.last {
             self.hop_latency[i].record(latency_ns);
-        } else {
-            self.unconfirmed.push((i, completed_by, latency_ns));
+            return;
+        }
+        match self.source_first {
+            Some(first) if completed_by < first => self.before_source[i] += 1,
+            Some(_) if completed_by <= self.source_newest => self.hop_latency[i].record(latency_ns),
+            _ => self.unconfirmed.push((i, completed_by, latency_ns)),
         }
     }
 
     /// Outputs of hop `i` left out so far: those a block stage flushed at the end of the stream
-    /// (their completing source sample never came), a stage's initial state in its own hop (no
-    /// input), and any whose input is still to come or was lost.
+    /// (their completing source sample never came), a stage's initial state (no input: in its
+    /// own hop and the probe's), and any whose input is still to come or was lost.
     pub fn left_out(&self, i: usize) -> u64 {
         let pending = self.unconfirmed.iter().filter(|u| u.0 == i).count()
             + self.waiting.iter().filter(|w| w.0 == i).count();
-        self.expired[i] + pending as u64
+        self.expired[i] + self.before_source[i] + pending as u64
     }
 
     /// The time beyond the algorithmic delay of a sample of the last topic received at
@@ -279,13 +291,19 @@ impl Tracker {
             self.published.insert((topic, k), (h.publish_mono_ns, h.delay_samples));
             if topic == self.first {
                 self.source_newest = self.source_newest.max(k);
+                self.source_first.get_or_insert(k);
             }
             if topic == self.first && !self.unconfirmed.is_empty() {
-                let (newest, hist) = (self.source_newest, &mut self.hop_latency);
+                let (first, newest) = (self.source_first.unwrap_or(k), self.source_newest);
+                let (hist, before) = (&mut self.hop_latency, &mut self.before_source);
                 self.unconfirmed.retain(|&(i, completed_by, ns)| {
                     let keep = completed_by > newest;
                     if !keep {
-                        hist[i].record(ns);
+                        if completed_by < first {
+                            before[i] += 1;
+                        } else {
+                            hist[i].record(ns);
+                        }
                     }
                     keep
                 });
@@ -545,11 +563,28 @@ mod tests {
             t.push(Topic::IMU_IDEAL, &h(k - 1, time, p0, p0, 0), p0 + 1_000);
             t.push(Topic::NAV, &h(k, time, p0, p0 + 4_000, 0), p0 + 6_000);
         }
-        // (Its delivery to the probe is measured: it comes before the source's first sample, not
-        // after its last.)
-        assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [15_000, 15_001]);
-        assert_eq!([t.left_out(0), t.left_out(1)], [1, 0]);
+        // (Nor is its delivery to the probe: it came before the source's first sample.)
+        assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [15_000, 15_000]);
+        assert_eq!([t.left_out(0), t.left_out(1)], [1, 1]);
         assert!(t.waiting.is_empty(), "dropped past the horizon");
+    }
+
+    #[test]
+    fn an_initial_state_the_probe_drains_late_is_left_out_of_its_delivery() {
+        // ins publishes its initial state as it starts; the probe starts draining 30 ms later,
+        // after the source's first samples: that wait is the probe's start, not a delivery.
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
+        for k in 1..=20u64 {
+            let (time, p0) = (k as i64 * 1_000_000, 30_000_000 + k * 1_000_000);
+            t.push(Topic::IMU_IDEAL, &h(k - 1, time, p0, p0, 0), p0 + 1_000);
+            if k == 2 {
+                t.push(Topic::NAV, &h(0, 0, 0, 1000, 0), p0 + 2_000);
+            }
+            t.push(Topic::NAV, &h(k, time, p0, p0 + 4_000, 0), p0 + 6_000);
+        }
+        let probe = t.hop_latency(1).summary();
+        assert_eq!((probe.count, t.left_out(1)), (20, 1));
+        assert!((probe.max_us - 2.0).abs() < 0.01, "the 32 ms wait is not a delivery: {probe:?}");
     }
 
     #[test]

@@ -405,8 +405,9 @@ struct HopRow {
     p99_ratio: f64,
     /// Outputs not measured: those a block stage flushed at the end of the stream, which no
     /// input of the source completed (a burst, not the hop's latency in real time), in every hop
-    /// below it; a stage's initial state, which no input completed, in the stage's own hop; any
-    /// whose input the probe lost.
+    /// below it; a stage's initial state, which no input completed, in the stage's own hop and
+    /// the probe's (it is published as the stage starts: its delivery measures the probe's
+    /// start); any whose input the probe lost.
     left_out: u64,
 }
 
@@ -600,7 +601,7 @@ impl Report<'_> {
             let _ = writeln!(
                 out,
                 "  (the hops leave out the outputs no input completed: the end of the stream's flush out of a block \
-                 stage, and in its own hop a stage's initial state; {})",
+                 stage, and a stage's initial state, in its own hop and the probe's; {})",
                 left_out.join(", ")
             );
         }
