@@ -303,23 +303,10 @@ pub fn run(args: &LatencyArgs) -> Result<ExitCode> {
     // 3. The rest of the baseline, the probe's placement undone first (its publisher would
     // inherit it). If it fails, the chain's measurement is still reported, against the first
     // part alone (a stop request still stops).
-    let mut after_error = None;
-    let bare_after = if after_n > 0 {
-        note!("strapsim latency: baseline: the other {after_n} samples over the bare iceoryx2 hop");
-        match procs::set_process_affinity(&free).and_then(|()| bare_part("after", after_n)) {
-            Ok(d) => d,
-            Err(e) if strapsim_bus::stop_requested() => return Err(e),
-            Err(e) => {
-                note!(
-                    "strapsim latency: warning: the baseline's part after the chain failed ({e:#}); the ratios take the part before it only"
-                );
-                after_error = Some(format!("{e:#}"));
-                Distribution::new()
-            }
-        }
-    } else {
-        Distribution::new()
-    };
+    let (bare_after, after_error) =
+        baseline_after(after_n, "samples over the bare iceoryx2 hop", "the chain", || {
+            procs::set_process_affinity(&free).and_then(|()| bare_part("after", after_n))
+        })?;
     let bare = bare_before.merged(&bare_after);
     let report = Report {
         scenario: &scenario,
@@ -565,14 +552,8 @@ impl Report<'_> {
         if after.count > 0 {
             row(&mut out, "  before the chain", &before, false);
             row(&mut out, "  after the chain", &after, false);
-            let moved = |a: f64, b: f64| !(2.0 / 3.0..=1.5).contains(&ratio(a, b));
-            if moved(after.p50_us, before.p50_us) || moved(after.p99_us, before.p99_us) {
-                let _ = writeln!(
-                    out,
-                    "  (the bare hop moved between its parts, p50 {:.1} → {:.1} µs, p99 {:.1} → {:.1} µs: \
-                     the machine's speed changed during the run; the ratios take both parts)",
-                    before.p50_us, after.p50_us, before.p99_us, after.p99_us
-                );
+            if let Some(line) = baseline_moved(&before, &after) {
+                let _ = writeln!(out, "{line}");
             }
         }
         for (label, s) in self.hop_rows() {
@@ -683,4 +664,43 @@ impl Report<'_> {
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// The baseline's part after the measurement (`n` of its samples; `what` they are, `after` what
+/// they follow): its distribution, or, if it fails, an empty one and the error's text, so that
+/// the measurement before it is still reported against the first part (a stop request still
+/// stops).
+pub(crate) fn baseline_after(
+    n: u64,
+    what: &str,
+    after: &str,
+    part: impl FnOnce() -> Result<Distribution>,
+) -> Result<(Distribution, Option<String>)> {
+    if n == 0 {
+        return Ok((Distribution::new(), None));
+    }
+    note!("strapsim latency: baseline: the other {n} {what}");
+    match part() {
+        Ok(d) => Ok((d, None)),
+        Err(e) if strapsim_bus::stop_requested() => Err(e),
+        Err(e) => {
+            note!(
+                "strapsim latency: warning: the baseline's part after {after} failed ({e:#}); the ratios take the part before it only"
+            );
+            Ok((Distribution::new(), Some(format!("{e:#}"))))
+        }
+    }
+}
+
+/// The report's line when the baseline's two parts differ by more than 1.5× at p50 or p99.
+pub(crate) fn baseline_moved(before: &Summary, after: &Summary) -> Option<String> {
+    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
+    let moved = |a: f64, b: f64| !(2.0 / 3.0..=1.5).contains(&ratio(a, b));
+    (moved(after.p50_us, before.p50_us) || moved(after.p99_us, before.p99_us)).then(|| {
+        format!(
+            "  (the bare hop moved between its parts, p50 {:.1} → {:.1} µs, p99 {:.1} → {:.1} µs: \
+             the machine's speed changed during the run; the ratios take both parts)",
+            before.p50_us, after.p50_us, before.p99_us, after.p99_us
+        )
+    })
 }

@@ -28,7 +28,7 @@ use strapsim_protocol::Topic;
 
 use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs};
 use crate::chain::Chain;
-use crate::cmd::latency::{LatencyArgs, PinRow};
+use crate::cmd::latency::{LatencyArgs, PinRow, baseline_after, baseline_moved};
 use crate::procs::{self, ChainSpec, Extra, StopReason};
 use crate::scenario::Scenario;
 
@@ -288,24 +288,11 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
     note!("strapsim latency: the chain with a lossless bridge of nav, in real time for {} s", args.duration);
     let (hop, _, _) = bridged(args, &name, overrides, &dir, true, &probe)?;
     // The rest of the baseline. If it fails, the bridge hop is still reported, against the
-    // first part alone (a stop request still stops).
-    let mut after_error = None;
-    let bare_after = if after_n > 0 {
-        note!("strapsim latency: baseline: the other {after_n} puts over the bare Zenoh hop");
-        match bare("after", after_n, args.rate, &args.pins, &probe) {
-            Ok(d) => d,
-            Err(e) if stop_requested() => return Err(e),
-            Err(e) => {
-                note!(
-                    "strapsim latency: warning: the baseline's part after the bridge hop failed ({e:#}); the ratios take the part before it only"
-                );
-                after_error = Some(format!("{e:#}"));
-                Distribution::new()
-            }
-        }
-    } else {
-        Distribution::new()
-    };
+    // first part alone.
+    let (bare_after, after_error) =
+        baseline_after(after_n, "puts over the bare Zenoh hop", "the bridge hop", || {
+            bare("after", after_n, args.rate, &args.pins, &probe)
+        })?;
     let bare = bare_before.merged(&bare_after);
     let fast = Overrides {
         rate: Some(args.rate),
@@ -368,13 +355,9 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
         if after.count > 0 {
             t += &row("  before the bridge hop", before);
             t += &row("  after the bridge hop", after);
-            let moved = |a: f64, b: f64| !(2.0 / 3.0..=1.5).contains(&ratio(a, b));
-            if moved(after.p50_us, before.p50_us) || moved(after.p99_us, before.p99_us) {
-                t += &format!(
-                    "  (the bare hop moved between its parts, p50 {:.1} → {:.1} µs, p99 {:.1} → {:.1} µs: \
-                     the machine's speed changed during the run; the ratios take both parts)\n",
-                    before.p50_us, after.p50_us, before.p99_us, after.p99_us
-                );
+            if let Some(line) = baseline_moved(before, after) {
+                t += &line;
+                t.push('\n');
             }
         }
         t += &row("bridge: ins publish → bridge → Zenoh → here", &h);
