@@ -850,7 +850,7 @@ fn latency_via_zenoh_pins_the_bridge_and_the_bare_publisher() {
         serde_json::json!([{"process": "bridge", "cpu": 1}, {"process": "probe", "cpu": 0}])
     );
     let order: Vec<&str> = seen.iter().map(|&(_, w)| w).collect();
-    assert_eq!(order[..3], ["zenoh-pub", "bridge", "zenoh-pub"], "{seen:?}");
+    assert!(order.starts_with(&["zenoh-pub", "bridge", "zenoh-pub"]), "{seen:?}");
     let count = |k: &str| report[k]["count"].as_u64().unwrap();
     assert_eq!(
         [count("bare_zenoh_before_bridge"), count("bare_zenoh_after_bridge"), count("bare_zenoh")],

@@ -26,10 +26,10 @@ pub fn smootherstep_rate(x: f64) -> f64 {
 /// One piece of a channel: from `from` at `t0` to `to` at `t1` along a smootherstep.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Piece {
-    pub t0: f64,
-    pub t1: f64,
-    pub from: f64,
-    pub to: f64,
+    t0: f64,
+    t1: f64,
+    from: f64,
+    to: f64,
     /// (to − from)/(t1 − t0), the factor of [`Piece::rate`], divided once: the same bits as
     /// dividing at each call, one division fewer per command.
     slope: f64,

@@ -291,7 +291,9 @@ impl Tracker {
             self.published.insert((topic, k), (h.publish_mono_ns, h.delay_samples));
             if topic == self.first {
                 self.source_newest = self.source_newest.max(k);
-                self.source_first.get_or_insert(k);
+                // The source's first sample number, from any of its samples (its sequence
+                // numbers start at 0): a lost first sample does not move it.
+                self.source_first.get_or_insert(k - h.seq as i64);
             }
             if topic == self.first && !self.unconfirmed.is_empty() {
                 let (first, newest) = (self.source_first.unwrap_or(k), self.source_newest);
@@ -567,6 +569,23 @@ mod tests {
         assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [15_000, 15_000]);
         assert_eq!([t.left_out(0), t.left_out(1)], [1, 1]);
         assert!(t.waiting.is_empty(), "dropped past the horizon");
+    }
+
+    #[test]
+    fn outputs_of_a_lost_first_source_sample_are_still_delivered_to_the_probe() {
+        // The probe misses the source's first sample (seq 0 at sample 1); ins's output for it
+        // was completed by it, not before the stream.
+        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
+        let p0 = |k: u64| 1000 + k * 1_000_000;
+        for k in 2..=10u64 {
+            t.push(Topic::IMU_IDEAL, &h(k - 1, k as i64 * 1_000_000, p0(k), p0(k), 0), p0(k) + 1_000);
+        }
+        for k in 1..=10u64 {
+            t.push(Topic::NAV, &h(k, k as i64 * 1_000_000, p0(k), p0(k) + 4_000, 0), p0(k) + 6_000);
+        }
+        assert_eq!(t.lost[&Topic::IMU_IDEAL], 1);
+        assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [9, 10]);
+        assert_eq!([t.left_out(0), t.left_out(1)], [1, 0]);
     }
 
     #[test]
