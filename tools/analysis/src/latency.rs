@@ -147,6 +147,17 @@ pub struct Tracker {
     expired: Vec<u64>,
 }
 
+/// A hop latency whose completing source sample (`completed_by`) the source has reached, with the
+/// source's first sample `first`: into the hop's distribution, or counted as from before the
+/// stream (an initial state, which no source sample completed).
+fn settle(first: i64, completed_by: i64, latency_ns: i64, hop: &mut Distribution, before_source: &mut u64) {
+    if completed_by < first {
+        *before_source += 1;
+    } else {
+        hop.record(latency_ns);
+    }
+}
+
 /// Stamps older than this (sim time) behind the newest are dropped: far more than any block
 /// stage's delay.
 const KEEP_S: f64 = 10.0;
@@ -229,8 +240,9 @@ impl Tracker {
             return;
         }
         match self.source_first {
-            Some(first) if completed_by < first => self.before_source[i] += 1,
-            Some(_) if completed_by <= self.source_newest => self.hop_latency[i].record(latency_ns),
+            Some(first) if completed_by <= self.source_newest => {
+                settle(first, completed_by, latency_ns, &mut self.hop_latency[i], &mut self.before_source[i]);
+            }
             _ => self.unconfirmed.push((i, completed_by, latency_ns)),
         }
     }
@@ -293,28 +305,22 @@ impl Tracker {
                 self.source_newest = self.source_newest.max(k);
                 // The source's first sample number, from any of its samples (its sequence
                 // numbers start at 0): a lost first sample does not move it.
-                self.source_first.get_or_insert(k - h.seq as i64);
-            }
-            if topic == self.first && !self.unconfirmed.is_empty() {
-                let (first, newest) = (self.source_first.unwrap_or(k), self.source_newest);
+                let first = *self.source_first.get_or_insert(k - h.seq as i64);
+                let newest = self.source_newest;
                 let (hist, before) = (&mut self.hop_latency, &mut self.before_source);
                 self.unconfirmed.retain(|&(i, completed_by, ns)| {
                     let keep = completed_by > newest;
                     if !keep {
-                        if completed_by < first {
-                            before[i] += 1;
-                        } else {
-                            hist[i].record(ns);
-                        }
+                        settle(first, completed_by, ns, &mut hist[i], &mut before[i]);
                     }
                     keep
                 });
-            }
-            if topic == self.first && !self.beyond_waiting.is_empty() {
-                let waiting = std::mem::take(&mut self.beyond_waiting);
-                for w in waiting {
-                    if !self.resolve_beyond(w.0, w.1) {
-                        self.beyond_waiting.push(w);
+                if !self.beyond_waiting.is_empty() {
+                    let waiting = std::mem::take(&mut self.beyond_waiting);
+                    for w in waiting {
+                        if !self.resolve_beyond(w.0, w.1) {
+                            self.beyond_waiting.push(w);
+                        }
                     }
                 }
             }
@@ -537,17 +543,23 @@ mod tests {
         assert_eq!(t.end_to_end().summary().count, 50, "end to end counts every output");
     }
 
-    #[test]
-    fn an_output_of_a_lost_source_sample_is_still_delivered_to_the_probe() {
-        // The probe misses source sample 5; the nav outputs come after every source sample.
+    /// ins over ten source samples from sample `first` (seq 0), of which the probe misses
+    /// sample `lost`; the nav outputs come after every source sample.
+    fn ins_missing_a_source_sample(first: u64, lost: u64) -> Tracker {
         let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
         let p0 = |k: u64| 1000 + k * 1_000_000;
-        for k in (0..10u64).filter(|&k| k != 5) {
-            t.push(Topic::IMU_IDEAL, &h(k, k as i64 * 1_000_000, p0(k), p0(k), 0), p0(k) + 1_000);
+        for k in (first..first + 10).filter(|&k| k != lost) {
+            t.push(Topic::IMU_IDEAL, &h(k - first, k as i64 * 1_000_000, p0(k), p0(k), 0), p0(k) + 1_000);
         }
-        for k in 0..10u64 {
+        for k in first..first + 10 {
             t.push(Topic::NAV, &h(k, k as i64 * 1_000_000, p0(k), p0(k) + 4_000, 0), p0(k) + 6_000);
         }
+        t
+    }
+
+    #[test]
+    fn an_output_of_a_lost_source_sample_is_still_delivered_to_the_probe() {
+        let t = ins_missing_a_source_sample(0, 5);
         assert_eq!(t.lost[&Topic::IMU_IDEAL], 1);
         // ins's hop of sample 5 has no input to be measured from; its delivery to the probe does.
         assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [9, 10]);
@@ -575,14 +587,7 @@ mod tests {
     fn outputs_of_a_lost_first_source_sample_are_still_delivered_to_the_probe() {
         // The probe misses the source's first sample (seq 0 at sample 1); ins's output for it
         // was completed by it, not before the stream.
-        let mut t = Tracker::new(&[(Topic::IMU_IDEAL, "ins"), (Topic::NAV, "")], 1000.0);
-        let p0 = |k: u64| 1000 + k * 1_000_000;
-        for k in 2..=10u64 {
-            t.push(Topic::IMU_IDEAL, &h(k - 1, k as i64 * 1_000_000, p0(k), p0(k), 0), p0(k) + 1_000);
-        }
-        for k in 1..=10u64 {
-            t.push(Topic::NAV, &h(k, k as i64 * 1_000_000, p0(k), p0(k) + 4_000, 0), p0(k) + 6_000);
-        }
+        let t = ins_missing_a_source_sample(1, 1);
         assert_eq!(t.lost[&Topic::IMU_IDEAL], 1);
         assert_eq!([t.hop_latency(0).summary().count, t.hop_latency(1).summary().count], [9, 10]);
         assert_eq!([t.left_out(0), t.left_out(1)], [1, 0]);

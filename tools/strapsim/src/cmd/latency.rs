@@ -413,7 +413,7 @@ struct Report<'a> {
     probe_s: f64,
 }
 
-fn ratio(a: f64, b: f64) -> f64 {
+pub(crate) fn ratio(a: f64, b: f64) -> f64 {
     if b > 0.0 { a / b } else { f64::NAN }
 }
 
@@ -694,7 +694,6 @@ pub(crate) fn baseline_after(
 
 /// The report's line when the baseline's two parts differ by more than 1.5× at p50 or p99.
 pub(crate) fn baseline_moved(before: &Summary, after: &Summary) -> Option<String> {
-    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
     let moved = |a: f64, b: f64| !(2.0 / 3.0..=1.5).contains(&ratio(a, b));
     (moved(after.p50_us, before.p50_us) || moved(after.p99_us, before.p99_us)).then(|| {
         format!(

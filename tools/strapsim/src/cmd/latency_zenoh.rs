@@ -28,7 +28,7 @@ use strapsim_protocol::Topic;
 
 use crate::args::{FormatArg, LinkArgs, Overrides, PaceArgs, PinArgs};
 use crate::chain::Chain;
-use crate::cmd::latency::{LatencyArgs, PinRow, baseline_after, baseline_moved};
+use crate::cmd::latency::{LatencyArgs, PinRow, baseline_after, baseline_moved, ratio};
 use crate::procs::{self, ChainSpec, Extra, StopReason};
 use crate::scenario::Scenario;
 
@@ -303,7 +303,6 @@ pub fn run(args: &LatencyArgs, throughput_samples: u64) -> Result<ExitCode> {
     let (_, n, seconds) = bridged(args, &name, fast, &dir, false, &probe)?;
 
     let (b, h) = (bare.summary(), hop.summary());
-    let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::NAN };
     let report = ZenohLatencyReport {
         schema: "strapsim.latency-zenoh/1",
         scenario: scenario.name.clone(),
